@@ -1,0 +1,1 @@
+"""Datasets: LeRobot v3 datasets written and read through the ``lerobot`` package."""
