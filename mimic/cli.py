@@ -37,7 +37,7 @@ def build_parser(command: str | None = None, argv: list[str] | None = None) -> a
     parser = argparse.ArgumentParser(
         prog="mimic",
         description="mimic: LeRobot-style datasets, policies and record/replay for collaborative robots.",
-        epilog="commands:\n" + COMMANDS.describe() + "\n\nRun `mimic COMMAND --help` for one command.",
+        epilog="Run `mimic COMMAND --help` for one command.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -19,8 +19,6 @@ def add_plugin_subparsers(
     words = [a for a in argv if not a.startswith("-")]
     chosen = next((w for w in words[1:] if w in registry), None)
     sub = parser.add_subparsers(dest=dest, metavar=dest.upper(), required=True)
-    parser.epilog = f"{registry.what}s:\n" + registry.describe()
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     for name in registry.names():
         p = sub.add_parser(name, help=registry.entry(name).help, description=registry.entry(name).help)
         if name == chosen:
