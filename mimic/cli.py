@@ -26,7 +26,9 @@ COMMANDS = Registry(
         "eval": Entry("mimic.commands.evaluate", "evaluate policies and write the paper-style report"),
         "teleop": Entry("mimic.commands.teleop", "closed-loop simulated teleoperation"),
         "view": Entry("mimic.commands.view", "open the rerun viewer on a run folder or .rrd file"),
-        "bench": Entry("mimic.commands.bench", "benchmarks, as ratios against baselines measured in the same run"),
+        "bench": Entry(
+            "mimic.commands.bench", "benchmarks, as ratios against baselines measured in the same run"
+        ),
         "demo": Entry("mimic.commands.demo", "the end-to-end demo of the three systems"),
     },
 )
@@ -59,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if not getattr(args, "_run", None):
             parser.print_help()
-            return 0 if not argv or argv[0] in ("-h", "--help") else 2
+            return 2  # no command given: usage error (help was printed)
         return int(args._run(args) or 0)
     except MimicError as e:
         print(f"mimic: error: {e}", file=sys.stderr)

@@ -66,7 +66,7 @@ def _check(value: Any, tp: Any) -> tuple[bool, Any]:
     return isinstance(value, tp), value
 
 
-def from_dict(cls: type[C], data: dict[str, Any], *, source: str = "config") -> C:
+def from_dict[C](cls: type[C], data: dict[str, Any], *, source: str = "config") -> C:
     """Build the dataclass ``cls`` from ``data``; every bad key is reported at once."""
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
@@ -96,7 +96,7 @@ def from_dict(cls: type[C], data: dict[str, Any], *, source: str = "config") -> 
         raise ConfigError(f"{source}: {e}") from e
 
 
-def load_toml(cls: type[C], path: str | Path, *, table: str | None = None) -> C:
+def load_toml[C](cls: type[C], path: str | Path, *, table: str | None = None) -> C:
     """Load ``cls`` from a TOML file (optionally from one of its tables)."""
     path = Path(path)
     if not path.is_file():

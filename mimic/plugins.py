@@ -13,9 +13,15 @@ from mimic.registry import Entry, Registry
 RECORD_KINDS = Registry(
     "dataset kind",
     {
-        "baxter-motion": Entry("mimic.sources.baxter_motion", "smooth random joint-space motions of both Baxter arms"),
-        "vive-baxter": Entry("mimic.sources.vive", "simulated Vive operator + Baxter trainer pairs (thesis ch. 2)"),
-        "pointing": Entry("mimic.sources.pointing", "simulated Kinect goal-pointing teleoperation (thesis ch. 3)"),
+        "baxter-motion": Entry(
+            "mimic.sources.baxter_motion", "smooth random joint-space motions of both Baxter arms"
+        ),
+        "vive-baxter": Entry(
+            "mimic.sources.vive", "simulated Vive operator + Baxter trainer pairs (thesis ch. 2)"
+        ),
+        "pointing": Entry(
+            "mimic.sources.pointing", "simulated Kinect goal-pointing teleoperation (thesis ch. 3)"
+        ),
         "mop-video": Entry("mimic.sources.mop_video", "raw two-camera human mopping footage (thesis ch. 4)"),
     },
 )
@@ -23,16 +29,24 @@ RECORD_KINDS = Registry(
 IMPORTERS = Registry(
     "importer",
     {
-        "cad120": Entry("mimic.data.importers.cad120", "Cornell CAD-120 skeleton/label files → goal trajectories"),
-        "mop-videos": Entry("mimic.data.importers.mop_videos", "raw multi-view mop footage → synced video dataset"),
-        "ros2-bag": Entry("mimic.data.importers.ros2_bag", "ROS 2 bag (MCAP) topics → a dataset of a mimic kind"),
+        "cad120": Entry(
+            "mimic.data.importers.cad120", "Cornell CAD-120 skeleton/label files → goal trajectories"
+        ),
+        "mop-videos": Entry(
+            "mimic.data.importers.mop_videos", "raw multi-view mop footage → synced video dataset"
+        ),
+        "ros2-bag": Entry(
+            "mimic.data.importers.ros2_bag", "ROS 2 bag (MCAP) topics → a dataset of a mimic kind"
+        ),
     },
 )
 
 TRAINERS = Registry(
     "policy",
     {
-        "correspondence": Entry("mimic.policies.correspondence.train", "Vive → Baxter joint correspondence models"),
+        "correspondence": Entry(
+            "mimic.policies.correspondence.train", "Vive → Baxter joint correspondence models"
+        ),
         "goal-ioc": Entry("mimic.policies.goal_ioc.train", "inverse LQR / MDP goal prediction"),
         "tcn": Entry("mimic.policies.tcn.train", "multi-view Time-Contrastive Network embedding"),
         "pilqr": Entry("mimic.policies.pilqr.train", "PILQR on the UR10e mop with the TCN reward"),
@@ -52,7 +66,9 @@ EVALUATORS = Registry(
 TELEOP_TASKS = Registry(
     "teleop task",
     {
-        "pick-place": Entry("mimic.teleop.pick_place", "Baxter pick-and-place through a correspondence model (Table IV)"),
+        "pick-place": Entry(
+            "mimic.teleop.pick_place", "Baxter pick-and-place through a correspondence model (Table IV)"
+        ),
         "pointing": Entry("mimic.teleop.pointing", "goal-predictive assisted pointing teleoperation"),
     },
 )
@@ -60,7 +76,9 @@ TELEOP_TASKS = Registry(
 ROBOTS = Registry(
     "robot",
     {
-        "baxter": Entry("mimic.robots.baxter:BaxterAdapter", "Rethink Baxter (robosuite's MJCF), two 7-DoF arms"),
+        "baxter": Entry(
+            "mimic.robots.baxter:BaxterAdapter", "Rethink Baxter (robosuite's MJCF), two 7-DoF arms"
+        ),
         "ur10e-mop": Entry("mimic.robots.ur10e_mop:UR10eMopAdapter", "UR10e on a pedestal holding a mop"),
     },
 )
@@ -80,7 +98,9 @@ DEMO_STEPS = Registry(
     "demo step",
     {
         "1-foundation": Entry("mimic.demo.foundation", "record baxter-motion, replay it, show the run logs"),
-        "2-correspondence": Entry("mimic.demo.correspondence", "Vive → Baxter: record, train, Tables I-III, teleop"),
+        "2-correspondence": Entry(
+            "mimic.demo.correspondence", "Vive → Baxter: record, train, Tables I-III, teleop"
+        ),
         "3-goal": Entry("mimic.demo.goal", "goal prediction: record, train, Table V, Figure 10"),
         "4-mop": Entry("mimic.demo.mop", "mopping: footage, import, tracking+IK, TCN+PILQR, Table VII"),
     },

@@ -9,7 +9,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 
-import pytest  # noqa: E402  (the environment must be set before anything imports mujoco)
+import pytest
 
 
 @pytest.fixture(autouse=True)

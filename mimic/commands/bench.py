@@ -15,8 +15,12 @@ DEFAULT_SUITES = ("foundation", "correspondence", "goal", "mop")
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
-    parser.add_argument("--suite", action="append", choices=BENCH_SUITES.names(),
-                        help="run only this suite (repeatable; default: all but 'long')")
+    parser.add_argument(
+        "--suite",
+        action="append",
+        choices=BENCH_SUITES.names(),
+        help="run only this suite (repeatable; default: all but 'long')",
+    )
     parser.add_argument("--long", action="store_true", help="also run the hour-long recording suite")
     parser.add_argument("--quick", action="store_true", help="smaller sizes (for smoke tests)")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
@@ -26,7 +30,9 @@ def format_table(rows: list[BenchRow]) -> str:
     head = ("suite", "measurement", "value", "baseline", "ratio", "target", "met")
     body = []
     for r in rows:
-        base = f"{r.baseline:,.4g} {r.unit} ({r.baseline_name})" if r.baseline is not None else r.baseline_name
+        base = (
+            f"{r.baseline:,.4g} {r.unit} ({r.baseline_name})" if r.baseline is not None else r.baseline_name
+        )
         ratio = f"{r.ratio:,.2f}x" if r.ratio is not None else ""
         met = {True: "yes", False: "NO", None: ""}[r.met]
         body.append((r.suite, r.name, f"{r.value:,.4g} {r.unit}", base, ratio, r.target, met))

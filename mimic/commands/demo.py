@@ -18,10 +18,18 @@ from mimic.plugins import DEMO_STEPS
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
-    parser.add_argument("--out", type=Path, default=Path("demo-out"),
-                        help="working folder for datasets, policies and report.md (default: demo-out)")
-    parser.add_argument("--step", action="append", choices=DEMO_STEPS.names(),
-                        help="run only this step (repeatable; default: all, in order)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("demo-out"),
+        help="working folder for datasets, policies and report.md (default: demo-out)",
+    )
+    parser.add_argument(
+        "--step",
+        action="append",
+        choices=DEMO_STEPS.names(),
+        help="run only this step (repeatable; default: all, in order)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     parser.add_argument("--full", action="store_true", help="larger runs, closer to the paper (slow)")
 
@@ -56,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     ctx = DemoContext(out_dir=args.out.resolve(), seed=args.seed, quick=not args.full)
     results: list[tuple[str, DemoSection, bool, float]] = []
     t0 = time.perf_counter()
-    with RunLog("demo", config={"steps": steps, "out": str(args.out), "full": args.full}, seed=args.seed) as log:
+    with RunLog(
+        "demo", config={"steps": steps, "out": str(args.out), "full": args.full}, seed=args.seed
+    ) as log:
         for name in steps:
             print(f"demo: step {name}: {DEMO_STEPS.entry(name).help}", flush=True)
             t = time.perf_counter()
@@ -68,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
         log.add_output(report, "demo report")
         n_ok = sum(ok for *_, ok, _ in results)
         log.summary(steps=len(results), ok=n_ok)
-    print(f"demo: {n_ok}/{len(results)} steps ok in {time.perf_counter() - t0:.0f} s; "
-          f"report: {report}; run logs: {log.dir.parent}")
+    print(
+        f"demo: {n_ok}/{len(results)} steps ok in {time.perf_counter() - t0:.0f} s; "
+        f"report: {report}; run logs: {log.dir.parent}"
+    )
     return 0 if n_ok == len(results) else 1

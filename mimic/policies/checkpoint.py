@@ -68,7 +68,9 @@ def load_checkpoint(
     doc = read_config(ckpt_dir)
     kinds = (kind,) if isinstance(kind, str) else kind
     if doc["kind"] not in kinds:
-        raise CheckpointError(f"{ckpt_dir}: checkpoint kind is {doc['kind']!r}, expected {' or '.join(kinds)}")
+        raise CheckpointError(
+            f"{ckpt_dir}: checkpoint kind is {doc['kind']!r}, expected {' or '.join(kinds)}"
+        )
     path = Path(ckpt_dir) / TENSORS_FILE
     if not path.is_file():
         raise CheckpointError(f"{ckpt_dir}: {TENSORS_FILE} is missing")
@@ -83,7 +85,9 @@ def load_checkpoint(
 
 def check_tensors(path: object, tensors: dict[str, np.ndarray], expected: dict[str, tuple[int, ...]]) -> None:
     """Raise one CheckpointError listing every missing, unexpected or mis-shaped tensor."""
-    problems = [f"missing tensor {k!r} (expected shape {list(s)})" for k, s in expected.items() if k not in tensors]
+    problems = [
+        f"missing tensor {k!r} (expected shape {list(s)})" for k, s in expected.items() if k not in tensors
+    ]
     problems += [f"unexpected tensor {k!r}" for k in tensors if k not in expected]
     problems += [
         f"tensor {k!r} has shape {list(tensors[k].shape)}, expected {list(s)}"

@@ -1,0 +1,50 @@
+"""The `mimic` command frame: help, unknown names listing the known ones, exit codes."""
+
+from __future__ import annotations
+
+import pytest
+
+from mimic.cli import COMMANDS, main
+from mimic.plugins import EVALUATORS, IMPORTERS, TRAINERS
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for name in COMMANDS.names():
+        assert name in out
+
+
+def test_no_arguments_prints_help_and_fails(capsys):
+    assert main([]) == 2
+    assert "COMMAND" in capsys.readouterr().out
+
+
+def test_unknown_command_is_an_argparse_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["frobnicate"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'frobnicate'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("command", "registry"), [("train", TRAINERS), ("eval", EVALUATORS), ("import", IMPORTERS)]
+)
+def test_unknown_plugin_lists_known_names(command, registry, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "no-such-thing"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'no-such-thing'" in err
+    for name in registry.names():
+        assert name in err
+
+
+def test_plugin_help_does_not_import_other_plugins(capsys):
+    import sys
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert not any(m.startswith("mimic.policies.") and m.endswith(".train") for m in sys.modules)
