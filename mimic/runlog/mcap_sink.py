@@ -1,0 +1,114 @@
+"""The MCAP half of the run log: JSON channels, one per logged path, flushed in chunks.
+
+The file is written with ``mcap.writer.Writer`` (zstd-compressed chunks with CRCs, message
+indexes, statistics and a summary section at :meth:`McapSink.close`). For crash safety the chunk
+in progress is closed and written to disk every ``flush_interval_s`` (a chunk per flush): after a
+``kill -9`` everything up to the last flush is in complete, CRC-checked chunks, and
+:func:`mimic.runlog.reader.read_mcap` reads it back although the summary and footer are missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+
+def _json_default(o: Any) -> Any:
+    """numpy scalars and arrays to plain JSON."""
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    return str(o)
+
+
+class McapSink:
+    """JSON-encoded MCAP channels keyed by topic; thread-safe (one lock around the writer).
+
+    ``write(topic, schema, msg, log_time_ns)`` registers the schema (by its ``title``) and the
+    channel on first use. ``flush()`` ends the current chunk and writes it to disk (with ``fsync``
+    when ``fsync=True``); ``close()`` writes the summary section and footer.
+    """
+
+    def __init__(self, path: Path, *, chunk_size: int = 1 << 20, fsync: bool = False) -> None:
+        self.path = Path(path)
+        self._file = open(self.path, "wb")  # noqa: SIM115  (closed in close())
+        self._writer = Writer(
+            self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_crcs=True
+        )
+        self._writer.start(profile="", library="mimic")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self._fsync = fsync
+        self._dirty = False
+        self._closed = False
+        self.counts: dict[str, int] = {}
+
+    def write(self, topic: str, schema: dict[str, Any], msg: dict[str, Any], log_time_ns: int) -> None:
+        """Append ``msg`` (a JSON-able dict following ``schema``) to channel ``topic``."""
+        data = json.dumps(msg, default=_json_default, separators=(",", ":")).encode()
+        with self._lock:
+            if self._closed:
+                return
+            cid = self._channels.get(topic)
+            if cid is None:
+                cid = self._register(topic, schema)
+            self._writer.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns)
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+            self._dirty = True
+
+    def _register(self, topic: str, schema: dict[str, Any]) -> int:
+        name = schema["title"]
+        sid = self._schemas.get(name)
+        if sid is None:
+            sid = self._writer.register_schema(
+                name=name, encoding="jsonschema", data=json.dumps(schema).encode()
+            )
+            self._schemas[name] = sid
+        cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        self._channels[topic] = cid
+        return cid
+
+    def flush(self) -> None:
+        """Close the chunk in progress and push it to the OS (and to disk with ``fsync``)."""
+        with self._lock:
+            if self._closed or not self._dirty:
+                return
+            self._writer.flush()
+            if self._fsync:
+                os.fsync(self._file.fileno())
+            self._dirty = False
+
+    def close(self) -> None:
+        """Write the last chunk, the summary section (schemas, channels, statistics, indexes), the footer."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._writer.finish()
+            self._file.close()
+
+
+class PeriodicFlusher:
+    """A daemon thread calling ``flush()`` every ``interval_s`` until :meth:`stop`."""
+
+    def __init__(self, flush, interval_s: float) -> None:
+        self._flush, self._interval = flush, interval_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="mimic-runlog-flush", daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self._interval):
+            t0 = time.monotonic()
+            self._flush()
+            self.last_flush_s = time.monotonic() - t0
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
