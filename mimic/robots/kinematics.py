@@ -103,13 +103,68 @@ class Kinematics:
         tol_pos_m: float = 1e-4,
         tol_rot_rad: float = 1e-3,
         max_step_rad: float = 0.3,
+        restarts: int = 0,
+        rng: np.random.Generator | None = None,
     ) -> IKResult:
         """Damped least-squares IK for ``frame`` (joint limits respected by clamping).
 
         Each step solves ``dq = -Jᵀ (J Jᵀ + λ I)⁻¹ e`` with ``e = log6(T*⁻¹ T)`` (local frame),
         plus ``(I - J⁺J) · rest_gain · (q_rest - q)`` when a rest posture is given (the nullspace
         term resolves redundancy toward a preferred, e.g. elbow-down, posture).
+
+        DLS is a local method: from one start it can stall against a joint limit or in a
+        configuration where the clamped step points away from the goal. With ``restarts > 0``
+        a failed solve is retried from up to ``restarts`` uniformly random configurations of the
+        ``joints`` subset (the other joints keep ``q0``; ``rng`` defaults to a fixed seed, so
+        results are deterministic) and the first success, else the smallest error, is returned.
         """
+        kwargs = dict(
+            joints=joints,
+            q_rest_rad=q_rest_rad,
+            rest_gain=rest_gain,
+            position_only=position_only,
+            damping=damping,
+            max_iters=max_iters,
+            tol_pos_m=tol_pos_m,
+            tol_rot_rad=tol_rot_rad,
+            max_step_rad=max_step_rad,
+        )
+        best = self._ik_once(target, frame, q0_rad, **kwargs)
+        idx = np.arange(self.nq) if joints is None else np.asarray(joints)
+        rng = rng if rng is not None else np.random.default_rng(0)
+        for _ in range(restarts):
+            if best.success:
+                break
+            q_start = np.asarray(q0_rad, dtype=float).copy()
+            q_start[idx] = rng.uniform(self.lower_rad[idx], self.upper_rad[idx])
+            res = self._ik_once(target, frame, q_start, **kwargs)
+            if res.success or res.pos_err_m + res.rot_err_rad < best.pos_err_m + best.rot_err_rad:
+                best = IKResult(
+                    res.q_rad, res.success, res.pos_err_m, res.rot_err_rad, best.iterations + res.iterations
+                )
+            else:
+                best = IKResult(
+                    best.q_rad, False, best.pos_err_m, best.rot_err_rad, best.iterations + res.iterations
+                )
+        return best
+
+    def _ik_once(
+        self,
+        target: Pose | pin.SE3,
+        frame: str,
+        q0_rad: np.ndarray,
+        *,
+        joints: np.ndarray | None,
+        q_rest_rad: np.ndarray | None,
+        rest_gain: float,
+        position_only: bool,
+        damping: float,
+        max_iters: int,
+        tol_pos_m: float,
+        tol_rot_rad: float,
+        max_step_rad: float,
+    ) -> IKResult:
+        """One DLS solve from ``q0_rad`` (see :meth:`ik`)."""
         T_goal = target if isinstance(target, pin.SE3) else _se3(*target)
         fid = self.frame_id(frame)
         idx = np.arange(self.nq) if joints is None else np.asarray(joints)

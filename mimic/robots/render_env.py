@@ -13,3 +13,65 @@ def setup_rendering() -> None:
     """Use Mesa's osmesa (CPU) unless the user chose a backend; call before importing mujoco."""
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+
+RENDER_QUALITIES = ("fast", "pretty")
+
+
+def configure_model_for_rendering(model: object, quality: str) -> None:
+    """Set the offscreen-quality knobs of an ``MjModel`` before a renderer is made from it.
+
+    ``fast`` (the dataset default): no shadows (``shadowsize=0``) and no multisampling
+    (``offsamples=0``) — on Mesa llvmpipe these dominate the cost. ``pretty`` keeps MuJoCo's
+    defaults (shadow map, 4x multisampling).
+    """
+    from mimic.errors import UnknownNameError
+
+    if quality not in RENDER_QUALITIES:
+        raise UnknownNameError("render quality", quality, RENDER_QUALITIES)
+    if quality == "fast":
+        model.vis.quality.shadowsize = 0  # type: ignore[attr-defined]
+        model.vis.quality.offsamples = 0  # type: ignore[attr-defined]
+
+
+class OffscreenRenderer:
+    """RGB images ``(H, W, 3)`` uint8 from named cameras, top row first (OpenCV convention).
+
+    ``fast`` draws only geom groups 0 (collision geometry, ~9k faces for Baxter) and 2 (sites,
+    markers), with shadows, reflections and the skybox switched off: ~140 fps at 128x128 on one
+    llvmpipe core. ``pretty`` draws robosuite's visual meshes (group 1, ~460k faces) and group 2
+    with MuJoCo's default lighting effects. ``mujoco.Renderer`` already flips OpenGL's bottom-up
+    rows, which is what ``robosuite.macros.IMAGE_CONVENTION = "opencv"`` means.
+    """
+
+    def __init__(self, model: object, quality: str = "fast") -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.model = model
+        self.quality = quality
+        self.option = mujoco.MjvOption()
+        groups = (0, 2) if quality == "fast" else (1, 2)
+        self.option.geomgroup[:] = [1 if g in groups else 0 for g in range(len(self.option.geomgroup))]
+        self._renderers: dict[tuple[int, int], object] = {}
+
+    def _renderer(self, width: int, height: int) -> object:
+        key = (width, height)
+        if key not in self._renderers:
+            r = self._mujoco.Renderer(self.model, height=height, width=width)
+            if self.quality == "fast":
+                flags = r.scene.flags
+                for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX"):
+                    flags[getattr(self._mujoco.mjtRndFlag, flag)] = 0
+            self._renderers[key] = r
+        return self._renderers[key]
+
+    def render(self, data: object, camera: str | int, width: int = 128, height: int = 128) -> object:
+        r = self._renderer(width, height)
+        r.update_scene(data, camera=camera, scene_option=self.option)  # type: ignore[attr-defined]
+        return r.render()  # type: ignore[attr-defined]
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()  # type: ignore[attr-defined]
+        self._renderers.clear()
