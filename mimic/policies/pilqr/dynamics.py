@@ -1,0 +1,117 @@
+"""Time-varying linear-Gaussian dynamics fitted from samples with a GMM prior.
+
+Per time step ``t`` the joint ``p(x_t, u_t, x_{t+1}) = N(μ, Σ)`` is a normal-inverse-Wishart MAP
+estimate (Levine et al. 2016, "End-to-end training of deep visuomotor policies", App. A.3):
+
+    Σ = (Φ + N·S + (N·m / (N + m))·(μ̂ − μ0)(μ̂ − μ0)ᵀ) / (N + n0),   μ = μ̂,
+
+with the sample mean μ̂ and covariance S of the ``N`` tuples at step ``t``. The prior ``(μ0, Φ/n0)``
+comes from a Gaussian mixture fitted to the tuples of *all* steps of recent iterations: the mixture
+components, weighted by the mean responsibility of step ``t``'s tuples, give μ0 and the total
+covariance ``Φ0``; ``Φ = strength·Φ0``, ``m = n0 = strength``. Conditioning the joint Gaussian gives
+``Fm_t = Σ_{x'xu} Σ_{xu xu}⁻¹``, ``fv_t = μ_{x'} − Fm_t μ_{xu}``,
+``dyn_covar_t = Σ_{x'x'} − Fm_t Σ_{xu xu} Fm_tᵀ``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.mixture import GaussianMixture
+
+from mimic.errors import SolverError
+from mimic.policies.pilqr.lqr import LinearGaussianDynamics
+
+
+def transition_tuples(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """``[x_t, u_t, x_{t+1}]`` for every sample and step: (N, T-1, 2·dX + dU) from X (N, T, dX), U (N, T, dU)."""
+    return np.concatenate([X[:, :-1], U[:, :-1], X[:, 1:]], axis=2)
+
+
+class GMMPrior:
+    """A Gaussian mixture over ``(x, u, x')`` tuples of the most recent ``max_samples`` trajectories."""
+
+    def __init__(
+        self, n_clusters: int = 8, max_samples: int = 20, strength: float = 1.0, seed: int = 0
+    ) -> None:
+        self.n_clusters, self.max_samples, self.strength, self.seed = n_clusters, max_samples, strength, seed
+        self._X: np.ndarray | None = None
+        self._U: np.ndarray | None = None
+        self.gmm: GaussianMixture | None = None
+
+    def update(self, X: np.ndarray, U: np.ndarray) -> None:
+        """Add trajectories X (N, T, dX), U (N, T, dU) and refit the mixture."""
+        self._X = X if self._X is None else np.concatenate([self._X, X])[-self.max_samples :]
+        self._U = U if self._U is None else np.concatenate([self._U, U])[-self.max_samples :]
+        pts = transition_tuples(self._X, self._U).reshape(-1, 2 * X.shape[2] + U.shape[2])
+        k = max(1, min(self.n_clusters, len(pts) // 20))
+        self.gmm = GaussianMixture(
+            k, covariance_type="full", reg_covar=1e-6, random_state=self.seed, max_iter=100
+        )
+        self.gmm.fit(pts)
+
+    def moments(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(μ0, Φ0)``: the mixture's mean and total covariance under the mean responsibility of ``pts``."""
+        if self.gmm is None:
+            raise SolverError("GMMPrior.moments called before update(): no mixture is fitted yet")
+        logr = self.gmm._estimate_weighted_log_prob(pts)  # (n, K) log π_k N(pts | μ_k, Σ_k)
+        logr = logr - logsumexp(logr, axis=1, keepdims=True)
+        w = np.exp(logsumexp(logr, axis=0) - np.log(len(pts)))  # mean responsibility, (K,)
+        w = w / w.sum()
+        mu = w @ self.gmm.means_
+        d = self.gmm.means_ - mu
+        Phi = np.einsum("k,kij->ij", w, self.gmm.covariances_) + np.einsum("k,ki,kj->ij", w, d, d)
+        return mu, Phi
+
+
+def fit_joint_map(
+    pts: np.ndarray,
+    mu0: np.ndarray,
+    Phi0: np.ndarray,
+    strength: float,
+    dX: int,
+    dU: int,
+    sig_reg: float = 1e-6,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """NIW-MAP joint fit of ``pts`` (N, 2dX+dU), conditioned to ``(Fm (dX, dXU), fv (dX,), dyn_covar (dX, dX))``."""
+    N = len(pts)
+    mu_hat = pts.mean(axis=0)
+    diff = pts - mu_hat
+    S = diff.T @ diff / N
+    m = n0 = strength
+    dmu = mu_hat - mu0
+    Sigma = (strength * Phi0 + N * S + (N * m / (N + m)) * np.outer(dmu, dmu)) / (N + n0)
+    Sigma = 0.5 * (Sigma + Sigma.T)
+    dXU = dX + dU
+    Sigma[:dXU, :dXU] += sig_reg * np.eye(dXU)
+    Fm = np.linalg.solve(Sigma[:dXU, :dXU], Sigma[:dXU, dXU:]).T
+    fv = mu_hat[dXU:] - Fm @ mu_hat[:dXU]
+    dyn_covar = Sigma[dXU:, dXU:] - Fm @ Sigma[:dXU, :dXU] @ Fm.T
+    return Fm, fv, 0.5 * (dyn_covar + dyn_covar.T)
+
+
+def fit_dynamics(X: np.ndarray, U: np.ndarray, prior: GMMPrior | None = None) -> LinearGaussianDynamics:
+    """Fit ``p(x_{t+1} | x_t, u_t)`` per step from X (N, T, dX), U (N, T, dU); update ``prior`` first.
+
+    Without a prior (``prior=None``) each step is a plain maximum-likelihood Gaussian fit, which needs
+    ``N > dX + dU`` samples. ``Fm`` and ``fv`` of the last step (no successor) repeat step T-2's.
+    """
+    N, T, dX = X.shape
+    dU = U.shape[2]
+    if T < 2:
+        raise SolverError(f"fit_dynamics: need a horizon of at least 2 steps, got T={T}")
+    if prior is not None:
+        prior.update(X, U)
+    tuples = transition_tuples(X, U)
+    Fm, fv, dyn_covar = np.zeros((T, dX, dX + dU)), np.zeros((T, dX)), np.zeros((T, dX, dX))
+    for t in range(T - 1):
+        pts = tuples[:, t]
+        if prior is None:
+            mu0, Phi0, strength = pts.mean(axis=0), np.zeros((pts.shape[1],) * 2), 0.0
+        else:
+            (mu0, Phi0), strength = prior.moments(pts), prior.strength
+        Fm[t], fv[t], dyn_covar[t] = fit_joint_map(pts, mu0, Phi0, strength, dX, dU)
+    Fm[-1], fv[-1], dyn_covar[-1] = Fm[-2], fv[-2], dyn_covar[-2]
+    x0 = X[:, 0]
+    x0sigma = np.cov(x0.T, bias=True).reshape(dX, dX) + 1e-8 * np.eye(dX)
+    return LinearGaussianDynamics(Fm, fv, dyn_covar, x0.mean(axis=0), x0sigma)

@@ -1,0 +1,256 @@
+"""Linear-Gaussian trajectory distributions and the LQR-FLM update under a KL constraint.
+
+Notation (Levine & Abbeel 2014; Chebotar et al. 2017, "PILQR"): state ``x_t`` (dX), action ``u_t``
+(dU), ``xu_t = [x_t; u_t]``, horizon ``T`` (t = 0..T-1).
+
+* controller ``p(u_t | x_t) = N(K_t x_t + k_t, Sigma_t)`` (:class:`LinearGaussianController`);
+* dynamics ``p(x_{t+1} | x_t, u_t) = N(Fm_t xu_t + fv_t, dyn_covar_t)``, ``x_0 ~ N(x0mu, x0sigma)``
+  (:class:`LinearGaussianDynamics`);
+* quadratic cost ``ĉ_t(xu) = ½ xuᵀ Cm_t xu + cv_tᵀ xu + cc_t`` (:class:`QuadraticCost`).
+
+The LQR-FLM step solves ``min_p E_p[Σ_t ĉ_t]  s.t.  KL(p(τ) || p_old(τ)) ≤ ε``. Its Lagrangian divided by
+the dual variable η is ``E_p[Σ_t ĉ_t/η − log p_old(u_t|x_t)] − H(p)``: a maximum-entropy LQR whose
+solution is linear-Gaussian with ``Sigma_t = Q_uu⁻¹`` (:func:`backward_pass`). η is found by dual
+gradient descent: the dual's gradient is ``ε − KL(η)``, monotone in η, and :func:`lqr_flm` drives it
+to zero by a bracketing search in ``log η``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mimic.errors import SolverError
+
+
+@dataclass(frozen=True)
+class LinearGaussianController:
+    """``u_t ~ N(K_t x_t + k_t, Sigma_t)``; K (T, dU, dX), k (T, dU), Sigma (T, dU, dU)."""
+
+    K: np.ndarray
+    k: np.ndarray
+    Sigma: np.ndarray
+
+    @property
+    def T(self) -> int:
+        return int(self.K.shape[0])
+
+    @property
+    def dU(self) -> int:
+        return int(self.K.shape[1])
+
+    @property
+    def dX(self) -> int:
+        return int(self.K.shape[2])
+
+    def chol(self) -> np.ndarray:
+        """Lower Cholesky factors ``L_t`` with ``Sigma_t = L_t L_tᵀ``, (T, dU, dU)."""
+        return np.linalg.cholesky(self.Sigma)
+
+    def act(self, t: int, x: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """``u_t = K_t x + k_t + L_t ξ`` for a standard-normal ``noise`` ξ (dU,)."""
+        return self.K[t] @ x + self.k[t] + np.linalg.cholesky(self.Sigma[t]) @ noise
+
+    @staticmethod
+    def constant(T: int, dX: int, u0: np.ndarray, variance: float) -> LinearGaussianController:
+        """The initial controller: no feedback, ``k_t = u0``, ``Sigma_t = variance · I``."""
+        dU = len(u0)
+        return LinearGaussianController(
+            np.zeros((T, dU, dX)),
+            np.tile(np.asarray(u0, float), (T, 1)),
+            np.tile(variance * np.eye(dU), (T, 1, 1)),
+        )
+
+
+@dataclass(frozen=True)
+class LinearGaussianDynamics:
+    """``x_{t+1} ~ N(Fm_t [x_t; u_t] + fv_t, dyn_covar_t)``: Fm (T, dX, dX+dU), fv (T, dX), dyn_covar (T, dX, dX)."""
+
+    Fm: np.ndarray
+    fv: np.ndarray
+    dyn_covar: np.ndarray
+    x0mu: np.ndarray
+    x0sigma: np.ndarray
+
+
+@dataclass(frozen=True)
+class QuadraticCost:
+    """``ĉ_t(xu) = ½ xuᵀ Cm_t xu + cv_tᵀ xu + cc_t``: Cm (T, dXU, dXU), cv (T, dXU), cc (T,)."""
+
+    Cm: np.ndarray
+    cv: np.ndarray
+    cc: np.ndarray
+
+
+def forward_pass(pol: LinearGaussianController, dyn: LinearGaussianDynamics) -> tuple[np.ndarray, np.ndarray]:
+    """State-action marginals ``p(xu_t) = N(mu_t, sigma_t)``: mu (T, dXU), sigma (T, dXU, dXU)."""
+    T, dX, dU = pol.T, pol.dX, pol.dU
+    mu = np.zeros((T, dX + dU))
+    sigma = np.zeros((T, dX + dU, dX + dU))
+    mx, Sxx = np.asarray(dyn.x0mu, float), np.asarray(dyn.x0sigma, float)
+    for t in range(T):
+        K = pol.K[t]
+        mu[t] = np.concatenate([mx, K @ mx + pol.k[t]])
+        sigma[t] = np.block([[Sxx, Sxx @ K.T], [K @ Sxx, K @ Sxx @ K.T + pol.Sigma[t]]])
+        if t < T - 1:
+            mx = dyn.Fm[t] @ mu[t] + dyn.fv[t]
+            Sxx = dyn.Fm[t] @ sigma[t] @ dyn.Fm[t].T + dyn.dyn_covar[t]
+            Sxx = 0.5 * (Sxx + Sxx.T)
+    return mu, sigma
+
+
+def expected_cost(
+    pol: LinearGaussianController, dyn: LinearGaussianDynamics, cost: QuadraticCost
+) -> np.ndarray:
+    """``E[ĉ_t]`` per step under the marginals (the "Laplace" cost estimate), (T,)."""
+    mu, sigma = forward_pass(pol, dyn)
+    quad = 0.5 * np.einsum("ti,tij,tj->t", mu, cost.Cm, mu) + 0.5 * np.einsum("tij,tji->t", cost.Cm, sigma)
+    return quad + np.einsum("ti,ti->t", cost.cv, mu) + cost.cc
+
+
+def kl_per_step(
+    new: LinearGaussianController, old: LinearGaussianController, mu: np.ndarray, sigma: np.ndarray
+) -> np.ndarray:
+    """``E_{x_t ~ p_new}[KL(p_new(u_t|x_t) || p_old(u_t|x_t))]`` per step, (T,).
+
+    With identical dynamics this sums to ``KL(p_new(τ) || p_old(τ))`` exactly (chain rule). For
+    ``x ~ N(m, S)`` and ``Δ(x) = (K_new − K_old) x + (k_new − k_old)``:
+    ``½[tr(Σ_old⁻¹Σ_new) − dU + log|Σ_old| − log|Σ_new| + Δ(m)ᵀΣ_old⁻¹Δ(m) + tr(ΔKᵀΣ_old⁻¹ΔK S)]``.
+    """
+    dX, dU = new.dX, new.dU
+    out = np.zeros(new.T)
+    for t in range(new.T):
+        P_old = np.linalg.inv(old.Sigma[t])
+        dK, dk = new.K[t] - old.K[t], new.k[t] - old.k[t]
+        m, S = mu[t, :dX], sigma[t, :dX, :dX]
+        d = dK @ m + dk
+        _, ld_old = np.linalg.slogdet(old.Sigma[t])
+        _, ld_new = np.linalg.slogdet(new.Sigma[t])
+        out[t] = 0.5 * (
+            np.trace(P_old @ new.Sigma[t])
+            - dU
+            + ld_old
+            - ld_new
+            + d @ P_old @ d
+            + np.trace(dK.T @ P_old @ dK @ S)
+        )
+    return np.maximum(out, 0.0)
+
+
+def trajectory_kl(
+    new: LinearGaussianController, old: LinearGaussianController, dyn: LinearGaussianDynamics
+) -> float:
+    """``KL(p_new(τ) || p_old(τ))`` under shared dynamics (sum of :func:`kl_per_step`)."""
+    mu, sigma = forward_pass(new, dyn)
+    return float(kl_per_step(new, old, mu, sigma).sum())
+
+
+def _kl_augmented_cost(
+    cost: QuadraticCost, old: LinearGaussianController, eta: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cost ``ĉ/η − log p_old(u|x)`` (up to a constant) as (Cm, cv) over xu."""
+    Cm, cv = cost.Cm / eta, cost.cv / eta
+    P = np.linalg.inv(old.Sigma)  # (T, dU, dU)
+    K, k = old.K, old.k
+    KtP = np.einsum("tui,tuv->tiv", K, P)  # K_tᵀ P_t, (T, dX, dU)
+    PKLm = np.block([[KtP @ K, -KtP], [-(P @ K), P]])
+    PKLv = np.concatenate([np.einsum("tiv,tv->ti", KtP, k), -np.einsum("tuv,tv->tu", P, k)], axis=1)
+    return Cm + PKLm, cv + PKLv
+
+
+def backward_pass(
+    cost: QuadraticCost, dyn: LinearGaussianDynamics, old: LinearGaussianController, eta: float
+) -> LinearGaussianController:
+    """Max-entropy LQR on ``ĉ/η − log p_old``: ``K_t = −Q_uu⁻¹Q_ux``, ``k_t = −Q_uu⁻¹q_u``, ``Sigma_t = Q_uu⁻¹``.
+
+    Raises :class:`SolverError` when ``Q_uu`` is not positive definite (η too small).
+    """
+    T, dX, dU = old.T, old.dX, old.dU
+    fCm, fcv = _kl_augmented_cost(cost, old, eta)
+    K, k, Sigma = np.zeros((T, dU, dX)), np.zeros((T, dU)), np.zeros((T, dU, dU))
+    Vxx, Vx = np.zeros((dX, dX)), np.zeros(dX)
+    ix, iu = slice(0, dX), slice(dX, dX + dU)
+    for t in range(T - 1, -1, -1):
+        Qtt, Qt = fCm[t].copy(), fcv[t].copy()
+        if t < T - 1:
+            F, f = dyn.Fm[t], dyn.fv[t]
+            Qtt += F.T @ Vxx @ F
+            Qt += F.T @ (Vx + Vxx @ f)
+        Qtt = 0.5 * (Qtt + Qtt.T)
+        try:
+            L = np.linalg.cholesky(Qtt[iu, iu])
+        except np.linalg.LinAlgError as e:
+            eig = np.linalg.eigvalsh(Qtt[iu, iu]).min()
+            raise SolverError(
+                f"LQR-FLM: Q_uu at t={t} is not positive definite (min eigenvalue {eig:.3g}, η={eta:.3g})"
+            ) from e
+        Linv = np.linalg.inv(L)
+        Sigma[t] = Linv.T @ Linv
+        K[t] = -Sigma[t] @ Qtt[iu, ix]
+        k[t] = -Sigma[t] @ Qt[iu]
+        Vxx = Qtt[ix, ix] + Qtt[ix, iu] @ K[t]
+        Vxx = 0.5 * (Vxx + Vxx.T)
+        Vx = Qt[ix] + Qtt[ix, iu] @ k[t]
+    return LinearGaussianController(K, k, Sigma)
+
+
+@dataclass(frozen=True)
+class LqrFlmResult:
+    """The LQR-FLM outcome: the new controller, its dual variable and achieved KL."""
+
+    controller: LinearGaussianController
+    eta: float  # the dual variable η at the solution
+    kl: float  # KL(p_new(τ) || p_old(τ)) under the fitted dynamics
+    epsilon: float  # the KL bound ε it was solved for
+    iterations: int  # dual iterations used
+
+
+def lqr_flm(
+    cost: QuadraticCost,
+    dyn: LinearGaussianDynamics,
+    old: LinearGaussianController,
+    epsilon: float,
+    eta0: float = 1.0,
+    *,
+    rtol: float = 0.01,
+    eta_min: float = 1e-8,
+    eta_max: float = 1e16,
+    max_iter: int = 60,
+) -> LqrFlmResult:
+    """Solve the KL-constrained step: find η with ``|KL(η) − ε| ≤ rtol·ε`` (or KL < ε at ``eta_min``).
+
+    Dual gradient descent on η with a bracket: KL(η) decreases with η, so KL > ε (or a non-PD
+    ``Q_uu``) raises the lower bracket, KL < ε lowers the upper one; unbracketed steps move η by ×10,
+    bracketed ones take the geometric midpoint.
+    """
+    lo, hi = eta_min, eta_max
+    eta = float(np.clip(eta0, eta_min, eta_max))
+    best: LqrFlmResult | None = None
+    for it in range(1, max_iter + 1):
+        try:
+            pol = backward_pass(cost, dyn, old, eta)
+            kl = trajectory_kl(pol, old, dyn)
+        except (SolverError, np.linalg.LinAlgError):
+            pol, kl = None, np.inf
+        if pol is not None:
+            res = LqrFlmResult(pol, eta, kl, epsilon, it)
+            if kl <= epsilon * (1 + rtol):
+                best = res  # feasible
+                if kl >= epsilon * (1 - rtol) or eta <= eta_min * (1 + 1e-9):
+                    return res
+        if kl > epsilon:
+            lo = eta
+        else:
+            hi = eta
+        eta = (
+            np.sqrt(lo * hi)
+            if (lo > eta_min and hi < eta_max)
+            else (eta * 10.0 if kl > epsilon else eta / 10.0)
+        )
+        eta = float(np.clip(eta, eta_min, eta_max))
+    if best is None:
+        raise SolverError(
+            f"LQR-FLM: no η in [{eta_min:g}, {eta_max:g}] met KL ≤ ε={epsilon:.3g} after {max_iter} iterations"
+        )
+    return replace(best, iterations=max_iter)
