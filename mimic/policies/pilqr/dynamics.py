@@ -96,7 +96,7 @@ def fit_dynamics(X: np.ndarray, U: np.ndarray, prior: GMMPrior | None = None) ->
     Without a prior (``prior=None``) each step is a plain maximum-likelihood Gaussian fit, which needs
     ``N > dX + dU`` samples. ``Fm`` and ``fv`` of the last step (no successor) repeat step T-2's.
     """
-    N, T, dX = X.shape
+    _N, T, dX = X.shape
     dU = U.shape[2]
     if T < 2:
         raise SolverError(f"fit_dynamics: need a horizon of at least 2 steps, got T={T}")

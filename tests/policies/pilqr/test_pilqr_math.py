@@ -109,7 +109,7 @@ def _lq_problem(T: int = 8):
 
 
 def test_trajectory_kl_equals_kl_of_full_joint_gaussians():
-    sys, dyn, qcost, old = _lq_problem()
+    _sys, dyn, qcost, old = _lq_problem()
     new = backward_pass(qcost, dyn, old, eta=0.7)
     m1, S1 = _joint_gaussian(new, dyn)
     m0, S0 = _joint_gaussian(old, dyn)
