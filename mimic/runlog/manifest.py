@@ -140,10 +140,21 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
     return doc
 
 
-def run_status(run_dir: Path) -> str:
-    """The run's status: ``ok``/``error``/``interrupted``, ``running`` if its process lives, else ``crashed``."""
+def run_status(run_dir: Path, *, update: bool = False) -> str:
+    """The run's status: ``ok``/``error``/``interrupted``, ``running`` if its process lives, else ``crashed``.
+
+    With ``update=True`` a crashed run's ``run.json`` is rewritten with ``status: "crashed"`` (and
+    ``crash_detected_at``), so that later readers need not check the process again.
+    """
     doc = read_manifest(run_dir)
     status = doc["status"]
     if status == "running" and not pid_alive(doc.get("pid"), doc.get("host", {}).get("hostname")):
-        return "crashed"
+        status = "crashed"
+        if update:
+            doc.update(
+                status="crashed",
+                crash_detected_at=now_iso(),
+                error="process ended without closing the run log",
+            )
+            write_atomic(Path(run_dir) / "run.json", doc)
     return status

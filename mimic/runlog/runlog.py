@@ -101,6 +101,9 @@ class RunLog:
         self.rec = rr.RecordingStream(f"mimic-{command}", recording_id=uuid.uuid4())
         self.rec.save(self.rrd_path)
         self.rec.send_recording_name(self.dir.name)
+        # pyarrow imports pandas on its first numpy conversion (seconds without cached bytecode);
+        # pay that here, not inside the first periodic flush, where it would delay crash-safe writes
+        rr.Scalars.columns(scalars=np.zeros((1, 1)))
         self._cols = ColumnBuffer(self.rec)
         self.mcap = McapSink(self.mcap_path)
         self._manifest: dict[str, Any] = {
@@ -335,9 +338,9 @@ class RunLog:
     # ----------------------------------------------------------------------------- lifecycle
     def flush(self) -> None:
         """Write everything logged so far to ``run.mcap`` (a closed chunk) and ``run.rrd``."""
-        self._cols.send()
-        self.mcap.flush()
+        self.mcap.flush()  # first: the rerun half may stall on a first-use import
         if not self._closed:
+            self._cols.send()
             self.rec.flush(timeout_sec=5.0)
 
     def close(self, status: str = "ok", error: str | None = None) -> None:
