@@ -1,0 +1,79 @@
+"""Cost parameters that keep every soft-Riccati step well posed.
+
+``M = L Lᵀ + ε I₁₃`` and ``M_f = L_f L_fᵀ + ε_f I₁₀`` with lower-triangular ``L`` (13×13) and
+``L_f`` (10×10): M is positive definite and M_f positive semi-definite for every parameter value,
+so ``H_aa = M_aa + Bᵀ P_ss B ⪰ ε I`` at every step (see :mod:`mimic.policies.goal_ioc.lqr`). The
+optimiser works on ``θ = [tril(L); tril(L_f)]`` (91 + 55 = 146 numbers). A gradient ``G = ∂J/∂M``
+(symmetric) maps to ``∂J/∂L = 2 G L`` (lower triangle), and likewise for ``M_f``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimic.policies.goal_ioc.lqr import ACC, N_A, N_S, N_X, POS, VEL
+
+TRIL_M = np.tril_indices(N_X)
+TRIL_F = np.tril_indices(N_S)
+N_THETA = len(TRIL_M[0]) + len(TRIL_F[0])
+
+
+@dataclass(frozen=True)
+class CostParams:
+    """``θ`` and the ε floors; ``M``/``M_f`` are derived."""
+
+    theta: np.ndarray  # (146,) tril(L) then tril(L_f)
+    eps: float = 1e-6  # ε of M = LLᵀ + εI (keeps H_aa PD)
+    eps_f: float = 0.0  # ε_f of M_f = L_f L_fᵀ + ε_f I
+
+    def factors(self) -> tuple[np.ndarray, np.ndarray]:
+        n = len(TRIL_M[0])
+        L, L_f = np.zeros((N_X, N_X)), np.zeros((N_S, N_S))
+        L[TRIL_M] = self.theta[:n]
+        L_f[TRIL_F] = self.theta[n:]
+        return L, L_f
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(M (13, 13), M_f (10, 10))``."""
+        L, L_f = self.factors()
+        return L @ L.T + self.eps * np.eye(N_X), L_f @ L_f.T + self.eps_f * np.eye(N_S)
+
+    def chain(self, G: np.ndarray, G_f: np.ndarray) -> np.ndarray:
+        """``∂J/∂θ`` from ``∂J/∂M`` and ``∂J/∂M_f`` (any square matrices; symmetrised)."""
+        L, L_f = self.factors()
+        dL = (G + G.T) @ L
+        dL_f = (G_f + G_f.T) @ L_f
+        return np.concatenate([dL[TRIL_M], dL_f[TRIL_F]])
+
+
+def theta_from_factors(L: np.ndarray, L_f: np.ndarray) -> np.ndarray:
+    return np.concatenate([np.tril(L)[TRIL_M], np.tril(L_f)[TRIL_F]])
+
+
+def initial_params(
+    dt: float, action_std: float = 0.05, goal_std: float = 0.05, eps: float = 1e-6
+) -> CostParams:
+    """A neutral start: penalise the change of velocity and the final error.
+
+    Running cost ``‖a − v‖² / (2 σ_a²)`` (the commanded velocity should change smoothly; σ_a in
+    m/s), plus a small acceleration term, and final cost ``‖p_T − g‖² / (2 σ_g²) + ‖v_T‖²`` (reach
+    the goal and stop). ``L`` is a Cholesky-like factor of these PSD matrices.
+    """
+    M = np.zeros((N_X, N_X))
+    w = 1.0 / (2 * action_std**2)
+    a_idx, v_idx = np.arange(N_A), N_A + np.arange(3, 6)
+    M[a_idx, a_idx] += w
+    M[v_idx, v_idx] += w
+    M[a_idx, v_idx] -= w
+    M[v_idx, a_idx] -= w
+    M[N_A + np.arange(6, 9), N_A + np.arange(6, 9)] += 1e-3 * dt**2 * w
+    M_f = np.zeros((N_S, N_S))
+    M_f[POS, POS] = np.eye(3) / (2 * goal_std**2)
+    M_f[VEL, VEL] = np.eye(3) * 1.0
+    M_f[ACC, ACC] = np.eye(3) * 1e-4
+    jitter = 1e-4 * w
+    L = np.linalg.cholesky(M + jitter * np.eye(N_X))
+    L_f = np.linalg.cholesky(M_f + 1e-6 * np.eye(N_S))
+    return CostParams(theta_from_factors(L, L_f), eps=eps)
