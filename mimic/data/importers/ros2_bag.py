@@ -1,0 +1,575 @@
+"""``mimic import ros2-bag BAG --map MAP.toml --kind KIND --root DIR``: ROS 2 bag (MCAP) → dataset.
+
+Real rigs record ROS 2 bags (rosbag2's MCAP storage: CDR messages, ``ros2msg`` schemas). The map
+file fully defines the dataset: its fps and task, and one table per feature naming the topic and the
+message type, decoded with ``mcap_ros2``::
+
+    fps = 40
+    task = "teleoperate"
+    robot = "baxter"                     # optional
+    stamp = "header"                     # "header" (header.stamp, default) or "log" (bag receive time)
+
+    [features."observation.vive.right"]
+    topic = "/vive/right"
+    type = "geometry_msgs/PoseStamped"   # → 7 values x y z qx qy qz qw (m, unit quaternion, w >= 0)
+
+    [features.action]
+    topic = "/robot/joint_states"
+    type = "sensor_msgs/JointState"
+    joints = ["right_s0", "right_s1"]    # selects and orders the joints; field = position|velocity|effort
+
+    [features."observation.images.front"]
+    topic = "/camera/front/image_raw/compressed"
+    type = "sensor_msgs/CompressedImage" # or sensor_msgs/Image (rgb8, bgr8, rgba8, bgra8, mono8)
+    height = 128
+    width = 128                          # resize = true rescales other sizes instead of refusing
+
+**Resampling.** Frame ``k`` is at ``t_k = t_0 + k / fps`` where ``t_0`` is the latest first sample
+and the grid ends at the earliest last sample of all mapped topics. With ``tol`` the tolerance
+(``--tolerance-ms``, default one frame period) and ``t_-``, ``t_+`` the samples around ``t_k``:
+
+* a frame is a *gap* of a topic when its nearest sample is farther than ``tol``;
+* poses and joints are interpolated linearly, ``v = v_- + α (v_+ - v_-)`` with
+  ``α = (t_k - t_-) / (t_+ - t_-)``, orientations by slerp
+  ``q = sin((1-α)θ)/sin θ · q_- + sin(αθ)/sin θ · q_+`` (``cos θ = |q_-·q_+|``, shortest arc), but only
+  when ``t_+ - t_- <= 2 tol``; otherwise the nearest sample is used (never bridging a gap);
+* images always take the nearest sample (``interpolation = "nearest"`` does so for any feature).
+
+Gaps are reported per topic (frame count and time ranges, seconds from the bag's first sample);
+``--gaps refuse`` (default) stops with the report, ``--gaps cut`` drops those frames and starts a new
+episode after each cut (episodes shorter than ``--min-frames`` are dropped and reported).
+
+``--kind`` is recorded in the spec. When the kind's record module exposes ``features()`` (and
+``FPS``), the map's features are checked against it; mismatches are listed and refused unless
+``--allow-mismatch``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic.config import ConfigError, from_dict, require
+from mimic.data.spec import DatasetSpec, image, pose_names, vector
+from mimic.errors import DatasetError, MimicError, ValidationError
+
+POSE, JOINTS = "geometry_msgs/PoseStamped", "sensor_msgs/JointState"
+COMPRESSED, RAW = "sensor_msgs/CompressedImage", "sensor_msgs/Image"
+MSG_TYPES = (POSE, JOINTS, COMPRESSED, RAW)
+RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
+
+
+@dataclass(frozen=True)
+class TopicFeature:
+    """One ``[features."KEY"]`` table of a map file: which topic fills a dataset feature, and how."""
+
+    topic: str  # ROS 2 topic name, e.g. "/vive/right"
+    type: str  # message type, one of MSG_TYPES ("pkg/Type"; "pkg/msg/Type" also accepted)
+    joints: tuple[str, ...] = ()  # JointState: joint names, in the feature's dimension order
+    field: str = "position"  # JointState: "position" (rad|m), "velocity" or "effort"
+    names: tuple[str, ...] = ()  # per-dimension names (default: x y z qx qy qz qw / the joint names)
+    height: int = 0  # image features: height in pixels (required)
+    width: int = 0  # image features: width in pixels (required)
+    resize: bool = False  # image features: rescale other sizes (cv2 INTER_AREA) instead of refusing
+    interpolation: str = ""  # "linear" (default for poses/joints) or "nearest" (images: always)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "type", self.type.replace("/msg/", "/"))
+        require(self.type in MSG_TYPES, f"type must be one of {', '.join(MSG_TYPES)}, got {self.type!r}")
+        require(
+            self.topic.startswith("/"),
+            f"topic must be an absolute ROS name like '/vive/right', got {self.topic!r}",
+        )
+        require(
+            self.interpolation in ("", "linear", "nearest"),
+            f"interpolation must be linear or nearest, got {self.interpolation!r}",
+        )
+        if self.type == JOINTS:
+            require(len(self.joints) > 0, "a sensor_msgs/JointState feature needs joints = [names...]")
+            require(len(set(self.joints)) == len(self.joints), f"joints repeat a name: {list(self.joints)}")
+            require(
+                self.field in ("position", "velocity", "effort"),
+                f"field must be position, velocity or effort, got {self.field!r}",
+            )
+        elif self.joints:
+            raise ConfigError(f"joints applies to sensor_msgs/JointState only, not {self.type}")
+        if self.is_image:
+            require(self.height > 0 and self.width > 0, f"{self.type} features need height and width > 0")
+            require(self.interpolation != "linear", "images are resampled by nearest sample only")
+        elif self.names:
+            require(
+                len(self.names) == self.dims,
+                f"names has {len(self.names)} entries, the feature has {self.dims} dimensions",
+            )
+
+    @property
+    def is_image(self) -> bool:
+        return self.type in (COMPRESSED, RAW)
+
+    @property
+    def dims(self) -> int:
+        return 7 if self.type == POSE else len(self.joints)
+
+    @property
+    def linear(self) -> bool:
+        return not self.is_image and self.interpolation != "nearest"
+
+    def lerobot_feature(self) -> dict[str, Any]:
+        if self.is_image:
+            return image(self.height, self.width)
+        default = pose_names() if self.type == POSE else list(self.joints)
+        return vector(list(self.names) or default)
+
+
+@dataclass(frozen=True)
+class BagMap:
+    """The top level of a map file (the ``features`` tables are parsed into :class:`TopicFeature`)."""
+
+    fps: int  # dataset frames per second
+    task: str = "teleoperation"  # the "task" string of every frame
+    robot: str | None = None  # robot registry name recorded in the spec (e.g. "baxter")
+    stamp: str = "header"  # sample time: "header" (header.stamp) or "log" (bag log time)
+    features: dict[str, Any] = field(default_factory=dict)  # feature key → TopicFeature
+
+    def __post_init__(self) -> None:
+        require(1 <= self.fps <= 1000, f"fps must be in 1..1000, got {self.fps}")
+        require(self.stamp in ("header", "log"), f"stamp must be 'header' or 'log', got {self.stamp!r}")
+        require(len(self.features) > 0, 'the map defines no [features."KEY"] tables')
+
+
+def load_map(path: Path) -> BagMap:
+    """Parse and validate a map file; every bad key of every feature is reported at once."""
+    if not path.is_file():
+        raise ConfigError(f"map file {path} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from e
+    raw_feats = data.pop("features", {})
+    if not isinstance(raw_feats, dict):
+        raise ConfigError(f"{path}: 'features' must be a table of tables")
+    feats, problems = {}, []
+    for key, table in raw_feats.items():
+        if not isinstance(table, dict):
+            problems.append(f"[features.{key!r}] must be a table")
+            continue
+        try:
+            feats[key] = from_dict(TopicFeature, table, source=f"[features.{key!r}]")
+        except ConfigError as e:
+            problems.append(str(e))
+    if problems:
+        raise ConfigError(f"{path}: " + "; ".join(problems))
+    return from_dict(BagMap, {**data, "features": feats}, source=str(path))
+
+
+# -- reading the bag --------------------------------------------------------------------------
+
+
+@dataclass
+class TopicSamples:
+    """Every sample of one feature: times (ns, sorted) and values (poses/joints) or raw messages."""
+
+    times_ns: np.ndarray  # (n,) int64
+    values: np.ndarray | list[Any]  # (n, d) float64 for poses/joints; decoded messages for images
+
+
+def _stamp_ns(msg: Any, log_time: int, stamp: str) -> int:
+    if stamp == "log":
+        return int(log_time)
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _value(feat: TopicFeature, msg: Any, where: str) -> Any:
+    if feat.type == POSE:
+        p, q = msg.pose.position, msg.pose.orientation
+        return [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+    if feat.type == JOINTS:
+        index = {n: i for i, n in enumerate(msg.name)}
+        missing = [j for j in feat.joints if j not in index]
+        values = getattr(msg, feat.field)
+        if missing or len(values) != len(msg.name):
+            raise DatasetError(
+                f"{where}: JointState lacks joints {missing} or its {feat.field} has "
+                f"{len(values)} values for {len(msg.name)} names (joints in the message: {list(msg.name)})"
+            )
+        return [values[index[j]] for j in feat.joints]
+    return msg
+
+
+def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
+    """Decode the mapped topics of ``bag``; unknown topics and type mismatches are reported together."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory, McapROS2DecodeError
+
+    by_topic: dict[str, list[tuple[str, TopicFeature]]] = {}
+    for key, feat in bag_map.features.items():
+        by_topic.setdefault(feat.topic, []).append((key, feat))
+    times: dict[str, list[int]] = {k: [] for k in bag_map.features}
+    values: dict[str, list[Any]] = {k: [] for k in bag_map.features}
+    seen: dict[str, str] = {}  # topic → schema name
+    if not bag.is_file():
+        raise DatasetError(f"bag {bag} does not exist (give the .mcap file of a ROS 2 bag)")
+    try:
+        with open(bag, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            if summary is not None:
+                seen = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+                _check_topics(bag, bag_map, seen)
+            for schema, channel, message, msg in reader.iter_decoded_messages(topics=list(by_topic)):
+                seen[channel.topic] = schema.name
+                for key, feat in by_topic[channel.topic]:
+                    times[key].append(_stamp_ns(msg, message.log_time, bag_map.stamp))
+                    values[key].append(
+                        _value(feat, msg, f"{bag} {channel.topic} at log time {message.log_time} ns")
+                    )
+    except (McapError, McapROS2DecodeError, OSError, ValueError) as e:
+        raise DatasetError(f"cannot read the bag {bag}: {e}") from e
+    _check_topics(bag, bag_map, seen, require_samples=times)
+    out = {}
+    for key, feat in bag_map.features.items():
+        t = np.asarray(times[key], dtype=np.int64)
+        order = np.argsort(t, kind="stable")  # header stamps may arrive out of order
+        vals = (
+            np.asarray(values[key], dtype=np.float64)[order]
+            if not feat.is_image
+            else [values[key][i] for i in order]
+        )
+        out[key] = TopicSamples(t[order], vals)
+    return out
+
+
+def _check_topics(
+    bag: Path, bag_map: BagMap, seen: dict[str, str], require_samples: dict | None = None
+) -> None:
+    problems = []
+    for key, feat in bag_map.features.items():
+        if feat.topic not in seen:
+            problems.append(f"feature {key!r}: topic {feat.topic} is not in the bag")
+        elif seen[feat.topic].replace("/msg/", "/") != feat.type:
+            problems.append(
+                f"feature {key!r}: topic {feat.topic} carries {seen[feat.topic]}, the map says {feat.type}"
+            )
+        elif require_samples is not None and not require_samples[key]:
+            problems.append(f"feature {key!r}: topic {feat.topic} has no messages")
+    if problems:
+        listing = ", ".join(f"{t} ({s})" for t, s in sorted(seen.items())) or "(none)"
+        raise ValidationError(f"{bag}: the map does not fit the bag (topics in the bag: {listing})", problems)
+
+
+# -- resampling -------------------------------------------------------------------------------
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Shortest-arc spherical interpolation of unit quaternions (…, 4) at fractions ``alpha`` (…,)."""
+    q0 = q0 / np.linalg.norm(q0, axis=-1, keepdims=True)
+    q1 = q1 / np.linalg.norm(q1, axis=-1, keepdims=True)
+    dot = np.sum(q0 * q1, axis=-1)
+    q1 = np.where(dot[..., None] < 0, -q1, q1)  # q and -q are one rotation: take the short way
+    theta = np.arccos(np.clip(np.abs(dot), -1.0, 1.0))[..., None]
+    a = alpha[..., None]
+    small = theta < 1e-6
+    sin_t = np.where(small, 1.0, np.sin(theta))
+    w0 = np.where(small, 1.0 - a, np.sin((1.0 - a) * theta) / sin_t)
+    w1 = np.where(small, a, np.sin(a * theta) / sin_t)
+    q = w0 * q0 + w1 * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class Resampled:
+    """One feature on the frame grid: values (poses/joints) or sample indices (images), and gaps."""
+
+    values: np.ndarray | None  # (N, d) float64, None for images
+    index: np.ndarray  # (N,) int: nearest sample of every frame
+    gap: np.ndarray  # (N,) bool: no sample within the tolerance
+
+
+def frame_grid(samples: dict[str, TopicSamples], fps: int) -> tuple[int, np.ndarray]:
+    """(t_ref_ns, frame times in s from t_ref): from the latest first to the earliest last sample."""
+    t_ref = min(int(s.times_ns[0]) for s in samples.values())
+    start = max(int(s.times_ns[0]) for s in samples.values()) - t_ref
+    end = min(int(s.times_ns[-1]) for s in samples.values()) - t_ref
+    if end < start:
+        raise DatasetError("the mapped topics do not overlap in time (one ends before another starts)")
+    n = int(np.floor((end - start) * 1e-9 * fps + 1e-9)) + 1
+    return t_ref, start * 1e-9 + np.arange(n) / fps
+
+
+def resample(s: TopicSamples, feat: TopicFeature, t_ref: int, t: np.ndarray, tol_s: float) -> Resampled:
+    """Nearest sample / linear+slerp interpolation of one feature at the frame times ``t`` (s)."""
+    ts = (s.times_ns - t_ref) * 1e-9
+    hi = (
+        np.clip(np.searchsorted(ts, t, side="left"), 1, len(ts) - 1) if len(ts) > 1 else np.zeros(len(t), int)
+    )
+    lo = np.maximum(hi - 1, 0)
+    d_lo, d_hi = np.abs(t - ts[lo]), np.abs(ts[hi] - t)
+    nearest = np.where(d_hi < d_lo, hi, lo)
+    gap = np.minimum(d_lo, d_hi) > tol_s
+    if not feat.linear:
+        return Resampled(None, nearest, gap)
+    v = np.asarray(s.values)
+    span = ts[hi] - ts[lo]
+    inside = (span > 0) & (span <= 2 * tol_s) & (ts[lo] <= t) & (t <= ts[hi])
+    alpha = np.where(inside, (t - ts[lo]) / np.where(span > 0, span, 1.0), 0.0)
+    out = v[nearest].copy()
+    lerp = v[lo] + alpha[:, None] * (v[hi] - v[lo])
+    out[inside] = lerp[inside]
+    if feat.type == POSE:
+        q = slerp(v[lo, 3:], v[hi, 3:], alpha)
+        q_near = v[nearest, 3:] / np.linalg.norm(v[nearest, 3:], axis=1, keepdims=True)
+        out[:, 3:] = np.where(inside[:, None], q, q_near)
+        out[:, 3:] *= np.where(out[:, 6:7] < 0, -1.0, 1.0)  # canonical sign: w >= 0
+    return Resampled(out, nearest, gap)
+
+
+def gap_ranges(gap: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    """Contiguous runs of gap frames as (first, last) frame times in seconds."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], gap.astype(int), [0]])))
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def gap_report(bag_map: BagMap, res: dict[str, Resampled], t: np.ndarray) -> list[str]:
+    """One line per feature with gaps: topic, frame count and time ranges (s from the first sample)."""
+    lines = []
+    for key, r in res.items():
+        if r.gap.any():
+            spans = ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in gap_ranges(r.gap, t))
+            lines.append(
+                f"{bag_map.features[key].topic} → {key}: {int(r.gap.sum())} of {len(t)} frames "
+                f"without a sample within tolerance ({spans})"
+            )
+    return lines
+
+
+def segments(gap_any: np.ndarray, min_frames: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """([start, stop) runs of gap-free frames with >= min_frames, the shorter runs that are dropped)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[1], gap_any.astype(int), [1]])))
+    runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+    return [r for r in runs if r[1] - r[0] >= min_frames], [r for r in runs if r[1] - r[0] < min_frames]
+
+
+# -- images -----------------------------------------------------------------------------------
+
+
+def decode_image(feat: TopicFeature, msg: Any, where: str) -> np.ndarray:
+    """RGB uint8 (height, width, 3) of a CompressedImage (JPEG/PNG) or Image message."""
+    import cv2
+
+    if feat.type == COMPRESSED:
+        bgr = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise DatasetError(f"{where}: cannot decode the CompressedImage (format {msg.format!r})")
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    else:
+        channels = RAW_ENCODINGS.get(msg.encoding)
+        if channels is None:
+            raise DatasetError(
+                f"{where}: Image encoding {msg.encoding!r} is not supported "
+                f"(supported: {', '.join(RAW_ENCODINGS)})"
+            )
+        rows = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)
+        px = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
+        code = {
+            "bgr8": cv2.COLOR_BGR2RGB,
+            "rgba8": cv2.COLOR_RGBA2RGB,
+            "bgra8": cv2.COLOR_BGRA2RGB,
+            "mono8": cv2.COLOR_GRAY2RGB,
+        }.get(msg.encoding)
+        rgb = cv2.cvtColor(px, code) if code is not None else px.copy()
+    if rgb.shape[:2] != (feat.height, feat.width):
+        if not feat.resize:
+            raise DatasetError(
+                f"{where}: image is {rgb.shape[0]}x{rgb.shape[1]}, the map declares "
+                f"{feat.height}x{feat.width} (set resize = true to rescale)"
+            )
+        rgb = cv2.resize(rgb, (feat.width, feat.height), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(rgb)
+
+
+# -- the dataset ------------------------------------------------------------------------------
+
+
+def bag_spec(bag_map: BagMap, kind: str, meta: dict[str, Any]) -> DatasetSpec:
+    feats = {key: f.lerobot_feature() for key, f in bag_map.features.items()}
+    return DatasetSpec(kind, bag_map.fps, feats, bag_map.robot, meta)
+
+
+def kind_mismatches(spec: DatasetSpec) -> list[str] | None:
+    """Differences from the features of the kind's record module, None when it exposes none."""
+    from mimic.plugins import RECORD_KINDS
+
+    try:
+        module = RECORD_KINDS.load(spec.kind)
+    except ImportError:
+        return None  # the kind's module is not written (or not importable) here: nothing to check
+    if not callable(getattr(module, "features", None)):
+        return None
+    ref = DatasetSpec(spec.kind, int(getattr(module, "FPS", spec.fps)), module.features(), spec.robot)
+    return ref.differences(spec)
+
+
+def _frame(
+    bag_map: BagMap, samples: dict[str, TopicSamples], res: dict[str, Resampled], k: int, bag: Path
+) -> dict:
+    frame: dict[str, Any] = {"task": bag_map.task}
+    for key, feat in bag_map.features.items():
+        r = res[key]
+        if feat.is_image:
+            i = int(r.index[k])
+            frame[key] = decode_image(feat, samples[key].values[i], f"{bag} {feat.topic} message {i}")
+        else:
+            frame[key] = r.values[k].astype(np.float32)
+    return frame
+
+
+def write_dataset(
+    args: argparse.Namespace,
+    bag_map: BagMap,
+    samples: dict[str, TopicSamples],
+    runs: list[tuple[int, int]],
+    t_ref: int,
+    t: np.ndarray,
+    res: dict[str, Resampled],
+    meta: dict[str, Any],
+) -> int:
+    """Record every run of frames as one episode; returns the number of frames written."""
+    from tqdm import tqdm
+
+    from mimic.data.recorder import Recorder
+
+    spec = bag_spec(bag_map, args.kind, meta)
+    written = 0
+    with (
+        Recorder(args.root, spec, resume=args.resume) as rec,
+        tqdm(total=sum(b - a for a, b in runs), unit="frame", desc="import") as bar,
+    ):
+        for seg, (a, b) in enumerate(runs):
+            for k in range(a, b):
+                rec.add_frame(_frame(bag_map, samples, res, k, args.bag))
+                bar.update(1)
+            rec.save_episode(
+                {
+                    "bag": str(args.bag),
+                    "segment": seg,
+                    "t_start_ns": t_ref + round(t[a] * 1e9),
+                    "t_start_s": float(t[a]),
+                    "frames": b - a,
+                }
+            )
+            written += b - a
+    return written
+
+
+# -- plug-in interface ------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument("bag", type=Path, metavar="BAG", help="the bag's .mcap file (rosbag2 MCAP storage)")
+    parser.add_argument("--map", type=Path, required=True, metavar="MAP.toml", help="topics → features map")
+    parser.add_argument(
+        "--kind", required=True, help="the mimic dataset kind recorded in the spec, e.g. vive-baxter"
+    )
+    parser.add_argument("--root", type=Path, required=True, help="dataset folder to create")
+    parser.add_argument(
+        "--tolerance-ms",
+        type=float,
+        default=None,
+        help="max distance of a frame to its nearest sample (default: one frame period)",
+    )
+    parser.add_argument(
+        "--gaps",
+        choices=("refuse", "cut"),
+        default="refuse",
+        help="refuse (default) a bag with gaps, or cut them out, splitting episodes there",
+    )
+    parser.add_argument("--min-frames", type=int, default=1, help="with --gaps cut: drop shorter episodes")
+    parser.add_argument(
+        "--allow-mismatch", action="store_true", help="import even if the kind's features differ"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="append to an existing dataset of the same spec"
+    )
+
+
+def plan(args: argparse.Namespace) -> dict[str, Any]:
+    """Read, check and resample everything (no writing): the import as data, for run() and tests."""
+    bag_map = load_map(args.map)
+    tol_ms = args.tolerance_ms if args.tolerance_ms is not None else 1000.0 / bag_map.fps
+    if tol_ms <= 0:
+        raise MimicError(f"--tolerance-ms must be > 0, got {tol_ms}")
+    meta = {
+        "source": "ros2-bag",
+        "bag": str(args.bag),
+        "map": str(args.map),
+        "tolerance_ms": tol_ms,
+        "resampling": "linear + slerp for poses/joints, nearest for images",
+        "stamp": bag_map.stamp,
+    }
+    mismatches = kind_mismatches(bag_spec(bag_map, args.kind, meta))
+    if mismatches and not args.allow_mismatch:
+        raise ValidationError(
+            f"{args.map} does not give the features of kind {args.kind!r} "
+            "('dataset' = the kind, 'recording' = the map; --allow-mismatch imports anyway)",
+            mismatches,
+        )
+    samples = read_bag(args.bag, bag_map)
+    t_ref, t = frame_grid(samples, bag_map.fps)
+    res = {k: resample(samples[k], f, t_ref, t, tol_ms / 1000.0) for k, f in bag_map.features.items()}
+    gap_any = np.any([r.gap for r in res.values()], axis=0)
+    report = gap_report(bag_map, res, t)
+    if report and args.gaps == "refuse":
+        raise DatasetError(
+            f"{args.bag}: {int(gap_any.sum())} frames have gaps at tolerance {tol_ms:g} ms "
+            "(--gaps cut drops them, --tolerance-ms widens the tolerance):\n  - " + "\n  - ".join(report)
+        )
+    runs, dropped = segments(gap_any, max(args.min_frames, 1))
+    if not runs:
+        raise DatasetError(f"{args.bag}: no run of at least {args.min_frames} gap-free frames is left")
+    meta |= {"gaps": report, "kind_mismatches": mismatches or []}
+    return {
+        "map": bag_map,
+        "samples": samples,
+        "t_ref": t_ref,
+        "t": t,
+        "res": res,
+        "runs": runs,
+        "dropped": dropped,
+        "report": report,
+        "meta": meta,
+        "tolerance_ms": tol_ms,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.runlog import RunLog
+
+    config = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
+    with RunLog("import-ros2-bag", config=config) as log:
+        p = plan(args)
+        for line in p["report"]:
+            log.text("import/gaps", line, level="WARN")
+            print(f"gap: {line}")
+        frames = write_dataset(
+            args, p["map"], p["samples"], p["runs"], p["t_ref"], p["t"], p["res"], p["meta"]
+        )
+        n_msgs = sum(len(s.times_ns) for s in p["samples"].values())
+        log.add_output(args.root, f"{args.kind} dataset from {args.bag}")
+        log.summary(
+            frames=frames, episodes=len(p["runs"]), gap_frames=int(len(p["t"]) - frames), messages=n_msgs
+        )
+    cut = f"; cut {len(p['t']) - frames} gap frames" if frames < len(p["t"]) else ""
+    dropped = f", dropped {len(p['dropped'])} short run(s)" if p["dropped"] else ""
+    print(
+        f"import ros2-bag: {frames} frames at {p['map'].fps} fps in {len(p['runs'])} episode(s) from {n_msgs} "
+        f"messages on {len(p['map'].features)} features{cut}{dropped}; tolerance {p['tolerance_ms']:g} ms; "
+        f"dataset in {args.root}"
+    )
+    return 0
