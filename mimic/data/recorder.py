@@ -1,39 +1,99 @@
 """The recorder: create or resume a LeRobot dataset, add frames, save episodes, always finalize.
 
 LeRobot keeps its parquet writers open until ``finalize()``, so a killed process leaves files
-without footers. The recorder therefore *checkpoints every episode*: after ``save_episode`` it
-finalizes the dataset (closing every writer, so everything on disk is complete) and reopens it with
-``LeRobotDataset.resume`` for the next episode (which starts new data/meta files). A crash can then
-only lose the episode in progress. ``meta/mimic.json`` holds the :class:`DatasetSpec`;
-``meta/mimic_episodes.jsonl`` gets one fsync'ed line per saved episode.
+without footers. The recorder therefore *checkpoints every episode*:
+
+1. the episode's line is appended to ``meta/mimic_episodes.jsonl`` and fsync'ed (an intent: a line
+   whose episode never completed is recognisably stale, its index is not below ``total_episodes``);
+2. ``LeRobotDataset.save_episode`` writes the episode's own data parquet, video files and
+   episodes-meta parquet (every episode gets new files because the writer is reopened per episode);
+3. ``finalize()`` closes every writer, so all files on disk are complete;
+4. ``meta/mimic_checkpoint.json`` is replaced atomically with copies of ``info.json``,
+   ``stats.json`` and the task list: the last state known to be consistent.
+
+A crash (``kill -9``) can only lose the episode in progress; what it leaves behind (footer-less
+parquet, an orphan video, staging folders, totals ahead of the files, a torn line) is exactly
+what :mod:`mimic.data.repair` moves aside. Ctrl-C during steps 1-4 is deferred until they finish.
+One recorder per dataset: the recorder holds :class:`~mimic.data.lock.DatasetLock`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mimic.data.io import quiet_ffmpeg, quiet_progress, repo_id_for
+from mimic.data.lock import LOCK_NAME, DatasetLock
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec, read_spec
 from mimic.errors import DatasetError
 
+CHECKPOINT = "meta/mimic_checkpoint.json"
+CRASH_ENV = "MIMIC_TEST_CRASH_AT"  # tests only: "<point>:<episode>" SIGKILLs the recorder there
+_CREATE_TMP = ".mimic-create"
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
-    with open(tmp, "rb+") as f:
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a crash leaves either the old or the new file."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def _crash_point(point: str, episode: int) -> None:
+    """Test hook: ``MIMIC_TEST_CRASH_AT=after-save:2`` kills the process there (as kill -9 would)."""
+    if os.environ.get(CRASH_ENV) == f"{point}:{episode}":
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[list[int]]:
+    """Hold back Ctrl-C inside the block; the caller re-raises it afterwards if one came."""
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def write_checkpoint(root: Path) -> None:
+    """Record the current (consistent) metadata of ``root`` in ``meta/mimic_checkpoint.json``."""
+    import pandas as pd
+
+    meta = root / "meta"
+    stats_path = meta / "stats.json"
+    tasks_path = meta / "tasks.parquet"
+    tasks = pd.read_parquet(tasks_path) if tasks_path.is_file() else None
+    checkpoint = {
+        "info": json.loads((meta / "info.json").read_text()),
+        "stats": json.loads(stats_path.read_text()) if stats_path.is_file() else None,
+        "tasks": [] if tasks is None else [str(t) for t in tasks.sort_values("task_index").index],
+    }
+    atomic_write_text(root / CHECKPOINT, json.dumps(checkpoint))
 
 
 class Recorder:
     """Writes episodes of one :class:`DatasetSpec` into a LeRobot dataset at ``root``.
 
     Use as a context manager: on leaving (normally, on an exception or on Ctrl-C) the episode in
-    progress is discarded and the dataset finalized, so every saved episode stays loadable.
+    progress is discarded, the dataset finalized and the lock released, so every saved episode
+    stays loadable. ``resume=True`` appends to an existing dataset whose fps, features and robot
+    match ``spec`` (a missing or empty folder is created); a dataset left inconsistent by a crash
+    must be repaired first (``mimic dataset repair``).
     """
 
     def __init__(
@@ -45,20 +105,35 @@ class Recorder:
         repo_id: str | None = None,
         streaming_encoding: bool = True,
         vcodec: str = "h264",
+        encoder_queue_frames: int = 1024,
+        allow_nonfinite: bool = False,
     ) -> None:
         self.root = Path(root)
         self.spec = spec
-        self.repo_id = repo_id or f"local/{self.root.name}"
-        self._writer_kwargs: dict[str, Any] = {"streaming_encoding": streaming_encoding}
+        self.repo_id = repo_id or repo_id_for(self.root)
+        self._writer_kwargs: dict[str, Any] = {
+            "streaming_encoding": streaming_encoding,
+            "encoder_queue_maxsize": encoder_queue_frames,  # lerobot drops frames when it is full
+        }
         self._vcodec = vcodec
+        self._allow_nonfinite = allow_nonfinite
         self._ds: Any = None  # the open LeRobotDataset (write mode) or None between episodes
         self._pending = 0  # frames added to the episode in progress
-        if resume:
-            self._check_resume()
-        elif self.root.exists() and any(self.root.iterdir()):
-            raise DatasetError(f"{self.root} already exists and is not empty; use --resume to append to it")
-        else:
-            self._create()
+        self.lock = DatasetLock(self.root, purpose=f"recording {spec.kind}").acquire()
+        try:
+            if any(p.name != LOCK_NAME for p in self.root.iterdir()):
+                if not resume:
+                    raise DatasetError(
+                        f"{self.root} already exists and is not empty; use --resume to append to it"
+                    )
+                self._check_resume()
+            else:
+                self._create()
+        except BaseException:
+            self.lock.release()
+            raise
+        self._episodes = int(json.loads((self.root / "meta/info.json").read_text())["total_episodes"])
+        quiet_ffmpeg()
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -68,70 +143,121 @@ class Recorder:
         return RGBEncoderConfig(vcodec=self._vcodec) if self.spec.camera_keys() else None
 
     def _create(self) -> None:
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        """Write the empty dataset's metadata (lerobot creates only missing folders, so via a temp one)."""
+        from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-        self._ds = LeRobotDataset.create(
+        tmp = self.root / _CREATE_TMP
+        if tmp.exists():
+            import shutil
+
+            shutil.rmtree(tmp)  # our own leftover of an interrupted create (empty metadata only)
+        LeRobotDatasetMetadata.create(
             self.repo_id,
             fps=self.spec.fps,
             features=self.spec.features,
-            root=self.root,
             robot_type=self.spec.robot,
+            root=tmp,
             use_videos=True,
-            rgb_encoder=self._encoder(),
-            metadata_buffer_size=1,
-            **self._writer_kwargs,
         )
-        _atomic_write_text(self.root / MIMIC_META, json.dumps(self.spec.to_json(), indent=2))
+        atomic_write_text(tmp / MIMIC_META, json.dumps(self.spec.to_json(), indent=2))
+        os.replace(tmp / "meta", self.root / "meta")
+        tmp.rmdir()
+        write_checkpoint(self.root)
 
     def _check_resume(self) -> None:
+        from mimic.data.repair import plan_repair
+
         if not (self.root / "meta" / "info.json").is_file():
-            raise DatasetError(f"cannot resume {self.root}: meta/info.json is missing (not a LeRobot dataset)")
+            raise DatasetError(
+                f"cannot resume {self.root}: meta/info.json is missing (not a LeRobot dataset)"
+            )
         stored = read_spec(self.root)
         if stored is None:
             raise DatasetError(f"cannot resume {self.root}: {MIMIC_META} is missing (not written by mimic)")
         diffs = stored.differences(self.spec)
         if diffs:
-            raise DatasetError(f"cannot resume {self.root}: it does not match this recording:\n  - " + "\n  - ".join(diffs))
+            raise DatasetError(
+                f"cannot resume {self.root}: it does not match this recording:\n  - " + "\n  - ".join(diffs)
+            )
+        needed = plan_repair(self.root).actions
+        if needed:
+            raise DatasetError(
+                f"cannot resume {self.root}: an earlier recording was interrupted and left:\n  - "
+                + "\n  - ".join(a.reason_line() for a in needed)
+                + f"\nrun `mimic dataset repair {self.root}` first"
+            )
 
     def _open(self) -> Any:
         if self._ds is None:
             from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-            self._ds = LeRobotDataset.resume(
-                self.repo_id, root=self.root, rgb_encoder=self._encoder(), **self._writer_kwargs
-            )
+            with quiet_progress():
+                self._ds = LeRobotDataset.resume(
+                    self.repo_id, root=self.root, rgb_encoder=self._encoder(), **self._writer_kwargs
+                )
         return self._ds
 
     @property
     def num_episodes(self) -> int:
         """Episodes saved so far (including those of a resumed dataset)."""
-        from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-        if self._ds is not None:
-            return int(self._ds.meta.total_episodes)
-        return int(LeRobotDatasetMetadata(self.repo_id, root=self.root).total_episodes)
+        return self._episodes
 
     # -- recording -------------------------------------------------------------------------
 
     def add_frame(self, frame: dict[str, Any]) -> None:
         """Add one frame: every feature of the spec plus ``"task"`` (str)."""
-        self._open().add_frame(frame)
+        if not self._allow_nonfinite:
+            self._check_finite(frame)
+        try:
+            self._open().add_frame(frame)
+        except ValueError as e:  # lerobot's validate_frame: missing/extra keys, shapes, dtypes
+            raise DatasetError(f"{self.root}: episode {self._episodes}, frame {self._pending}: {e}") from e
         self._pending += 1
+
+    def _check_finite(self, frame: dict[str, Any]) -> None:
+        for key, ft in self.spec.features.items():
+            if ft["dtype"] not in ("float32", "float64") or key not in frame:
+                continue
+            value = np.asarray(frame[key], dtype=np.float64).reshape(-1)
+            bad = np.flatnonzero(~np.isfinite(value))
+            if len(bad):
+                names = self.spec.names(key) or [str(i) for i in range(len(value))]
+                dims = ", ".join(f"{names[i]}={value[i]}" for i in bad[:5])
+                raise DatasetError(
+                    f"{self.root}: episode {self._episodes}, frame {self._pending}: "
+                    f"{key!r} is not finite ({dims}); expected finite values"
+                )
 
     def save_episode(self, episode_meta: dict[str, Any] | None = None) -> int:
         """Save the episode in progress, checkpoint the dataset, return the episode index."""
         if self._pending == 0:
             raise DatasetError(f"{self.root}: save_episode called with no frames added")
-        ds = self._open()
-        index = int(ds.meta.total_episodes)
-        ds.save_episode()
-        ds.finalize()
-        self._ds, self._pending = None, 0
-        line = json.dumps({"episode_index": index, **_jsonable(episode_meta or {})})
-        with open(self.root / MIMIC_EPISODES, "a") as f:
-            f.write(line + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        ds, index = self._open(), self._episodes
+        jsonl = self.root / MIMIC_EPISODES
+        with _sigint_deferred() as interrupted:
+            offset = jsonl.stat().st_size if jsonl.exists() else 0
+            line = json.dumps({"episode_index": index, **_jsonable(episode_meta or {})})
+            with open(jsonl, "a") as f:
+                f.write(line + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+            try:
+                _crash_point("before-save", index)
+                with quiet_progress():
+                    ds.save_episode()
+                _crash_point("after-save", index)
+                ds.finalize()
+            except BaseException:
+                with open(jsonl, "r+") as f:  # the episode never completed: withdraw its line
+                    f.truncate(offset)
+                self._ds, self._pending = None, 0
+                raise
+            self._ds, self._pending = None, 0
+            self._episodes = index + 1
+            _crash_point("after-finalize", index)
+            write_checkpoint(self.root)
+        if interrupted:
+            raise KeyboardInterrupt
         return index
 
     def discard_episode(self) -> None:
@@ -141,11 +267,14 @@ class Recorder:
         self._pending = 0
 
     def finalize(self) -> None:
-        """Discard the episode in progress and close every writer (idempotent)."""
-        self.discard_episode()
-        if self._ds is not None:
-            self._ds.finalize()
-            self._ds = None
+        """Discard the episode in progress, close every writer, release the lock (idempotent)."""
+        try:
+            self.discard_episode()
+            if self._ds is not None:
+                self._ds.finalize()
+                self._ds = None
+        finally:
+            self.lock.release()
 
     def __enter__(self) -> Recorder:
         return self

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mimic.errors import DatasetError
+
 MIMIC_META = "meta/mimic.json"
 MIMIC_EPISODES = "meta/mimic_episodes.jsonl"
 FORMAT_VERSION = 1
@@ -43,6 +45,21 @@ def pose_names(prefix: str = "") -> list[str]:
     return [f"{prefix}{n}" for n in ("x", "y", "z", "qx", "qy", "qz", "qw")]
 
 
+def joint_limits(names: list[str] | tuple[str, ...], lower: Any, upper: Any) -> dict[str, Any]:
+    """The ``meta["joint_limits"]`` entry of a spec: position limits (rad or m) per named joint.
+
+    ``mimic dataset validate`` checks every ``action`` dimension whose name is in ``names``
+    against ``[lower, upper]``; store the robot's limits here at record time.
+    """
+    lo, hi = [float(v) for v in lower], [float(v) for v in upper]
+    if not len(names) == len(lo) == len(hi):
+        raise ValueError(f"joint_limits: {len(names)} names, {len(lo)} lower, {len(hi)} upper bounds")
+    bad = [n for n, a, b in zip(names, lo, hi, strict=True) if not a <= b]
+    if bad:
+        raise ValueError(f"joint_limits: lower > upper for {', '.join(bad)}")
+    return {"names": list(names), "lower": lo, "upper": hi}
+
+
 @dataclass(frozen=True)
 class DatasetSpec:
     """What a dataset is: created from it, and resumed only when it matches."""
@@ -59,6 +76,10 @@ class DatasetSpec:
 
     def camera_keys(self) -> list[str]:
         return [k for k, f in self.features.items() if f["dtype"] in ("video", "image")]
+
+    def joint_limits(self) -> dict[str, Any] | None:
+        """``meta["joint_limits"]`` (see :func:`joint_limits`) or None when none were stored."""
+        return self.meta.get("joint_limits")
 
     def to_json(self) -> dict[str, Any]:
         feats = {k: {**f, "shape": list(f["shape"])} for k, f in self.features.items()}
@@ -81,13 +102,19 @@ class DatasetSpec:
         diffs = []
         for attr in ("kind", "fps", "robot"):
             if getattr(self, attr) != getattr(other, attr):
-                diffs.append(f"{attr}: dataset has {getattr(self, attr)!r}, recording has {getattr(other, attr)!r}")
+                diffs.append(
+                    f"{attr}: dataset has {getattr(self, attr)!r}, recording has {getattr(other, attr)!r}"
+                )
         for key in sorted(set(self.features) | set(other.features)):
             a, b = self.features.get(key), other.features.get(key)
             if a is None or b is None:
                 where = "recording" if a is None else "dataset"
                 diffs.append(f"feature {key!r}: only in the {where}")
-            elif (a["dtype"], tuple(a["shape"]), a.get("names")) != (b["dtype"], tuple(b["shape"]), b.get("names")):
+            elif (a["dtype"], tuple(a["shape"]), a.get("names")) != (
+                b["dtype"],
+                tuple(b["shape"]),
+                b.get("names"),
+            ):
                 diffs.append(
                     f"feature {key!r}: dataset has {a['dtype']}{list(a['shape'])}, "
                     f"recording has {b['dtype']}{list(b['shape'])}"
@@ -101,18 +128,36 @@ def read_spec(root: str | Path) -> DatasetSpec | None:
     path = Path(root) / MIMIC_META
     if not path.is_file():
         return None
-    return DatasetSpec.from_json(json.loads(path.read_text()))
+    try:
+        data = json.loads(path.read_text())
+        return DatasetSpec.from_json(data)
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{path} is not valid JSON ({e.msg} at line {e.lineno} column {e.colno})") from e
+    except (KeyError, TypeError, ValueError) as e:
+        raise DatasetError(f"{path}: not a mimic dataset spec (missing or bad key: {e})") from e
 
 
 def read_episode_meta(root: str | Path) -> list[dict[str, Any]]:
-    """Per-episode mimic metadata (``meta/mimic_episodes.jsonl``), skipping a torn last line."""
-    path = Path(root) / MIMIC_EPISODES
+    """Per-episode mimic metadata (``meta/mimic_episodes.jsonl``), one dict per saved episode.
+
+    Only lines of saved episodes count: a line torn by a crash is skipped, and so is a line whose
+    episode never completed (its ``episode_index`` is not below ``info.json``'s ``total_episodes``).
+    """
+    root = Path(root)
+    path = root / MIMIC_EPISODES
     if not path.is_file():
         return []
-    out = []
+    try:
+        total = int(json.loads((root / "meta/info.json").read_text())["total_episodes"])
+    except (OSError, ValueError, KeyError, TypeError):
+        total = None
+    by_index: dict[int, dict[str, Any]] = {}
     for line in path.read_text().splitlines():
         try:
-            out.append(json.loads(line))
+            entry = json.loads(line)
         except json.JSONDecodeError:
-            break  # a line torn by a crash is the last one; what precedes it is intact
-    return out
+            continue  # a line torn by a crash; the lines around it are intact
+        index = entry.get("episode_index") if isinstance(entry, dict) else None
+        if isinstance(index, int) and (total is None or index < total):
+            by_index[index] = entry  # the last line of an index wins (a re-recorded episode)
+    return [by_index[i] for i in sorted(by_index)]
