@@ -189,6 +189,7 @@ class BaxterAdapter:
             tau = tau_full[self._dadr] + d.qfrc_bias[self._dadr]
             d.ctrl[self._act] = np.clip(tau, self._tau_lo, self._tau_hi)
             mj.mj_step2(m, d)
+        mj.mj_forward(m, d)  # poses/velocities of the new state (mj_step2 leaves them one substep old)
         if not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"Baxter physics became unstable at t={d.time:.3f} s (NaN in qpos)")
 

@@ -32,6 +32,7 @@ import numpy as np
 from mimic.config import require
 from mimic.data.spec import DatasetSpec, image, pose_names, vector
 from mimic.robots.baxter_model import ARMS
+from mimic.robots.render_env import setup_rendering
 
 KIND = "baxter-motion"
 TASK = "random smooth joint-space motion of both arms"
@@ -88,6 +89,7 @@ class BaxterMotionSource:
     """A :class:`DemonstrationSource` of random smooth Baxter motions."""
 
     def __init__(self, config: BaxterMotionConfig, adapter: Any = None) -> None:
+        setup_rendering()  # before mujoco is first imported
         import mujoco
 
         from mimic.robots.baxter import BaxterAdapter

@@ -1,0 +1,245 @@
+"""``mimic replay DIR --episode K``: replay a recorded episode on the simulated robot.
+
+``--mode kinematic`` writes the recorded joint positions and recomputes the poses (fast, exact);
+``--mode dynamic`` (default) restores the episode's recorded initial simulator state and steps the
+physics with the recorded joint targets. Every frame is compared with the recorded state (joint
+RMS in rad, end-effector position in mm; max and mean are reported) and logged to the run log:
+link poses of the robot (with its collision geometry, logged once), joint plots commanded vs
+achieved, the divergence, and the ``--camera`` image rendered from the replay.
+
+Exit status: 0 when ``max joint RMS <= --threshold-joint-rad`` (default 0.01 rad) and ``max
+end-effector error <= --threshold-eef-mm`` (default 10 mm), 1 otherwise. Replaying on the same
+model and MuJoCo build is deterministic (divergence ~0); the thresholds leave room for another
+MuJoCo build or platform (last-bit differences grow chaotically through contacts), and flag a
+dataset whose states the recorded actions do not reproduce (another controller, another model).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from mimic.errors import DatasetError, MimicError
+from mimic.plugins import ROBOTS
+
+SUPPORTED_ROBOTS = ("baxter",)
+ARMS = ("right", "left")
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument("dir", type=Path, help="dataset folder (a LeRobot dataset written by mimic)")
+    parser.add_argument("--episode", type=int, required=True, help="episode index to replay")
+    parser.add_argument(
+        "--mode", choices=("kinematic", "dynamic"), default="dynamic", help="default: dynamic"
+    )
+    parser.add_argument("--camera", default=None, help="render this camera from the replay into the run log")
+    parser.add_argument(
+        "--threshold-joint-rad", type=float, default=0.01, help="max joint RMS divergence (rad)"
+    )
+    parser.add_argument(
+        "--threshold-eef-mm", type=float, default=10.0, help="max end-effector divergence (mm)"
+    )
+    parser.add_argument(
+        "--clamp", action="store_true", help="clamp actions outside the joint limits (with a warning)"
+    )
+    parser.add_argument(
+        "--allow-model-mismatch",
+        action="store_true",
+        help="replay even if the dataset's model XML hash differs from this model's",
+    )
+
+
+@dataclass
+class Episode:
+    """What a replay needs from one dataset episode (arrays frame-first)."""
+
+    q_rad: np.ndarray  # (T, n) recorded joint positions
+    actions: np.ndarray | None  # (T, n) recorded joint targets
+    eef: dict[str, np.ndarray]  # {arm: (T, 7)} recorded end-effector poses
+    initial_state: np.ndarray | None  # recorded simulator state at the episode start
+    fps: int
+    meta: dict[str, Any]  # the dataset spec's meta (adapter serialize() + recipe)
+
+
+def _names_problem(spec: Any, key: str, expected: list[str]) -> str | None:
+    got = spec.names(key)
+    if got != expected:
+        return f"feature {key!r} has names {got[:3]}...; this robot needs {expected[:3]}... ({len(expected)} values)"
+    return None
+
+
+def load_episode(root: Path, k: int, mode: str, joint_names: Sequence[str]) -> Episode:
+    """Read and check episode ``k`` of ``root``: every missing feature or metadata in one error."""
+    from mimic.data.io import episode_frames, read_info
+    from mimic.data.spec import read_episode_meta, read_spec
+
+    read_info(root)
+    spec = read_spec(root)
+    if spec is None:
+        raise DatasetError(
+            f"{root}: meta/mimic.json is missing; replay needs the robot and simulator metadata mimic stores"
+        )
+    if spec.robot not in SUPPORTED_ROBOTS:
+        known = sorted(set(SUPPORTED_ROBOTS))
+        raise MimicError(
+            f"{root} was recorded for robot {spec.robot!r}; mimic replay replays: {', '.join(known)}"
+        )
+    needed = ["observation.state", *[f"observation.eef.{a}" for a in ARMS]] + (
+        ["action"] if mode == "dynamic" else []
+    )
+    problems = [f"feature {key!r} is missing" for key in needed if key not in spec.features]
+    q_names = [f"{n}.pos" for n in joint_names]
+    if "observation.state" in spec.features and spec.names("observation.state")[: len(q_names)] != q_names:
+        problems.append(
+            f"feature 'observation.state' does not start with the joint positions {q_names[0]}..{q_names[-1]}"
+        )
+    if "action" in spec.features and mode == "dynamic":
+        problems.append(_names_problem(spec, "action", list(joint_names)) or "")
+    metas = {m.get("episode_index"): m for m in read_episode_meta(root)}
+    init = metas.get(k, {}).get("initial_state")
+    if mode == "dynamic" and init is None:
+        problems.append(
+            f"episode {k} has no initial_state in meta/mimic_episodes.jsonl (needed for --mode dynamic)"
+        )
+    problems = [p for p in problems if p]
+    if problems:
+        raise DatasetError(f"{root} cannot be replayed ({mode}): " + "; ".join(problems))
+    cols = episode_frames(root, k)
+    n = len(joint_names)
+    return Episode(
+        q_rad=cols["observation.state"][:, :n].astype(float),
+        actions=cols["action"].astype(float) if "action" in cols else None,
+        eef={a: cols[f"observation.eef.{a}"].astype(float) for a in ARMS},
+        initial_state=None if init is None else np.asarray(init, dtype=float),
+        fps=spec.fps,
+        meta=spec.meta,
+    )
+
+
+def check_actions(
+    actions: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: Sequence[str], clamp: bool, where: str
+) -> tuple[np.ndarray, int]:
+    """Refuse (or with ``clamp`` clip) actions outside ``[lower, upper]``; return (actions, n clipped)."""
+    bad = (actions < lower) | (actions > upper)
+    if not bad.any():
+        return actions, 0
+    t, j = map(int, np.argwhere(bad)[0])
+    msg = (
+        f"{where}: {int(bad.sum())} action value(s) outside the joint limits, first at frame {t} "
+        f"{names[j]} = {actions[t, j]:.4f} rad (limits [{lower[j]:.4f}, {upper[j]:.4f}])"
+    )
+    if not clamp:
+        raise DatasetError(msg + "; pass --clamp to clip them")
+    print(f"mimic replay: warning: {msg}; clamped", file=sys.stderr)
+    return np.clip(actions, lower, upper), int(bad.sum())
+
+
+def make_adapter(meta: dict[str, Any], camera: str | None, allow_mismatch: bool, where: str) -> Any:
+    """The Baxter adapter matching the dataset's metadata (scene, control rate)."""
+    cls = ROBOTS.load("baxter")
+    adapter = cls(scene=meta.get("scene", "empty"), control_freq_hz=float(meta.get("control_freq_hz", 20.0)))
+    if camera is not None and camera not in adapter.cameras():
+        from mimic.errors import UnknownNameError
+
+        raise UnknownNameError("camera", camera, adapter.cameras())
+    recorded, ours = meta.get("model_xml_sha256"), adapter.serialize()["model_xml_sha256"]
+    if recorded and recorded != ours and not allow_mismatch:
+        raise DatasetError(
+            f"{where} was recorded with another Baxter model (model_xml_sha256 {recorded[:12]}..., this model "
+            f"{ours[:12]}...; robosuite {meta.get('robosuite_version')} vs {adapter.serialize()['robosuite_version']}); "
+            "pass --allow-model-mismatch to replay anyway"
+        )
+    return adapter
+
+
+def _logger(log: Any, adapter: Any, ep: Episode, camera: str | None) -> Any:
+    names = list(adapter.joint_names)
+
+    def hook(t: int, q: np.ndarray, q_cmd: np.ndarray | None) -> None:
+        log.set_time(frame=t, sim_time=t / ep.fps)
+        log.transforms("world/robot", adapter.link_poses())
+        log.joints("robot/joints", names, commanded=q_cmd, achieved=q)
+        log.scalars("replay/joint_error_rad", float(np.sqrt(np.mean((q - ep.q_rad[t]) ** 2))))
+        if camera is not None:
+            log.image(f"camera/{camera}", adapter.render(camera))
+
+    return hook
+
+
+def replay(args: argparse.Namespace, log: Any) -> dict[str, float]:
+    """Run the replay described by ``args`` into ``log``; return the divergence summary."""
+    from mimic.robots.baxter_model import joint_names as arm_joints
+    from mimic.robots.render_env import setup_rendering
+    from mimic.robots.replay import divergence, replay_dynamic, replay_kinematic
+
+    setup_rendering()
+    root: Path = args.dir
+    names = [n for arm in ARMS for n in arm_joints(arm)]
+    ep = load_episode(root, args.episode, args.mode, names)
+    adapter = make_adapter(ep.meta, args.camera, args.allow_model_mismatch, str(root))
+    clipped = 0
+    if ep.actions is not None:
+        lo, hi = adapter.joint_limits()
+        ep.actions, clipped = check_actions(
+            ep.actions, lo, hi, names, args.clamp, f"{root} episode {args.episode}"
+        )
+    _log_static(log, adapter, args.camera)
+    bar = tqdm(total=len(ep.q_rad), desc=f"replay {args.mode}", unit="frame", leave=False)
+    inner = _logger(log, adapter, ep, args.camera)
+
+    def hook(t: int, q: np.ndarray, q_cmd: np.ndarray | None) -> None:
+        inner(t, q, q_cmd)
+        bar.update()
+
+    if args.mode == "kinematic":
+        eef = replay_kinematic(adapter, ep.q_rad, ARMS, hook)
+        q = ep.q_rad
+    else:
+        q, eef = replay_dynamic(adapter, ep.initial_state, ep.actions, ARMS, hook)
+    bar.close()
+    div = divergence(q, ep.q_rad, eef, ep.eef)
+    for t in range(len(q)):
+        log.set_time(frame=t, sim_time=t / ep.fps)
+        log.scalars("replay/divergence", {"joint_rms_rad": div.joint_rms_rad[t], "eef_mm": div.eef_mm[t]})
+    adapter.close()
+    return {**div.summary(), "frames": len(q), "clamped_values": clipped}
+
+
+def _log_static(log: Any, adapter: Any, camera: str | None) -> None:
+    from mimic.robots.baxter_scene import ROBOT_PREFIX
+    from mimic.robots.rerun_geometry import log_collision_geometry
+    from mimic.runlog.blueprints import replay_blueprint
+
+    log_collision_geometry(log.rec, adapter.model, "world/robot", ROBOT_PREFIX)
+    cams = [f"camera/{camera}"] if camera else []
+    log.send_blueprint(replay_blueprint(cameras=cams, joint_groups=["robot/joints", "replay/divergence"]))
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.runlog import RunLog
+
+    config = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
+    with RunLog("replay", config=config) as log:
+        s = replay(args, log)
+        ok = s["joint_rms_rad_max"] <= args.threshold_joint_rad and s["eef_mm_max"] <= args.threshold_eef_mm
+        log.summary(
+            **s,
+            passed=ok,
+            threshold_joint_rad=args.threshold_joint_rad,
+            threshold_eef_mm=args.threshold_eef_mm,
+        )
+    verdict = "within" if ok else "PAST"
+    print(
+        f"replay {args.mode} of {args.dir} episode {args.episode}: {s['frames']} frames, joint RMS max "
+        f"{s['joint_rms_rad_max']:.3g} rad (mean {s['joint_rms_rad_mean']:.3g}), end effector max "
+        f"{s['eef_mm_max']:.3g} mm (mean {s['eef_mm_mean']:.3g}) — {verdict} thresholds "
+        f"({args.threshold_joint_rad} rad, {args.threshold_eef_mm} mm); run log {log.dir}"
+    )
+    return 0 if ok else 1
