@@ -1,0 +1,205 @@
+"""The deep correspondence network (thesis §2.3.3, Figure 5) in torch, and its numpy forward pass.
+
+Architecture, on standardised inputs ``z = (x − μ_x)/σ_x`` (14) and targets (7):
+
+    a₀ = ReLU(W₀ z + b₀)                     input layer, ``width`` units       (eq. 2.3, f = ReLU)
+    a_i = σ(W_i a_{i−1} + b_i), i = 1..depth   hidden layers, sigmoid            (eq. 2.3, f = sigmoid)
+    ŷ = σ_y (W_o a_depth + b_o) + μ_y          linear output, 7 joint angles (rad)
+
+Loss: MSE (eq. 2.4) on standardised targets; optimiser: Adam (lr 1e-3). Training stops when the
+epoch-mean training loss varies by less than ``tol`` (1e-4) over the last ``window`` (10) epochs
+(§2.4.5), or at ``max_epochs``. ``--search`` tries random (depth 1..20, width a multiple of 16)
+candidates for a few epochs each and keeps the lowest validation loss (§2.4.5).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mimic.policies.checkpoint import check_tensors
+from mimic.policies.correspondence.config import MLPConfig
+from mimic.policies.correspondence.model import STANDARDISER_SHAPES, Standardiser, as_batch
+
+
+def build_torch(depth: int, width: int) -> Any:
+    """The torch ``nn.Sequential``: Linear+ReLU, ``depth`` × (Linear+Sigmoid), Linear."""
+    from torch import nn
+
+    layers: list[Any] = [nn.Linear(14, width), nn.ReLU()]
+    for _ in range(depth):
+        layers += [nn.Linear(width, width), nn.Sigmoid()]
+    layers.append(nn.Linear(width, 7))
+    return nn.Sequential(*layers)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))  # = 1 / (1 + e^{−x}), without overflow
+
+
+@dataclass
+class MLPModel:
+    """Weights ``W[i] (out, in)``, ``b[i]`` of the ``depth + 2`` linear layers, plus the standardiser."""
+
+    depth: int
+    width: int
+    W: list[np.ndarray]
+    b: list[np.ndarray]
+    std: Standardiser
+    info: dict[str, Any] = field(default_factory=dict)  # epochs, converged, losses
+    name: str = "mlp"
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """numpy forward pass (float64) of the module docstring's equations."""
+        Xb, single = as_batch(X)
+        a = np.maximum(self.std.zx(Xb) @ self.W[0].T + self.b[0], 0.0)
+        for W, b in zip(self.W[1:-1], self.b[1:-1], strict=True):
+            a = _sigmoid(a @ W.T + b)
+        Y = self.std.unzy(a @ self.W[-1].T + self.b[-1])
+        return Y[0] if single else Y
+
+    def predict_one_fast(self) -> Callable[[np.ndarray], np.ndarray]:
+        """A single-sample predictor with the standardisation folded into the first/last layer (float64)."""
+        W0 = self.W[0] / self.std.x_std[None, :]
+        b0 = self.b[0] - W0 @ self.std.x_mean
+        Wo = self.W[-1] * self.std.y_std[:, None]
+        bo = self.b[-1] * self.std.y_std + self.std.y_mean
+        mids = list(zip(self.W[1:-1], self.b[1:-1], strict=True))
+
+        def f(x: np.ndarray) -> np.ndarray:
+            a = np.maximum(W0 @ x + b0, 0.0)
+            for W, b in mids:
+                a = 0.5 * (1.0 + np.tanh(0.5 * (W @ a + b)))
+            return Wo @ a + bo
+
+        return f
+
+    def to_torch(self) -> Any:
+        import torch
+
+        net = build_torch(self.depth, self.width).double()
+        linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+        with torch.no_grad():
+            for lin, W, b in zip(linears, self.W, self.b, strict=True):
+                lin.weight.copy_(torch.from_numpy(W))
+                lin.bias.copy_(torch.from_numpy(b))
+        return net
+
+    def tensors(self) -> dict[str, np.ndarray]:
+        t = {f"W{i}": W for i, W in enumerate(self.W)} | {f"b{i}": b for i, b in enumerate(self.b)}
+        return t | self.std.tensors()
+
+    def params(self) -> dict[str, Any]:
+        return {"depth": self.depth, "width": self.width, **self.info}
+
+    @classmethod
+    def from_checkpoint(
+        cls, name: str, p: dict[str, Any], t: dict[str, np.ndarray], where: object
+    ) -> MLPModel:
+        depth, width = int(p["depth"]), int(p["width"])
+        dims = [14] + [width] * (depth + 1) + [7]
+        shapes = {f"W{i}": (dims[i + 1], dims[i]) for i in range(depth + 2)}
+        shapes |= {f"b{i}": (dims[i + 1],) for i in range(depth + 2)} | STANDARDISER_SHAPES
+        check_tensors(where, t, shapes)
+        W = [t[f"W{i}"].astype(np.float64) for i in range(depth + 2)]
+        b = [t[f"b{i}"].astype(np.float64) for i in range(depth + 2)]
+        info = {k: v for k, v in p.items() if k not in ("depth", "width")}
+        return cls(depth, width, W, b, Standardiser.from_tensors(t), info)
+
+    @classmethod
+    def from_torch(
+        cls, net: Any, depth: int, width: int, std: Standardiser, info: dict[str, Any]
+    ) -> MLPModel:
+        import torch
+
+        linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+        W = [m.weight.detach().double().numpy().copy() for m in linears]
+        b = [m.bias.detach().double().numpy().copy() for m in linears]
+        return cls(depth, width, W, b, std, info)
+
+
+def converged(losses: list[float], window: int, tol: float) -> bool:
+    """§2.4.5: the training loss changed by less than ``tol`` over the last ``window`` epochs."""
+    if len(losses) < window:
+        return False
+    last = losses[-window:]
+    return max(last) - min(last) < tol
+
+
+@dataclass
+class FitResult:
+    net: Any
+    train_loss: list[float]
+    val_loss: list[float]
+    converged: bool
+
+
+def train_net(
+    Zx: np.ndarray,
+    Zy: np.ndarray,
+    val: tuple[np.ndarray, np.ndarray] | None,
+    depth: int,
+    width: int,
+    cfg: MLPConfig,
+    seed: int,
+    max_epochs: int | None = None,
+    on_epoch: Callable[[int, float, float], None] | None = None,
+) -> FitResult:
+    """Adam on minibatch MSE until :func:`converged` (or ``max_epochs``); standardised arrays in."""
+    import torch
+
+    torch.manual_seed(seed)
+    net = build_torch(depth, width)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    X, Y = torch.as_tensor(Zx, dtype=torch.float32), torch.as_tensor(Zy, dtype=torch.float32)
+    Xv, Yv = (torch.as_tensor(v, dtype=torch.float32) for v in val) if val is not None else (None, None)
+    gen = torch.Generator().manual_seed(seed)
+    train_loss: list[float] = []
+    val_loss: list[float] = []
+    for epoch in range(max_epochs or cfg.max_epochs):
+        perm = torch.randperm(len(X), generator=gen)
+        total = 0.0
+        for i in range(0, len(X), cfg.batch_size):
+            idx = perm[i : i + cfg.batch_size]
+            loss = torch.mean((net(X[idx]) - Y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+        train_loss.append(total / len(X))
+        if Xv is not None:
+            with torch.inference_mode():
+                val_loss.append(float(torch.mean((net(Xv) - Yv) ** 2)))
+        if on_epoch is not None:
+            on_epoch(epoch, train_loss[-1], val_loss[-1] if val_loss else float("nan"))
+        if max_epochs is None and converged(train_loss, cfg.window, cfg.tol):
+            return FitResult(net, train_loss, val_loss, True)
+    return FitResult(net, train_loss, val_loss, False)
+
+
+def search_architecture(
+    Zx: np.ndarray,
+    Zy: np.ndarray,
+    val: tuple[np.ndarray, np.ndarray],
+    cfg: MLPConfig,
+    seed: int,
+) -> tuple[int, int, list[dict[str, float]]]:
+    """Random search over (depth, width) by validation loss after ``search_epochs``; best + all trials."""
+    rng = np.random.default_rng(seed)
+    cands = [(cfg.depth, cfg.width)]
+    while len(cands) < cfg.search_trials:
+        c = (
+            int(rng.integers(1, cfg.search_max_depth + 1)),
+            16 * int(rng.integers(1, cfg.search_max_width // 16 + 1)),
+        )
+        if c not in cands:
+            cands.append(c)
+    trials = []
+    for depth, width in cands:
+        r = train_net(Zx, Zy, val, depth, width, cfg, seed, max_epochs=cfg.search_epochs)
+        trials.append({"depth": depth, "width": width, "val_loss": min(r.val_loss)})
+    best = min(trials, key=lambda t: t["val_loss"])
+    return int(best["depth"]), int(best["width"]), trials

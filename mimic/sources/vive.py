@@ -1,0 +1,252 @@
+"""``vive-baxter``: simulated Vive demonstrator + Baxter trainer correspondence pairs (thesis ch. 2).
+
+Thesis §2.4.2: a demonstrator wearing the HTC Vive moves one hand slowly in random directions while
+a trainer moves the corresponding Baxter arm along; 21 Vive values and the arm's 7 joints are
+recorded at 40 Hz, both arms separately, 11 demonstrators. Here the demonstrator is
+:mod:`mimic.sources.vive_body` and the trainer :mod:`mimic.sources.vive_trainer` (every parameter
+and its reason is documented there). One episode is one demonstrator's session with one arm:
+episode ``i`` is demonstrator ``i // 2`` with the ``right`` (even ``i``) or ``left`` arm, and its
+``task`` is the arm's name.
+
+Recording is state-only and kinematic: the trainer moves the arm, so the joints come from Baxter's
+kinematics (pinocchio IK on robosuite's MJCF), not from a physics rollout, and
+``observation.eef`` is the forward kinematics of ``action`` (hand frame, Baxter base frame).
+
+Features (every dimension named, poses ``x y z qx qy qz qw``, metres, unit quaternions w ≥ 0):
+
+* ``observation.vive.headset|left|right`` (7 each): Vive poses in the room frame, as measured (noise
+  and glitches included);
+* ``observation.state`` (14): ``[left controller, right controller]`` with the headset translation
+  subtracted from each position (orientations unchanged) — the model input of the thesis (§2.4.3);
+* ``action`` (7): the arm's joint angles ``s0 s1 e0 e1 w0 w1 w2`` (rad);
+* ``observation.eef`` (7): FK pose of ``action``;
+* ``demonstrator`` (1, int64): the demonstrator id (also in the episode metadata with the body).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mimic.config import require
+from mimic.data.spec import DatasetSpec, pose_names, scalar, vector
+from mimic.errors import MimicError
+from mimic.robots.baxter_model import ARM_JOINTS, baxter_kinematics, hand_frame, joint_names, neutral_q
+
+KIND = "vive-baxter"
+FPS = 40
+ARM_ORDER = ("right", "left")  # episode i uses ARM_ORDER[i % 2]
+STATE_NAMES = tuple(pose_names("left.") + pose_names("right."))  # layout of observation.state
+PAPER_SAMPLES = {"right": 44_941, "left": 36_155}  # thesis §2.4.2 totals over 11 demonstrators
+SCALES = ("small", "paper")
+
+
+@dataclass(frozen=True)
+class ViveBaxterConfig:
+    """Recipe of a ``vive-baxter`` dataset (``[vive-baxter]`` table of a TOML file)."""
+
+    scale: str = "small"  # "small" (quick) or "paper" (the thesis's 11 demonstrators and sample counts)
+    demonstrators: int = 5  # number of demonstrators (scale "small"; "paper" uses 11)
+    session_s: float = 40.0  # seconds per arm per demonstrator (scale "small")
+    body_seed: int = 0  # seed of the demonstrator population (bodies are shared by both arms)
+
+    def __post_init__(self) -> None:
+        require(self.scale in SCALES, f"scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        require(2 <= self.demonstrators <= 100, f"demonstrators must be in 2..100, got {self.demonstrators}")
+        require(5.0 <= self.session_s <= 1800.0, f"session_s must be in [5, 1800] s, got {self.session_s}")
+
+    @property
+    def n_demonstrators(self) -> int:
+        return 11 if self.scale == "paper" else self.demonstrators
+
+    def session_frames(self) -> dict[str, np.ndarray]:
+        """Frames per demonstrator for each arm; "paper" splits the thesis totals unevenly."""
+        n = self.n_demonstrators
+        if self.scale == "small":
+            return {arm: np.full(n, round(self.session_s * FPS)) for arm in ARM_ORDER}
+        rng = np.random.default_rng([self.body_seed, 7])
+        out = {}
+        for arm, total in PAPER_SAMPLES.items():
+            share = rng.dirichlet(np.full(n, 20.0))  # sessions differ by roughly ±20 %
+            counts = np.floor(share * total).astype(int)
+            counts[: total - counts.sum()] += 1
+            out[arm] = counts
+        return out
+
+
+def features() -> dict[str, dict[str, Any]]:
+    return {
+        "observation.vive.headset": vector(pose_names("headset.")),
+        "observation.vive.left": vector(pose_names("left.")),
+        "observation.vive.right": vector(pose_names("right.")),
+        "observation.state": vector(list(STATE_NAMES)),
+        "action": vector(list(ARM_JOINTS)),
+        "observation.eef": vector(pose_names("hand.")),
+        "demonstrator": scalar("demonstrator_id"),
+    }
+
+
+def relative_state(left_w: np.ndarray, right_w: np.ndarray, headset_w: np.ndarray) -> np.ndarray:
+    """``observation.state`` (…, 14) from room-frame poses (…, 7): headset translation subtracted."""
+    left, right = np.array(left_w, dtype=float), np.array(right_w, dtype=float)
+    left[..., :3] -= headset_w[..., :3]
+    right[..., :3] -= headset_w[..., :3]
+    return np.concatenate([left, right], axis=-1)
+
+
+def fk_eef(arm: str, q_arm: np.ndarray) -> np.ndarray:
+    """FK hand poses ``(n, 7)`` of arm joint rows ``(n, 7)`` (other arm at neutral; base frame)."""
+    kin = baxter_kinematics()
+    idx = kin.joint_indices(joint_names(arm))
+    q = neutral_q()
+    out = np.empty((len(q_arm), 7))
+    for i, qa in enumerate(np.asarray(q_arm, dtype=float)):
+        q[idx] = qa
+        p, quat = kin.fk(q, hand_frame(arm))
+        out[i] = np.concatenate([p, quat if quat[3] >= 0 else -quat])
+    return out
+
+
+@dataclass
+class Session:
+    """Everything simulated for one episode (arrays over frames)."""
+
+    arm: str
+    body: Any  # OperatorBody
+    vive: dict[str, np.ndarray]  # "headset"/"left"/"right" → (n, 7) measured room-frame poses
+    q_arm: np.ndarray  # (n, 7)
+    eef: np.ndarray  # (n, 7)
+    lag_s: np.ndarray  # (n,)
+    glitches: int
+
+
+def simulate_session(body: Any, arm: str, n: int, rng: np.random.Generator) -> Session:
+    """One demonstrator × arm session of ``n`` frames at 40 Hz."""
+    from mimic.sources import vive_body as vb
+    from mimic.sources import vive_trainer as vt
+
+    dt = 1.0 / FPS
+    other = "left" if arm == "right" else "right"
+    hand_p, hand_r = vb.controlling_hand_motion(body, arm, vt.human_start_b(body, arm), n, dt, rng)
+    rest_p, rest_r = vb.resting_hand_motion(body, other, n, dt, rng)
+    head_p, head_r = vb.headset_motion(body, hand_p, dt, rng)
+    true_w = {
+        arm: vb.body_to_world(body, hand_p, hand_r),
+        other: vb.body_to_world(body, rest_p, rest_r),
+        "headset": vb.body_to_world(body, head_p, head_r),
+    }
+    vive, glitches = {}, 0
+    for key in ("headset", "left", "right"):
+        vive[key], g = vb.vive_measure(true_w[key], dt, rng)
+        glitches += g
+    targets = vt.trainer_targets(vt.WorkspaceMap(body, arm), hand_p, hand_r, dt, rng)
+    q_arm = vt.solve_arm(arm, targets)
+    return Session(arm, body, vive, q_arm, fk_eef(arm, q_arm.astype(np.float32)), targets.lag_s, glitches)
+
+
+class ViveBaxterSource:
+    """A :class:`DemonstrationSource` of Vive ↔ Baxter correspondence sessions."""
+
+    def __init__(self, config: ViveBaxterConfig) -> None:
+        self.config = config
+        self.frames = config.session_frames()
+        self.default_episodes = 2 * config.n_demonstrators
+        self._meta: dict[str, Any] = {}
+
+    def spec(self) -> DatasetSpec:
+        from mimic.config import to_dict
+
+        return DatasetSpec(
+            KIND,
+            FPS,
+            features(),
+            robot="baxter",
+            meta={"config": to_dict(self.config), "recording": "kinematic"},
+        )
+
+    def body(self, demonstrator: int) -> Any:
+        from mimic.sources.vive_body import sample_body
+
+        return sample_body(demonstrator, np.random.default_rng([self.config.body_seed, demonstrator]))
+
+    def episode(self, index: int, rng: np.random.Generator) -> Iterator[dict[str, Any]]:
+        if not 0 <= index < self.default_episodes:
+            raise MimicError(
+                f"vive-baxter has {self.default_episodes} episodes ({self.config.n_demonstrators} demonstrators × "
+                f"2 arms); episode {index} does not exist (use --episodes {self.default_episodes} or fewer)"
+            )
+        demo, arm = index // 2, ARM_ORDER[index % 2]
+        body = self.body(demo)
+        seed = int(rng.integers(2**31))
+        s = simulate_session(body, arm, int(self.frames[arm][demo]), np.random.default_rng(seed))
+        state = relative_state(s.vive["left"], s.vive["right"], s.vive["headset"])
+        self._meta = {
+            "seed": seed,
+            "demonstrator": demo,
+            "arm": arm,
+            "body": body.to_json(),
+            "n_frames": len(state),
+            "mean_lag_s": float(s.lag_s.mean()),
+            "glitches": s.glitches,
+        }
+        f32 = np.float32
+        for i in range(len(state)):
+            yield {
+                "observation.vive.headset": s.vive["headset"][i].astype(f32),
+                "observation.vive.left": s.vive["left"][i].astype(f32),
+                "observation.vive.right": s.vive["right"][i].astype(f32),
+                "observation.state": state[i].astype(f32),
+                "action": s.q_arm[i].astype(f32),
+                "observation.eef": s.eef[i].astype(f32),
+                "demonstrator": np.array([demo], dtype=np.int64),
+                "task": arm,
+            }
+
+    def episode_meta(self) -> dict[str, Any]:
+        return dict(self._meta)
+
+    def close(self) -> None:
+        pass
+
+
+# -- plug-in interface of `mimic record vive-baxter` -------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument(
+        "--scale",
+        choices=SCALES,
+        default=None,
+        help="small (default: 5 demonstrators × 40 s per arm) or paper (11 demonstrators, "
+        "44,941 right / 36,155 left samples)",
+    )
+    parser.add_argument(
+        "--demonstrators", type=int, default=None, help="number of demonstrators (scale small)"
+    )
+    parser.add_argument(
+        "--session-seconds", type=float, default=None, help="seconds per arm per demonstrator (small)"
+    )
+
+
+def make_source(args: argparse.Namespace) -> ViveBaxterSource:
+    from mimic.config import from_dict, load_toml, to_dict
+
+    cfg_path = getattr(args, "config", None)
+    base = load_toml(ViveBaxterConfig, cfg_path, table=KIND) if cfg_path else ViveBaxterConfig()
+    overrides: dict[str, Any] = {}
+    for key, attr in (
+        ("scale", "scale"),
+        ("demonstrators", "demonstrators"),
+        ("session_s", "session_seconds"),
+    ):
+        if getattr(args, attr, None) is not None:
+            overrides[key] = getattr(args, attr)
+    if getattr(args, "seed", None) is not None and "body_seed" not in overrides:
+        overrides["body_seed"] = int(args.seed)
+    return ViveBaxterSource(
+        from_dict(ViveBaxterConfig, {**to_dict(base), **overrides}, source="vive-baxter options")
+    )

@@ -1,0 +1,188 @@
+"""The simulated Baxter trainer and the human → Baxter workspace map.
+
+In the thesis (§2.4.2) a trainer moves the Baxter arm by hand so that it follows the demonstrator's
+controlling hand. The stand-in does what a person does, in this order:
+
+1. **reaction lag**: the trainer reproduces the hand pose of ``τ(t)`` seconds ago, ``τ = τ₀ + OU``,
+   ``τ₀ ~ U(0.10, 0.40)`` s per session (visuomotor reaction + the time to move a 2 kg-link arm),
+   OU jitter σ = 30 ms, τ_c = 2 s, clipped to [0.1, 0.4] s;
+2. **workspace map** (:class:`WorkspaceMap`, body dependent): the hand position relative to the
+   demonstrator's shoulder, as a fraction ``u`` of *their* reach, is reproduced as the same
+   direction from Baxter's shoulder (the ``s1`` joint) at the fraction
+   ``r_b = r_h / (1 + (r_h / r_max)^4)^(1/4)`` of Baxter's reach (≈ identity for a bent arm, softly
+   saturating at ``r_max = 0.92`` because nobody drags Baxter's arm into its straight-arm
+   singularity). The wrist rotation relative to the demonstrator's neutral grip is applied, in the
+   shared body/base frame, to Baxter's starting hand orientation;
+3. **smoothing**: the arm is heavy and moved by hand: a critically damped second-order follower
+   with ω_n = 2π · 2.5 rad/s (≈ 0.13 s of extra delay, attenuating anything faster than ~2 Hz);
+4. **imperfect tracking**: the trainer matches the pose by eye: a slowly varying error, OU with
+   σ = 2 cm per axis and 3° (τ_c = 1.5 s);
+5. **redundancy**: Baxter's 7 joints are solved with pinocchio damped-least-squares IK
+   (:meth:`mimic.robots.kinematics.Kinematics.ik`), warm-started from the previous frame, with a
+   nullspace pull toward Baxter's neutral elbow-bent posture: like a person, the trainer keeps the
+   elbow in the same, comfortable place instead of flipping between IK branches; the solution is
+   clamped to the joint limits every step, so the recorded joints are always within them. Targets
+   the arm cannot reach exactly (rare) give the nearest pose the IK finds, as a trainer would.
+
+The joint angles therefore come from Baxter's own kinematics and the map controller pose → joints is
+as non-linear as the real arm's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation
+
+from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
+from mimic.sources.vive_body import OperatorBody, neutral_controller_rotation, ou_process, side_sign
+
+R_MAX = 0.92  # softest-saturation limit of Baxter's reach fraction (see module docstring)
+IK_REST_GAIN = 0.1
+IK_MAX_ITERS = 40
+
+
+@dataclass(frozen=True)
+class BaxterArmGeometry:
+    """Baxter's shoulder (``s1`` joint, base frame), reach and starting hand orientation, per arm."""
+
+    shoulder_m: np.ndarray  # (3,)
+    reach_m: float  # s1 → hand with the arm straight
+    R_hand0: np.ndarray  # (3, 3) hand orientation at the neutral posture
+
+
+@lru_cache(maxsize=2)
+def baxter_arm_geometry(arm: str) -> BaxterArmGeometry:
+    kin = baxter_kinematics()
+    q = neutral_q()
+    shoulder = kin.fk(q, f"{arm}_lower_shoulder")[0]
+    q_straight = q.copy()
+    q_straight[kin.joint_indices(joint_names(arm))] = 0.0
+    reach = float(np.linalg.norm(kin.fk(q_straight, hand_frame(arm))[0] - shoulder))
+    R0 = kin.fk_se3(q, hand_frame(arm)).rotation.copy()
+    return BaxterArmGeometry(shoulder, reach, R0)
+
+
+def human_start_b(body: OperatorBody, arm: str) -> np.ndarray:
+    """The common starting hand position (body frame): elbow at 90°, forearm forward and slightly out."""
+    L1, L2 = body.upper_arm_m, body.forearm_m + 0.5 * body.hand_m
+    return body.shoulder_b(arm) + np.array([L2 * 0.95, side_sign(arm) * 0.3 * L2, -L1])
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """Body-dependent map from a hand pose (body frame) to a Baxter hand target (base frame)."""
+
+    body: OperatorBody
+    arm: str
+
+    def position(self, hand_pos_b: np.ndarray) -> np.ndarray:
+        """``(n, 3)`` hand positions → ``(n, 3)`` Baxter hand targets (m)."""
+        g = baxter_arm_geometry(self.arm)
+        u = (np.atleast_2d(hand_pos_b) - self.body.shoulder_b(self.arm)) / self.body.reach_m
+        r_h = np.linalg.norm(u, axis=1, keepdims=True)
+        r_b = r_h / (1.0 + (r_h / R_MAX) ** 4) ** 0.25
+        return g.shoulder_m + g.reach_m * r_b * u / np.maximum(r_h, 1e-9)
+
+    def rotation(self, hand_rotvec_b: np.ndarray) -> Rotation:
+        """Hand orientations (rotation vectors, body frame) → Baxter hand orientations."""
+        g = baxter_arm_geometry(self.arm)
+        R_delta = (
+            Rotation.from_rotvec(np.atleast_2d(hand_rotvec_b)) * neutral_controller_rotation(self.arm).inv()
+        )
+        return R_delta * Rotation.from_matrix(g.R_hand0)
+
+
+def critically_damped(x: np.ndarray, omega: float, dt_s: float) -> np.ndarray:
+    """Second-order critically damped follower of the signal ``x (n, d)`` (semi-implicit Euler)."""
+    y, v = x[0].copy(), np.zeros(x.shape[1])
+    out = np.empty_like(x)
+    for i in range(len(x)):
+        a = omega * omega * (x[i] - y) - 2.0 * omega * v
+        v = v + a * dt_s
+        y = y + v * dt_s
+        out[i] = y
+    return out
+
+
+def delayed(x: np.ndarray, lag_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """``x(t − lag(t))`` by linear interpolation (holding the first sample before t = 0)."""
+    t = np.arange(len(x)) * dt_s
+    tq = np.clip(t - lag_s, 0.0, None)
+    return np.stack([np.interp(tq, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+@dataclass
+class TrainerSession:
+    """What the trainer did in one session: the targets it aimed for and its lag."""
+
+    lag_s: np.ndarray  # (n,) reaction lag per frame
+    target_pos_m: np.ndarray  # (n, 3) Baxter hand targets, base frame
+    target_quat_xyzw: np.ndarray  # (n, 4)
+
+
+def trainer_targets(
+    wmap: WorkspaceMap,
+    hand_pos_b: np.ndarray,
+    hand_rotvec_b: np.ndarray,
+    dt_s: float,
+    rng: np.random.Generator,
+) -> TrainerSession:
+    """Steps 1–4 of the module docstring: lag, map, smoothing, tracking error."""
+    n = len(hand_pos_b)
+    lag = np.clip(rng.uniform(0.10, 0.40) + ou_process(rng, n, 1, 0.03, 2.0, dt_s)[:, 0], 0.10, 0.40)
+    p = delayed(hand_pos_b, lag, dt_s)
+    w = delayed(hand_rotvec_b, lag, dt_s)
+    omega = 2 * np.pi * 2.5
+    p_b = critically_damped(wmap.position(p), omega, dt_s) + ou_process(rng, n, 3, 0.02, 1.5, dt_s)
+    rv_b = critically_damped(wmap.rotation(w).as_rotvec(), omega, dt_s)
+    err = Rotation.from_rotvec(ou_process(rng, n, 3, np.deg2rad(3.0), 1.5, dt_s))
+    quat = (err * Rotation.from_rotvec(rv_b)).as_quat()
+    return TrainerSession(lag, p_b, quat)
+
+
+def solve_arm(arm: str, targets: TrainerSession, q_start: np.ndarray | None = None) -> np.ndarray:
+    """Step 5: IK along the targets; ``(n, 7)`` arm joint angles (rad, ``ARM_JOINTS`` order)."""
+    kin = baxter_kinematics()
+    idx = kin.joint_indices(joint_names(arm))
+    q_rest = neutral_q()
+    q = q_rest.copy() if q_start is None else q_start.copy()
+    out = np.empty((len(targets.target_pos_m), 7))
+    for i, (p, quat) in enumerate(zip(targets.target_pos_m, targets.target_quat_xyzw, strict=True)):
+        res = kin.ik(
+            (p, quat),
+            hand_frame(arm),
+            q,
+            joints=idx,
+            q_rest_rad=q_rest,
+            rest_gain=IK_REST_GAIN,
+            max_iters=IK_MAX_ITERS,
+            tol_pos_m=1e-3,
+            tol_rot_rad=1e-2,
+        )
+        q = res.q_rad
+        out[i] = q[idx]
+    return out
+
+
+def true_ik(
+    arm: str, wmap: WorkspaceMap, hand_pos_b: np.ndarray, hand_rotvec_b: np.ndarray, q0: np.ndarray
+) -> np.ndarray:
+    """The ideal correspondence (no lag, noise or smoothing): map + IK of one pose; full q (14,)."""
+    kin = baxter_kinematics()
+    target = pin.SE3(wmap.rotation(hand_rotvec_b).as_matrix()[0], wmap.position(hand_pos_b)[0])
+    res = kin.ik(
+        target,
+        hand_frame(arm),
+        q0,
+        joints=kin.joint_indices(joint_names(arm)),
+        q_rest_rad=neutral_q(),
+        rest_gain=IK_REST_GAIN,
+        max_iters=IK_MAX_ITERS,
+        tol_pos_m=1e-3,
+        tol_rot_rad=1e-2,
+    )
+    return res.q_rad
