@@ -59,6 +59,7 @@ class RepairPlan:
     jsonl_drop: list[str] = field(default_factory=list)
     stats: dict[str, Any] | None = None  # new stats.json content, when rewritten
     tasks: list[str] | None = None  # new task list, when tasks.parquet is rewritten
+    quarantine: Path | None = None  # where moved paths went (set by :func:`repair`)
 
 
 def _checkpoint(root: Path) -> dict[str, Any] | None:
@@ -246,7 +247,7 @@ def repair(root: str | Path, *, dry_run: bool = False) -> RepairPlan:
         plan = plan_repair(root)
         if dry_run or not plan.actions:
             return plan
-        quarantine = _quarantine_dir(root)
+        quarantine = plan.quarantine = _quarantine_dir(root)
         for a in plan.actions:
             if a.kind == "move" and (root / a.path).exists():
                 target = quarantine / a.path

@@ -1,0 +1,170 @@
+"""``mimic record KIND``: record a dataset of one kind (see ``mimic.plugins.RECORD_KINDS``).
+
+The generic part lives here: ``--root`` (default ``datasets/<kind>``), ``--episodes``, ``--seed``,
+``--config`` (a TOML recipe with one ``[<kind>]`` table, loaded by the kind), ``--resume``; a
+progress bar over frames; a run log ``record`` with the per-frame state scalars (at about
+``LOG_HZ``) and the summary; one summary line at the end. Episode ``i`` draws from
+``np.random.default_rng([seed, i])``, so a resumed recording continues the same sequence.
+Ctrl-C discards only the episode in progress (exit status 130); the saved ones stay loadable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic import plugins
+from mimic.errors import ConfigError
+
+LOG_HZ = 10.0  # state scalars logged to the run log per second of recording
+VALUE_OPTIONS = ("--root", "--episodes", "--seed", "--config")  # generic options taking a value
+
+
+def _kind_word(argv: Sequence[str]) -> str | None:
+    """The word after ``record`` that is not an option or an option's value."""
+    words = list(argv)
+    i = words.index("record") + 1 if "record" in words else 0
+    while i < len(words):
+        w = words[i]
+        if w in VALUE_OPTIONS:
+            i += 2
+        elif w.startswith("-"):
+            i += 1
+        else:
+            return w
+    return None
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    kinds = plugins.RECORD_KINDS
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = (
+        "dataset kinds:\n" + kinds.describe() + "\n\nRun `mimic record KIND --help` for a kind's options."
+    )
+    parser.add_argument("kind", metavar="KIND", help="dataset kind: " + ", ".join(kinds.names()))
+    parser.add_argument("--root", type=Path, default=None, help="dataset folder (default: datasets/<KIND>)")
+    parser.add_argument("--episodes", type=int, default=1, help="episodes to record (default 1)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed; episode i uses [seed, i] (default 0)")
+    parser.add_argument(
+        "--config", type=Path, default=None, metavar="FILE", help="TOML recipe with a [KIND] table"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="append to an existing dataset of the same spec"
+    )
+    kind = _kind_word(argv)
+    if kind is None:
+        return
+    module = kinds.load(kind)  # UnknownNameError lists the known kinds
+    group = parser.add_argument_group(f"{kind} options")
+    module.add_arguments(group, argv)
+
+
+def check_recipe(path: Path, kind: str) -> dict[str, Any]:
+    """The recipe ``path`` as a dict; it must be TOML holding exactly one ``[kind]`` table."""
+    if not path.is_file():
+        raise ConfigError(f"config file {path} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from e
+    unknown = sorted(k for k in data if k != kind)
+    if unknown:
+        raise ConfigError(
+            f"{path}: unknown key(s) {', '.join(map(repr, unknown))}; a {kind} recipe holds one [{kind}] table"
+        )
+    if not isinstance(data.get(kind), dict):
+        raise ConfigError(f"{path}: no [{kind}] table (a {kind} recipe holds its settings there)")
+    return data[kind]
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.data.io import read_info
+
+    module = plugins.RECORD_KINDS.load(args.kind)
+    if not hasattr(module, "make_source"):
+        return int(module.run(args) or 0)  # a kind that writes no dataset (e.g. raw footage)
+    if args.episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    recipe = check_recipe(args.config, args.kind) if args.config else {}
+    root = args.root or Path("datasets") / args.kind
+    if args.resume and root.exists() and any(root.iterdir()):
+        read_info(root)  # a clear message for a folder that is not a dataset
+    source = module.make_source(args)
+    try:
+        return _record(args, source, root, recipe)
+    finally:
+        source.close()
+
+
+def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str, Any]) -> int:
+    from tqdm import tqdm
+
+    from mimic.data.recorder import Recorder
+    from mimic.runlog import RunLog
+
+    spec = source.spec()
+    config = {
+        "kind": args.kind,
+        "root": str(root),
+        "episodes": args.episodes,
+        "resume": args.resume,
+        "recipe": recipe,
+    }
+    stats = {"episodes": 0, "frames": 0}
+    t0 = time.monotonic()
+    with (
+        RunLog("record", config=config, seed=args.seed) as log,
+        Recorder(root, spec, resume=args.resume) as rec,
+    ):
+        first = rec.num_episodes
+        bar = tqdm(total=None, unit="frame", desc=f"record {args.kind}", dynamic_ncols=True)
+        try:
+            for i in range(first, first + args.episodes):
+                bar.set_postfix_str(f"episode {i - first + 1}/{args.episodes}")
+                _record_episode(source, rec, log, i, args.seed, bar, stats)
+                stats["episodes"] += 1
+        except KeyboardInterrupt:
+            bar.close()
+            print(f"mimic record: interrupted; kept {rec.num_episodes} complete episode(s) in {root}")
+            raise
+        bar.close()
+        dt = time.monotonic() - t0
+        log.summary(
+            **stats, seconds=round(dt, 3), frames_per_s=stats["frames"] / dt, total_episodes=rec.num_episodes
+        )
+        log.add_output(root, f"LeRobot dataset ({args.kind})")
+    print(
+        f"recorded {stats['episodes']} episode(s), {stats['frames']} frames in {dt:.1f} s "
+        f"({stats['frames'] / dt:.0f} frames/s) -> {root} ({rec.num_episodes} episodes in all); run log {log.dir}"
+    )
+    return 0
+
+
+def _record_episode(
+    source: Any, rec: Any, log: Any, i: int, seed: int, bar: Any, stats: dict[str, int]
+) -> None:
+    spec = rec.spec
+    every = max(1, round(spec.fps / LOG_HZ))
+    names = spec.names("observation.state") if "observation.state" in spec.features else []
+    cameras = spec.camera_keys()
+    for t, frame in enumerate(source.episode(i, np.random.default_rng([seed, i]))):
+        if t % every == 0:
+            log.set_time(frame=stats["frames"], sim_time=t / spec.fps)
+            if names:
+                log.scalars(
+                    "record/observation.state",
+                    dict(zip(names, map(float, frame["observation.state"]), strict=True)),
+                )
+            if t % (every * round(LOG_HZ)) == 0:
+                for key in cameras:
+                    log.image(f"camera/{key.rsplit('.', 1)[-1]}", np.asarray(frame[key]))
+        rec.add_frame(frame)
+        stats["frames"] += 1
+        bar.update(1)
+    rec.save_episode(source.episode_meta())

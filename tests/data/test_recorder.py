@@ -1,0 +1,146 @@
+"""Recorder, lock and readers: episodes round-trip, resume only on a matching spec, one writer."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fake_kind import FakeConfig, FakeSource, expected_episode
+
+from mimic.data.io import episode_frames, episode_video_frames, load_dataset
+from mimic.data.lock import DatasetLock
+from mimic.data.recorder import CHECKPOINT, Recorder
+from mimic.data.spec import DatasetSpec, read_episode_meta, vector
+from mimic.errors import DatasetError, EpisodeIndexError, LockError
+
+
+def record(root, n, cfg=None, seed=0, resume=False):
+    src = FakeSource(cfg or FakeConfig())
+    with Recorder(root, src.spec(), resume=resume) as rec:
+        for i in range(rec.num_episodes, rec.num_episodes + n):
+            for frame in src.episode(i, np.random.default_rng([seed, i])):
+                rec.add_frame(frame)
+            rec.save_episode(src.episode_meta())
+    return src
+
+
+def test_episodes_round_trip_and_resume(tmp_path):
+    root = tmp_path / "ds"
+    cfg = FakeConfig(frames=7)
+    record(root, 2, cfg)
+    record(root, 1, cfg, resume=True)
+    ds = load_dataset(root)
+    assert (ds.num_episodes, len(ds)) == (3, 21)
+    for i in range(3):
+        want = expected_episode(cfg, np.random.default_rng([0, i]))
+        got = episode_frames(root, i)
+        np.testing.assert_array_equal(got["action"], want["action"])
+        np.testing.assert_array_equal(got["observation.state"], want["observation.state"])
+        np.testing.assert_array_equal(got["frame_index"], np.arange(7))
+        np.testing.assert_allclose(got["timestamp"], np.arange(7) / cfg.fps, atol=1e-6)
+        assert set(got["episode_index"]) == {i}
+    meta = read_episode_meta(root)
+    assert [m["episode_index"] for m in meta] == [0, 1, 2]
+    assert meta[2]["initial_q"] == pytest.approx(
+        expected_episode(cfg, np.random.default_rng([0, 2]))["observation.state"][0, :2].tolist()
+    )
+    checkpoint = json.loads((root / CHECKPOINT).read_text())
+    assert checkpoint["info"]["total_episodes"] == 3 and checkpoint["tasks"] == ["wave both joints"]
+    with pytest.raises(
+        EpisodeIndexError, match=rf"episode 3 is out of range for {root}: valid episodes are 0\.\.2"
+    ):
+        episode_frames(root, 3)
+
+
+def test_video_frames_decode_what_was_recorded(tmp_path):
+    root = tmp_path / "cam"
+    cfg = FakeConfig(frames=6, camera=True)
+    record(root, 2, cfg)
+    frames = episode_video_frames(root, 1, "observation.images.cam")
+    assert frames.shape == (6, 32, 32, 3) and frames.dtype == np.uint8
+    bright_column = frames.mean(axis=(1, 3)).argmax(axis=1)  # the bar drawn at column 2t
+    np.testing.assert_array_equal(bright_column, 2 * np.arange(6))
+    with pytest.raises(
+        DatasetError,
+        match=re.escape(
+            "has no video feature 'observation.images.nope'; video features: observation.images.cam"
+        ),
+    ):
+        episode_video_frames(root, 0, "observation.images.nope")
+
+
+def test_resume_refuses_other_spec_listing_every_difference(tmp_path):
+    root = tmp_path / "ds"
+    src = record(root, 1)
+    spec = src.spec()
+    other = DatasetSpec(
+        spec.kind, 20, {**spec.features, "action": vector(["a", "b", "c"])}, robot="other-arm", meta=spec.meta
+    )
+    with pytest.raises(DatasetError) as e:
+        Recorder(root, other, resume=True)
+    assert str(e.value) == (
+        f"cannot resume {root}: it does not match this recording:\n"
+        "  - fps: dataset has 10, recording has 20\n"
+        "  - robot: dataset has 'fake-arm', recording has 'other-arm'\n"
+        "  - feature 'action': dataset has float32[2], recording has float32[3] (names differ)"
+    )
+    with pytest.raises(DatasetError, match="already exists and is not empty; use --resume to append to it"):
+        Recorder(root, spec)
+    assert DatasetLock(root).acquire().held  # refused recorders released the lock
+
+
+def test_second_recorder_is_locked_out_naming_the_holder(tmp_path):
+    root = tmp_path / "ds"
+    src = FakeSource(FakeConfig())
+    with Recorder(root, src.spec()):
+        with pytest.raises(LockError) as e:
+            Recorder(root, src.spec(), resume=True)
+        assert f"is locked by another mimic process (pid {os.getpid()}, recording fake since" in str(e.value)
+    # a holder in another process
+    code = "import sys,time; from mimic.data.lock import DatasetLock; l=DatasetLock(sys.argv[1],'test').acquire(); print('held', flush=True); time.sleep(30)"
+    proc = subprocess.Popen([sys.executable, "-c", code, str(root)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        with pytest.raises(LockError, match=rf"pid {proc.pid}, test since"):
+            DatasetLock(root).acquire()
+    finally:
+        proc.kill()
+        proc.wait()
+    lock = DatasetLock(root).acquire()  # the dead holder's lock is taken over
+    assert lock.took_over == proc.pid
+    lock.release()
+
+
+def test_non_finite_and_malformed_frames_are_refused(tmp_path):
+    src = FakeSource(FakeConfig())
+    with Recorder(tmp_path / "ds", src.spec()) as rec:
+        frame = next(src.episode(0, np.random.default_rng(0)))
+        bad = {**frame, "action": np.array([np.nan, 0.1], np.float32)}
+        with pytest.raises(
+            DatasetError,
+            match=r"episode 0, frame 0: 'action' is not finite \(q1=nan\); expected finite values",
+        ):
+            rec.add_frame(bad)
+        with pytest.raises(DatasetError, match=r"episode 0, frame 0: .*action"):
+            rec.add_frame({**frame, "action": np.zeros(3, np.float32)})
+        with pytest.raises(DatasetError, match="save_episode called with no frames added"):
+            rec.save_episode()
+
+
+def test_load_dataset_errors_name_path_and_problem(tmp_path):
+    with pytest.raises(DatasetError, match=f"dataset folder {tmp_path / 'nope'} does not exist"):
+        load_dataset(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(
+        DatasetError, match=f"is not a LeRobot dataset: {tmp_path / 'empty' / 'meta/info.json'} is missing"
+    ):
+        load_dataset(tmp_path / "empty")
+    src = FakeSource(FakeConfig())
+    Recorder(tmp_path / "new", src.spec()).finalize()
+    with pytest.raises(DatasetError, match=r"has no saved episodes \(info.json total_episodes = 0\)"):
+        load_dataset(tmp_path / "new")
