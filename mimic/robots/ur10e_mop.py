@@ -1,0 +1,225 @@
+"""The simulated UR10e with a mop: the :class:`~mimic.robots.adapter.RobotAdapter` of thesis ch. 4.
+
+The model is robosuite's composition of the UR10e, the mop gripper and the mopping arena
+(:mod:`mimic.robots.ur10e_models`); it is stepped with raw MuJoCo (no robosuite env overhead),
+the fast path for rollouts and rendering.
+
+Control (:meth:`UR10eMopAdapter.apply_joint_targets`): one control step lasts
+``1 / control_freq_hz`` s (default 30 Hz = the video frame rate) of ``n_substeps`` physics steps
+of 1/600 s. The commanded position ``q_cmd`` moves toward the target at most at the UR10e's joint
+velocity limits (120/120/180/180/180/180 deg/s) and a PD loop with gravity/Coriolis
+compensation drives the torque motors::
+
+    tau = clip(K_p (q_cmd - q) - K_d qd + qfrc_bias, -tau_max, tau_max)      (tau_max: UR datasheet)
+
+The mop head is passive (damped 2-DoF joint) and touches the floor through soft contact.
+
+State (:meth:`get_state`): ``[time, qpos (8), qvel (8), q_cmd (6)]`` float64 — MuJoCo's
+``mjSTATE_INTEGRATION`` (``na = 0``) followed by the controller's commanded position; qpos/qvel order:
+the six arm joints then ``head_pitch``, ``head_roll``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mimic.errors import SimulationError, UnknownNameError
+from mimic.robots.render_env import setup_rendering
+from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, VEL_LIMITS_RAD_S
+
+CAMERAS = {"third_person": "third_person", "first_person": "robot0_first_person"}
+KP = np.array([4000.0, 4000.0, 2000.0, 500.0, 500.0, 300.0])  # N m / rad
+KD = np.array([200.0, 200.0, 100.0, 25.0, 25.0, 12.0])  # N m s / rad
+ARM_LIMIT_RAD = 2 * np.pi  # datasheet joint range ±2π (IK callers restrict to ±π themselves)
+
+
+class UR10eMopAdapter:
+    """UR10e on an 0.8 m pedestal holding a mop, in the yellow-box mopping scene (raw MuJoCo)."""
+
+    name = "ur10e-mop"
+    joint_names: tuple[str, ...] = ARM_JOINTS
+
+    def __init__(self, control_freq_hz: float = 30.0) -> None:
+        setup_rendering()
+        import mujoco
+
+        from mimic.robots.ur10e_models import PHYSICS_TIMESTEP_S, scene_hash, scene_xml
+
+        self._mj = mujoco
+        self.model = mujoco.MjModel.from_xml_string(scene_xml())
+        self.data = mujoco.MjData(self.model)
+        self.control_freq_hz = float(control_freq_hz)
+        self.n_substeps = max(1, round(1.0 / (self.control_freq_hz * PHYSICS_TIMESTEP_S)))
+        self._hash = scene_hash()
+        self._arm_qpos = np.array([self.model.joint("robot0_" + j).qposadr[0] for j in ARM_JOINTS])
+        self._arm_dof = np.array([self.model.joint("robot0_" + j).dofadr[0] for j in ARM_JOINTS])
+        self._head_site = self.model.site("gripper0_mop_head").id
+        self._joint_site = self.model.site("gripper0_mop_joint").id
+        self._flange_site = self.model.site("robot0_flange").id
+        self._pad_geom = self.model.geom("gripper0_head_pad").id
+        self._bodies = [self.model.body(i).name for i in range(self.model.nbody)]
+        self._bodies = [b for b in self._bodies if b.startswith(("robot0_", "gripper0_"))]
+        self._q_cmd = HOME_Q_RAD.copy()
+        self._renderers: dict[tuple[int, int], Any] = {}
+        self._vopt = mujoco.MjvOption()
+        self._vopt.sitegroup[:] = 0  # hide the marker sites in camera images
+        self._ready = False
+
+    # -- protocol ---------------------------------------------------------------------------
+
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = self.model.jnt_range[[self.model.joint("robot0_" + j).id for j in ARM_JOINTS], 0]
+        hi = self.model.jnt_range[[self.model.joint("robot0_" + j).id for j in ARM_JOINTS], 1]
+        return lo.copy(), hi.copy()
+
+    def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
+        """Home posture (mop head just above the floor near the box's near edge), at rest."""
+        self._mj.mj_resetData(self.model, self.data)
+        self.data.qpos[self._arm_qpos] = HOME_Q_RAD
+        self._q_cmd = HOME_Q_RAD.copy()
+        self._mj.mj_forward(self.model, self.data)
+        self._ready = True
+        return self.observe()
+
+    def state_size(self) -> int:
+        return self._mj.mj_stateSize(self.model, self._mj.mjtState.mjSTATE_INTEGRATION) + len(ARM_JOINTS)
+
+    def get_state(self) -> np.ndarray:
+        self._check_ready()
+        spec = self._mj.mjtState.mjSTATE_INTEGRATION
+        phys = np.empty(self._mj.mj_stateSize(self.model, spec))
+        self._mj.mj_getState(self.model, self.data, phys, spec)
+        return np.concatenate([phys, self._q_cmd])
+
+    def reset_to(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        state = np.asarray(state, dtype=float)
+        if state.shape != (self.state_size(),):
+            raise SimulationError(
+                f"ur10e-mop state must have shape ({self.state_size()},), got {state.shape}"
+            )
+        n = len(ARM_JOINTS)
+        self._mj.mj_setState(self.model, self.data, state[:-n], self._mj.mjtState.mjSTATE_INTEGRATION)
+        self._q_cmd = state[-n:].copy()
+        self._mj.mj_forward(self.model, self.data)
+        self._ready = True
+        return self.observe()
+
+    def set_joint_positions(self, q_rad: np.ndarray) -> None:
+        q = self._check_q(q_rad)
+        self.data.qpos[self._arm_qpos] = q
+        self.data.qvel[:] = 0.0
+        self._q_cmd = q.copy()
+        self._mj.mj_forward(self.model, self.data)
+        self._ready = True
+
+    def apply_joint_targets(self, q_target_rad: np.ndarray) -> dict[str, np.ndarray]:
+        """One control step (``n_substeps`` physics steps) toward ``q_target_rad`` (6,)."""
+        self._check_ready()
+        q_target = self._check_q(q_target_rad)
+        dt = self.model.opt.timestep
+        max_step = VEL_LIMITS_RAD_S * dt
+        d = self.data
+        for _ in range(self.n_substeps):
+            self._q_cmd = self._q_cmd + np.clip(q_target - self._q_cmd, -max_step, max_step)
+            self._mj.mj_step1(self.model, d)  # kinematics + qfrc_bias of the *current* state
+            q, qd = d.qpos[self._arm_qpos], d.qvel[self._arm_dof]
+            tau = KP * (self._q_cmd - q) - KD * qd + d.qfrc_bias[self._arm_dof]
+            d.ctrl[:] = np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
+            self._mj.mj_step2(self.model, d)
+        if not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
+            raise SimulationError(f"ur10e-mop physics became unstable at t={d.time:.3f} s (NaN state)")
+        return self.observe()
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """``q_rad`` (6), ``qd_rad_s`` (6), ``mop_q_rad`` (2: pitch, roll), ``q_cmd_rad`` (6),
+        ``eef.mop_head`` / ``eef.mop_joint`` / ``eef.flange`` (7: x y z qx qy qz qw, world, m),
+        ``mop_head_pos`` (3, world m: the pad's bottom centre), ``mop_height_m`` (1: its z),
+        ``mop_contact_force_n`` (1: normal force of the pad on the floor)."""
+        self._check_ready()
+        d = self.data
+        head = d.site_xpos[self._head_site].copy()
+        return {
+            "q_rad": d.qpos[self._arm_qpos].copy(),
+            "qd_rad_s": d.qvel[self._arm_dof].copy(),
+            "mop_q_rad": d.qpos[6:8].copy(),
+            "q_cmd_rad": self._q_cmd.copy(),
+            "eef.mop_head": self._site_pose(self._head_site),
+            "eef.mop_joint": self._site_pose(self._joint_site),
+            "eef.flange": self._site_pose(self._flange_site),
+            "mop_head_pos": head,
+            "mop_height_m": head[2:3].copy(),
+            "mop_contact_force_n": np.array([self._pad_force()]),
+        }
+
+    def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        self._check_ready()
+        out = {}
+        for name in self._bodies:
+            b = self.data.body(name)
+            w, x, y, z = b.xquat
+            out[name] = (b.xpos.copy(), np.array([x, y, z, w]))
+        return out
+
+    def render(self, camera: str, width: int = 128, height: int = 128) -> np.ndarray:
+        self._check_ready()
+        if camera not in CAMERAS:
+            raise UnknownNameError("camera", camera, CAMERAS)
+        key = (height, width)
+        if key not in self._renderers:
+            self._renderers[key] = self._mj.Renderer(self.model, height=height, width=width)
+        r = self._renderers[key]
+        r.update_scene(self.data, camera=CAMERAS[camera], scene_option=self._vopt)
+        return r.render().copy()
+
+    def cameras(self) -> list[str]:
+        return list(CAMERAS)
+
+    def serialize(self) -> dict[str, Any]:
+        import importlib.metadata as md
+
+        return {
+            "robot": self.name,
+            "model_sha256_16": self._hash,
+            "mujoco": md.version("mujoco"),
+            "robosuite": md.version("robosuite"),
+            "control_freq_hz": self.control_freq_hz,
+            "physics_timestep_s": float(self.model.opt.timestep),
+            "n_substeps": self.n_substeps,
+            "joint_names": list(self.joint_names),
+        }
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+        self._ready = False
+
+    # -- helpers ----------------------------------------------------------------------------
+
+    def _check_ready(self) -> None:
+        if not self._ready:
+            raise SimulationError("ur10e-mop: call reset() (or reset_to/set_joint_positions) first")
+
+    def _check_q(self, q_rad: np.ndarray) -> np.ndarray:
+        q = np.asarray(q_rad, dtype=float)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise SimulationError(f"ur10e-mop joint vector must be 6 finite values (rad), got {q!r}")
+        return q
+
+    def _site_pose(self, site: int) -> np.ndarray:
+        mat = self.data.site_xmat[site]
+        quat_wxyz = np.empty(4)
+        self._mj.mju_mat2Quat(quat_wxyz, mat)
+        return np.concatenate([self.data.site_xpos[site], quat_wxyz[[1, 2, 3, 0]]])
+
+    def _pad_force(self) -> float:
+        total = 0.0
+        f6 = np.empty(6)
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            if self._pad_geom in (c.geom1, c.geom2):
+                self._mj.mj_contactForce(self.model, self.data, i, f6)
+                total += f6[0]
+        return float(total)

@@ -1,0 +1,154 @@
+"""UR10e + mop: MJCF against the DH parameters, pinocchio against MuJoCo, the adapter contract."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mimic.errors import SimulationError, UnknownNameError
+from mimic.robots.ur10e_kinematics import FLANGE_FRAME, MOP_HEAD_FRAME, MOP_JOINT_FRAME, ur10e_kinematics
+from mimic.robots.ur10e_scene import (
+    HOME_MOP_JOINT_POS_M,
+    HOME_Q_RAD,
+    MOP_TILT_RAD,
+    mop_rotation_world,
+)
+
+DH_D = [0.1807, 0, 0, 0.17415, 0.11985, 0.11655]
+DH_A = [0, -0.6127, -0.57155, 0, 0, 0]
+DH_ALPHA = [np.pi / 2, 0, 0, np.pi / 2, -np.pi / 2, 0]
+
+
+def dh_fk(q: np.ndarray) -> np.ndarray:
+    """Flange pose in the robot base frame from the standard DH product (4, 4)."""
+    T = np.eye(4)
+    for th, d, a, al in zip(q, DH_D, DH_A, DH_ALPHA, strict=True):
+        ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(al), np.sin(al)
+        T = T @ np.array(
+            [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+        )
+    return T
+
+
+@pytest.fixture(scope="module")
+def adapter():
+    from mimic.robots.ur10e_mop import UR10eMopAdapter
+
+    a = UR10eMopAdapter()
+    yield a
+    a.close()
+
+
+def test_mjcf_matches_dh_parameters(adapter) -> None:
+    import mujoco
+
+    m, d = adapter.model, adapter.data
+    base = d.body("robot0_base")
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        adapter.set_joint_positions(q)
+        T_wb = np.eye(4)
+        T_wb[:3, :3], T_wb[:3, 3] = base.xmat.reshape(3, 3), base.xpos
+        T = T_wb @ dh_fk(q)
+        flange = d.body("robot0_right_hand")
+        np.testing.assert_allclose(flange.xpos, T[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(flange.xmat.reshape(3, 3), T[:3, :3], atol=1e-9)
+    assert m.nu == 6 and mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS) == 1 + 8 + 8
+
+
+def test_masses_and_limits_are_the_ur10e_datasheet(adapter) -> None:
+    m = adapter.model
+    arm = sum(
+        m.body(f"robot0_{b}").mass[0]
+        for b in (
+            "base",
+            "shoulder_link",
+            "upper_arm_link",
+            "forearm_link",
+            "wrist_1_link",
+            "wrist_2_link",
+            "wrist_3_link",
+        )
+    )
+    assert arm == pytest.approx(33.5, abs=0.1)
+    lo, hi = adapter.joint_limits()
+    np.testing.assert_allclose(lo, -2 * np.pi, atol=1e-5)
+    np.testing.assert_allclose(hi, 2 * np.pi, atol=1e-5)
+
+
+def test_pinocchio_fk_matches_mujoco(adapter) -> None:
+    kin = ur10e_kinematics()
+    d = adapter.data
+    rng = np.random.default_rng(1)
+    pairs = {
+        FLANGE_FRAME: "robot0_right_hand",
+        MOP_JOINT_FRAME: "gripper0_eef",
+        MOP_HEAD_FRAME: "gripper0_pad_bottom",
+    }
+    for _ in range(5):
+        q8 = np.concatenate([rng.uniform(-np.pi, np.pi, 6), rng.uniform(-1, 1, 2)])
+        adapter.set_joint_positions(q8[:6])
+        d.qpos[6:8] = q8[6:]
+        adapter._mj.mj_forward(adapter.model, d)
+        for frame, body in pairs.items():
+            T = kin.fk_se3(q8, frame)
+            np.testing.assert_allclose(T.translation, d.body(body).xpos, atol=1e-9)
+            np.testing.assert_allclose(T.rotation, d.body(body).xmat.reshape(3, 3), atol=1e-9)
+    np.testing.assert_allclose(
+        adapter.observe()["mop_head_pos"], d.body("gripper0_pad_bottom").xpos, atol=1e-12
+    )
+
+
+def test_home_posture_holds_the_mop_at_its_working_orientation() -> None:
+    kin = ur10e_kinematics()
+    T = kin.fk_se3(np.concatenate([HOME_Q_RAD, [0, 0]]), MOP_JOINT_FRAME)
+    np.testing.assert_allclose(T.translation, HOME_MOP_JOINT_POS_M, atol=1e-4)
+    assert np.linalg.norm(pin.log3(T.rotation.T @ mop_rotation_world(MOP_TILT_RAD))) < 1e-3
+
+
+def test_mop_head_rests_flat_on_the_floor_under_position_control(adapter) -> None:
+    adapter.reset()
+    kin = ur10e_kinematics()
+    from mimic.policies.mop_tracking.ik import solve_waypoints
+
+    q = solve_waypoints(np.array([[1.10, 0.10]]), HOME_Q_RAD).q_rad[0]
+    for _ in range(45):  # 1.5 s
+        obs = adapter.apply_joint_targets(q)
+    assert abs(obs["mop_head_pos"][2]) < 0.01  # pad on the floor (soft contact: millimetres)
+    assert obs["mop_contact_force_n"][0] > 0.5
+    head_z_axis = adapter.data.body("gripper0_pad_bottom").xmat.reshape(3, 3)[:, 2]
+    assert head_z_axis[2] < -0.99  # the pad's normal points down: lying flat despite the 40° handle
+    np.testing.assert_allclose(obs["q_rad"], q, atol=0.02)
+    assert kin.nq == 8
+
+
+def test_state_round_trip_and_errors(adapter) -> None:
+    adapter.reset()
+    for _ in range(3):
+        adapter.apply_joint_targets(HOME_Q_RAD + 0.05)
+    s = adapter.get_state()
+    a = [adapter.apply_joint_targets(HOME_Q_RAD - 0.05)["q_rad"] for _ in range(3)]
+    adapter.reset_to(s)
+    b = [adapter.apply_joint_targets(HOME_Q_RAD - 0.05)["q_rad"] for _ in range(3)]
+    np.testing.assert_array_equal(np.array(a), np.array(b))
+    with pytest.raises(SimulationError, match="shape"):
+        adapter.reset_to(s[:-1])
+    with pytest.raises(UnknownNameError, match="third_person"):
+        adapter.render("nope")
+    img = adapter.render("first_person", 64, 48)
+    assert img.shape == (48, 64, 3) and img.dtype == np.uint8 and img.std() > 5
+
+
+def test_robosuite_registration() -> None:
+    from robosuite.models.grippers import gripper_factory
+    from robosuite.models.robots import create_robot
+
+    from mimic.robots.ur10e_models import register_with_robosuite
+
+    register_with_robosuite()
+    robot = create_robot("UR10e")
+    robot.add_gripper(gripper_factory("MopGripper", idn=0))
+    model = robot.get_model()
+    assert model.njnt == 8 and model.nu == 6
