@@ -1,0 +1,102 @@
+"""mimic replay: divergence in both modes, exit status, refusals with clear messages."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from mimic.cli import main
+from mimic.commands.replay import check_actions
+from mimic.errors import DatasetError
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """Two 1 s baxter-motion episodes recorded through the simulator (no camera)."""
+    from mimic.data.recorder import Recorder
+    from mimic.sources.baxter_motion import BaxterMotionConfig, BaxterMotionSource
+
+    root = tmp_path_factory.mktemp("replay") / "motion"
+    src = BaxterMotionSource(BaxterMotionConfig(episode_s=1.0, max_speed_rad_s=1.0))
+    rng = np.random.default_rng(0)
+    with Recorder(root, src.spec()) as rec:
+        for i in range(2):
+            for frame in src.episode(i, rng):
+                rec.add_frame(frame)
+            rec.save_episode(src.episode_meta())
+    src.close()
+    return root
+
+
+def _summary(capsys) -> dict:
+    from mimic.runlog import read_manifest, recordings_root
+
+    run = sorted(recordings_root().glob("*-replay*"))[-1]
+    return read_manifest(run)["summary"]
+
+
+def test_kinematic_replay_reproduces_recorded_poses(dataset, capsys):
+    assert main(["replay", str(dataset), "--episode", "1", "--mode", "kinematic"]) == 0
+    s = _summary(capsys)
+    assert s["frames"] == 20 and s["joint_rms_rad_max"] == 0.0
+    assert s["eef_mm_max"] < 1e-3  # only the float32 storage of the recorded poses differs
+    assert "joint RMS max" in capsys.readouterr().out
+
+
+def test_dynamic_replay_is_bounded_and_the_threshold_sets_the_exit_status(dataset, capsys):
+    assert main(["replay", str(dataset), "--episode", "0", "--mode", "dynamic"]) == 0
+    s = _summary(capsys)
+    assert s["joint_rms_rad_max"] < 1e-6 and s["eef_mm_max"] < 1e-2 and s["passed"] is True
+    # the same replay against a zero threshold must fail: float32 storage leaves ~1e-8 rad
+    assert main(["replay", str(dataset), "--episode", "0", "--threshold-joint-rad", "0"]) == 1
+
+
+def _copy(dataset, tmp_path, edit_spec=None, edit_episodes=None):
+    root = tmp_path / "copy"
+    shutil.copytree(dataset, root)
+    if edit_spec:
+        spec = json.loads((root / "meta/mimic.json").read_text())
+        edit_spec(spec)
+        (root / "meta/mimic.json").write_text(json.dumps(spec))
+    if edit_episodes:
+        lines = [json.loads(x) for x in (root / "meta/mimic_episodes.jsonl").read_text().splitlines()]
+        (root / "meta/mimic_episodes.jsonl").write_text(
+            "".join(json.dumps(edit_episodes(x)) + "\n" for x in lines)
+        )
+    return root
+
+
+def test_refuses_a_dataset_of_another_robot(dataset, tmp_path, capsys):
+    root = _copy(dataset, tmp_path, edit_spec=lambda s: s.update(robot="ur10e-mop"))
+    assert main(["replay", str(root), "--episode", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "recorded for robot 'ur10e-mop'" in err and "baxter" in err
+
+
+def test_refuses_missing_initial_state_and_a_model_mismatch(dataset, tmp_path, capsys):
+    root = _copy(
+        dataset,
+        tmp_path,
+        edit_spec=lambda s: s["meta"].update(model_xml_sha256="0" * 64),
+        edit_episodes=lambda e: {k: v for k, v in e.items() if k != "initial_state"},
+    )
+    assert main(["replay", str(root), "--episode", "0", "--mode", "dynamic"]) == 2
+    assert "episode 0 has no initial_state" in capsys.readouterr().err
+    assert main(["replay", str(root), "--episode", "0", "--mode", "kinematic"]) == 2
+    assert "another Baxter model" in capsys.readouterr().err
+    assert main(["replay", str(root), "--episode", "5", "--mode", "kinematic"]) == 2
+    assert "valid episodes are 0..1" in capsys.readouterr().err
+
+
+def test_actions_outside_the_limits_are_refused_or_clamped(capsys):
+    lo, hi = np.full(3, -1.0), np.full(3, 1.0)
+    a = np.zeros((4, 3))
+    a[2, 1] = 1.5
+    with pytest.raises(DatasetError, match=r"frame 2 j1 = 1.5000 rad \(limits \[-1.0000, 1.0000\]\)"):
+        check_actions(a, lo, hi, ["j0", "j1", "j2"], clamp=False, where="ds")
+    clipped, n = check_actions(a, lo, hi, ["j0", "j1", "j2"], clamp=True, where="ds")
+    assert n == 1 and clipped[2, 1] == 1.0 and "clamped" in capsys.readouterr().err
+    assert check_actions(np.zeros((2, 3)), lo, hi, ["a", "b", "c"], clamp=False, where="ds")[1] == 0
