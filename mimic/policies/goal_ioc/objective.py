@@ -78,8 +78,8 @@ class TrajectorySet:
 class ObjectiveValue:
     J: float  # objective (to maximise), including −λ·L1
     grad: np.ndarray  # ∂J/∂θ (146,)
-    grad_M: np.ndarray  # ∂J/∂M (13, 13), without the L1 term
-    grad_Mf: np.ndarray  # ∂J/∂M_f (10, 10), without the L1 term
+    grad_m: np.ndarray  # ∂J/∂M (13, 13), without the L1 term
+    grad_mf: np.ndarray  # ∂J/∂M_f (10, 10), without the L1 term
 
 
 def prefix_ends(lengths: np.ndarray, fractions: tuple[float, ...]) -> list[list[int]]:
@@ -128,10 +128,10 @@ def evaluate(
         J += norm * J_i
         _inject(inj, phi_obs, pol, s, goals, ends, norm * w)
     E_M, E_Mf = aggregated_feature_expectations(pol, inj, augmented_dynamics(dt))
-    grad_M, grad_Mf = E_M - phi_obs, E_Mf
+    grad_m, grad_mf = E_M - phi_obs, E_Mf
     J -= l1 * (np.abs(M).sum() + np.abs(M_f).sum())
-    grad = params.chain(grad_M - l1 * np.sign(M), grad_Mf - l1 * np.sign(M_f))
-    return ObjectiveValue(J, grad, grad_M, grad_Mf)
+    grad = params.chain(grad_m - l1 * np.sign(M), grad_mf - l1 * np.sign(M_f))
+    return ObjectiveValue(J, grad, grad_m, grad_mf)
 
 
 def _inject(

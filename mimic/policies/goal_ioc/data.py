@@ -1,0 +1,96 @@
+"""Goal-trajectory datasets → :class:`~mimic.policies.goal_ioc.objective.TrajectorySet`.
+
+A goal dataset (``mimic record pointing``, ``mimic import cad120``) has per frame
+``observation.eef_pos`` (3, m), ``goal_index``, ``goal_positions`` (G × 3 flattened, NaN rows
+for absent goals) and ``layout`` (0 = training split/layout, 1 = test); pointing adds
+``operator_id`` and ``assist_mode``. States follow :func:`~mimic.policies.goal_ioc.lqr.states_from_positions`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mimic.errors import DatasetError
+from mimic.policies.goal_ioc.lqr import states_from_positions
+from mimic.policies.goal_ioc.objective import TrajectorySet
+
+REQUIRED = ("observation.eef_pos", "goal_index", "goal_positions", "layout")
+OPTIONAL = ("operator_id", "assist_mode")
+
+
+def read_episodes(root: str | Path) -> tuple[list[dict], int]:
+    """Per-episode arrays of a goal dataset and its fps."""
+    from mimic.data.io import load_dataset
+
+    ds = load_dataset(root)
+    missing = [k for k in REQUIRED if k not in ds.meta.features]
+    if missing:
+        raise DatasetError(
+            f"{root}: not a goal dataset; missing feature(s) {missing} (expected {list(REQUIRED)})"
+        )
+    data = ds.hf_dataset.data
+    table = data.table if hasattr(data, "table") else data
+    ep_idx = np.asarray(table.column("episode_index").to_numpy())
+    cols = {
+        k: np.stack(table.column(k).to_numpy(zero_copy_only=False))
+        for k in REQUIRED + OPTIONAL
+        if k in table.column_names
+    }
+    episodes = []
+    for k in np.unique(ep_idx):
+        rows = np.flatnonzero(ep_idx == k)
+        goals = cols["goal_positions"][rows[0]].reshape(-1, 3).astype(float)
+        ep = {
+            "episode": int(k),
+            "eef_pos": cols["observation.eef_pos"][rows].astype(float),
+            "goals": goals[~np.isnan(goals).any(axis=1)],
+            "goal": int(np.ravel(cols["goal_index"][rows[0]])[0]),
+            "layout": int(np.ravel(cols["layout"][rows[0]])[0]),
+        }
+        for key in OPTIONAL:
+            if key in cols:
+                ep[key] = int(np.ravel(cols[key][rows[0]])[0])
+        episodes.append(ep)
+    return episodes, int(ds.meta.fps)
+
+
+def to_trajectories(episodes: list[dict], dt: float, layout: int | None = None) -> TrajectorySet:
+    """Trajectories of the episodes (those of ``layout`` only, when given)."""
+    eps = [e for e in episodes if layout is None or e["layout"] == layout]
+    if not eps:
+        raise DatasetError(f"no episodes with layout {layout} (0 = train, 1 = test)")
+    states = [states_from_positions(e["eef_pos"], dt) for e in eps]
+    return TrajectorySet(states, [e["goals"] for e in eps], np.array([e["goal"] for e in eps]), eps)
+
+
+def load_trajectories(root: str | Path, layout: int | None = None) -> tuple[TrajectorySet, float]:
+    """``(trajectories, dt)`` of dataset ``root``."""
+    episodes, fps = read_episodes(root)
+    dt = 1.0 / fps
+    return to_trajectories(episodes, dt, layout), dt
+
+
+def simulate_episodes(source: object, indices: list[int] | range, seed: int = 0) -> list[dict]:
+    """Episodes of a :class:`~mimic.sources.pointing.PointingSource` simulated in memory.
+
+    The same arrays ``mimic record pointing`` writes (episode ``i`` draws from ``[seed, i]`` as
+    the record command does), without the dataset round trip — for benchmarks and quick checks.
+    """
+    from mimic.sources.pointing import LAYOUTS, MODES
+
+    out = []
+    for i in indices:
+        frames = list(source.episode(i, np.random.default_rng([seed, i])))  # type: ignore[attr-defined]
+        d = source.describe(i)  # type: ignore[attr-defined]
+        out.append({
+            "episode": i,
+            "eef_pos": np.array([f["observation.eef_pos"] for f in frames], float),
+            "goals": frames[0]["goal_positions"].reshape(-1, 3).astype(float),
+            "goal": d["goal"],
+            "layout": LAYOUTS.index(d["layout"]),
+            "operator_id": d["operator"],
+            "assist_mode": MODES.index(d["mode"]),
+        })  # fmt: skip
+    return out

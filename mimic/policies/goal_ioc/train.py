@@ -1,0 +1,126 @@
+"""`mimic train goal-ioc --dataset DIR --objective trajectory|goal --out DIR`.
+
+Trains M and M_f of the inverse LQR on the training layout/split (``layout == 0``):
+
+* ``--objective trajectory``: maximum trajectory likelihood (eq. 3.7/3.8) from a neutral start;
+* ``--objective goal``: maximum goal likelihood (Theorem 3.3.2, Algorithm 1) started from the
+  trajectory-likelihood optimum (``--init DIR`` of a trajectory checkpoint, or trained first here).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from mimic.errors import CheckpointError, ConfigError
+from mimic.policies.goal_ioc.config import GoalIOCConfig
+from mimic.policies.goal_ioc.model import GoalIOCModel
+from mimic.policies.goal_ioc.objective import TrajectorySet
+from mimic.policies.goal_ioc.params import initial_params
+from mimic.policies.goal_ioc.train_loop import fit
+
+TABLE = "goal-ioc"
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument("--dataset", type=Path, required=True, help="goal dataset (pointing or cad120)")
+    parser.add_argument(
+        "--objective", choices=("trajectory", "goal"), required=True, help="training objective"
+    )
+    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
+    parser.add_argument(
+        "--config", type=Path, default=None, help="TOML with a [goal-ioc] table (policies/goal-ioc.toml)"
+    )
+    parser.add_argument(
+        "--init", type=Path, default=None, help="goal objective: start from this trajectory checkpoint"
+    )
+    parser.add_argument("--traj-iters", type=int, default=None, help="override traj_iters")
+    parser.add_argument("--goal-iters", type=int, default=None, help="override goal_iters")
+    parser.add_argument(
+        "--gradient", choices=("analytic", "autodiff"), default=None, help="override gradient"
+    )
+
+
+def load_config(args: argparse.Namespace) -> GoalIOCConfig:
+    from mimic.config import from_dict, load_toml, to_dict
+
+    base = load_toml(GoalIOCConfig, args.config, table=TABLE) if args.config else GoalIOCConfig()
+    over = {
+        k: getattr(args, k)
+        for k in ("traj_iters", "goal_iters", "gradient")
+        if getattr(args, k, None) is not None
+    }
+    return from_dict(GoalIOCConfig, {**to_dict(base), **over}, source="goal-ioc options")
+
+
+def train_model(
+    data: TrajectorySet,
+    dt: float,
+    objective: str,
+    cfg: GoalIOCConfig,
+    init: GoalIOCModel | None = None,
+    log: Any = None,
+) -> GoalIOCModel:
+    """Train one model; ``goal`` starts from ``init`` or from a trajectory model trained first."""
+    from tqdm import tqdm
+
+    history: dict[str, Any] = {}
+
+    def run(params: Any, obj: str, iters: int) -> Any:
+        bar = tqdm(total=iters, desc=f"goal-ioc {obj}", unit="it", dynamic_ncols=True)
+
+        def step(it: int, J: float) -> None:
+            bar.update(1)
+            bar.set_postfix_str(f"J={J:.4f}")
+            if log is not None:
+                log.set_time(frame=it)
+                log.scalars(f"train/{obj}", J)
+
+        p, curve, secs = fit(params, data, obj, cfg, dt, iters, step)  # type: ignore[arg-type]
+        bar.close()
+        history[obj] = {"curve": curve, "seconds": secs, "iters": iters}
+        return p
+
+    if objective == "trajectory" or init is None:
+        params = run(
+            initial_params(dt, cfg.init_action_std, cfg.init_goal_std, cfg.eps), "trajectory", cfg.traj_iters
+        )
+    else:
+        if abs(init.dt - dt) > 1e-9:
+            raise CheckpointError(f"--init model has dt={init.dt} s, the dataset has dt={dt} s")
+        params = init.params
+        history["init"] = init.history
+    if objective == "goal":
+        params = run(params, "goal", cfg.goal_iters)
+    return GoalIOCModel(params, dt, cfg.beta, objective, history)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.config import to_dict
+    from mimic.policies.goal_ioc.data import load_trajectories
+    from mimic.runlog import RunLog
+
+    cfg = load_config(args)
+    if args.init is not None and args.objective != "goal":
+        raise ConfigError("--init is only used with --objective goal")
+    data, dt = load_trajectories(args.dataset, layout=0)
+    init = GoalIOCModel.load(args.init) if args.init else None
+    t0 = time.perf_counter()
+    with RunLog("train-goal-ioc", config={**to_dict(cfg), "objective": args.objective, "dataset": str(args.dataset)},
+                seed=cfg.seed) as log:  # fmt: skip
+        model = train_model(data, dt, args.objective, cfg, init, log)
+        out = model.save(args.out, {**to_dict(cfg), "dataset": str(args.dataset)})
+        log.add_output(out, f"goal-ioc checkpoint ({args.objective} likelihood)")
+        final = (
+            model.history[args.objective]["curve"][-1]
+            if model.history.get(args.objective, {}).get("curve")
+            else None
+        )
+        secs = time.perf_counter() - t0
+        log.summary(objective=args.objective, trajectories=len(data), final_J=final, seconds=secs)
+    print(f"trained goal-ioc ({args.objective} likelihood) on {len(data)} trajectories in {secs:.1f} s, "
+          f"final J={final if final is None else round(final, 4)} -> {out}; run log {log.dir}")  # fmt: skip
+    return 0
