@@ -201,7 +201,7 @@ def augment(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
 def running_costs(states: np.ndarray, M: np.ndarray) -> np.ndarray:
     """``c(s_t, a_t) = x_tᵀ M x_t`` (T−1,) along one trajectory, ``x_t = [v_{t+1}; s_t]``."""
     x = np.concatenate([states[1:, VEL], states[:-1]], axis=1)
-    return np.einsum("ti,ij,tj->t", x, M, x)
+    return ((x @ M) * x).sum(-1)
 
 
 def prefix_loglik(pol: SoftPolicy, M: np.ndarray, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -217,7 +217,7 @@ def prefix_loglik(pol: SoftPolicy, M: np.ndarray, states: np.ndarray, goals: np.
     off = pol.offset(T)
     z = augment(states, goals)  # (T, G, 13)
     P = pol.P[off : off + T]  # (T, 13, 13)
-    V = np.einsum("tgi,tij,tgj->tg", z, P, z) + pol.v[off : off + T, None]
+    V = ((z @ P) * z).sum(-1) + pol.v[off : off + T, None]
     C = np.concatenate([[0.0], np.cumsum(running_costs(states, M))])
     return -C[:, None] - V + V[:1]
 

@@ -147,11 +147,11 @@ def _inject(
     off = pol.offset(len(s))
     z = augment(s, goals)  # (T, G, 13)
     x = np.concatenate([s[1:, VEL], s[:-1]], axis=1)  # (T−1, 13) observed [a; s]
-    outer = np.einsum("ti,tj->tij", x, x)
+    outer = x[:, :, None] * x[:, None, :]
     cum = np.concatenate([np.zeros((1, N_X, N_X)), np.cumsum(outer, axis=0)])  # Σ_{t'<t}
     for k, t in enumerate(ends):
-        inj[off] += np.einsum("g,gi,gj->ij", w[k], z[0], z[0])
-        inj[off + t] -= np.einsum("g,gi,gj->ij", w[k], z[t], z[t])
+        inj[off] += (w[k, :, None] * z[0]).T @ z[0]
+        inj[off + t] -= (w[k, :, None] * z[t]).T @ z[t]
         phi_obs += w[k].sum() * cum[t]
 
 
