@@ -213,8 +213,6 @@ def _pushed_files(root: Path) -> list[Path]:
 
 def build_manifest(root: Path, progress: bool = True) -> list[FileEntry]:
     """Every file of the dataset at ``root`` (except staging/temporary files) with size and SHA-256."""
-    if not (root / INFO).is_file():
-        raise DatasetError(f"{root} is not a LeRobot dataset: {INFO} is missing")
     files = _pushed_files(root)
     total = sum(p.stat().st_size for p in files)
     with tqdm(total=total, unit="B", unit_scale=True, desc="hash", disable=not progress) as bar:
@@ -306,15 +304,22 @@ def push(root: Path, dest: str, **opts: Any) -> Stats:
     (``endpoint_url``, ``storage_option``, ``token``, ``private``, ``branch``, ``progress``); other keys
     (the rest of an argparse namespace) are ignored.
     """
+    from mimic.data.lock import DatasetLock
+
     root, t0 = Path(root), time.perf_counter()
-    entries = build_manifest(root, opts.get("progress", True))
-    manifest = manifest_json(entries, root)
     repo_id = hub_repo_id(dest)
-    if repo_id is not None:
-        stats = _push_hub(root, repo_id, entries, manifest, opts)
-    else:
-        fs, base = open_fs(dest, opts.get("endpoint_url"), parse_storage_options(opts.get("storage_option")))
-        stats = _push_fs(root, fs, base, dest, entries, manifest, opts.get("progress", True))
+    if not (root / INFO).is_file():
+        raise DatasetError(f"{root} is not a LeRobot dataset: {INFO} is missing")
+    with DatasetLock(root, "pushing"):  # no recorder may change the files while they are hashed and sent
+        entries = build_manifest(root, opts.get("progress", True))
+        manifest = manifest_json(entries, root)
+        if repo_id is not None:
+            stats = _push_hub(root, repo_id, entries, manifest, opts)
+        else:
+            fs, base = open_fs(
+                dest, opts.get("endpoint_url"), parse_storage_options(opts.get("storage_option"))
+            )
+            stats = _push_fs(root, fs, base, dest, entries, manifest, opts.get("progress", True))
     return {**stats, "seconds": time.perf_counter() - t0}
 
 
@@ -405,6 +410,8 @@ def pull(src: str, root: Path, **opts: Any) -> Stats:
     ``opts``: the options of :func:`add_pull_arguments` by argparse name (``endpoint_url``,
     ``storage_option``, ``token``, ``revision``, ``progress``); other keys are ignored.
     """
+    from mimic.data.lock import DatasetLock
+
     root, t0 = Path(root), time.perf_counter()
     repo_id = hub_repo_id(src)
     if repo_id is not None:
@@ -418,7 +425,9 @@ def pull(src: str, root: Path, **opts: Any) -> Stats:
     raw = _read_remote(fs, f"{base}/{MANIFEST}", src)
     entries = parse_manifest(raw, root, f"{src}/{MANIFEST}")
     _refuse_foreign(root, entries, src)
-    stats = _pull_files(fs, base, src, root, entries, raw, opts.get("progress", True))
+    root.mkdir(parents=True, exist_ok=True)
+    with DatasetLock(root, "pulling"):  # one pull (or recorder) at a time in this folder
+        stats = _pull_files(fs, base, src, root, entries, raw, opts.get("progress", True))
     return {**stats, "seconds": time.perf_counter() - t0}
 
 
@@ -437,7 +446,9 @@ def _refuse_foreign(root: Path, entries: list[FileEntry], src: str) -> None:
     """Pull only into an empty folder or an earlier (possibly interrupted) pull of the same files."""
     if not root.exists():
         return
-    known = {e.path for e in entries} | {e.path + ".part" for e in entries} | {MANIFEST}
+    from mimic.data.lock import LOCK_NAME
+
+    known = {e.path for e in entries} | {e.path + ".part" for e in entries} | {MANIFEST, LOCK_NAME}
     foreign = [
         p.relative_to(root).as_posix()
         for p in sorted(root.rglob("*"))

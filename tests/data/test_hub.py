@@ -92,8 +92,19 @@ def _digests(root: Path) -> dict[str, str]:
     return {
         p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
         for p in sorted(root.rglob("*"))
-        if p.is_file() and p.name != hub.MANIFEST
+        if p.is_file() and p.name not in (hub.MANIFEST, ".mimic.lock")
     }
+
+
+def _pushed_bytes(root: Path) -> int:
+    return sum(
+        len(b)
+        for b in (
+            p.read_bytes()
+            for p in root.rglob("*")
+            if p.is_file() and "images" not in p.parts and p.name != ".mimic.lock"
+        )
+    )
 
 
 def _s3(url: str):
@@ -106,9 +117,7 @@ def test_s3_round_trip_is_bit_identical_and_loads(dataset, s3_endpoint, tmp_path
     n = len(_digests(dataset))
     sent = hub.push(dataset, f"s3://{BUCKET}/rt", endpoint_url=s3_endpoint, progress=False, command="dataset")
     assert (sent["files"], sent["skipped"]) == (n, 0)
-    assert sent["bytes"] == sum(
-        p.stat().st_size for p in dataset.rglob("*") if p.is_file() and "images" not in p.parts
-    )
+    assert sent["bytes"] == _pushed_bytes(dataset)
     manifest = json.loads(_s3(s3_endpoint).cat_file(f"{BUCKET}/rt/{hub.MANIFEST}"))
     assert {f["path"]: f["sha256"] for f in manifest["files"]} == _digests(dataset)
 
@@ -225,7 +234,7 @@ def test_pull_that_fails_midway_then_completes(dataset, s3_endpoint, tmp_path):
     with pytest.raises(DatasetError, match=f"{victim} is listed in the manifest but missing at the source"):
         hub.pull(src, out, endpoint_url=s3_endpoint, progress=False)
     assert not (out / hub.INFO).exists() and not (out / hub.MANIFEST).exists()
-    done_before = len([p for p in out.rglob("*") if p.is_file()])
+    done_before = len([p for p in out.rglob("*") if p.is_file() and p.name != ".mimic.lock"])
     fs.pipe_file(f"{BUCKET}/mid/{victim}", body)
     got = hub.pull(src, out, endpoint_url=s3_endpoint, progress=False)
     assert got["skipped"] == done_before and _digests(out) == _digests(dataset)
@@ -316,3 +325,57 @@ def test_argument_parsers():
     assert (b.private, b.branch, b.token, b.progress) == (True, "dev", "hf_x", True)
     with pytest.raises(MimicError, match=r"--storage-option 'anon': expected KEY=VALUE"):
         hub.parse_storage_options(["anon"])
+
+
+def test_killed_pull_process_resumes(dataset, s3_endpoint, tmp_path):
+    """A real `kill -9` of a pulling process mid-file, then a second pull finishes the job."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    big = tmp_path / "big"
+    shutil.copytree(dataset, big)
+    (big / "meta" / "blob.bin").write_bytes(np.random.default_rng(3).bytes(32 * 2**20))  # 32 MiB
+    src = f"s3://{BUCKET}/killed"
+    hub.push(big, src, endpoint_url=s3_endpoint, progress=False)
+    out = tmp_path / "k"
+    code = f"from pathlib import Path; from mimic.data.hub import pull; pull({src!r}, Path({str(out)!r}), endpoint_url={s3_endpoint!r}, progress=False)"
+    proc = subprocess.Popen([sys.executable, "-c", code], env=os.environ.copy())
+    part = out / "meta" / "blob.bin.part"
+    deadline = time.monotonic() + 60
+    while (
+        not (part.is_file() and part.stat().st_size >= 2**20)
+        and time.monotonic() < deadline
+        and proc.poll() is None
+    ):
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the pull finished before it could be killed"
+    kept = part.stat().st_size
+    assert 0 < kept < 32 * 2**20
+    assert not (out / hub.MANIFEST).exists() and not (out / hub.INFO).exists()  # does not look complete
+    got = hub.pull(src, out, endpoint_url=s3_endpoint, progress=False)
+    total = _pushed_bytes(big)
+    assert 0 < got["bytes"] <= total - kept and got["skipped"] > 0
+    assert _digests(out) == _digests(big)
+
+
+def test_cli_push_and_pull(dataset, s3_endpoint, tmp_path, capsys):
+    from mimic.cli import main
+
+    src = f"s3://{BUCKET}/cli"
+    assert main(["dataset", "push", str(dataset), src, "--endpoint-url", s3_endpoint, "--no-progress"]) == 0
+    assert (
+        main(["dataset", "pull", src, str(tmp_path / "c"), "--endpoint-url", s3_endpoint, "--no-progress"])
+        == 0
+    )
+    out = capsys.readouterr().out
+    n = len(_digests(dataset))
+    assert (
+        f"pushed {dataset} -> {src}: {n} file(s)" in out
+        and f"pulled {src} -> {tmp_path / 'c'}: {n} file(s)" in out
+    )
+    assert _digests(tmp_path / "c") == _digests(dataset)
