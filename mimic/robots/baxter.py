@@ -45,6 +45,13 @@ def _xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.array([quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]])
 
 
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for contiguous ascending indices (numpy views, no gather), else the indices."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
 class BaxterAdapter:
     """The :class:`~mimic.robots.adapter.RobotAdapter` of robosuite's Baxter (two 7-DoF arms).
 
@@ -110,6 +117,12 @@ class BaxterAdapter:
         ]
         self._act = np.array(act)
         self._tau_lo, self._tau_hi = m.actuator_ctrlrange[act, 0].copy(), m.actuator_ctrlrange[act, 1].copy()
+        self._qsel, self._dsel, self._asel = (
+            _as_slice(self._qadr),
+            _as_slice(self._dadr),
+            _as_slice(self._act),
+        )
+        self._a_full, self._tau_full, self._tau = np.zeros(m.nv), np.zeros(m.nv), np.zeros(len(jids))
         self._hand_bodies = {arm: m.body(ROBOT_PREFIX + hand_frame(arm)).id for arm in ARMS}
         self._base_body = m.body(ROBOT_PREFIX + "base").id
         self._link_bodies = {
@@ -158,7 +171,7 @@ class BaxterAdapter:
                 "(mjSTATE_INTEGRATION); was it recorded with another scene?"
             )
         self._mj.mj_setState(self.model, self.data, state, self._state_spec)
-        self._mj.mj_forward(self.model, self.data)
+        self._update_poses()
         self._ready = True
         return self.observe()
 
@@ -166,6 +179,7 @@ class BaxterAdapter:
         self.data.qpos[self._qadr] = q_rad
         self.data.qvel[self._dadr] = 0.0
         self._mj.mj_kinematics(self.model, self.data)  # poses only: the fast kinematic path
+        self._mj.mj_camlight(self.model, self.data)  # cameras that move with the robot
         self._ready = True
 
     def apply_joint_targets(self, q_target_rad: np.ndarray) -> dict[str, np.ndarray]:
@@ -176,22 +190,34 @@ class BaxterAdapter:
     def step_control(self, q_target_rad: np.ndarray) -> None:
         """One control period of computed-torque tracking (module docstring), without observing."""
         m, d, mj = self.model, self.data, self._mj
-        q0 = d.qpos[self._qadr].copy()
-        dq_ref = q_target_rad - q0
+        qa, da, act = self._qsel, self._dsel, self._asel
+        q0 = d.qpos[qa].copy()
+        dq_ref = np.asarray(q_target_rad, dtype=float) - q0
         rdot = dq_ref * self.control_freq_hz
-        a_full = np.zeros(m.nv)
-        tau_full = np.zeros(m.nv)
+        a_full, tau_full, tau = self._a_full, self._tau_full, self._tau
         for k in range(1, self.n_substeps + 1):
             mj.mj_step1(m, d)  # positions/velocities: M(q), qfrc_bias at the current state
             r = q0 + dq_ref * (k / self.n_substeps)
-            a_full[self._dadr] = self.kp * (r - d.qpos[self._qadr]) + self.kd * (rdot - d.qvel[self._dadr])
+            a_full[da] = self.kp * (r - d.qpos[qa]) + self.kd * (rdot - d.qvel[da])
             mj.mj_mulM(m, d, tau_full, a_full)
-            tau = tau_full[self._dadr] + d.qfrc_bias[self._dadr]
-            d.ctrl[self._act] = np.clip(tau, self._tau_lo, self._tau_hi)
+            np.add(tau_full[da], d.qfrc_bias[da], out=tau)
+            np.minimum(np.maximum(tau, self._tau_lo, out=tau), self._tau_hi, out=tau)
+            d.ctrl[act] = tau
             mj.mj_step2(m, d)
-        mj.mj_forward(m, d)  # poses/velocities of the new state (mj_step2 leaves them one substep old)
+        self._update_poses()
         if not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"Baxter physics became unstable at t={d.time:.3f} s (NaN in qpos)")
+
+    def _update_poses(self) -> None:
+        """Body/geom/camera poses of the current qpos (mj_step2 leaves them one substep old).
+
+        Only kinematics: the warm-start accelerations stay as the step left them, so a state saved
+        now and restored by :meth:`reset_to` continues bit for bit.
+        """
+        mj = self._mj
+        mj.mj_kinematics(self.model, self.data)
+        mj.mj_comPos(self.model, self.data)
+        mj.mj_camlight(self.model, self.data)
 
     def set_gripper(self, arm: str, opening: float) -> None:
         """Gripper command in ``[-1 (open), 1 (closed)]`` (robosuite's convention); needs grippers."""

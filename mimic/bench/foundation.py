@@ -1,0 +1,257 @@
+"""Foundation benchmarks: replay, rendering, recorder and run-log speed, each against a baseline
+measured in the same call on the same machine.
+
+| row | value | baseline | target |
+|---|---|---|---|
+| kinematic replay | ``set_joint_positions`` + both hand poses, frames/s | bare ``qpos`` write + ``mj_forward`` | ≥ 5,000 frames/s |
+| dynamic replay | ``apply_joint_targets`` (25 substeps + computed torque), steps/s | robosuite ``TwoArmLift`` Baxter ``env.step`` (OSC, 20 Hz) | ≥ 200 steps/s (10× real time) |
+| render 128x128 | adapter "fast" renderer, fps | robosuite's ``sim.render`` with its default settings | ≥ 100 fps |
+| recorder | ``Recorder.add_frame`` + ``save_episode``, frames/s | raw ``LeRobotDataset`` with the same encoder settings | overhead ≤ 10 % |
+| save_episode | one 15 s episode, two 128x128 cameras, s | (none) | ≤ 1 s |
+| run-log overhead | % of a 100 Hz loop (``mimic.runlog.bench``) | (none) | ≤ 5 % |
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic.bench import BenchRow
+from mimic.robots.render_env import setup_rendering
+
+SUITE = "foundation"
+CAMERAS = ("frontview", "birdview")
+
+
+def _rate(fn: Callable[[], None], n: int) -> float:
+    """Calls per second of ``fn`` over ``n`` calls (after one warm-up call)."""
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return n / (time.perf_counter() - t0)
+
+
+def _row(
+    name: str,
+    value: float,
+    unit: str,
+    baseline_name: str,
+    baseline: float | None,
+    target: str,
+    met: bool,
+    note: str = "",
+) -> BenchRow:
+    return BenchRow(SUITE, name, value, unit, baseline_name, baseline, target, met, note)
+
+
+def bench_kinematic(adapter: Any, n: int) -> BenchRow:
+    import mujoco
+
+    lo, hi = adapter.joint_limits()
+    kin_q = np.random.default_rng(0).uniform(lo, hi, (n, lo.size))
+    m, d = adapter.model, adapter.data
+    i = iter(range(10**9))
+
+    def replay() -> None:
+        adapter.set_joint_positions(kin_q[next(i) % n])
+        adapter.eef_pose("right"), adapter.eef_pose("left")
+
+    def bare() -> None:
+        d.qpos[adapter._qadr] = kin_q[next(i) % n]
+        mujoco.mj_forward(m, d)
+
+    fps, base = _rate(replay, n), _rate(bare, n)
+    return _row(
+        "kinematic replay",
+        fps,
+        "frames/s",
+        "bare mj_forward loop",
+        base,
+        ">= 5000 frames/s",
+        fps >= 5000,
+        "set qpos + mj_kinematics + 2 hand poses, no logging",
+    )
+
+
+def _robosuite_env() -> Any:
+    import robosuite as suite
+
+    return suite.make(
+        "TwoArmLift",
+        robots="Baxter",
+        env_configuration="single-robot",
+        has_renderer=False,
+        has_offscreen_renderer=True,
+        use_camera_obs=False,
+        control_freq=20,
+        ignore_done=True,
+    )
+
+
+def bench_dynamic(adapter: Any, env: Any, n: int) -> BenchRow:
+    adapter.reset(0)
+    q = adapter.joint_positions()
+    steps = _rate(lambda: adapter.apply_joint_targets(q), n)
+    env.reset()
+    zero = np.zeros(env.action_dim)
+    base = _rate(lambda: env.step(zero), max(5, n // 10))
+    rt = steps / adapter.control_freq_hz
+    return _row(
+        "dynamic replay",
+        steps,
+        "steps/s",
+        "robosuite TwoArmLift Baxter env.step (OSC)",
+        base,
+        ">= 200 steps/s (10x real time at 20 Hz)",
+        steps >= 200,
+        f"{rt:.1f}x real time vs robosuite {base / adapter.control_freq_hz:.2f}x",
+    )
+
+
+def bench_render(adapter: Any, env: Any, n: int) -> BenchRow:
+    adapter.reset(0)
+    fps = _rate(lambda: adapter.render("frontview", 128, 128), n)
+    base = _rate(lambda: env.sim.render(width=128, height=128, camera_name="frontview"), max(3, n // 20))
+    return _row(
+        "offscreen render 128x128",
+        fps,
+        "fps",
+        "robosuite default render settings",
+        base,
+        ">= 100 fps",
+        fps >= 100,
+        "fast mode: geom groups 0+2, no shadows/multisampling/reflections (osmesa)",
+    )
+
+
+def _frames(seconds: float) -> tuple[Any, list[dict[str, Any]]]:
+    from mimic.sources.baxter_motion import BaxterMotionConfig, BaxterMotionSource
+
+    src = BaxterMotionSource(BaxterMotionConfig(episode_s=seconds, cameras=CAMERAS))
+    frames = list(src.episode(0, np.random.default_rng(0)))
+    meta = src.episode_meta()
+    spec = src.spec()
+    src.close()
+    return (spec, meta), frames
+
+
+def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[float, float]:
+    from lerobot.configs.video import RGBEncoderConfig
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset.create(
+        "local/raw",
+        fps=spec.fps,
+        features=spec.features,
+        root=root,
+        robot_type=spec.robot,
+        use_videos=True,
+        rgb_encoder=RGBEncoderConfig(vcodec="h264"),
+        metadata_buffer_size=1,
+        streaming_encoding=True,
+    )
+    t0 = time.perf_counter()
+    for f in frames:
+        ds.add_frame(dict(f))
+    t1 = time.perf_counter()
+    ds.save_episode()
+    ds.finalize()
+    return time.perf_counter() - t0, time.perf_counter() - t1
+
+
+def _mimic_recorder(
+    root: Path, spec: Any, meta: dict[str, Any], frames: list[dict[str, Any]]
+) -> tuple[float, float]:
+    from mimic.data.recorder import Recorder
+
+    with Recorder(root, spec) as rec:
+        t0 = time.perf_counter()
+        for f in frames:
+            rec.add_frame(dict(f))
+        t1 = time.perf_counter()
+        rec.save_episode(meta)
+        t2 = time.perf_counter()
+    return t2 - t0, t2 - t1
+
+
+def bench_recorder(quick: bool) -> list[BenchRow]:
+    seconds = 5.0 if quick else 15.0
+    (spec, meta), frames = _frames(seconds)
+    tmp = Path(tempfile.mkdtemp(prefix="mimic-bench-"))
+    try:
+        t_raw, _ = _raw_lerobot(tmp / "raw", spec, frames)
+        t_rec, t_save = _mimic_recorder(tmp / "rec", spec, meta, frames)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    n = len(frames)
+    overhead = 100.0 * (t_rec - t_raw) / t_raw
+    return [
+        _row(
+            "recorder",
+            n / t_rec,
+            "frames/s",
+            "raw LeRobotDataset add_frame/save_episode",
+            n / t_raw,
+            "overhead <= 10 %",
+            overhead <= 10,
+            f"overhead {overhead:+.1f} % ({n} frames, two 128x128 cameras)",
+        ),
+        _row(
+            f"save_episode ({seconds:.0f} s, 2 cameras)",
+            t_save,
+            "s",
+            "",
+            None,
+            "<= 1 s",
+            t_save <= 1.0,
+            "Recorder.save_episode incl. its finalize checkpoint",
+        ),
+    ]
+
+
+def bench_runlog() -> list[BenchRow]:
+    try:
+        from mimic.runlog.bench import runlog_overhead
+    except ImportError as e:
+        return [BenchRow(SUITE, "run-log overhead", float("nan"), "%", note=f"left out: {e}")]
+    pct = float(runlog_overhead())
+    return [
+        _row(
+            "run-log overhead",
+            pct,
+            "% of a 100 Hz loop",
+            "",
+            None,
+            "<= 5 %",
+            pct <= 5.0,
+            "mimic.runlog.bench.runlog_overhead (joints + link poses per step, an image every 10th)",
+        )
+    ]
+
+
+def run(quick: bool) -> list[BenchRow]:
+    """Every foundation figure (``quick``: fewer repetitions, a 5 s recorder episode)."""
+    setup_rendering()
+    from mimic.robots.baxter import BaxterAdapter
+
+    adapter = BaxterAdapter()
+    adapter.reset(0)
+    n = 500 if quick else 5000
+    rows = [bench_kinematic(adapter, n)]
+    env = _robosuite_env()
+    try:
+        rows.append(bench_dynamic(adapter, env, 50 if quick else 400))
+        rows.append(bench_render(adapter, env, 50 if quick else 300))
+    finally:
+        env.close()
+    adapter.close()
+    rows += bench_recorder(quick)
+    rows += bench_runlog()
+    return rows
