@@ -84,8 +84,6 @@ def check_recipe(path: Path, kind: str) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.data.io import read_info
-
     module = plugins.RECORD_KINDS.load(args.kind)
     if not hasattr(module, "make_source"):
         return int(module.run(args) or 0)  # a kind that writes no dataset (e.g. raw footage)
@@ -93,8 +91,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     recipe = check_recipe(args.config, args.kind) if args.config else {}
     root = args.root or Path("datasets") / args.kind
-    if args.resume and root.exists() and any(root.iterdir()):
-        read_info(root)  # a clear message for a folder that is not a dataset
     source = module.make_source(args)
     try:
         return _record(args, source, root, recipe)

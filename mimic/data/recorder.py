@@ -121,7 +121,7 @@ class Recorder:
         self._pending = 0  # frames added to the episode in progress
         self.lock = DatasetLock(self.root, purpose=f"recording {spec.kind}").acquire()
         try:
-            if any(p.name != LOCK_NAME for p in self.root.iterdir()):
+            if any(p.name not in (LOCK_NAME, _CREATE_TMP) for p in self.root.iterdir()):
                 if not resume:
                     raise DatasetError(
                         f"{self.root} already exists and is not empty; use --resume to append to it"

@@ -89,12 +89,13 @@ def _kept_prefix(info: dict[str, Any], inv: Inventory) -> list[EpisodeEntry]:
     kept: list[EpisodeEntry] = []
     broken: list[tuple[int, list[str]]] = []
     for e in inv.episodes:
-        problems = [] if e.index == len(kept) and not broken else ["out of sequence"]
-        problems = problems or episode_file_problems(inv, info, e)
+        problems = episode_file_problems(inv, info, e)
+        if e.index != len(kept) + len(broken):
+            problems.append(f"index out of sequence (expected {len(kept) + len(broken)})")
         if problems:
             broken.append((e.index, problems))
         elif broken:
-            details = "; ".join(f"episode {i}: {', '.join(p)}" for i, p in broken)
+            details = "; ".join("; ".join(p) for _, p in broken)
             raise DatasetError(
                 f"cannot repair {inv.root}: episode {e.index} is complete but earlier ones are broken "
                 f"({details}); repair only removes a broken tail of interrupted episodes"
