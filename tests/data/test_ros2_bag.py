@@ -482,3 +482,34 @@ def test_slerp_is_exact_for_rotations_about_one_axis():
     )  # -q1: same rotation
     want = np.array([quat(ang0 + a * (ang1 - ang0)) for a in alpha])
     np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_image_cursor_streams_with_bounded_memory(bag):
+    d, st = bag
+    c = ros2_bag.ImageCursor(d / "session.mcap", "/camera/side/image_raw")
+    held = []
+    for j in range(len(st["raw"])):
+        _, msg = c.get(j)
+        assert msg.data[0] == j % 256  # B of pixel (0, 0) is the message index
+        c.release(j)
+        held.append(len(c._buf))
+    c.close()
+    assert max(held) == 1
+
+
+def test_raw_image_encodings():
+    from types import SimpleNamespace
+
+    feat = ros2_bag.TopicFeature(topic="/c", type="sensor_msgs/Image", height=2, width=3)
+    rgb = np.arange(18, dtype=np.uint8).reshape(2, 3, 3)
+    padded = np.zeros((2, 11), np.uint8)
+    padded[:, :9] = rgb.reshape(2, 9)
+    msg = SimpleNamespace(height=2, width=3, step=11, encoding="rgb8", data=padded.tobytes())
+    np.testing.assert_array_equal(ros2_bag.decode_image(feat, msg, "m"), rgb)
+    mono = SimpleNamespace(height=2, width=3, step=3, encoding="mono8", data=bytes(range(6)))
+    np.testing.assert_array_equal(ros2_bag.decode_image(feat, mono, "m")[..., 1], np.arange(6).reshape(2, 3))
+    bad = SimpleNamespace(height=2, width=3, step=6, encoding="16UC1", data=bytes(12))
+    with pytest.raises(
+        DatasetError, match=r"m: Image encoding '16UC1' is not supported \(supported: rgb8, bgr8"
+    ):
+        ros2_bag.decode_image(feat, bad, "m")

@@ -47,6 +47,7 @@ episode after each cut (episodes shorter than ``--min-frames`` are dropped and r
 from __future__ import annotations
 
 import argparse
+import contextlib
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -173,10 +174,12 @@ def load_map(path: Path) -> BagMap:
 
 @dataclass
 class TopicSamples:
-    """Every sample of one feature: times (ns, sorted) and values (poses/joints) or raw messages."""
+    """Every sample of one feature, sorted by time: values of poses/joints; images are read later."""
 
-    times_ns: np.ndarray  # (n,) int64
-    values: np.ndarray | list[Any]  # (n, d) float64 for poses/joints; decoded messages for images
+    times_ns: np.ndarray  # (n,) int64 sample times
+    values: np.ndarray | None  # (n, d) float64 for poses/joints; None for images (see ImageCursor)
+    arrival: np.ndarray  # (n,) int: position of each sample in the topic's log-time order
+    log_ns: np.ndarray  # (n,) int64 log time of each sample (checks the second pass over images)
 
 
 def _stamp_ns(msg: Any, log_time: int, stamp: str) -> int:
@@ -199,7 +202,7 @@ def _value(feat: TopicFeature, msg: Any, where: str) -> Any:
                 f"{len(values)} values for {len(msg.name)} names (joints in the message: {list(msg.name)})"
             )
         return [values[index[j]] for j in feat.joints]
-    return msg
+    return None  # images: only the time is kept here, the pixels are streamed by ImageCursor
 
 
 def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
@@ -213,6 +216,7 @@ def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
         by_topic.setdefault(feat.topic, []).append((key, feat))
     times: dict[str, list[int]] = {k: [] for k in bag_map.features}
     values: dict[str, list[Any]] = {k: [] for k in bag_map.features}
+    logs: dict[str, list[int]] = {k: [] for k in bag_map.features}
     seen: dict[str, str] = {}  # topic → schema name
     if not bag.is_file():
         raise DatasetError(f"bag {bag} does not exist (give the .mcap file of a ROS 2 bag)")
@@ -227,6 +231,7 @@ def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
                 seen[channel.topic] = schema.name
                 for key, feat in by_topic[channel.topic]:
                     times[key].append(_stamp_ns(msg, message.log_time, bag_map.stamp))
+                    logs[key].append(message.log_time)
                     values[key].append(
                         _value(feat, msg, f"{bag} {channel.topic} at log time {message.log_time} ns")
                     )
@@ -237,13 +242,41 @@ def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
     for key, feat in bag_map.features.items():
         t = np.asarray(times[key], dtype=np.int64)
         order = np.argsort(t, kind="stable")  # header stamps may arrive out of order
-        vals = (
-            np.asarray(values[key], dtype=np.float64)[order]
-            if not feat.is_image
-            else [values[key][i] for i in order]
-        )
-        out[key] = TopicSamples(t[order], vals)
+        vals = None if feat.is_image else np.asarray(values[key], dtype=np.float64)[order]
+        out[key] = TopicSamples(t[order], vals, order, np.asarray(logs[key], dtype=np.int64)[order])
     return out
+
+
+class ImageCursor:
+    """Streams one image topic in log-time order, keeping only messages still needed (bounded memory).
+
+    Frames ask for samples in nearly increasing order; ``get(j)`` reads ahead to arrival ``j`` and
+    ``release(j)`` forgets every message before arrival ``j``.
+    """
+
+    def __init__(self, bag: Path, topic: str) -> None:
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        self._file = open(bag, "rb")  # noqa: SIM115  (closed by close())
+        reader = make_reader(self._file, decoder_factories=[DecoderFactory()])
+        self._it = reader.iter_decoded_messages(topics=[topic])
+        self._buf: dict[int, tuple[int, Any]] = {}  # arrival → (log time ns, decoded message)
+        self._next, self.topic = 0, topic
+
+    def get(self, j: int) -> tuple[int, Any]:
+        while j not in self._buf:
+            _, _, message, msg = next(self._it)
+            self._buf[self._next] = (message.log_time, msg)
+            self._next += 1
+        return self._buf[j]
+
+    def release(self, j: int) -> None:
+        for i in [i for i in self._buf if i < j]:
+            del self._buf[i]
+
+    def close(self) -> None:
+        self._file.close()
 
 
 def _check_topics(
@@ -417,17 +450,33 @@ def kind_mismatches(spec: DatasetSpec) -> list[str] | None:
 
 
 def _frame(
-    bag_map: BagMap, samples: dict[str, TopicSamples], res: dict[str, Resampled], k: int, bag: Path
+    bag_map: BagMap,
+    samples: dict[str, TopicSamples],
+    res: dict[str, Resampled],
+    k: int,
+    cursors: dict[str, ImageCursor],
+    bag: Path,
 ) -> dict:
     frame: dict[str, Any] = {"task": bag_map.task}
     for key, feat in bag_map.features.items():
         r = res[key]
         if feat.is_image:
             i = int(r.index[k])
-            frame[key] = decode_image(feat, samples[key].values[i], f"{bag} {feat.topic} message {i}")
+            j = int(samples[key].arrival[i])
+            log_ns, msg = cursors[key].get(j)
+            where = f"{bag} {feat.topic} message {j}"
+            if log_ns != samples[key].log_ns[i]:
+                raise DatasetError(f"{where}: the bag reads back in a different order (log time {log_ns} ns)")
+            frame[key] = decode_image(feat, msg, where)
         else:
             frame[key] = r.values[k].astype(np.float32)
     return frame
+
+
+def _release_plan(samples: TopicSamples, r: Resampled) -> np.ndarray:
+    """(N + 1,) the smallest arrival any frame from k on still needs (suffix minimum)."""
+    need = samples.arrival[r.index]
+    return np.concatenate([np.minimum.accumulate(need[::-1])[::-1], [np.iinfo(np.int64).max]])
 
 
 def write_dataset(
@@ -446,14 +495,22 @@ def write_dataset(
     from mimic.data.recorder import Recorder
 
     spec = bag_spec(bag_map, args.kind, meta)
+    images = [k for k, f in bag_map.features.items() if f.is_image]
+    release = {k: _release_plan(samples[k], res[k]) for k in images}
     written = 0
     with (
+        contextlib.ExitStack() as stack,
         Recorder(args.root, spec, resume=args.resume) as rec,
         tqdm(total=sum(b - a for a, b in runs), unit="frame", desc="import") as bar,
     ):
+        cursors = {k: ImageCursor(args.bag, bag_map.features[k].topic) for k in images}
+        for c in cursors.values():
+            stack.callback(c.close)
         for seg, (a, b) in enumerate(runs):
             for k in range(a, b):
-                rec.add_frame(_frame(bag_map, samples, res, k, args.bag))
+                rec.add_frame(_frame(bag_map, samples, res, k, cursors, args.bag))
+                for key, c in cursors.items():
+                    c.release(int(release[key][k + 1]))
                 bar.update(1)
             rec.save_episode(
                 {
