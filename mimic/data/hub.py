@@ -289,6 +289,8 @@ def parse_manifest(raw: bytes, root: Path, where: str) -> list[FileEntry]:
         problems += errs
         if not errs:
             entries.append(FileEntry(path, size, sha))
+    if INFO not in seen:
+        problems.append(f"the manifest lists no {INFO}: what it describes is not a LeRobot dataset")
     if problems:
         raise ValidationError(f"{where}: refused", problems)
     return entries

@@ -182,7 +182,7 @@ def test_manifest_paths_outside_the_target_are_refused(s3_endpoint, tmp_path):
     with pytest.raises(ValidationError) as err:
         hub.pull(f"s3://{BUCKET}/evil", target, endpoint_url=s3_endpoint, progress=False)
     msg = str(err.value)
-    assert f"{len(evil) + 2} problem(s)" in msg
+    assert f"{len(evil) + 3} problem(s)" in msg and "the manifest lists no meta/info.json" in msg
     for p in evil:
         assert repr(p) in msg
     assert "size -1 is not a byte count" in msg and "sha256 'xyz'" in msg
