@@ -157,6 +157,8 @@ def validate(args: argparse.Namespace) -> int:
 
     t0 = time.monotonic()
     report = check_dataset(args.dir)
+    if report.fatal:
+        raise DatasetError(report.problems[0])
     if report.problems:
         hint = _repair_hint(args.dir) if (args.dir / "meta").is_dir() else ""
         raise _failed(report, hint)

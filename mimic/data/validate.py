@@ -37,6 +37,7 @@ class Report:
     episodes: int  # episodes listed in info.json
     frames: int  # frames listed in info.json
     checked: list[str]  # what was checked (for the summary line)
+    fatal: bool = False  # info.json unusable: nothing else could be checked
 
 
 def check_dataset(root: str | Path, *, load: bool = True) -> Report:
@@ -45,7 +46,7 @@ def check_dataset(root: str | Path, *, load: bool = True) -> Report:
     try:
         info = read_info(root)
     except DatasetError as e:
-        return Report(root, [str(e)], 0, 0, ["info.json"])
+        return Report(root, [str(e)], 0, 0, ["info.json"], fatal=True)
     problems: list[str] = []
     inv = take_inventory(root, info)
     problems += [f"{rel}: {why}" for rel, why in inv.unreadable.items()]
@@ -66,6 +67,8 @@ def check_dataset(root: str | Path, *, load: bool = True) -> Report:
 def validate_dataset(root: str | Path) -> Report:
     """:func:`check_dataset`, raising :class:`ValidationError` listing every problem."""
     report = check_dataset(root)
+    if report.fatal:
+        raise DatasetError(report.problems[0])
     if report.problems:
         raise ValidationError(str(report.root), report.problems)
     return report
