@@ -292,7 +292,20 @@ def test_hub_endpoint_token_and_revision(monkeypatch, tmp_path):
     assert hub.hub_fs("alice/mops", "refs/pr/1", None, None)[1] == "datasets/alice/mops@refs%2Fpr%2F1"
 
 
-def test_hub_push_offline_and_fsspec_revision_are_clear_errors(dataset, tmp_path):
+def test_hub_offline_errors_show_endpoint_and_revision(dataset, tmp_path, monkeypatch):
+    """HF_HUB_OFFLINE=1 (tests/conftest.py) stops the Hub client at its first request; the message
+    it gives shows the URL it would have used: the endpoint from HF_ENDPOINT and the revision tag."""
+    from lerobot.datasets.dataset_metadata import CODEBASE_VERSION
+
+    monkeypatch.setenv("HF_ENDPOINT", "http://127.0.0.1:9")
+    with pytest.raises(
+        DatasetError,
+        match=rf"cannot read alice/mops/mimic-manifest.json: Cannot reach "
+        rf"http://127.0.0.1:9/api/datasets/alice/mops/revision/{CODEBASE_VERSION}: offline mode",
+    ):
+        hub.pull("alice/mops", tmp_path / "h", progress=False)
+    with pytest.raises(DatasetError, match=r"revision/v2.1: offline mode"):
+        hub.pull("alice/mops", tmp_path / "h", revision="v2.1", progress=False)
     with pytest.raises(MimicError, match=r"push to the Hub repo alice/mops: HF_HUB_OFFLINE is set"):
         hub.push(dataset, "alice/mops", progress=False)
     with pytest.raises(MimicError, match=r"--revision applies to Hub repos only"):
