@@ -27,24 +27,33 @@ def _column(*parts: object, shares: Sequence[float] | None = None) -> rrb.Contai
     return rrb.Vertical(*kept, row_shares=list(shares)[: len(kept)] if shares else None)
 
 
-def _blueprint(root: rrb.Container | rrb.View) -> rrb.Blueprint:
-    return rrb.Blueprint(root, rrb.TimePanel(state="expanded"), collapse_panels=False)
+def _blueprint(root: rrb.Container | rrb.View, timeline: str) -> rrb.Blueprint:
+    return rrb.Blueprint(root, rrb.TimePanel(state="expanded", timeline=timeline), collapse_panels=False)
 
 
 def replay_blueprint(
-    cameras: Sequence[str] = (), joint_groups: Sequence[str] = (), world: str = "world"
+    cameras: Sequence[str] = (),
+    joint_groups: Sequence[str] = (),
+    world: str = "world",
+    timeline: str = "frame",
 ) -> rrb.Blueprint:
-    """3-D view of ``world`` beside the camera images (paths); one time-series panel per joint group below."""
+    """3-D view of ``world`` beside the camera images (paths); one time-series panel per joint group below.
+
+    ``timeline`` is the one the time panel opens on (``frame``, ``sim_time`` or ``wall_time``).
+    """
     top = [rrb.Spatial3DView(origin=world, name="robot")]
     top += [rrb.Spatial2DView(origin=c, name=c.rsplit("/", 1)[-1]) for c in cameras]
     upper = top[0] if len(top) == 1 else rrb.Horizontal(*top, column_shares=[2] + [1] * len(cameras))
     plots = [rrb.TimeSeriesView(origin=g, name=g.rsplit("/", 1)[-1]) for g in joint_groups]
     lower = None if not plots else (plots[0] if len(plots) == 1 else rrb.Horizontal(*plots))
-    return _blueprint(_column(upper, lower, shares=(3, 2)))
+    return _blueprint(_column(upper, lower, shares=(3, 2)), timeline)
 
 
 def training_blueprint(
-    curves: Sequence[str] = ("train",), world: str | None = None, images: Sequence[str] = ()
+    curves: Sequence[str] = ("train",),
+    world: str | None = None,
+    images: Sequence[str] = (),
+    timeline: str = "frame",
 ) -> rrb.Blueprint:
     """Time-series panels for the ``curves`` paths (e.g. ``train/loss``), plus an optional 3-D view and images."""
     plots = _grid_or_none([rrb.TimeSeriesView(origin=c, name=c) for c in curves], "curves")
@@ -52,10 +61,10 @@ def training_blueprint(
     extra += [rrb.Spatial2DView(origin=i, name=i) for i in images]
     side = _grid_or_none(extra, "views")
     root = plots if side is None else rrb.Horizontal(plots, side)
-    return _blueprint(root)
+    return _blueprint(root, timeline)
 
 
-def default_blueprint(kinds: Mapping[str, str] | None = None) -> rrb.Blueprint:
+def default_blueprint(kinds: Mapping[str, str] | None = None, timeline: str = "frame") -> rrb.Blueprint:
     """A blueprint from ``{path: kind}`` (kind ``3d``, ``image``, ``scalar``, ``joints``, ``text``).
 
     With nothing logged it is a single 3-D view of ``world`` (rerun's heuristics fill in the rest).
@@ -73,4 +82,4 @@ def default_blueprint(kinds: Mapping[str, str] | None = None) -> rrb.Blueprint:
     upper = _grid_or_none(upper_views, "scene")
     lower = _grid_or_none(series, "plots")
     log = texts[0] if len(texts) == 1 else _grid_or_none(texts, "logs")
-    return _blueprint(_column(upper, lower, log, shares=(3, 2, 1)))
+    return _blueprint(_column(upper, lower, log, shares=(3, 2, 1)), timeline)

@@ -26,6 +26,20 @@ def _json_default(o: Any) -> Any:
     return str(o)
 
 
+try:  # orjson encodes the per-step messages ~10x faster than the standard library
+    import orjson
+
+    def dumps(msg: dict[str, Any]) -> bytes:
+        """``msg`` as compact JSON bytes (numpy arrays and scalars allowed)."""
+        return orjson.dumps(msg, default=_json_default, option=orjson.OPT_SERIALIZE_NUMPY)
+
+except ImportError:  # pragma: no cover - orjson is installed with the locked environment
+
+    def dumps(msg: dict[str, Any]) -> bytes:
+        """``msg`` as compact JSON bytes (numpy arrays and scalars allowed)."""
+        return json.dumps(msg, default=_json_default, separators=(",", ":")).encode()
+
+
 class McapSink:
     """JSON-encoded MCAP channels keyed by topic; thread-safe (one lock around the writer).
 
@@ -51,7 +65,7 @@ class McapSink:
 
     def write(self, topic: str, schema: dict[str, Any], msg: dict[str, Any], log_time_ns: int) -> None:
         """Append ``msg`` (a JSON-able dict following ``schema``) to channel ``topic``."""
-        data = json.dumps(msg, default=_json_default, separators=(",", ":")).encode()
+        data = dumps(msg)
         with self._lock:
             if self._closed:
                 return

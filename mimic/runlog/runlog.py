@@ -108,6 +108,7 @@ class RunLog:
         self.mcap = McapSink(self.mcap_path)
         self._manifest: dict[str, Any] = {
             "run_id": self.dir.name,
+            "recording_id": self.rec.get_recording_id(),  # the rerun recording's id (shown by the viewer)
             "command": command,
             "argv": list(sys.argv if argv is None else argv),
             "cwd": str(Path.cwd()),
@@ -353,7 +354,14 @@ class RunLog:
         if not self._blueprint_sent:
             from mimic.runlog.blueprints import default_blueprint
 
-            self.send_blueprint(default_blueprint(self._kinds))
+            timeline = (
+                "sim_time"
+                if self._sim_time is not None
+                else "frame"
+                if self._frame is not None
+                else "wall_time"
+            )
+            self.send_blueprint(default_blueprint(self._kinds, timeline))
         self._closed = True
         self._cols.send()
         self.rec.flush(timeout_sec=30.0)

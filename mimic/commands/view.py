@@ -1,0 +1,82 @@
+"""`mimic view PATH [--web] [--port N]`: open a run log in rerun's viewer.
+
+PATH is a run folder (``recordings/<YYYYmmdd-HHMMSS>-<command>/``), a ``.rrd`` file, or ``latest``
+(the newest run under ``$MIMIC_RECORDINGS``). The native viewer opens in a window; ``--web`` serves
+rerun's web viewer on http://127.0.0.1:PORT until Ctrl-C. A run that was killed is reported as
+crashed (and marked so in its ``run.json``); the viewer shows what was flushed before the crash.
+This command writes no run log of its own (it only reads one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import webbrowser
+from collections.abc import Sequence
+from pathlib import Path
+
+from mimic.errors import MimicError
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument(
+        "path", help="a run folder, a .rrd file, or 'latest' (the newest run under $MIMIC_RECORDINGS)"
+    )
+    parser.add_argument(
+        "--web", action="store_true", help="serve rerun's web viewer on localhost instead of a window"
+    )
+    parser.add_argument(
+        "--port", type=int, default=9090, help="HTTP port of the web viewer (default 9090; 0 = any free)"
+    )
+    parser.add_argument(
+        "--grpc-port", type=int, default=0, help="port that streams the recording to it (0 = any free)"
+    )
+    parser.add_argument(
+        "--no-browser", action="store_true", help="with --web: print the URL, do not open a browser"
+    )
+
+
+def _target(path_arg: str):
+    from mimic.runlog.runlog import recordings_root
+    from mimic.runlog.viewer import latest_run, resolve
+
+    path = latest_run(recordings_root()) if path_arg == "latest" else Path(path_arg)
+    return resolve(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.runlog import viewer
+
+    target = _target(args.path)
+    if target.status == "crashed":
+        print(
+            f"view: run {target.run_dir} crashed (its process ended without closing the run log); "
+            "showing what was flushed before the crash"
+        )
+    elif target.status == "running":
+        print(f"view: run {target.run_dir} is still running; showing what has been flushed so far")
+    if not args.web:
+        code = viewer.open_native(target.rrd)
+        print(f"view: closed the viewer on {target.rrd} (exit {code})")
+        return code
+    web_port = args.port or viewer.free_port()
+    grpc_port = args.grpc_port or viewer.free_port()
+    if not 0 < web_port < 65536 or not 0 < grpc_port < 65536:
+        raise MimicError(f"--port/--grpc-port must be in 1..65535, got {web_port}/{grpc_port}")
+    proc = viewer.serve_web(target.rrd, web_port, grpc_port)
+    t0 = time.monotonic()
+    try:
+        viewer.wait_serving(proc, web_port)
+        url = viewer.web_url(web_port, grpc_port)
+        print(f"view: serving {target.rrd} at {url} (Ctrl-C to stop)", flush=True)
+        if not args.no_browser:
+            webbrowser.open(url)
+        proc.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait(timeout=10)
+    print(f"view: served {target.rrd} for {time.monotonic() - t0:.0f} s")
+    return 0
