@@ -49,7 +49,7 @@ class PointingConfig:
     layout_seed: int = 0  # seeds the ball layouts, the operators and the calibration
     reach_tol_m: float = 0.06  # the reach is confirmed within this distance of the ball
     max_s: float = 8.0  # time limit of a reach (s)
-    smoothing: float = 0.3  # exponential skeleton smoothing weight of the teleop software
+    smoothing: float = 0.25  # exponential skeleton smoothing weight of the teleop software
     assist: AssistConfig = field(default_factory=AssistConfig)  # assistance blending
 
     def __post_init__(self) -> None:

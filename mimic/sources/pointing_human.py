@@ -72,7 +72,7 @@ def sample_operator(index: int, rng: np.random.Generator) -> Operator:
         hesitate_p=float(rng.uniform(0.05, 0.4)),
         reaction_s=float(rng.uniform(0.18, 0.3)),
         aim_bias_m=rng.normal(0.0, 0.025, 3),
-        noise_m=float(rng.uniform(0.015, 0.03)),
+        noise_m=float(rng.uniform(0.01, 0.025)),
     )
 
 

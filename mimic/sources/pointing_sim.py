@@ -15,6 +15,7 @@ trained later: it is the path-length ("legibility") predictor of Dragan & Sriniv
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,6 @@ from mimic.sources.pointing_robot import (
     fk_hand,
     human_neutral_hand,
     human_target,
-    neutral_arm,
 )
 
 MODES = ("none", "step", "sigmoid")
@@ -118,13 +118,16 @@ def simulate_episode(
     reach_tol_m: float = 0.06,
     max_s: float = 8.0,
     assist: AssistConfig | None = None,
-    smoothing: float = 0.3,
+    smoothing: float = 0.25,
+    predictor: Any = None,
 ) -> EpisodeArrays:
     """Simulate one reach of ``goals[goal]``; ends when the hand stays within ``reach_tol_m`` 3 frames.
 
     The teleoperation software smooths the skeleton exponentially (``smoothing`` = weight of the
     new sample, like the Kinect SDK's joint filter) before the regression; the recorded
-    ``skeleton`` is the raw, noisy one.
+    ``skeleton`` is the raw, noisy one. ``predictor`` (``update(p_m) -> posterior``, fresh for
+    this episode) replaces the built-in path-length predictor, e.g. a trained
+    :class:`~mimic.policies.goal_ioc.predictor.GoalPredictor` in ``mimic teleop pointing``.
     """
     assist = assist or AssistConfig()
     dt = 1.0 / fps
@@ -132,12 +135,18 @@ def simulate_episode(
     noise, sway = KinectNoise(op, rng), np.zeros(3)
     plan = HandPlan(op, human_neutral_hand(op), fps, rng)
     plan.add(human_target(op, goals[goal]) + rng.normal(0, 0.015, 3), primary=True)
-    tracker = ArmTracker(neutral_arm(), dt)
-    predictor = PathLengthPredictor(goals, assist.predictor_beta)
+    # before the trial the arm has settled on the operator's (noisy) ready pose: 1 s of warm-up
+    tracker = ArmTracker(corr(skeleton(plan.at(0), op, sway, origin)), dt)
+    smooth: np.ndarray | None = None  # the teleop software's exponential joint smoothing
+    for _ in range(int(fps)):
+        sk = skeleton(plan.at(0), op, sway, origin) + noise()
+        smooth = sk if smooth is None else smooth + smoothing * (sk - smooth)
+        tracker.step(corr(smooth))
+    if predictor is None:
+        predictor = PathLengthPredictor(goals, assist.predictor_beta)
     out: dict[str, list] = {k: [] for k in ("skeleton", "eef", "q_cmd", "q", "alpha")}
     p = fk_hand(tracker.q)
     inside = corrections = 0
-    smooth: np.ndarray | None = None  # the teleop software's exponential joint smoothing
     react = round(op.reaction_s * fps)
     for k in range(int(max_s * fps)):
         if k >= plan.end + react and np.linalg.norm(p - goals[goal]) > reach_tol_m:

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mimic.errors import CheckpointError, ConfigError
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.model import GoalIOCModel
@@ -67,7 +69,7 @@ def train_model(
     """Train one model; ``goal`` starts from ``init`` or from a trajectory model trained first."""
     from tqdm import tqdm
 
-    history: dict[str, Any] = {}
+    history: dict[str, Any] = {"median_length": int(np.median([len(s) for s in data.states]))}
 
     def run(params: Any, obj: str, iters: int) -> Any:
         bar = tqdm(total=iters, desc=f"goal-ioc {obj}", unit="it", dynamic_ncols=True)

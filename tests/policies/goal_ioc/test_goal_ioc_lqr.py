@@ -109,7 +109,7 @@ def test_analytic_gradient_matches_autodiff_and_finite_differences(obj: str) -> 
 
 
 def test_aggregated_pass_equals_sum_of_per_sample_marginals() -> None:
-    pol, data, _, M = _model_data()
+    pol, data, _, _ = _model_data()
     W = lqr.augmented_dynamics(DT)
     s, goals = data.states[2], data.goals[2]
     off, t = pol.offset(len(s)), 7
