@@ -54,20 +54,20 @@ def _row(
 def bench_kinematic(adapter: Any, n: int) -> BenchRow:
     import mujoco
 
+    from mimic.robots.replay import replay_kinematic
+
     lo, hi = adapter.joint_limits()
-    kin_q = np.random.default_rng(0).uniform(lo, hi, (n, lo.size))
+    q = np.random.default_rng(0).uniform(lo, hi, (n, lo.size))
     m, d = adapter.model, adapter.data
-    i = iter(range(10**9))
-
-    def replay() -> None:
-        adapter.set_joint_positions(kin_q[next(i) % n])
-        adapter.eef_pose("right"), adapter.eef_pose("left")
-
-    def bare() -> None:
-        d.qpos[adapter._qadr] = kin_q[next(i) % n]
+    replay_kinematic(adapter, q[:10], ("right", "left"))  # warm-up
+    t0 = time.perf_counter()
+    replay_kinematic(adapter, q, ("right", "left"))
+    fps = n / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    for q_t in q:
+        d.qpos[adapter._qadr] = q_t
         mujoco.mj_forward(m, d)
-
-    fps, base = _rate(replay, n), _rate(bare, n)
+    base = n / (time.perf_counter() - t0)
     return _row(
         "kinematic replay",
         fps,
@@ -76,7 +76,7 @@ def bench_kinematic(adapter: Any, n: int) -> BenchRow:
         base,
         ">= 5000 frames/s",
         fps >= 5000,
-        "set qpos + mj_kinematics + 2 hand poses, no logging",
+        "mimic.robots.replay.replay_kinematic: set qpos + mj_kinematics + both hand poses, no logging",
     )
 
 

@@ -76,6 +76,12 @@ def test_refuses_a_dataset_of_another_robot(dataset, tmp_path, capsys):
     assert "recorded for robot 'ur10e-mop'" in err and "baxter" in err
 
 
+def test_refuses_a_dataset_lacking_a_needed_feature(dataset, tmp_path, capsys):
+    root = _copy(dataset, tmp_path, edit_spec=lambda s: s["features"].pop("observation.eef.left"))
+    assert main(["replay", str(root), "--episode", "0", "--mode", "kinematic"]) == 2
+    assert "feature 'observation.eef.left' is missing" in capsys.readouterr().err
+
+
 def test_refuses_missing_initial_state_and_a_model_mismatch(dataset, tmp_path, capsys):
     root = _copy(
         dataset,
