@@ -1,10 +1,11 @@
 """``mimic bench --long``: hour-long recordings through :class:`mimic.data.recorder.Recorder`.
 
-Three recordings of teleoperation-like data at 40 Hz (issue 6 §6):
+Recordings of teleoperation-like data at 40 Hz (issue 6 §6):
 
 * one hour state-only (144,000 frames) in 5-minute episodes, as an operator records a session;
-* the same hour as *one* episode (LeRobot buffers an episode in memory until ``save_episode``);
-* ten minutes with two 128x128 cameras (24,000 frames, 5-minute episodes, streaming h264).
+* ten minutes with two 128x128 cameras (24,000 frames, 5-minute episodes, streaming h264);
+* (``quick`` only) a recording as *one* episode: LeRobot buffers an episode in memory until
+  ``save_episode``; at one hour this costs another ~10 min here (see :func:`embed_rows`).
 
 Every ``add_frame`` call is timed; the figure of merit is the median cost over the last 5 % of
 frames against the median over the first 5 % of the same run (target: within 20 %). Peak RSS comes
