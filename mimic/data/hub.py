@@ -371,6 +371,7 @@ def _push_hub(
     root: Path, repo_id: str, entries: list[FileEntry], manifest: bytes, opts: dict[str, Any]
 ) -> Stats:
     """One atomic commit (files + manifest + LeRobot card), then the codebase-version tag."""
+    import httpx
     from huggingface_hub import CommitOperationAdd, HfApi
     from huggingface_hub.errors import HfHubHTTPError, OfflineModeIsEnabled, RevisionNotFoundError
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
@@ -398,7 +399,7 @@ def _push_hub(
         api.create_tag(repo_id, tag=tag, revision=branch, repo_type="dataset")
     except OfflineModeIsEnabled as e:
         raise MimicError(f"push to the Hub repo {repo_id}: HF_HUB_OFFLINE is set ({e})") from e
-    except (HfHubHTTPError, OSError) as e:
+    except (HfHubHTTPError, httpx.HTTPError, OSError) as e:
         raise DatasetError(f"push to the Hub repo {repo_id} at {endpoint} failed: {e}") from e
     return {"files": len(entries), "bytes": sum(e.size for e in entries), "skipped": 0}
 
@@ -433,6 +434,15 @@ def pull(src: str, root: Path, **opts: Any) -> Stats:
     return {**stats, "seconds": time.perf_counter() - t0}
 
 
+def _transport_errors() -> tuple[type[BaseException], ...]:
+    """What a filesystem may raise for a failed transfer: OSError, and httpx's errors (the Hub)."""
+    try:
+        import httpx
+    except ImportError:
+        return (OSError,)
+    return (OSError, httpx.HTTPError)
+
+
 def _read_remote(fs: Any, path: str, src: str) -> bytes:
     try:
         return fs.cat_file(path)
@@ -440,7 +450,7 @@ def _read_remote(fs: Any, path: str, src: str) -> bytes:
         raise DatasetError(
             f"{src} has no {MANIFEST}: it was not pushed by `mimic dataset push`, or the push did not finish"
         ) from e
-    except OSError as e:
+    except _transport_errors() as e:
         raise DatasetError(f"cannot read {src}/{MANIFEST}: {e}") from e
 
 
@@ -509,7 +519,7 @@ def _fetch(fs: Any, remote: str, shown: str, dest: Path, e: FileEntry, bar: tqdm
         fetched = _append_remote(fs, remote, part, offset, h, bar) if offset < e.size or e.size == 0 else 0
     except FileNotFoundError as err:
         raise DatasetError(f"{shown} is listed in the manifest but missing at the source") from err
-    except OSError as err:
+    except _transport_errors() as err:
         raise DatasetError(f"cannot download {shown}: {err}") from err
     size = offset + fetched
     if (size, h.hexdigest()) != (e.size, e.sha256):

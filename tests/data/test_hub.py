@@ -392,3 +392,16 @@ def test_cli_push_and_pull(dataset, s3_endpoint, tmp_path, capsys):
         and f"pulled {src} -> {tmp_path / 'c'}: {n} file(s)" in out
     )
     assert _digests(tmp_path / "c") == _digests(dataset)
+
+
+def test_hub_push_to_a_closed_loopback_endpoint(dataset, monkeypatch):
+    """Online mode against 127.0.0.1:<closed port>: the real HTTP client fails, mimic says where."""
+    from huggingface_hub import constants
+
+    monkeypatch.setattr(constants, "HF_HUB_OFFLINE", False)
+    monkeypatch.setenv("HF_TOKEN", "hf_dummy")
+    url = f"http://127.0.0.1:{_free_port()}"
+    with pytest.raises(
+        DatasetError, match=rf"push to the Hub repo alice/mops at {url} failed: .*Connection refused"
+    ):
+        hub.push(dataset, "alice/mops", endpoint_url=url, progress=False)
