@@ -96,10 +96,25 @@ class ColumnBuffer:
         return sent
 
     @staticmethod
-    def _columns(kind: str, stacked: list[np.ndarray], i: int) -> rr.ComponentColumnList:
-        """Component columns of entity ``i`` from arrays stacked over rows (N, n, ...)."""
+    def _columns(kind: str, stacked: list[np.ndarray], i: int) -> list[rr.ComponentColumn]:
+        """Component columns of entity ``i`` from arrays stacked over rows (N, n, ...).
+
+        Built from the component batches directly (what ``Scalars.columns`` /
+        ``Transform3D.columns`` build, at a third of their Python overhead).
+        """
         if kind == "scalars":
-            return rr.Scalars.columns(scalars=stacked[0][:, i, :])
+            v = stacked[0][:, i, :]
+            batch = rr.components.ScalarBatch(np.ascontiguousarray(v, dtype=np.float64).reshape(-1))
+            return [
+                rr.ComponentColumn(
+                    rr.Scalars.descriptor_scalars(), batch, lengths=np.full(len(v), v.shape[1])
+                )
+            ]
         if kind == "transforms":
-            return rr.Transform3D.columns(translation=stacked[0][:, i, :], quaternion=stacked[1][:, i, :])
+            t = rr.components.Translation3DBatch(np.ascontiguousarray(stacked[0][:, i, :], dtype=np.float32))
+            q = rr.components.RotationQuatBatch(np.ascontiguousarray(stacked[1][:, i, :], dtype=np.float32))
+            return [
+                rr.ComponentColumn(rr.Transform3D.descriptor_translation(), t),
+                rr.ComponentColumn(rr.Transform3D.descriptor_quaternion(), q),
+            ]
         raise ValueError(f"unknown column kind {kind!r}")

@@ -94,6 +94,7 @@ class RunLog:
         self._sim_time: float | None = None
         self._wall_ns: int | None = None
         self._static: set[Any] = set()
+        self._tf_msgs: dict[tuple[str, tuple[str, ...]], msgs.FrameTransformsMessage] = {}
         self._kinds: dict[str, str] = {}  # path -> "3d" | "scalar" | "joints" | "image" | "text"
         self._blueprint_sent = False
         self._closed = False
@@ -250,9 +251,10 @@ class RunLog:
         self._cols.add(path, "transforms", names, times, pos, quat)
         self._kinds.setdefault(path.split("/")[0], "3d")
         ns = times[2]
-        self.mcap.write(
-            _topic(path), msgs.FRAME_TRANSFORMS, msgs.frame_transforms(ns, path, names, pos, quat), ns
-        )
+        make = self._tf_msgs.get((path, names))
+        if make is None:
+            make = self._tf_msgs[(path, names)] = msgs.FrameTransformsMessage(path, names)
+        self.mcap.write(_topic(path), msgs.FRAME_TRANSFORMS, make(ns, pos, quat), ns)
 
     def image(self, path: str, rgb: np.ndarray, *, quality: int = 90) -> None:
         """A camera image, RGB uint8 (H, W, 3) (or gray (H, W)); JPEG-encoded once for both recordings."""

@@ -14,6 +14,7 @@ mimic message also carries the run's ``frame`` and ``sim_time`` (s) where they a
 from __future__ import annotations
 
 import base64
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -164,23 +165,43 @@ def compressed_image(ns: int, frame_id: str, data: bytes, fmt: str = "jpeg") -> 
     }
 
 
+class FrameTransformsMessage:
+    """``foxglove.FrameTransforms`` messages for one parent and a fixed set of child frames.
+
+    The message dicts are built once and their numbers overwritten per call (a 25-link robot at
+    100 Hz would otherwise spend most of its logging time building dicts); :meth:`__call__`
+    returns the same dict each time, so serialise it before the next call.
+    """
+
+    def __init__(self, parent: str, names: Sequence[str]) -> None:
+        self._t = {"sec": 0, "nsec": 0}
+        self._items = [
+            {
+                "timestamp": self._t,
+                "parent_frame_id": parent,
+                "child_frame_id": f"{parent}/{name}",
+                "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+            }
+            for name in names
+        ]
+        self._msg = {"transforms": self._items}
+
+    def __call__(self, ns: int, pos: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
+        """The message with frame ``i`` at ``pos[i]`` m (n, 3), orientation ``quat[i]`` xyzw (n, 4)."""
+        self._t["sec"], self._t["nsec"] = divmod(ns, 1_000_000_000)
+        for item, p, q in zip(self._items, pos.tolist(), quat.tolist(), strict=True):
+            tr, rot = item["translation"], item["rotation"]
+            tr["x"], tr["y"], tr["z"] = p
+            rot["x"], rot["y"], rot["z"], rot["w"] = q
+        return self._msg
+
+
 def frame_transforms(
     ns: int, parent: str, names: Sequence[str], pos: np.ndarray, quat: np.ndarray
 ) -> dict[str, Any]:
     """A ``foxglove.FrameTransforms`` message: frame ``parent/names[i]`` at ``pos[i]`` m (n, 3), ``quat[i]`` xyzw (n, 4)."""
-    t = stamp(ns)
-    out = []
-    for name, p, q in zip(names, pos.tolist(), quat.tolist(), strict=True):
-        out.append(
-            {
-                "timestamp": t,
-                "parent_frame_id": parent,
-                "child_frame_id": f"{parent}/{name}",
-                "translation": {"x": p[0], "y": p[1], "z": p[2]},
-                "rotation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
-            }
-        )
-    return {"transforms": out}
+    return copy.deepcopy(FrameTransformsMessage(parent, names)(ns, pos, quat))
 
 
 def _rgba(color: Sequence[float] | None) -> dict[str, float]:
