@@ -185,7 +185,9 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
     seconds = 5.0 if quick else 15.0
     (spec, meta), frames = _frames(seconds)
     tmp = Path(tempfile.mkdtemp(prefix="mimic-bench-"))
-    try:
+    try:  # warm-up of both paths first (imports, encoder start-up), then the measured runs
+        _raw_lerobot(tmp / "raw-warm", spec, frames[:10])
+        _mimic_recorder(tmp / "rec-warm", spec, meta, frames[:10])
         t_raw, _ = _raw_lerobot(tmp / "raw", spec, frames)
         t_rec, t_save = _mimic_recorder(tmp / "rec", spec, meta, frames)
     finally:

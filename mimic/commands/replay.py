@@ -159,18 +159,34 @@ def make_adapter(meta: dict[str, Any], camera: str | None, allow_mismatch: bool,
     return adapter
 
 
-def _logger(log: Any, adapter: Any, ep: Episode, camera: str | None) -> Any:
+def _logger(log: Any, adapter: Any, ep: Episode, camera: str | None, recorded: np.ndarray | None) -> Any:
+    """The per-frame logging hook: link poses, joints commanded vs achieved, error, camera images."""
     names = list(adapter.joint_names)
 
     def hook(t: int, q: np.ndarray, q_cmd: np.ndarray | None) -> None:
         log.set_time(frame=t, sim_time=t / ep.fps)
         log.transforms("world/robot", adapter.link_poses())
-        log.joints("robot/joints", names, commanded=q_cmd, achieved=q)
+        commanded = q_cmd if q_cmd is not None else (None if ep.actions is None else ep.actions[t])
+        log.joints("robot/joints", names, commanded=commanded, achieved=q)
         log.scalars("replay/joint_error_rad", float(np.sqrt(np.mean((q - ep.q_rad[t]) ** 2))))
         if camera is not None:
             log.image(f"camera/{camera}", adapter.render(camera))
+            if recorded is not None and t < len(recorded):
+                log.image(f"camera/{camera}_recorded", recorded[t])
 
     return hook
+
+
+def _recorded_video(root: Path, k: int, camera: str | None) -> np.ndarray | None:
+    """The episode's recorded frames of ``camera`` (T, H, W, 3) when the dataset has that camera."""
+    from mimic.data.io import episode_video_frames
+    from mimic.data.spec import read_spec
+
+    key = f"observation.images.{camera}"
+    spec = read_spec(root)
+    if camera is None or spec is None or key not in spec.features:
+        return None
+    return episode_video_frames(root, k, key)
 
 
 def replay(args: argparse.Namespace, log: Any) -> dict[str, float]:
@@ -191,8 +207,9 @@ def replay(args: argparse.Namespace, log: Any) -> dict[str, float]:
             ep.actions, lo, hi, names, args.clamp, f"{root} episode {args.episode}"
         )
     _log_static(log, adapter, args.camera)
+    recorded = _recorded_video(root, args.episode, args.camera)
     bar = tqdm(total=len(ep.q_rad), desc=f"replay {args.mode}", unit="frame", leave=False)
-    inner = _logger(log, adapter, ep, args.camera)
+    inner = _logger(log, adapter, ep, args.camera, recorded)
 
     def hook(t: int, q: np.ndarray, q_cmd: np.ndarray | None) -> None:
         inner(t, q, q_cmd)
@@ -218,7 +235,7 @@ def _log_static(log: Any, adapter: Any, camera: str | None) -> None:
     from mimic.runlog.blueprints import replay_blueprint
 
     log_collision_geometry(log.rec, adapter.model, "world/robot", ROBOT_PREFIX)
-    cams = [f"camera/{camera}"] if camera else []
+    cams = [f"camera/{camera}", f"camera/{camera}_recorded"] if camera else []
     log.send_blueprint(replay_blueprint(cameras=cams, joint_groups=["robot/joints", "replay/divergence"]))
 
 
