@@ -1,0 +1,152 @@
+"""``mimic train pilqr``: PILQR on the simulated UR10e + mop with the TCN reward (thesis §4.2.2, §4.3.6).
+
+Run: ``samples`` rollouts of the initial controller (no feedback, joint targets = home posture plus
+exploration noise: the "10 initial random samples"), then ``iterations`` PILQR updates, each followed
+by ``samples`` rollouts of the new controller (10 + 15 × 10 rollouts with the defaults). Rollouts go
+through a torchrl collector (``--workers`` processes).
+
+Logged per iteration (``train/*``): ``cost`` (mean and std of the samples' total cost), ``cost_tcn``
+and ``cost_height`` (the eq. 4.2 and eq. 4.3 parts), ``epsilon`` (KL bound), ``eta`` (LQR-FLM dual),
+``kl`` (achieved KL), ``step_mult``, ``residual_fraction`` (share of the cost LQR does not model),
+``seconds`` (rollouts, dynamics, lqr_flm, pi2); every ``log_frames_every`` iterations a noise-free
+rollout's first- and third-person frames (``rollout/*``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic.config import load_toml, to_dict
+from mimic.policies.pilqr.config import PilqrConfig
+
+DEFAULT_CONFIG = Path("policies/pilqr.toml")
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument(
+        "--dataset", type=Path, required=True, help="mop-video dataset (human demonstrations)"
+    )
+    parser.add_argument("--tcn", type=Path, required=True, help="TCN checkpoint folder (mimic train tcn)")
+    parser.add_argument("--motion", default="scrub", help="motion to imitate (task name; default scrub)")
+    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
+    parser.add_argument(
+        "--config", type=Path, default=None, help=f"TOML hyper-parameters (default {DEFAULT_CONFIG})"
+    )
+    parser.add_argument("--iterations", type=int, default=None, help="PILQR iterations (default 15)")
+    parser.add_argument("--samples", type=int, default=None, help="rollouts per iteration (default 10)")
+    parser.add_argument("--workers", type=int, default=None, help="torchrl collector processes (default 1)")
+    parser.add_argument("--horizon", type=int, default=None, help="control steps per rollout")
+    parser.add_argument(
+        "--episode", type=int, default=None, help="human reference episode (default: a held-out one)"
+    )
+    parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
+
+
+def load_config(args: argparse.Namespace) -> PilqrConfig:
+    path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
+    cfg = load_toml(PilqrConfig, path) if path else PilqrConfig()
+    alg = {
+        k: getattr(args, k) for k in ("iterations", "samples", "seed") if getattr(args, k, None) is not None
+    }
+    top = {k: getattr(args, k) for k in ("workers", "horizon") if getattr(args, k, None) is not None}
+    if alg:
+        top["algorithm"] = dataclasses.replace(cfg.algorithm, **alg)
+    return dataclasses.replace(cfg, **top) if top else cfg
+
+
+def _log_iteration(log: Any, i: int, stats: Any, terms: dict[str, np.ndarray], rollout_s: float) -> None:
+    log.set_time(frame=i)
+    log.scalars("train/cost", {"mean": stats.cost_mean, "std": stats.cost_std})
+    log.scalars("train/cost_tcn", float(terms["tcn"].sum(axis=1).mean()))
+    log.scalars("train/cost_height", float(terms["height"].sum(axis=1).mean()))
+    for key in ("epsilon", "eta", "kl", "step_mult", "residual_fraction", "pi2_eta_mean"):
+        log.scalars(f"train/{key}", float(getattr(stats, key)))
+    log.scalars("train/seconds", {"rollouts": rollout_s, **stats.seconds})
+
+
+def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
+    from mimic.policies.pilqr.rollout import rollout
+
+    out = rollout(policy, cameras=("first_person", "third_person"))
+    for t in range(len(out["mop_head_pos_m"])):
+        log.set_time(frame=i * 1000 + t, sim_time=t / policy.config.control_hz)
+        for cam, frames in out["frames"].items():
+            log.image(f"rollout/{cam}", frames[t])
+    log.line_strip("world/mop_head_path", out["mop_head_pos_m"])
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from mimic.policies.checkpoint import read_config
+    from mimic.policies.pilqr.algorithm import Pilqr
+    from mimic.policies.pilqr.envs import collect_samples, make_collector
+    from mimic.policies.pilqr.lqr import LinearGaussianController
+    from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
+    from mimic.policies.pilqr.rollout import MopPolicy, make_cost, save_policy
+    from mimic.policies.tcn.embed import load_tcn
+    from mimic.robots.render_env import setup_rendering
+    from mimic.robots.ur10e_scene import HOME_Q_RAD
+    from mimic.runlog import RunLog
+
+    setup_rendering()
+    cfg = load_config(args)
+    alg = cfg.algorithm
+    tcn = load_tcn(args.tcn)
+    held_out = read_config(args.tcn).get("extra", {}).get("val_demonstrators", [])
+    episode = (
+        args.episode if args.episode is not None else pick_human_episode(args.dataset, args.motion, held_out)
+    )
+    human = human_embeddings(args.dataset, episode, tcn, cfg.horizon, cfg.control_hz)
+    cost = make_cost(cfg, human.v)
+    pol0 = LinearGaussianController.constant(cfg.horizon, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
+    pilqr = Pilqr(alg, cost, pol0)
+    factory = MopEnvFactory(str(Path(args.tcn).resolve()), cfg.horizon, cfg.control_hz, cfg.image_size)
+    meta = {"dataset": str(args.dataset), "motion": args.motion, "demonstrator": human.demonstrator}
+    config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
+    t_start = time.perf_counter()
+    with RunLog("train-pilqr", config=config, seed=alg.seed) as log:
+        collector, module = make_collector(factory, pol0, alg.samples, cfg.workers, alg.seed)
+        try:
+            t0 = time.perf_counter()
+            samples = collect_samples(collector, module, pol0)
+            rollout_s = time.perf_counter() - t0
+            history = []
+            for i in tqdm(range(1, alg.iterations + 1), desc="pilqr", unit="iter"):
+                terms = cost.terms(samples.X)
+                stats = pilqr.iteration(samples)
+                _log_iteration(log, i, stats, terms, rollout_s)
+                history.append({"iteration": i, **dataclasses.asdict(stats), "rollout_seconds": rollout_s})
+                t0 = time.perf_counter()
+                samples = collect_samples(collector, module, pilqr.controller)
+                rollout_s = time.perf_counter() - t0
+                if i % cfg.log_frames_every == 0 or i == alg.iterations:
+                    policy = MopPolicy(
+                        pilqr.controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index, meta
+                    )
+                    _log_rollout(log, policy, i)
+        finally:
+            collector.shutdown()
+        final = cost(samples.X, samples.U).l.sum(axis=1)
+        seconds = time.perf_counter() - t_start
+        summary = {"final_cost_mean": float(final.mean()), "initial_cost_mean": history[0]["cost_mean"],
+                   "rollouts": alg.samples * (alg.iterations + 1), "seconds": seconds}  # fmt: skip
+        policy = MopPolicy(pilqr.controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index,
+                           {**meta, **summary, "history": history})  # fmt: skip
+        save_policy(args.out, policy)
+        log.add_output(args.out, "PILQR controller checkpoint (model.safetensors + config.json)")
+        log.summary(**summary)
+    print(
+        f"pilqr: {args.motion} (episode {episode}), {summary['rollouts']} rollouts in {seconds:.0f} s "
+        f"with {cfg.workers} worker(s); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f} "
+        f"→ {args.out}"
+    )
+    return 0

@@ -1,0 +1,50 @@
+"""TCN hyper-parameters (``policies/tcn.toml``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from mimic.config import require
+
+
+@dataclass(frozen=True)
+class TcnConfig:
+    """Multi-view Time-Contrastive Network (Sermanet et al. 2018; thesis §4.2.2.1, eq. 4.1)."""
+
+    backbone: Literal["small", "inception"] = "small"  # small CNN from scratch, or InceptionV3 to Mixed_5d
+    image_size: int = 64  # square input size in pixels (frames are resized; inception needs >= 75)
+    embed_dim: int = 32  # embedding size (thesis: 32)
+    keypoints: int = 32  # channels of the last conv layer = learned spatial-softmax keypoints
+    l2_normalize: bool = True  # unit-norm embeddings (the TCN reference code's default)
+    margin: float = 0.2  # triplet margin α of eq. 4.1 (in squared-distance units)
+    negative_gap_s: float = 1.0  # a negative is at least this far in time from the anchor (thesis: 1 s)
+    batch_size: int = 32  # triplets per step
+    steps: int = 1500  # optimiser steps
+    lr: float = 1e-3  # Adam learning rate
+    weight_decay: float = 1e-5  # Adam weight decay
+    frame_stride: int = 2  # keep every n-th video frame (memory; neighbours are near-duplicates)
+    val_fraction: float = 0.2  # share of demonstrators held out for the alignment metric
+    align_k: int = 3  # alignment tolerance ±k (kept) frames
+    freeze_backbone: bool = True  # keep pretrained InceptionV3 weights fixed (train the head only)
+    seed: int = 0  # data split, sampling and initialisation seed
+
+    def __post_init__(self) -> None:
+        require(
+            self.backbone in ("small", "inception"),
+            f"backbone must be 'small' or 'inception', got {self.backbone!r}",
+        )
+        require(16 <= self.image_size <= 299, f"image_size must be in 16..299, got {self.image_size}")
+        require(
+            self.backbone != "inception" or self.image_size >= 75,
+            "the inception backbone needs image_size >= 75",
+        )
+        require(self.embed_dim >= 2, f"embed_dim must be >= 2, got {self.embed_dim}")
+        require(self.keypoints >= 1, f"keypoints must be >= 1, got {self.keypoints}")
+        require(self.margin > 0, f"margin must be > 0, got {self.margin}")
+        require(self.negative_gap_s > 0, f"negative_gap_s must be > 0, got {self.negative_gap_s}")
+        require(self.batch_size >= 1 and self.steps >= 1, "batch_size and steps must be >= 1")
+        require(self.lr > 0, f"lr must be > 0, got {self.lr}")
+        require(self.frame_stride >= 1, f"frame_stride must be >= 1, got {self.frame_stride}")
+        require(0 < self.val_fraction < 1, f"val_fraction must be in (0, 1), got {self.val_fraction}")
+        require(self.align_k >= 0, f"align_k must be >= 0, got {self.align_k}")

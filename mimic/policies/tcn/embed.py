@@ -1,0 +1,75 @@
+"""Trained TCNs: checkpoint save/load, batch embedding, and the cross-view alignment metric.
+
+Alignment accuracy (TCN quality on held-out demonstrators): for every third-person frame ``t`` of a
+take, retrieve the first-person frame ``s* = argmin_s ‖f(third_t) − f(first_s)‖`` of the same take;
+the retrieval is correct when ``|s* − t| ≤ k``. Chance is the same fraction for a uniformly random
+``s``: ``1/T² Σ_t |{s : |s − t| ≤ k}|``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mimic.config import from_dict, to_dict
+from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
+from mimic.policies.tcn.config import TcnConfig
+from mimic.policies.tcn.data import Take, resize_frames, to_tensor
+from mimic.policies.tcn.model import TCN
+
+KIND = "tcn"
+
+
+def save_tcn(out: str | Path, model: TCN, extra: dict[str, Any]) -> Path:
+    tensors = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+    return save_checkpoint(out, KIND, to_dict(model.cfg), tensors, extra)
+
+
+def load_tcn(ckpt_dir: str | Path) -> TCN:
+    """The TCN of a ``mimic train tcn`` checkpoint folder, in eval mode (every tensor shape checked)."""
+    from mimic.policies.checkpoint import read_config
+
+    cfg = from_dict(TcnConfig, read_config(ckpt_dir)["config"], source=f"{ckpt_dir}/config.json")
+    model = TCN(cfg)
+    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
+    _, tensors = load_checkpoint(ckpt_dir, KIND, expected)
+    model.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in tensors.items()})
+    return model.eval()
+
+
+@torch.no_grad()
+def embed_frames(model: TCN, frames: np.ndarray, batch: int = 64) -> np.ndarray:
+    """(N, H, W, 3) uint8 frames (any size; resized to the TCN's) → (N, embed_dim) float32."""
+    size = model.cfg.image_size
+    out = []
+    for i in range(0, len(frames), batch):
+        chunk = resize_frames(np.asarray(frames[i : i + batch]), size)
+        out.append(model(to_tensor(chunk)).numpy())
+    return np.concatenate(out) if out else np.zeros((0, model.cfg.embed_dim), np.float32)
+
+
+def alignment(e_third: np.ndarray, e_first: np.ndarray, k: int) -> tuple[float, float]:
+    """(accuracy, chance) of nearest-neighbour retrieval third → first within ±k frames."""
+    T = len(e_third)
+    d = ((e_third[:, None, :] - e_first[None, :, :]) ** 2).sum(-1)
+    s = d.argmin(axis=1)
+    t = np.arange(T)
+    acc = float(np.mean(np.abs(s - t) <= k))
+    window = np.minimum(t + k, T - 1) - np.maximum(t - k, 0) + 1
+    return acc, float(window.sum() / T**2)
+
+
+def takes_alignment(model: TCN, takes: list[Take], k: int) -> tuple[float, float]:
+    """Frame-weighted mean (accuracy, chance) of :func:`alignment` over takes."""
+    accs, chances, n = 0.0, 0.0, 0
+    for take in takes:
+        acc, chance = alignment(embed_frames(model, take.third), embed_frames(model, take.first), k)
+        accs, chances, n = (
+            accs + acc * len(take.third),
+            chances + chance * len(take.third),
+            n + len(take.third),
+        )
+    return accs / max(n, 1), chances / max(n, 1)

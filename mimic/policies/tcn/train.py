@@ -1,0 +1,132 @@
+"""``mimic train tcn``: multi-view triplet training of the Time-Contrastive Network.
+
+Each step draws ``batch_size`` triplets (anchor = third-person frame, positive = first-person frame
+at the same time, negative = first-person frame ≥ 1 s away), minimises the eq. 4.1 hinge with Adam
+and logs ``train/loss`` (and the fraction of triplets still violating the margin,
+``train/active``). At the end the cross-view alignment accuracy on held-out demonstrators is
+measured against chance and stored with the checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from mimic.config import load_toml, to_dict
+from mimic.policies.tcn.config import TcnConfig
+from mimic.policies.tcn.data import Take, TripletSampler, load_takes, split_by_demonstrator, to_tensor
+from mimic.policies.tcn.embed import save_tcn, takes_alignment
+from mimic.policies.tcn.model import TCN, triplet_loss
+
+DEFAULT_CONFIG = Path("policies/tcn.toml")
+
+
+def train_tcn(
+    takes: list[Take],
+    cfg: TcnConfig,
+    backbone_weights: str | Path | None = None,
+    on_step: Callable[[int, float, float], None] | None = None,
+    progress: bool = True,
+) -> tuple[TCN, list[float]]:
+    """Train a TCN on ``takes``; returns the model (eval mode) and the loss per step."""
+    torch.manual_seed(cfg.seed)
+    model = TCN(cfg, backbone_weights)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed)
+    losses: list[float] = []
+    model.train()
+    bar = tqdm(range(cfg.steps), desc="tcn", unit="step", disable=not progress)
+    for step in bar:
+        a, p, n = sampler.sample(cfg.batch_size)
+        f = model(to_tensor(np.concatenate([a, p, n])))
+        fa, fp, fn = f.split(cfg.batch_size)
+        loss = triplet_loss(fa, fp, fn, cfg.margin)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+        with torch.no_grad():
+            active = float(
+                ((fa - fp).pow(2).sum(1) - (fa - fn).pow(2).sum(1) + cfg.margin > 0).float().mean()
+            )
+        if on_step is not None:
+            on_step(step, losses[-1], active)
+        if step % 20 == 0:
+            bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
+    return model.eval(), losses
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument("--dataset", type=Path, required=True, help="mop-video dataset (two synced cameras)")
+    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
+    parser.add_argument(
+        "--config", type=Path, default=None, help=f"TOML hyper-parameters (default {DEFAULT_CONFIG})"
+    )
+    parser.add_argument("--task", default=None, help="train on one motion only (e.g. scrub; default: all)")
+    parser.add_argument("--steps", type=int, default=None, help="override the config's optimiser steps")
+    parser.add_argument(
+        "--backbone-weights",
+        type=Path,
+        default=None,
+        help="InceptionV3 ImageNet weights (safetensors) → inception backbone",
+    )
+    parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
+
+
+def _config(args: argparse.Namespace) -> TcnConfig:
+    import dataclasses
+
+    path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
+    cfg = load_toml(TcnConfig, path) if path else TcnConfig()
+    changes: dict = {}
+    if args.steps is not None:
+        changes["steps"] = args.steps
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.backbone_weights is not None:
+        changes["backbone"] = "inception"
+        changes["image_size"] = max(cfg.image_size, 75)
+    return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.runlog import RunLog
+
+    cfg = _config(args)
+    takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
+    train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
+    config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
+    with RunLog("train-tcn", config=config, seed=cfg.seed) as log:
+
+        def on_step(step: int, loss: float, active: float) -> None:
+            log.set_time(frame=step)
+            log.scalars("train/loss", loss)
+            log.scalars("train/active", active)
+
+        t0 = time.perf_counter()
+        model, losses = train_tcn(train, cfg, args.backbone_weights, on_step)
+        seconds = time.perf_counter() - t0
+        acc, chance = takes_alignment(model, val, cfg.align_k)
+        train_acc, _ = takes_alignment(model, train[: len(val) or 1], cfg.align_k)
+        extra = {
+            "task": args.task, "train_demonstrators": sorted({t.demonstrator for t in train}),
+            "val_demonstrators": sorted({t.demonstrator for t in val}), "alignment_val": acc,
+            "alignment_train": train_acc, "alignment_chance": chance, "align_k": cfg.align_k,
+            "final_loss": float(np.mean(losses[-50:])), "train_seconds": seconds,
+        }  # fmt: skip
+        save_tcn(args.out, model, extra)
+        log.add_output(args.out, "TCN checkpoint (model.safetensors + config.json)")
+        log.summary(**{k: v for k, v in extra.items() if not isinstance(v, list)})
+    print(
+        f"tcn: {len(train)} train / {len(val)} held-out takes, {cfg.steps} steps in {seconds:.0f} s, "
+        f"loss {extra['final_loss']:.4f}; alignment ±{cfg.align_k} frames: held-out {acc:.1%} "
+        f"(train {train_acc:.1%}, chance {chance:.1%}) → {args.out}"
+    )
+    return 0

@@ -1,0 +1,138 @@
+"""TCN: spatial softmax as math, triplet loss, training on synthetic two-view takes, alignment vs chance."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from mimic.policies.tcn.config import TcnConfig
+from mimic.policies.tcn.data import Take, TripletSampler, split_by_demonstrator
+from mimic.policies.tcn.embed import alignment, embed_frames, load_tcn, save_tcn, takes_alignment
+from mimic.policies.tcn.model import TCN, SpatialSoftmax, triplet_loss
+from mimic.policies.tcn.train import train_tcn
+
+SIZE = 32
+
+
+def _render(
+    points: np.ndarray, H: np.ndarray, bg: tuple[int, int, int], colour: tuple[int, int, int]
+) -> np.ndarray:
+    """A blob at floor points (T, 2) in [0, 1]² seen through the homography H, on a textured floor."""
+    frames = []
+    corners = np.float32([[0, 0], [1, 0], [1, 1], [0, 1]]).reshape(-1, 1, 2)
+    for p in points:
+        img = np.full((SIZE, SIZE, 3), bg, np.uint8)
+        box = cv2.perspectiveTransform(corners, H).reshape(-1, 2).astype(np.int32)
+        cv2.polylines(img, [box], True, (230, 200, 0), 1)
+        c = cv2.perspectiveTransform(p.reshape(1, 1, 2).astype(np.float32), H).reshape(2)
+        cv2.circle(img, (round(float(c[0])), round(float(c[1]))), 3, colour, -1)
+        frames.append(img)
+    return np.stack(frames)
+
+
+def _takes(n_people: int, T: int = 60, fps: float = 10.0) -> list[Take]:
+    """Each 'demonstrator' moves the blob along its own smooth path; two fixed, different views."""
+    s = SIZE
+    H3 = cv2.getPerspectiveTransform(
+        np.float32([[0, 0], [1, 0], [1, 1], [0, 1]]), np.float32([[6, 8], [26, 8], [30, 28], [2, 28]])
+    )
+    H1 = cv2.getPerspectiveTransform(
+        np.float32([[0, 0], [1, 0], [1, 1], [0, 1]]),
+        np.float32([[s - 4, 2], [s - 2, s - 3], [3, s - 2], [1, 4]]),
+    )
+    takes = []
+    for i in range(n_people):
+        rng = np.random.default_rng(100 + i)
+        t = np.linspace(0, 1, T)
+        f1, f2, ph = rng.uniform(0.6, 1.2), rng.uniform(0.5, 1.0), rng.uniform(0, np.pi)
+        path = np.stack(
+            [
+                0.5 + 0.4 * np.sin(2 * np.pi * f1 * t + ph),
+                0.15 + 0.7 * t ** rng.uniform(0.8, 1.2) + 0.05 * np.sin(2 * np.pi * f2 * t),
+            ],
+            1,
+        )
+        colour = tuple(int(c) for c in rng.integers(60, 255, 3))
+        third = _render(path, H3, (40, 90, 40), colour)
+        first = _render(path, H1, (70, 60, 50), colour)
+        takes.append(Take(third, first, fps, f"person-{i}", "scrub", i))
+    return takes
+
+
+def test_spatial_softmax_finds_the_peak_of_a_feature_map():
+    ss = SpatialSoftmax()
+    a = torch.full((1, 2, 9, 11), -50.0)
+    a[0, 0, 2, 8] = 50.0  # row 2 of 9 → y = -0.5; col 8 of 11 → x = 0.6
+    a[0, 1, 6, 1] = 50.0
+    out = ss(a)[0]
+    np.testing.assert_allclose(out.detach().numpy(), [0.6, -0.8, -0.5, 0.5], atol=1e-5)
+
+
+def test_triplet_loss_is_the_hinge_of_eq_4_1():
+    a, p, n = torch.tensor([[0.0, 0.0]]), torch.tensor([[1.0, 0.0]]), torch.tensor([[0.0, 2.0]])
+    assert float(triplet_loss(a, p, n, 0.2)) == 0.0  # 1 + 0.2 < 4
+    assert float(triplet_loss(a, n, p, 0.2)) == pytest.approx(4 - 1 + 0.2)
+
+
+def test_negatives_are_at_least_the_gap_away():
+    T = 40
+    stamp = np.arange(T, dtype=np.uint8)[:, None, None, None] * np.ones(
+        (1, 4, 4, 3), np.uint8
+    )  # pixel = frame index
+    takes = [Take(stamp + 100 * i, stamp + 100 * i + 50, 10.0, f"p{i}", "scrub", i) for i in range(2)]
+    a, p, n = TripletSampler(takes, gap_s=1.0, seed=0).sample(300)
+    ta, tp, tn = (x[:, 0, 0, 0].astype(int) for x in (a, p, n))
+    assert np.all(tp - ta == 50)  # positive: the other view, same time, same take
+    assert np.all((tn - tp) // 100 == 0) or np.all((tn >= 50) & (tn < 50 + T) | (tn >= 150))
+    assert np.abs((tn % 100) - (tp % 100)).min() == 10  # ≥ 1 s at 10 fps, and the bound is reached
+    assert np.all(np.abs((tn % 100) - (tp % 100)) >= 10)
+
+
+def test_alignment_and_chance_on_known_embeddings():
+    e = np.arange(10, dtype=float)[:, None]
+    assert alignment(e, e, k=0) == (1.0, pytest.approx(0.1))
+    acc, chance = alignment(e, e[::-1], k=1)
+    assert acc == pytest.approx(0.2) and chance == pytest.approx(28 / 100)  # |9 − 2t| ≤ 1: t = 4, 5
+
+
+def test_training_lowers_the_loss_and_aligns_held_out_views_above_chance(tmp_path):
+    torch.set_num_threads(1)
+    takes = _takes(8)
+    train, val = split_by_demonstrator(takes, 0.25, seed=0)
+    assert {t.demonstrator for t in train}.isdisjoint({t.demonstrator for t in val})
+    cfg = TcnConfig(image_size=SIZE, steps=250, batch_size=16, lr=1e-3, align_k=3)
+    untrained_acc, chance = takes_alignment(TCN(cfg).eval(), val, cfg.align_k)
+    model, losses = train_tcn(train, cfg, progress=False)
+    assert np.mean(losses[-30:]) < 0.5 * np.mean(losses[:30])
+    acc, chance = takes_alignment(model, val, cfg.align_k)
+    assert acc > max(2.5 * chance, untrained_acc + 0.15)
+    # the checkpoint round trip gives the same embeddings (safetensors + JSON)
+    save_tcn(tmp_path / "tcn", model, {"alignment_val": acc})
+    again = load_tcn(tmp_path / "tcn")
+    np.testing.assert_allclose(
+        embed_frames(again, val[0].third), embed_frames(model, val[0].third), atol=1e-6
+    )
+
+
+def test_inception_backbone_loads_a_local_safetensors_weights_file(tmp_path):
+    from safetensors.torch import save_file
+    from torchvision.models import inception_v3
+
+    torch.manual_seed(0)
+    net = inception_v3(weights=None, aux_logits=True, init_weights=False)
+    path = tmp_path / "inception_v3.safetensors"
+    save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(path))
+    cfg = TcnConfig(backbone="inception", image_size=75)
+    model = TCN(cfg, backbone_weights=path).eval()
+    w = model.backbone.layers[0].conv.weight
+    assert torch.equal(w, net.Conv2d_1a_3x3.conv.weight)
+    assert not w.requires_grad  # frozen by default
+    out = embed_frames(model, np.zeros((2, 75, 75, 3), np.uint8))
+    assert out.shape == (2, 32) and np.allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-5)
+    from mimic.errors import CheckpointError
+
+    (tmp_path / "bad.safetensors").write_bytes(b"not safetensors")
+    with pytest.raises(CheckpointError, match=r"bad\.safetensors"):
+        TCN(cfg, backbone_weights=tmp_path / "bad.safetensors")
