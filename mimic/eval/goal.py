@@ -109,7 +109,11 @@ def _example_index(test: TrajectorySet) -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
-    parser.add_argument("--dataset", type=Path, required=True, help="goal dataset (pointing or cad120)")
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--dataset", type=Path, help="goal dataset (pointing or cad120)")
+    src.add_argument(
+        "--simulate", choices=("small", "full"), help="simulate the pointing stand-in in memory instead"
+    )
     parser.add_argument("--policies", type=Path, nargs="+", required=True, help="goal-ioc checkpoint folders")
     parser.add_argument(
         "--out", type=Path, default=None, help="report folder (default reports/goal-ioc-<dataset>)"
@@ -126,8 +130,9 @@ def run(args: argparse.Namespace) -> int:
     from mimic.policies.goal_ioc.model import GoalIOCModel
     from mimic.runlog import RunLog
 
-    out = args.out or Path("reports") / f"goal-ioc-{args.dataset.name}"
-    spec = read_spec(args.dataset)
+    name = args.dataset.name if args.dataset else f"pointing-{args.simulate}"
+    out = args.out or Path("reports") / f"goal-ioc-{name}"
+    spec = read_spec(args.dataset) if args.dataset else None
     kind = spec.kind if spec else "pointing"
     models = [GoalIOCModel.load(p) for p in args.policies]
     t0 = time.perf_counter()

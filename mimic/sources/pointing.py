@@ -45,6 +45,7 @@ class PointingConfig:
     operators: int | None = None  # override the number of operators
     repeats: int | None = None  # override the repeats per goal × mode on the test layout
     train_repeats: int = 1  # reaches per operator × goal on the training layout (no assistance)
+    goals_used: int = N_GOALS  # reach only balls 0..goals_used−1 (all 10 stay hung and predictable)
     fps: int = 30  # Kinect frame rate (Hz)
     layout_seed: int = 0  # seeds the ball layouts, the operators and the calibration
     reach_tol_m: float = 0.06  # the reach is confirmed within this distance of the ball
@@ -60,6 +61,7 @@ class PointingConfig:
         )
         require(self.repeats is None or self.repeats >= 1, f"repeats must be >= 1, got {self.repeats}")
         require(self.train_repeats >= 0, f"train_repeats must be >= 0, got {self.train_repeats}")
+        require(1 <= self.goals_used <= N_GOALS, f"goals_used must be 1..{N_GOALS}, got {self.goals_used}")
         require(5 <= self.fps <= 120, f"fps must be 5..120, got {self.fps}")
         require(0.01 <= self.reach_tol_m <= 0.2, f"reach_tol_m must be 0.01..0.2, got {self.reach_tol_m}")
         require(0 < self.smoothing <= 1, f"smoothing must be in (0, 1], got {self.smoothing}")
@@ -94,8 +96,8 @@ class PointingSource:
     def __init__(self, config: PointingConfig) -> None:
         self.config = config
         c = config
-        self.n_train = c.n_operators * N_GOALS * c.train_repeats
-        self.n_test_per_op = N_GOALS * len(MODES) * c.n_repeats
+        self.n_train = c.n_operators * c.goals_used * c.train_repeats
+        self.n_test_per_op = c.goals_used * len(MODES) * c.n_repeats
         self.default_episodes = self.n_train + c.n_operators * self.n_test_per_op
         self._meta: dict[str, Any] = {}
 
@@ -214,7 +216,9 @@ def make_source(args: argparse.Namespace) -> PointingSource:
     cfg_path = getattr(args, "config", None)
     base = load_toml(PointingConfig, cfg_path, table=KIND) if cfg_path else PointingConfig()
     overrides = {
-        k: getattr(args, k) for k in ("scale", "operators", "repeats") if getattr(args, k, None) is not None
+        k: getattr(args, k)
+        for k in ("scale", "operators", "repeats", "goals_used")
+        if getattr(args, k, None) is not None
     }
     if getattr(args, "seed", None) is not None:
         overrides["layout_seed"] = int(args.seed)

@@ -40,7 +40,7 @@ def test_features_name_every_dimension() -> None:
 
 
 def test_config_rejects_bad_values() -> None:
-    with pytest.raises(ConfigError, match="fps must be 5..120, got 1"):
+    with pytest.raises(ConfigError, match=r"fps must be 5\.\.120, got 1"):
         PointingConfig(fps=1)
 
 

@@ -78,10 +78,12 @@ def simulate_episodes(source: object, indices: list[int] | range, seed: int = 0)
     The same arrays ``mimic record pointing`` writes (episode ``i`` draws from ``[seed, i]`` as
     the record command does), without the dataset round trip — for benchmarks and quick checks.
     """
+    from tqdm import tqdm
+
     from mimic.sources.pointing import LAYOUTS, MODES
 
     out = []
-    for i in indices:
+    for i in tqdm(indices, desc="simulate pointing", unit="episode", dynamic_ncols=True):
         frames = list(source.episode(i, np.random.default_rng([seed, i])))  # type: ignore[attr-defined]
         d = source.describe(i)  # type: ignore[attr-defined]
         out.append({
@@ -94,3 +96,21 @@ def simulate_episodes(source: object, indices: list[int] | range, seed: int = 0)
             "assist_mode": MODES.index(d["mode"]),
         })  # fmt: skip
     return out
+
+
+def simulated_trajectories(
+    scale: str, seed: int = 0, layout: int | None = None
+) -> tuple[TrajectorySet, float]:
+    """``(trajectories, dt)`` of the pointing stand-in at ``scale``, simulated in memory.
+
+    Identical to ``mimic record pointing --scale SCALE --seed SEED --episodes N`` read back
+    (same seeds per episode), without the dataset round trip; ``layout`` 0 simulates only the
+    training-layout episodes, 1 only the test ones.
+    """
+    from mimic.sources.pointing import PointingConfig, PointingSource
+
+    src = PointingSource(PointingConfig(scale=scale, layout_seed=seed))  # type: ignore[arg-type]
+    ranges = {0: range(src.n_train), 1: range(src.n_train, src.default_episodes)}
+    idx = ranges[layout] if layout is not None else range(src.default_episodes)
+    dt = 1.0 / src.config.fps
+    return to_trajectories(simulate_episodes(src, idx, seed), dt, layout), dt

@@ -40,34 +40,41 @@ class GoalPredictor:
         L = np.linalg.cholesky(pol.Sigma)
         self.L_inv = np.linalg.inv(L)  # (T, 3, 3)
         self.log_norm = -np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 1.5 * np.log(2 * np.pi)
+        # whitened residual w = L⁻¹(a − K_s s − k(g)) = [L⁻¹, −L⁻¹K_s] [a; s] − L⁻¹k(g): one matmul per step
+        self._AB = np.concatenate([self.L_inv, -self.L_inv @ self.K_s], axis=2)  # (T, 3, 13)
+        self._c = np.einsum("tab,tgb->tga", self.L_inv, self.k)  # (T, G, 3)
+        self._inv_dt = 1.0 / self.dt
         self.reset()
 
     def reset(self) -> None:
         self.t = 0
+        self._as = np.zeros(3 + N_S)  # [a; s] of the last step: a = v_t, s = s_{t−1}
         self.s = np.zeros(N_S)
         self.loglik = np.zeros(len(self.goals))
 
     def update(self, state: np.ndarray) -> np.ndarray:
         """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,)."""
-        x = np.asarray(state, dtype=float)
+        p = np.asarray(state, dtype=float)[:3]
+        s = self.s
         if self.t == 0:
-            self.s[:] = 0.0
-            self.s[POS], self.s[ONE] = x[:3], 1.0
+            s[:] = 0.0
+            s[POS], s[ONE] = p, 1.0
         else:
-            s_prev = self.s
-            v = (x[:3] - s_prev[POS]) / self.dt
-            tau = min(self.t - 1, self.T - 1)
-            r = v - self.K_s[tau] @ s_prev - self.k[tau]  # (G, 3) residual of a_{t−1}
-            w = r @ self.L_inv[tau].T
-            self.loglik += self.log_norm[tau] - 0.5 * (w * w).sum(1)
-            s = np.empty(N_S)
-            s[POS], s[VEL], s[ACC], s[ONE] = x[:3], v, (v - s_prev[VEL]) / self.dt, 1.0
-            self.s = s
+            v = (p - s[POS]) * self._inv_dt
+            tau = self.t - 1 if self.t <= self.T else self.T - 1
+            a_s = self._as
+            a_s[:3], a_s[3:] = v, s
+            w = self._AB[tau] @ a_s - self._c[tau]  # (G, 3)
+            self.loglik += self.log_norm[tau] - 0.5 * np.einsum("ij,ij->i", w, w)
+            s[ACC] = (v - s[VEL]) * self._inv_dt
+            s[VEL], s[POS] = v, p
         self.t += 1
-        d = np.sqrt(((self.goals - x[:3]) ** 2).sum(1))
-        logit = self.loglik - self.beta * d
-        p = np.exp(logit - logit.max())
-        return p / p.sum()
+        d = self.goals - p
+        logit = self.loglik - self.beta * np.sqrt(np.einsum("ij,ij->i", d, d))
+        logit -= logit.max()
+        np.exp(logit, out=logit)
+        logit /= logit.sum()
+        return logit
 
     def recompute(self, positions: np.ndarray) -> np.ndarray:
         """The posterior after ``positions`` (t+1, 3) from scratch, vectorised over the prefix.

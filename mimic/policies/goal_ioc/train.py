@@ -28,7 +28,11 @@ TABLE = "goal-ioc"
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
-    parser.add_argument("--dataset", type=Path, required=True, help="goal dataset (pointing or cad120)")
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--dataset", type=Path, help="goal dataset (pointing or cad120)")
+    src.add_argument(
+        "--simulate", choices=("small", "full"), help="simulate the pointing stand-in in memory instead"
+    )
     parser.add_argument(
         "--objective", choices=("trajectory", "goal"), required=True, help="training objective"
     )
@@ -108,13 +112,20 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     if args.init is not None and args.objective != "goal":
         raise ConfigError("--init is only used with --objective goal")
-    data, dt = load_trajectories(args.dataset, layout=0)
+    if args.simulate:
+        from mimic.policies.goal_ioc.data import simulated_trajectories
+
+        data, dt = simulated_trajectories(args.simulate, layout=0)
+    else:
+        data, dt = load_trajectories(args.dataset, layout=0)
     init = GoalIOCModel.load(args.init) if args.init else None
     t0 = time.perf_counter()
-    with RunLog("train-goal-ioc", config={**to_dict(cfg), "objective": args.objective, "dataset": str(args.dataset)},
+    with RunLog("train-goal-ioc", config={**to_dict(cfg), "objective": args.objective, "dataset": str(args.dataset or f"simulate:{args.simulate}")},
                 seed=cfg.seed) as log:  # fmt: skip
         model = train_model(data, dt, args.objective, cfg, init, log)
-        out = model.save(args.out, {**to_dict(cfg), "dataset": str(args.dataset)})
+        out = model.save(
+            args.out, {**to_dict(cfg), "dataset": str(args.dataset or f"simulate:{args.simulate}")}
+        )
         log.add_output(out, f"goal-ioc checkpoint ({args.objective} likelihood)")
         final = (
             model.history[args.objective]["curve"][-1]

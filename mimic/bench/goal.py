@@ -1,0 +1,103 @@
+"""`mimic bench --suite goal`: online goal-posterior update and goal-ioc training cost.
+
+* Online ``GoalPredictor.update`` for 10 goals, p50 / p99 over a pointing-length trajectory,
+  against recomputing the posterior from the whole prefix at t = 100 (vectorised, O(t)).
+* One goal-likelihood gradient over 1,080 trajectories (5 prefixes each): the analytic
+  Theorem 3.3.2 gradient (one aggregated second-moment pass) against torch autograd.
+* Training time of both objectives (the default ``GoalIOCConfig`` iterations) on 1,080 trajectories.
+
+Trajectories are sampled from a soft LQR policy (speed does not depend on where data come from).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from mimic.bench import BenchRow
+
+SUITE = "goal"
+DT = 1 / 30
+
+
+def _data(n: int, rng: np.random.Generator):
+    from mimic.policies.goal_ioc import lqr, objective, params
+    from mimic.policies.goal_ioc.model import GoalIOCModel
+
+    model = GoalIOCModel(params.initial_params(DT), DT, beta=4.0, objective="trajectory")
+    pol = model.policy(140)
+    goals = rng.uniform([0.6, -1.0, 0.0], [0.9, 0.0, 0.5], (10, 3))
+    s0 = np.zeros(10)
+    s0[:3], s0[lqr.ONE] = [0.64, -0.83, 0.08], 1.0
+    states, gi = [], rng.integers(0, 10, n)
+    for g in gi:
+        states.append(lqr.sample_trajectory(pol, s0, goals[g], int(rng.integers(90, 131)), DT, rng))
+    return objective.TrajectorySet(states, [goals] * n, gi), model
+
+
+def _online_rows(quick: bool) -> list[BenchRow]:
+    from mimic.policies.goal_ioc.predictor import GoalPredictor
+
+    data, model = _data(4, np.random.default_rng(0))
+    pred = GoalPredictor(model, data.goals[0], horizon_states=110)
+    times = []
+    for rep in range(3 if quick else 20):
+        for s in data.states[rep % 4 : rep % 4 + 1]:
+            pred.reset()
+            for x in s[:, :3]:
+                t0 = time.perf_counter_ns()
+                pred.update(x)
+                times.append(time.perf_counter_ns() - t0)
+    us = np.array(times) / 1e3
+    prefix = data.states[0][:101, :3]
+    rec = []
+    for _ in range(20 if quick else 200):
+        t0 = time.perf_counter_ns()
+        pred.recompute(prefix)
+        rec.append(time.perf_counter_ns() - t0)
+    rec_us = float(np.median(rec)) / 1e3
+    p50, p99 = float(np.percentile(us, 50)), float(np.percentile(us, 99))
+    load = os.getloadavg()[0]
+    return [
+        BenchRow(SUITE, "online update p50 (10 goals)", p50, "µs", "recompute from prefix at t=100", rec_us,
+                 "<= 20 µs", p50 <= 20, f"{len(us)} updates; 1-min load average {load:.1f} on {os.cpu_count()} cores"),
+        BenchRow(SUITE, "online update p99 (10 goals)", p99, "µs", "recompute from prefix at t=100", rec_us,
+                 "<= 100 µs", p99 <= 100),
+    ]  # fmt: skip
+
+
+def _training_rows(quick: bool) -> list[BenchRow]:
+    import torch
+
+    from mimic.policies.goal_ioc import autodiff, objective
+    from mimic.policies.goal_ioc.config import GoalIOCConfig
+    from mimic.policies.goal_ioc.train_loop import fit
+
+    torch.set_num_threads(1)
+    n = 108 if quick else 1080
+    data, model = _data(n, np.random.default_rng(1))
+    kw = {"dt": DT, "beta": 4.0, "l1": 1e-4}
+    t0 = time.perf_counter()
+    objective.evaluate(model.params, data, "goal", **kw)
+    t_an = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    autodiff.value_and_grad(model.params, data, "goal", **kw)
+    t_ad = time.perf_counter() - t0
+    cfg = GoalIOCConfig()
+    iters = (20, 10) if quick else (cfg.traj_iters, cfg.goal_iters)
+    t0 = time.perf_counter()
+    p, _, _ = fit(model.params, data, "trajectory", cfg, DT, iters[0])
+    fit(p, data, "goal", cfg, DT, iters[1])
+    t_train = time.perf_counter() - t0
+    return [
+        BenchRow(SUITE, f"goal-likelihood gradient, {n} trajectories", t_an, "s", "torch autograd", t_ad,
+                 note="analytic Theorem 3.3.2, 5 prefixes per trajectory"),
+        BenchRow(SUITE, f"training {iters[0]}+{iters[1]} iterations, {n} trajectories", t_train, "s",
+                 note=f"batch {cfg.batch_size}, trajectory then goal likelihood"),
+    ]  # fmt: skip
+
+
+def run(quick: bool) -> list[BenchRow]:
+    return _online_rows(quick) + _training_rows(quick)

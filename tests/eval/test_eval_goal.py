@@ -1,0 +1,78 @@
+"""Goal-prediction metrics as numbers, and a tiny record → train → eval chain through the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from mimic.cli import main
+from mimic.eval import goal_metrics as gm
+
+
+def _posts(rows: list[list[float]]) -> list[np.ndarray]:
+    """Trajectories of 2 states whose prefix posterior is ``row`` (the prefix index is always 1)."""
+    return [np.log(np.array([np.full(len(r), 1 / len(r)), r])) for r in rows]
+
+
+def test_table_counts_accuracy_macro_precision_and_recall() -> None:
+    posts = _posts([[0.9, 0.1, 0.0], [0.2, 0.8, 0.0], [0.6, 0.3, 0.1], [0.1, 0.1, 0.8]])
+    truth = np.array([0, 1, 1, 2])
+    t = gm.table(posts, truth, fractions=(1.0,))
+    # predictions 0, 1, 0, 2: class 0 precision 1/2, class 1 1/1, class 2 1/1; recalls 1, 1/2, 1
+    assert t["Accuracy"] == [75.0]
+    assert t["Macro Prec."][0] == pytest.approx(100 * (0.5 + 1 + 1) / 3)
+    assert t["Macro Recall"][0] == pytest.approx(100 * (1 + 0.5 + 1) / 3)
+    classes = [np.array([7, 7, 9])] * 4  # goals 0 and 1 are both class 7
+    assert gm.table(posts, truth, classes, fractions=(1.0,))["Accuracy"] == [100.0]
+
+
+def test_expected_calibration_error_and_log_loss() -> None:
+    posts = _posts([[0.99, 0.01], [0.99, 0.01]])
+    truth = np.array([0, 1])  # confident (0.99) and right half of the time
+    assert gm.expected_calibration_error(posts, truth, fractions=(1.0,)) == pytest.approx(0.49)
+    ll = gm.log_loss_curve(posts, truth, np.array([1.0]))
+    assert ll[0] == pytest.approx(-(np.log(0.99) + np.log(0.01)) / 2)
+    assert gm.first_fraction(np.array([0.2, 0.6, 0.4, 0.7, 0.8]), np.arange(5) / 4, 0.5) == 0.75
+
+
+def test_record_train_eval_chain(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    root, pol = tmp_path / "pointing", tmp_path / "policies"
+    # 1 operator, 2 balls reached: episodes 0-1 on the training layout, 2-7 on the test layout
+    rec = [
+        "record",
+        "pointing",
+        "--root",
+        str(root),
+        "--operators",
+        "1",
+        "--goals-used",
+        "2",
+        "--episodes",
+        "4",
+    ]
+    assert main(rec) == 0
+    assert main(["train", "goal-ioc", "--dataset", str(root), "--objective", "trajectory",
+                 "--out", str(pol / "traj"), "--traj-iters", "4"]) == 0  # fmt: skip
+    assert main(["train", "goal-ioc", "--dataset", str(root), "--objective", "goal", "--init", str(pol / "traj"),
+                 "--out", str(pol / "goal"), "--goal-iters", "3"]) == 0  # fmt: skip
+    out = tmp_path / "report"
+    assert main(["eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "traj"), str(pol / "goal"),
+                 "--out", str(out)]) == 0  # fmt: skip
+    res = json.loads((out / "results.json").read_text())
+    assert res["n_train"] == 2 and res["n_test"] == 2
+    assert set(res["tables"]) == {
+        "Nearest goal",
+        "Logistic regression",
+        "Trajectory likelihood",
+        "Goal likelihood",
+    }
+    for t in res["tables"].values():
+        assert t["Accuracy"][-1] == 100.0  # at 100 % the hand is on the goal: every method finds it
+    assert "Table V" in (out / "report.md").read_text() and (out / "figure10.png").stat().st_size > 10_000
+    cfg = json.loads((pol / "goal" / "config.json").read_text())
+    assert cfg["extra"]["objective"] == "goal" and "trajectory" in cfg["extra"]["history"]["init"]
