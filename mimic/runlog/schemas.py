@@ -14,7 +14,6 @@ mimic message also carries the run's ``frame`` and ``sim_time`` (s) where they a
 from __future__ import annotations
 
 import base64
-import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -195,13 +194,6 @@ class FrameTransformsMessage:
             tr["x"], tr["y"], tr["z"] = p
             rot["x"], rot["y"], rot["z"], rot["w"] = q
         return self._msg
-
-
-def frame_transforms(
-    ns: int, parent: str, names: Sequence[str], pos: np.ndarray, quat: np.ndarray
-) -> dict[str, Any]:
-    """A ``foxglove.FrameTransforms`` message: frame ``parent/names[i]`` at ``pos[i]`` m (n, 3), ``quat[i]`` xyzw (n, 4)."""
-    return copy.deepcopy(FrameTransformsMessage(parent, names)(ns, pos, quat))
 
 
 def _rgba(color: Sequence[float] | None) -> dict[str, float]:
