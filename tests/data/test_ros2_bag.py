@@ -155,7 +155,7 @@ def _header(t: float) -> dict:
     return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}, "frame_id": "world"}
 
 
-def write_bag(path: Path, seed: int = 0) -> dict[str, np.ndarray]:
+def write_bag(path: Path, seed: int = 0, chunk_size: int = 1024 * 1024) -> dict[str, np.ndarray]:
     """Write the test bag; returns the header stamps (s from T0) of every topic."""
     from mcap_ros2.writer import Writer
 
@@ -230,7 +230,7 @@ def write_bag(path: Path, seed: int = 0) -> dict[str, np.ndarray]:
     msgs += [(t, "/chatter", "std_msgs/msg/String", {"data": "hi"}) for t in (0.5, 1.0)]
     msgs.sort(key=lambda m: m[0] + 0.003)  # received ~3 ms after the stamp, in receive order
     with open(path, "wb") as f:
-        writer = Writer(f)
+        writer = Writer(f, chunk_size=chunk_size)
         schemas = {name: writer.register_msgdef(name, text) for name, text in DEFS.items()}
         for t, topic, typ, msg in msgs:
             writer.write_message(topic, schemas[typ], msg, log_time=T0_NS + round((t + 0.003) * 1e9))
@@ -513,3 +513,19 @@ def test_raw_image_encodings():
         DatasetError, match=r"m: Image encoding '16UC1' is not supported \(supported: rgb8, bgr8"
     ):
         ros2_bag.decode_image(feat, bad, "m")
+
+
+def test_bag_cut_short_imports_the_complete_chunks(bag, tmp_path):
+    """rosbag2 killed mid-write: no summary, a torn last chunk; the chunks before it are imported."""
+    d, st = bag
+    small = tmp_path / "small-chunks.mcap"
+    write_bag(small, chunk_size=8192)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(small.read_bytes()[: int(small.stat().st_size * 0.6)])
+    p = ros2_bag.plan(_args(d, bag=cut, gaps="cut"))
+    assert p["cut"].startswith("the bag ends early (a killed recorder?): read up to byte")
+    full = _grid(st)
+    assert 0.3 * len(full) < len(p["t"]) < 0.7 * len(full)
+    t = p["t"] + (p["t_ref"] - T0_NS) * 1e-9
+    np.testing.assert_allclose(t, full[: len(t)], atol=2e-9)  # the same grid, ending earlier
+    np.testing.assert_allclose(p["res"]["action"].values[:, 0], q_joint("right_s0", t), atol=1e-3)

@@ -48,8 +48,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import struct
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -205,11 +206,52 @@ def _value(feat: TopicFeature, msg: Any, where: str) -> Any:
     return None  # images: only the time is kept here, the pixels are streamed by ImageCursor
 
 
-def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
-    """Decode the mapped topics of ``bag``; unknown topics and type mismatches are reported together."""
+class BagStream:
+    """Decoded messages of some topics, in log-time order when the bag is indexed.
+
+    A bag whose recorder was killed has no summary (or a torn last chunk): it is then read as a
+    stream in file order up to the last complete chunk, and :attr:`cut` says where it stopped.
+    """
+
+    def __init__(self, f: Any, topics: list[str]) -> None:
+        from mcap.exceptions import McapError
+        from mcap.reader import NonSeekingReader, make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        self._f, self._topics, self.cut = f, topics, None
+        try:
+            self._reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            self.summary = self._reader.get_summary()
+        except (McapError, struct.error):  # a torn footer/summary
+            self.summary = None
+        if self.summary is None:
+            f.seek(0)
+            self._reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+
+    def __iter__(self) -> Iterator[tuple[Any, Any, Any, Any]]:
+        from mcap.exceptions import McapError
+
+        # a stream read must not sort (sorting reads everything first, and a torn chunk loses all)
+        it = self._reader.iter_decoded_messages(topics=self._topics, log_time_order=self.summary is not None)
+        while True:
+            try:
+                item = next(it)
+            except StopIteration:
+                return
+            except (McapError, struct.error) as e:  # the mcap stream reader raises both on torn records
+                if self.summary is not None:
+                    raise
+                self.cut = f"the bag ends early (a killed recorder?): read up to byte {self._f.tell()} ({e})"
+                return
+            yield item
+
+
+def read_bag(bag: Path, bag_map: BagMap) -> tuple[dict[str, TopicSamples], str | None]:
+    """Decode the mapped topics of ``bag``: (samples per feature, a note when the bag was cut short).
+
+    Unknown topics and type mismatches are reported together.
+    """
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory, McapROS2DecodeError
 
     by_topic: dict[str, list[tuple[str, TopicFeature]]] = {}
     for key, feat in bag_map.features.items():
@@ -222,12 +264,14 @@ def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
         raise DatasetError(f"bag {bag} does not exist (give the .mcap file of a ROS 2 bag)")
     try:
         with open(bag, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-            if summary is not None:
-                seen = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+            stream = BagStream(f, list(by_topic))
+            if stream.summary is not None:
+                seen = {
+                    c.topic: stream.summary.schemas[c.schema_id].name
+                    for c in stream.summary.channels.values()
+                }
                 _check_topics(bag, bag_map, seen)
-            for schema, channel, message, msg in reader.iter_decoded_messages(topics=list(by_topic)):
+            for schema, channel, message, msg in stream:
                 seen[channel.topic] = schema.name
                 for key, feat in by_topic[channel.topic]:
                     times[key].append(_stamp_ns(msg, message.log_time, bag_map.stamp))
@@ -235,7 +279,7 @@ def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
                     values[key].append(
                         _value(feat, msg, f"{bag} {channel.topic} at log time {message.log_time} ns")
                     )
-    except (McapError, McapROS2DecodeError, OSError, ValueError) as e:
+    except (McapError, OSError, ValueError) as e:
         raise DatasetError(f"cannot read the bag {bag}: {e}") from e
     _check_topics(bag, bag_map, seen, require_samples=times)
     out = {}
@@ -244,23 +288,19 @@ def read_bag(bag: Path, bag_map: BagMap) -> dict[str, TopicSamples]:
         order = np.argsort(t, kind="stable")  # header stamps may arrive out of order
         vals = None if feat.is_image else np.asarray(values[key], dtype=np.float64)[order]
         out[key] = TopicSamples(t[order], vals, order, np.asarray(logs[key], dtype=np.int64)[order])
-    return out
+    return out, stream.cut
 
 
 class ImageCursor:
-    """Streams one image topic in log-time order, keeping only messages still needed (bounded memory).
+    """Streams one image topic in the first pass's order, keeping only messages still needed.
 
     Frames ask for samples in nearly increasing order; ``get(j)`` reads ahead to arrival ``j`` and
-    ``release(j)`` forgets every message before arrival ``j``.
+    ``release(j)`` forgets every message before arrival ``j`` (memory stays bounded).
     """
 
     def __init__(self, bag: Path, topic: str) -> None:
-        from mcap.reader import make_reader
-        from mcap_ros2.decoder import DecoderFactory
-
         self._file = open(bag, "rb")  # noqa: SIM115  (closed by close())
-        reader = make_reader(self._file, decoder_factories=[DecoderFactory()])
-        self._it = reader.iter_decoded_messages(topics=[topic])
+        self._it = iter(BagStream(self._file, [topic]))
         self._buf: dict[int, tuple[int, Any]] = {}  # arrival → (log time ns, decoded message)
         self._next, self.topic = 0, topic
 
@@ -577,7 +617,7 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
             "('dataset' = the kind, 'recording' = the map; --allow-mismatch imports anyway)",
             mismatches,
         )
-    samples = read_bag(args.bag, bag_map)
+    samples, cut = read_bag(args.bag, bag_map)
     t_ref, t = frame_grid(samples, bag_map.fps)
     res = {k: resample(samples[k], f, t_ref, t, tol_ms / 1000.0) for k, f in bag_map.features.items()}
     gap_any = np.any([r.gap for r in res.values()], axis=0)
@@ -590,7 +630,7 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
     runs, dropped = segments(gap_any, max(args.min_frames, 1))
     if not runs:
         raise DatasetError(f"{args.bag}: no run of at least {args.min_frames} gap-free frames is left")
-    meta |= {"gaps": report, "kind_mismatches": mismatches or []}
+    meta |= {"gaps": report, "kind_mismatches": mismatches or [], "bag_cut": cut}
     return {
         "map": bag_map,
         "samples": samples,
@@ -602,6 +642,7 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         "report": report,
         "meta": meta,
         "tolerance_ms": tol_ms,
+        "cut": cut,
     }
 
 
@@ -611,6 +652,9 @@ def run(args: argparse.Namespace) -> int:
     config = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
     with RunLog("import-ros2-bag", config=config) as log:
         p = plan(args)
+        if p["cut"]:
+            log.text("import/bag", p["cut"], level="WARN")
+            print(f"warning: {args.bag}: {p['cut']}; importing the messages before it")
         for line in p["report"]:
             log.text("import/gaps", line, level="WARN")
             print(f"gap: {line}")
