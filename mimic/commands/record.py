@@ -113,12 +113,11 @@ def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str,
         "recipe": recipe,
     }
     stats = {"episodes": 0, "frames": 0}
-    t0 = time.monotonic()
     with (
         RunLog("record", config=config, seed=args.seed) as log,
         Recorder(root, spec, resume=args.resume) as rec,
     ):
-        first = rec.num_episodes
+        t0, first = time.monotonic(), rec.num_episodes
         bar = tqdm(total=None, unit="frame", desc=f"record {args.kind}", dynamic_ncols=True)
         try:
             for i in range(first, first + args.episodes):

@@ -86,6 +86,50 @@ def write_checkpoint(root: Path) -> None:
     atomic_write_text(root / CHECKPOINT, json.dumps(checkpoint))
 
 
+class _LastEpisodes:
+    """Stands in for ``LeRobotDatasetMetadata.episodes`` in a writer: the last row only.
+
+    A writer reads ``episodes[-1]`` (where the previous episode's files and frames end) and
+    ``len(episodes)``, nothing else; loading every episodes-meta file instead (what
+    ``LeRobotDataset.resume`` does) costs O(episodes) per checkpoint.
+    """
+
+    def __init__(self, last: dict[str, Any]) -> None:
+        self._last, self._n = last, int(last["episode_index"]) + 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        if index in (-1, self._n - 1):
+            return self._last
+        raise IndexError(f"the recorder's writer metadata holds only episode {self._n - 1}, not {index}")
+
+
+def _load_last_episode(root: Path) -> _LastEpisodes:
+    import pyarrow.parquet as pq
+
+    files = sorted((Path(root) / "meta/episodes").glob("*/*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"{root}/meta/episodes has no parquet file")
+    columns = [c for c in pq.read_schema(files[-1]).names if not c.startswith("stats/")]
+    rows = pq.read_table(files[-1], columns=columns).to_pylist()
+    return _LastEpisodes(max(rows, key=lambda r: r["episode_index"]))
+
+
+@contextlib.contextmanager
+def _last_episode_only() -> Iterator[None]:
+    """While reopening a writer, lerobot loads only the last episodes-meta row (see _LastEpisodes)."""
+    import lerobot.datasets.dataset_metadata as dm
+
+    original = dm.load_episodes
+    dm.load_episodes = _load_last_episode
+    try:
+        yield
+    finally:
+        dm.load_episodes = original
+
+
 class Recorder:
     """Writes episodes of one :class:`DatasetSpec` into a LeRobot dataset at ``root``.
 
@@ -191,7 +235,7 @@ class Recorder:
         if self._ds is None:
             from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-            with quiet_progress():
+            with quiet_progress(), _last_episode_only():
                 self._ds = LeRobotDataset.resume(
                     self.repo_id, root=self.root, rgb_encoder=self._encoder(), **self._writer_kwargs
                 )

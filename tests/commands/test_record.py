@@ -62,8 +62,10 @@ def test_record_then_resume_continues_the_seeded_sequence(fake, tmp_path, capsys
     for i in range(3):  # episode i always draws from rng [seed, i], resumed or not
         want = expected_episode(FakeConfig(frames=5), np.random.default_rng([3, i]))
         np.testing.assert_array_equal(episode_frames(ds, i)["action"], want["action"])
-    runs = sorted((tmp_path / "recordings").glob("*-record"))
-    manifest = json.loads((runs[-1] / "run.json").read_text())
+    manifests = [
+        json.loads((r / "run.json").read_text()) for r in (tmp_path / "recordings").glob("*-record*")
+    ]
+    (manifest,) = [m for m in manifests if m["config"]["resume"]]
     assert manifest["status"] == "ok" and manifest["summary"]["frames"] == 5
     assert manifest["summary"]["total_episodes"] == 3 and manifest["seed"] == 3
 
