@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
     grpc_port = args.grpc_port or viewer.free_port()
     if not 0 < web_port < 65536 or not 0 < grpc_port < 65536:
         raise MimicError(f"--port/--grpc-port must be in 1..65535, got {web_port}/{grpc_port}")
+    for flag, port in (("--port", web_port), ("--grpc-port", grpc_port)):
+        if viewer.port_in_use(port):
+            raise MimicError(f"{flag} {port}: the port is in use on 127.0.0.1 (pass {flag} 0 for a free one)")
     proc = viewer.serve_web(target.rrd, web_port, grpc_port)
     t0 = time.monotonic()
     try:

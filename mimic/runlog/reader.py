@@ -71,8 +71,11 @@ def _take(out: McapContents, record: Any) -> None:
         ch = out.channels.get(record.channel_id)
         topic = ch.topic if ch else f"<channel {record.channel_id}>"
         data: Any = record.data
-        if ch is not None and ch.message_encoding == "json":
-            data = json.loads(record.data)
+        if ch is None or ch.message_encoding == "json":  # a channel lost with a torn chunk: try JSON
+            try:
+                data = json.loads(record.data)
+            except ValueError:
+                data = record.data
         out.messages.append((topic, record.log_time, data))
 
 

@@ -205,3 +205,15 @@ def test_web_viewer_loads_the_recording_in_headless_chromium(saved_run, tmp_path
     missing = [s for s in need if s not in state]
     assert not missing, f"the web viewer's state lacks {missing} (screenshot: {tmp_path / 'viewer.png'})"
     assert (tmp_path / "viewer.png").stat().st_size > 10_000  # a rendered page, not a blank one
+
+
+def test_a_port_in_use_is_refused(saved_run, capsys):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        assert main(["view", str(saved_run), "--web", "--port", str(port), "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert f"--port {port}: the port is in use on 127.0.0.1 (pass --port 0 for a free one)" in err
