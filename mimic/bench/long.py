@@ -251,6 +251,27 @@ def rows_for(sc: Scenario, r: dict[str, Any], written: int) -> list[BenchRow]:
             "all",
             written == sc.frames,
         ),
+        *_reopen_rows(sc, r["cost_ns"]),
+    ]
+
+
+def _reopen_rows(sc: Scenario, cost_ns: np.ndarray) -> list[BenchRow]:
+    """The first add_frame of an episode reopens the dataset (the recorder's checkpoint): last vs 2nd."""
+    starts = np.cumsum([0, *sc.episode_lengths()])[:-1]
+    if len(starts) < 3:
+        return []
+    first = cost_ns[starts] / 1e6  # ms; starts[0] follows create(), the others a resume
+    return [
+        BenchRow(
+            SUITE,
+            f"{sc.name}: reopen at episode start, last episode",
+            float(first[-1]),
+            "ms",
+            "2nd episode",
+            float(first[1]),
+            note=f"first add_frame of each episode (LeRobotDataset.resume inside); {len(starts)} episodes, "
+            f"max {first[1:].max():.0f} ms",
+        ),
     ]
 
 

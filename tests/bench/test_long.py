@@ -31,12 +31,12 @@ def test_motion_is_smooth_and_bounded():
 
 @pytest.mark.parametrize("cameras", [0, 2])
 def test_tiny_recording_rows(tmp_path, cameras):
-    sc = long.Scenario(f"tiny {cameras}", 6, 3, cameras)  # 240 frames, 2 episodes
+    sc = long.Scenario(f"tiny {cameras}", 6, 2, cameras)  # 240 frames, 3 episodes
     r = long.record(sc, tmp_path / "ds", progress=False)
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
     meta = LeRobotDatasetMetadata("local/ds", root=tmp_path / "ds")
-    assert (meta.total_frames, meta.total_episodes) == (240, 2)
+    assert (meta.total_frames, meta.total_episodes) == (240, 3)
     assert len(meta.video_keys) == cameras
     rows = {row.name.split(": ", 1)[1]: row for row in long.rows_for(sc, r, meta.total_frames)}
     assert set(rows) == {
@@ -45,15 +45,18 @@ def test_tiny_recording_rows(tmp_path, cameras):
         "RSS growth, 2nd half",
         "throughput incl. save_episode",
         "frames in the dataset",
+        "reopen at episode start, last episode",
     }
     assert rows["frames in the dataset"].met is True
     assert rows["add_frame, last 5 %"].baseline > 0 and np.isfinite(rows["add_frame, last 5 %"].value)
     assert rows["peak RSS"].value >= rows["peak RSS"].baseline > 50  # MiB; python + torch is far above 50
-    assert (r["cost_ns"] > 0).all() and len(r["saves"]) == 2
+    assert (r["cost_ns"] > 0).all() and len(r["saves"]) == 3
+    reopen = rows["reopen at episode start, last episode"]
+    assert reopen.value == r["cost_ns"][160] / 1e6 and reopen.baseline == r["cost_ns"][80] / 1e6
 
 
 @pytest.mark.slow
 def test_quick_suite_runs():
     rows = long.run(quick=True)
-    assert len(rows) == 5 * len(long.QUICK) + 1
+    assert len(rows) == 5 * len(long.QUICK) + 1 + 1  # + reopen row of the 3-episode recording
     assert all(r.met for r in rows if "frames in the dataset" in r.name)
