@@ -34,7 +34,7 @@ import numpy as np
 from mimic.errors import SimulationError, UnknownNameError
 from mimic.robots.adapter import Pose
 from mimic.robots.baxter_model import ARMS, hand_frame, joint_names, neutral_q
-from mimic.robots.baxter_scene import ROBOT_PREFIX, SceneSpec, compile_scene
+from mimic.robots.baxter_scene import ROBOT_PREFIX, SceneSpec, compile_scene, set_render_appearance
 from mimic.robots.render_env import OffscreenRenderer, configure_model_for_rendering, setup_rendering
 
 OMEGA_RAD_S = 40.0  # closed-loop natural frequency of the joint PD (rad/s)
@@ -80,6 +80,7 @@ class BaxterAdapter:
         self.compiled = compile_scene(self.scene)
         self.model = self.compiled.model
         configure_model_for_rendering(self.model, render_quality)
+        set_render_appearance(self.model, render_quality)
         self.data = mujoco.MjData(self.model)
         self.control_freq_hz = float(control_freq_hz)
         self.n_substeps = self._substeps()

@@ -132,3 +132,38 @@ def compile_scene(spec: SceneSpec) -> CompiledScene:
         raise ConfigError(f"the composed Baxter scene does not compile: {e}") from e
     digest = hashlib.sha256(xml.encode()).hexdigest()
     return CompiledScene(xml, digest, model, (float(offset[0]), float(offset[1]), float(offset[2])))
+
+
+BAXTER_RED = (0.55, 0.06, 0.06, 1.0)  # RGBA of the arm links in the fast renderer
+DARK_GREY = (0.18, 0.18, 0.18, 1.0)  # torso, head, pedestal
+
+
+def set_render_appearance(model: Any, quality: str) -> None:
+    """Rendering-only edits of the compiled model (physics and the XML hash are unchanged).
+
+    Both qualities hide robosuite's translucent end-effector target markers (``*_eef_target``
+    bodies). ``fast`` (collision geometry only) also colours the robot's collision geoms like
+    Baxter (red arms, dark torso/head/pedestal instead of MuJoCo's default green) and moves the
+    arena's primitive visual geoms (floor plane, walls, table top and legs: a handful of faces)
+    into geom group 2, so images show the floor and the table without robosuite's visual meshes.
+    """
+    import mujoco
+
+    for g in range(model.ngeom):
+        body = model.body(int(model.geom_bodyid[g])).name
+        group, gtype = int(model.geom_group[g]), int(model.geom_type[g])
+        if body.endswith("_eef_target"):
+            model.geom_rgba[g, 3] = 0.0  # alpha 0: MuJoCo skips the geom
+        elif quality != "fast":
+            continue
+        elif body.startswith(ROBOT_PREFIX) and group == 0:
+            arm_link = any(s in body for s in ("_shoulder", "_elbow", "_forearm", "_wrist"))
+            model.geom_rgba[g] = BAXTER_RED if arm_link else DARK_GREY
+        elif body.startswith("fixed_mount") and group == 0:
+            model.geom_rgba[g] = DARK_GREY
+        elif (
+            group == 1
+            and gtype != mujoco.mjtGeom.mjGEOM_MESH
+            and not body.startswith((ROBOT_PREFIX, "fixed_mount", "gripper"))
+        ):
+            model.geom_group[g] = 2

@@ -21,8 +21,10 @@ RENDER_QUALITIES = ("fast", "pretty")
 def configure_model_for_rendering(model: object, quality: str) -> None:
     """Set the offscreen-quality knobs of an ``MjModel`` before a renderer is made from it.
 
-    ``fast`` (the dataset default): no shadows (``shadowsize=0``) and no multisampling
-    (``offsamples=0``) — on Mesa llvmpipe these dominate the cost. ``pretty`` keeps MuJoCo's
+    ``fast`` (the dataset default): no shadows (``shadowsize=0``), no multisampling
+    (``offsamples=0``) — on Mesa llvmpipe these dominate the cost — and coarser tessellation of
+    primitives (12 slices x 8 stacks instead of 28 x 16: invisible at 128x128, ~4x fewer
+    triangles for Baxter's capsule-shaped collision links). ``pretty`` keeps MuJoCo's
     defaults (shadow map, 4x multisampling).
     """
     from mimic.errors import UnknownNameError
@@ -30,8 +32,11 @@ def configure_model_for_rendering(model: object, quality: str) -> None:
     if quality not in RENDER_QUALITIES:
         raise UnknownNameError("render quality", quality, RENDER_QUALITIES)
     if quality == "fast":
-        model.vis.quality.shadowsize = 0  # type: ignore[attr-defined]
-        model.vis.quality.offsamples = 0  # type: ignore[attr-defined]
+        q = model.vis.quality  # type: ignore[attr-defined]
+        q.shadowsize = 0  # no shadow map
+        q.offsamples = 0  # no multisampling
+        q.numslices, q.numstacks = 12, 8  # capsule/cylinder/sphere tessellation (default 28 x 16)
+        q.numquads = 1  # one quad per box face / plane cell (default 4, for per-vertex lighting)
 
 
 class OffscreenRenderer:
