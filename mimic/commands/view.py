@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         viewer.wait_serving(proc, web_port)
         url = viewer.web_url(web_port, grpc_port)
         print(f"view: serving {target.rrd} at {url} (Ctrl-C to stop)", flush=True)
-        if not args.no_browser:
+        if not args.no_browser and viewer.has_display():  # no display: a browser would not open (or block)
             webbrowser.open(url)
         proc.wait()
     except KeyboardInterrupt:

@@ -15,6 +15,7 @@ MCAP they are topics with a leading ``/``. Positions are metres in the frame of 
 
 from __future__ import annotations
 
+import atexit
 import os
 import sys
 import time
@@ -131,6 +132,11 @@ class RunLog:
         self._t0 = time.monotonic()
         write_atomic(self.json_path, self._manifest)
         self._flusher = PeriodicFlusher(self.flush, flush_interval_s)
+        atexit.register(self._at_exit)
+
+    def _at_exit(self) -> None:
+        """A run never closed when the interpreter exits normally: close it as an error."""
+        self.close("error", "the process exited without closing the run log")
 
     # ----------------------------------------------------------------------------- time
     def set_time(
@@ -352,6 +358,7 @@ class RunLog:
             return
         if status not in ("ok", "error", "interrupted"):
             raise ValueError(f"run status must be ok, error or interrupted, got {status!r}")
+        atexit.unregister(self._at_exit)
         self._flusher.stop()
         if not self._blueprint_sent:
             from mimic.runlog.blueprints import default_blueprint

@@ -173,3 +173,12 @@ def test_reader_refuses_a_non_mcap_file(tmp_path):
 
     with pytest.raises(McapError):
         read_mcap(p)
+
+
+def test_a_run_left_open_is_closed_as_an_error_at_exit(tmp_path):
+    script = "import sys\nfrom mimic.runlog import RunLog\nlog = RunLog('leftopen', root=sys.argv[1])\nlog.scalars('x', 1.0)\n"
+    subprocess.run([sys.executable, "-c", script, str(tmp_path)], check=True, timeout=120)
+    (run_dir,) = tmp_path.iterdir()
+    doc = json.loads((run_dir / "run.json").read_text())
+    assert doc["status"] == "error" and doc["error"] == "the process exited without closing the run log"
+    assert read_mcap(run_dir / "run.mcap").complete and verify_rrd(run_dir / "run.rrd")[0]
