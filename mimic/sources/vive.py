@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -217,6 +218,7 @@ class ViveBaxterSource:
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    """The kind's options; ``--episodes`` defaults to every session of the chosen scale (2 per demonstrator)."""
     parser.add_argument(
         "--scale",
         choices=SCALES,
@@ -228,11 +230,21 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--demonstrators", type=int, default=None, help="number of demonstrators (scale small)"
     )
     parser.add_argument(
-        "--session-seconds", type=float, default=None, help="seconds per arm per demonstrator (small)"
+        "--session-seconds", type=float, default=None, help="seconds per arm per demonstrator (scale small)"
     )
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--scale", choices=SCALES, default=None)
+    pre.add_argument("--demonstrators", type=int, default=None)
+    pre.add_argument("--config", type=Path, default=None)
+    known, _ = pre.parse_known_args(list(argv))
+    try:
+        cfg = _config(known)
+    except MimicError:
+        return  # reported properly by make_source
+    parser.set_defaults(episodes=2 * cfg.n_demonstrators)
 
 
-def make_source(args: argparse.Namespace) -> ViveBaxterSource:
+def _config(args: argparse.Namespace) -> ViveBaxterConfig:
     from mimic.config import from_dict, load_toml, to_dict
 
     cfg_path = getattr(args, "config", None)
@@ -245,8 +257,13 @@ def make_source(args: argparse.Namespace) -> ViveBaxterSource:
     ):
         if getattr(args, attr, None) is not None:
             overrides[key] = getattr(args, attr)
-    if getattr(args, "seed", None) is not None and "body_seed" not in overrides:
+    if getattr(args, "seed", None) is not None:
         overrides["body_seed"] = int(args.seed)
-    return ViveBaxterSource(
-        from_dict(ViveBaxterConfig, {**to_dict(base), **overrides}, source="vive-baxter options")
+    return from_dict(
+        ViveBaxterConfig, {**to_dict(base), **overrides}, source=str(cfg_path or "vive-baxter options")
     )
+
+
+def make_source(args: argparse.Namespace) -> ViveBaxterSource:
+    """The source for ``mimic record vive-baxter`` (recipe table ``[vive-baxter]``, options override it)."""
+    return ViveBaxterSource(_config(args))

@@ -60,7 +60,7 @@ class MLPConfig:
     depth: int = 5  # sigmoid hidden layers (thesis: 5)
     width: int = 64  # units per hidden layer (thesis: 64)
     lr: float = 1e-3  # Adam learning rate (Adam's default)
-    batch_size: int = 256  # minibatch size
+    batch_size: int = 32  # minibatch size (Keras' default, the thesis's 2019 toolkit)
     max_epochs: int = 400  # hard cap if the convergence rule never fires
     tol: float = 1e-4  # convergence: training-loss range over the last `window` epochs < tol
     window: int = 10  # epochs in the convergence window (thesis: ten)

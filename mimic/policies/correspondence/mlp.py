@@ -26,14 +26,19 @@ from mimic.policies.correspondence.model import STANDARDISER_SHAPES, Standardise
 
 
 def build_torch(depth: int, width: int) -> Any:
-    """The torch ``nn.Sequential``: Linear+ReLU, ``depth`` × (Linear+Sigmoid), Linear."""
+    """The torch ``nn.Sequential``: Linear+ReLU, ``depth`` × (Linear+Sigmoid), Linear (Glorot init)."""
     from torch import nn
 
     layers: list[Any] = [nn.Linear(14, width), nn.ReLU()]
     for _ in range(depth):
         layers += [nn.Linear(width, width), nn.Sigmoid()]
     layers.append(nn.Linear(width, 7))
-    return nn.Sequential(*layers)
+    net = nn.Sequential(*layers)
+    for m in net:  # Keras' defaults (the thesis's 2019 toolkit): Glorot-uniform weights, zero biases
+        if isinstance(m, nn.Linear):
+            nn.init.xavier_uniform_(m.weight)
+            nn.init.zeros_(m.bias)
+    return net
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
