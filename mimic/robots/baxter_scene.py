@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -69,8 +70,8 @@ class SceneSpec:
 class CompiledScene:
     """A compiled Baxter world."""
 
-    xml: str  # the composed MJCF
-    xml_sha256: str  # hash of ``xml`` (stored with datasets; replay refuses a mismatch)
+    xml: str  # the composed MJCF (absolute asset paths, as robosuite writes it)
+    xml_sha256: str  # hash of portable_xml(xml) (stored with datasets; replay refuses a mismatch)
     model: Any  # mujoco.MjModel
     base_offset_m: tuple[float, float, float]  # where robosuite puts the robot base for this arena
 
@@ -109,6 +110,17 @@ def base_offset(spec: SceneSpec) -> np.ndarray:
     return np.asarray(offsets["empty"], dtype=float)
 
 
+def portable_xml(xml: str) -> str:
+    """``xml`` with robosuite's install folder replaced by ``<robosuite>``.
+
+    robosuite writes absolute asset paths into the composed MJCF; the model hash stored with a
+    dataset must not depend on where the virtual environment lives.
+    """
+    import robosuite
+
+    return xml.replace(str(Path(robosuite.__file__).resolve().parent), "<robosuite>")
+
+
 def compile_scene(spec: SceneSpec) -> CompiledScene:
     """Compose robot + arena + objects + cameras with robosuite and compile with MuJoCo."""
     import mujoco
@@ -130,7 +142,7 @@ def compile_scene(spec: SceneSpec) -> CompiledScene:
         model = mujoco.MjModel.from_xml_string(xml)
     except ValueError as e:  # a customize() hook or object that produced invalid MJCF
         raise ConfigError(f"the composed Baxter scene does not compile: {e}") from e
-    digest = hashlib.sha256(xml.encode()).hexdigest()
+    digest = hashlib.sha256(portable_xml(xml).encode()).hexdigest()
     return CompiledScene(xml, digest, model, (float(offset[0]), float(offset[1]), float(offset[2])))
 
 

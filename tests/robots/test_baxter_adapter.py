@@ -80,6 +80,18 @@ def test_serialize_holds_what_replay_checks(adapter):
     assert meta["state_size"] == adapter.get_state().size
 
 
+def test_model_hash_does_not_depend_on_the_install_folder(adapter):
+    import hashlib
+
+    from mimic.robots.baxter_scene import portable_xml
+
+    xml = adapter.compiled.xml
+    assert ".venv" in xml or "site-packages" in xml  # robosuite writes absolute asset paths ...
+    moved = portable_xml(xml).replace("<robosuite>", "/elsewhere/robosuite")
+    assert portable_xml(xml) != moved and "site-packages" not in portable_xml(xml)
+    assert adapter.serialize()["model_xml_sha256"] == hashlib.sha256(portable_xml(xml).encode()).hexdigest()
+
+
 def test_fast_render_is_upright_and_draws_collision_geometry(adapter):
     import mujoco
 
