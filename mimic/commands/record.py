@@ -11,6 +11,7 @@ Ctrl-C discards only the episode in progress (exit status 130); the saved ones s
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 import tomllib
 from collections.abc import Sequence
@@ -118,6 +119,11 @@ def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str,
         Recorder(root, spec, resume=args.resume) as rec,
     ):
         t0, first = time.monotonic(), rec.num_episodes
+        if rec.lock.took_over:
+            print(
+                f"mimic record: took over the lock of pid {rec.lock.took_over} (no longer running)",
+                file=sys.stderr,
+            )
         bar = tqdm(total=None, unit="frame", desc=f"record {args.kind}", dynamic_ncols=True)
         try:
             for i in range(first, first + args.episodes):

@@ -173,3 +173,30 @@ def test_baxter_motion_records_and_validates(tmp_path, capsys):
     assert report.problems == [] and (report.episodes, report.frames) == (2, 20)
     spec = json.loads((root / "meta/mimic.json").read_text())
     assert len(spec["meta"]["joint_limits"]["names"]) == 14
+
+
+@pytest.mark.slow
+def test_kill_9_of_the_real_command_with_a_camera(tmp_path):
+    """`.venv/bin/mimic record baxter-motion --camera` killed at ~60 %, then validate and repair by CLI."""
+    mimic = [str(REPO / ".venv/bin/mimic")]
+    root = tmp_path / "bm"
+    env = {**os.environ, "MIMIC_RECORDINGS": str(tmp_path / "recordings")}
+    argv = ["record", "baxter-motion", "--root", str(root), "--episodes", "4", "--episode-seconds", "1.5"]
+    proc = subprocess.Popen(
+        [*mimic, *argv, "--camera", "frontview"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    jsonl = root / "meta/mimic_episodes.jsonl"
+    deadline = time.monotonic() + 400
+    while time.monotonic() < deadline and not (jsonl.exists() and len(jsonl.read_text().splitlines()) >= 3):
+        time.sleep(0.01)
+    time.sleep(0.3)  # in the save of episode 2 or early in episode 3
+    proc.kill()
+    proc.wait()
+    validate = subprocess.run(
+        [*mimic, "dataset", "validate", str(root)], env=env, capture_output=True, text=True
+    )
+    repair = subprocess.run([*mimic, "dataset", "repair", str(root)], env=env, capture_output=True, text=True)
+    assert repair.returncode == 0, repair.stderr
+    kept = check_dataset(root)
+    assert kept.problems == [] and kept.episodes in (2, 3), (validate.stderr, repair.stdout)
+    assert (validate.returncode == 0) == ("nothing to repair" in repair.stdout)
