@@ -6,7 +6,10 @@ robot base at the origin of ``robot.xml``). Joint vectors ``q_rad`` are ordered 
 
 IK is damped least squares on the 6-D frame error (``pinocchio.log6`` of ``T_target⁻¹ T``, in the
 LOCAL frame) with joint-limit clamping after every step, optionally restricted to a subset of joints
-(one arm of a two-arm robot) and with a nullspace pull toward a rest posture.
+(one arm of a two-arm robot) and with a nullspace pull toward a rest posture. DLS is local: from
+one start it stalls against a joint limit for ~18 % of random full-pose Baxter targets;
+``ik(..., restarts=20)`` retries from seeded random configurations and reaches 99.8 % of them
+(``docs/robots.md`` has the measurement).
 """
 
 from __future__ import annotations
