@@ -65,3 +65,20 @@ def test_bad_recipe_values_are_named():
         BaxterMotionConfig(max_speed_rad_s=-1)
     with pytest.raises(ConfigError, match="min_segment_s <= max_segment_s"):
         BaxterMotionConfig(min_segment_s=5, max_segment_s=1)
+
+
+def test_recipe_file_and_options_reach_the_config(tmp_path):
+    import argparse
+
+    from mimic.sources.baxter_motion import make_source
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[baxter-motion]\nepisode_s = 2.0\nmax_sped_rad_s = 1.0\n")
+    with pytest.raises(ConfigError, match="max_sped_rad_s"):
+        make_source(argparse.Namespace(config=bad, camera=None, episode_seconds=None))
+    good = tmp_path / "good.toml"
+    good.write_text("[baxter-motion]\nepisode_s = 2.0\nmargin_rad = 0.2\n")
+    src = make_source(argparse.Namespace(config=good, camera=["frontview"], episode_seconds=3.0))
+    assert (src.config.episode_s, src.config.margin_rad, src.config.cameras) == (3.0, 0.2, ("frontview",))
+    assert "observation.images.frontview" in src.spec().features
+    src.close()
