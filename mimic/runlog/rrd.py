@@ -14,7 +14,7 @@ import re
 import subprocess
 from pathlib import Path
 
-_CHUNK = re.compile(r"^Chunk\(\S+\) with (\d+) rows .*? - (\S+) - data columns")
+_CHUNK = re.compile(r"^Chunk\(\S+\) with (\d[\d,_]*) rows .*? - (\S+) - data columns")
 
 
 def rerun_cli() -> Path:
@@ -69,7 +69,7 @@ def rrd_row_counts(path: Path | str) -> dict[str, int]:
     for line in res.stdout.splitlines():
         m = _CHUNK.match(line)
         if m:
-            counts[m[2]] = counts.get(m[2], 0) + int(m[1])
+            counts[m[2]] = counts.get(m[2], 0) + int(m[1].replace(",", "").replace("_", ""))
     return counts
 
 

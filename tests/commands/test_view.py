@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -19,33 +18,46 @@ import numpy as np
 import pytest
 
 from mimic.cli import main
-from mimic.runlog import RunLog
+from mimic.runlog import RunLog, read_mcap
 from mimic.runlog.blueprints import replay_blueprint
+from mimic.runlog.rrd import has_footer
 from mimic.runlog.viewer import free_port
 
 MIMIC = Path(sys.executable).parent / "mimic"
 
 
+def _log_frames(log: RunLog, n: int = 30) -> None:
+    log.send_blueprint(replay_blueprint(cameras=["camera/front"], joint_groups=["robot/joints"]))
+    for i in range(n):
+        log.set_time(frame=i, sim_time=0.05 * i)
+        log.transforms("world/robot", {"hand": ([0.3, 0.0, 0.01 * i], [0, 0, 0, 1])})
+        log.joints("robot/joints", ["s0", "s1"], commanded=[0.01 * i, 0.0], achieved=[0.01 * i, 0.1])
+        log.image("camera/front", np.full((32, 32, 3), 8 * i, np.uint8))
+
+
 @pytest.fixture(scope="module")
 def saved_run(tmp_path_factory) -> Path:
-    """A finished run: 30 frames of two link poses, joints and a camera, with a replay blueprint."""
+    """A finished run: 30 frames of a link pose, joints and a camera, with a replay blueprint."""
     with RunLog("viewtest", root=tmp_path_factory.mktemp("rec")) as log:
-        log.send_blueprint(replay_blueprint(cameras=["camera/front"], joint_groups=["robot/joints"]))
-        for i in range(30):
-            log.set_time(frame=i, sim_time=0.05 * i)
-            log.transforms("world/robot", {"hand": ([0.3, 0.0, 0.01 * i], [0, 0, 0, 1])})
-            log.joints("robot/joints", ["s0", "s1"], commanded=[0.01 * i, 0.0], achieved=[0.01 * i, 0.1])
-            log.image("camera/front", np.full((32, 32, 3), 8 * i, np.uint8))
+        _log_frames(log)
     return log.dir
 
 
-def _crashed_copy(run_dir: Path, dest: Path) -> Path:
-    """A copy of ``run_dir`` whose run.json says running, with the pid of a process that has exited."""
-    shutil.copytree(run_dir, dest)
+@pytest.fixture(scope="module")
+def crashed_run(tmp_path_factory) -> Path:
+    """What ``kill -9`` leaves: the files as of the last flush (no rrd footer, no MCAP summary),
+    ``run.json`` still ``running`` with the pid of a process that is gone."""
+    with RunLog("viewtest", root=tmp_path_factory.mktemp("rec")) as log:
+        _log_frames(log)
+        log.flush()
+        dest = tmp_path_factory.mktemp("crashed") / log.dir.name
+        shutil.copytree(log.dir, dest)
+    assert not has_footer(dest / "run.rrd") and not read_mcap(dest / "run.mcap").complete
     dead = subprocess.Popen(["true"])
     dead.wait()
     doc = json.loads((dest / "run.json").read_text())
-    doc.update(status="running", pid=dead.pid, end_time=None)
+    assert doc["status"] == "running"
+    doc["pid"] = dead.pid
     (dest / "run.json").write_text(json.dumps(doc))
     return dest
 
@@ -113,8 +125,8 @@ def _get(url: str) -> tuple[int, bytes]:
         return r.status, r.read()
 
 
-def test_web_viewer_serves_the_page_and_the_recording(saved_run, tmp_path):
-    crashed = _crashed_copy(saved_run, tmp_path / "crashed-run")
+def test_web_viewer_serves_the_page_and_the_recording(crashed_run):
+    crashed = crashed_run
     viewer = WebViewer(crashed)
     try:
         assert "crashed (its process ended without closing the run log)" in viewer.lines[0]
@@ -193,11 +205,12 @@ async def _viewer_state_in_chromium(url: str, need: list[str], timeout_s: float,
 @pytest.mark.skipif(
     shutil.which("chromium") is None, reason="needs Debian's chromium (apt-get install -y chromium)"
 )
-def test_web_viewer_loads_the_recording_in_headless_chromium(saved_run, tmp_path):
+def test_web_viewer_loads_a_crashed_recording_in_headless_chromium(crashed_run, tmp_path):
+    """The killed run's footer-less run.rrd: the page must hold that recording with its timelines."""
     pytest.importorskip("aiohttp")
-    doc = json.loads((saved_run / "run.json").read_text())
+    doc = json.loads((crashed_run / "run.json").read_text())
     need = ["app_id=mimic-viewtest", f"recording_id={doc['recording_id']}", "frame", "sim_time", "wall_time"]
-    viewer = WebViewer(saved_run, env={**os.environ, "RERUN_ANALYTICS": "false"})
+    viewer = WebViewer(crashed_run)
     try:
         state = asyncio.run(_viewer_state_in_chromium(viewer.url, need, 150.0, tmp_path / "viewer.png"))
     finally:
