@@ -137,10 +137,16 @@ def run(args: argparse.Namespace) -> int:
     models = [GoalIOCModel.load(p) for p in args.policies]
     t0 = time.perf_counter()
     with RunLog(
-        "eval-goal-ioc", config={"dataset": str(args.dataset), "policies": [str(p) for p in args.policies]}
+        "eval-goal-ioc", config={"dataset": name, "policies": [str(p) for p in args.policies]}
     ) as log:
-        episodes, fps = read_episodes(args.dataset)
-        train, test = to_trajectories(episodes, 1.0 / fps, 0), to_trajectories(episodes, 1.0 / fps, 1)
+        if args.simulate:
+            from mimic.policies.goal_ioc.data import simulated_trajectories
+
+            train, _ = simulated_trajectories(args.simulate, layout=0)
+            test, _ = simulated_trajectories(args.simulate, layout=1)
+        else:
+            episodes, fps = read_episodes(args.dataset)
+            train, test = to_trajectories(episodes, 1.0 / fps, 0), to_trajectories(episodes, 1.0 / fps, 1)
         ev = evaluate(kind, train, test, method_posteriors(train, test, models, not args.no_baselines))
         md = write_report(ev, out)
         for path in sorted(out.iterdir()):

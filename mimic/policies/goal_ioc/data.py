@@ -1,8 +1,8 @@
 """Goal-trajectory datasets → :class:`~mimic.policies.goal_ioc.objective.TrajectorySet`.
 
 A goal dataset (``mimic record pointing``, ``mimic import cad120``) has per frame
-``observation.eef_pos`` (3, m), ``goal_index``, ``goal_positions`` (G × 3 flattened, NaN rows
-for absent goals) and ``layout`` (0 = training split/layout, 1 = test); pointing adds
+``observation.eef_pos`` (3, m), ``goal_index``, ``goal_positions`` (G × 3 flattened; with an
+``n_goals`` feature only the first ``n_goals`` are real) and ``layout`` (0 = training split/layout, 1 = test); pointing adds
 ``operator_id`` and ``assist_mode``. States follow :func:`~mimic.policies.goal_ioc.lqr.states_from_positions`.
 """
 
@@ -17,7 +17,7 @@ from mimic.policies.goal_ioc.lqr import states_from_positions
 from mimic.policies.goal_ioc.objective import TrajectorySet
 
 REQUIRED = ("observation.eef_pos", "goal_index", "goal_positions", "layout")
-OPTIONAL = ("operator_id", "assist_mode")
+OPTIONAL = ("operator_id", "assist_mode", "goal_classes", "sub_activity", "n_goals")
 
 
 def read_episodes(root: str | Path) -> tuple[list[dict], int]:
@@ -42,6 +42,8 @@ def read_episodes(root: str | Path) -> tuple[list[dict], int]:
     for k in np.unique(ep_idx):
         rows = np.flatnonzero(ep_idx == k)
         goals = cols["goal_positions"][rows[0]].reshape(-1, 3).astype(float)
+        if "n_goals" in cols:  # zero-padded goal list (cad120)
+            goals = goals[: int(np.ravel(cols["n_goals"][rows[0]])[0])]
         ep = {
             "episode": int(k),
             "eef_pos": cols["observation.eef_pos"][rows].astype(float),
@@ -50,7 +52,9 @@ def read_episodes(root: str | Path) -> tuple[list[dict], int]:
             "layout": int(np.ravel(cols["layout"][rows[0]])[0]),
         }
         for key in OPTIONAL:
-            if key in cols:
+            if key == "goal_classes" and key in cols:
+                ep["classes"] = np.ravel(cols[key][rows[0]])[: len(ep["goals"])].astype(int)
+            elif key in cols:
                 ep[key] = int(np.ravel(cols[key][rows[0]])[0])
         episodes.append(ep)
     return episodes, int(ds.meta.fps)
