@@ -1,0 +1,183 @@
+"""``mimic eval mop``: Table VII — each method's robot mopping vs the human demonstration video.
+
+For the demonstration a ``mop-tracking`` checkpoint was extracted from (its dataset and episode):
+
+* ``tracking`` (method 1): the UR10e executes the checkpoint's IK trajectory;
+* ``tcn-pilqr`` (method 2): the PILQR controller's rollout, through
+  ``mimic.policies.pilqr.mop_rollout(checkpoint_dir, steps)`` when that policy provides it (see
+  docs/mop_rl.md); otherwise the row says "not available".
+
+Each run's third-person video is recorded; against the human's third-person video: the average
+cosine similarity of the mean Farneback flow inside the box, and the mean distance between the
+human's tracked mop position and the robot's simulated one (:mod:`mimic.eval.mop_metrics`).
+Prints the table, writes ``report.md`` with side-by-side frames and trajectory plots, logs the
+rollouts to the run log (rerun + MCAP).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic.errors import ConfigError
+
+THESIS = {"tracking": (0.4752, 0.126), "tcn-pilqr": (0.7218, 0.019)}
+METHOD_NAMES = {"tracking": "Method 1 (Tracking and IK)", "tcn-pilqr": "Method 2 (TCN and RL)"}
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=Path("policies/mop-tracking"),
+        help="mop-tracking checkpoint (names the demonstration)",
+    )
+    parser.add_argument(
+        "--method",
+        choices=["tracking", "tcn-pilqr", "all"],
+        default="all",
+        help="methods to evaluate (default all)",
+    )
+    parser.add_argument(
+        "--pilqr", type=Path, default=Path("policies/pilqr"), help="PILQR checkpoint for tcn-pilqr"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("reports/mop"), help="report folder (default reports/mop)"
+    )
+    parser.add_argument("--size", type=int, default=128, help="robot video size (default 128)")
+
+
+def run_tracking(tensors: dict[str, np.ndarray], size: int) -> Any:
+    from mimic.policies.mop_tracking.pipeline import execute
+
+    return execute(tensors["q_rad"], size=size)
+
+
+def run_pilqr(ckpt: Path, steps: int, size: int) -> Any | None:
+    """The TCN + PILQR rollout, if the pilqr policy offers ``mop_rollout``; else None."""
+    try:
+        import mimic.policies.pilqr as pilqr
+    except ImportError:
+        return None
+    fn = getattr(pilqr, "mop_rollout", None)
+    if fn is None or not Path(ckpt).exists():
+        return None
+    return fn(ckpt, steps=steps, size=size)
+
+
+def evaluate(
+    ckpt_dir: Path, methods: list[str], pilqr_dir: Path, size: int, log: Any = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Run every method and score it; ``(results per method, context)``."""
+    from mimic.eval.mop_metrics import score
+    from mimic.policies.checkpoint import load_checkpoint
+    from mimic.policies.mop_tracking.pipeline import load_episode, robot_box_warp, world_to_uv
+    from mimic.policies.mop_tracking.train import KIND, expected_shapes
+    from mimic.vision.warp import make_warp
+
+    doc, tensors = load_checkpoint(ckpt_dir, KIND)
+    T = int(tensors["q_rad"].shape[0])
+    load_checkpoint(ckpt_dir, KIND, expected_shapes(T))
+    root, episode = Path(doc["config"]["dataset"]), int(doc["config"]["episode"])
+    frames, env, task, fps = load_episode(root, episode)
+    hw = make_warp(tensors["corners_px"], tensors["corner_uv_m"], doc["config"].get("px_per_m", 100.0))
+    human_ortho = [hw.warp(f) for f in frames]
+    rw = robot_box_warp(size, hw.px_per_m)
+    results: dict[str, Any] = {}
+    for m in methods:
+        run = run_tracking(tensors, size) if m == "tracking" else run_pilqr(pilqr_dir, T, size)
+        if run is None:
+            results[m] = None
+            continue
+        robot_uv = world_to_uv(run.mop_head_world_m[:, :2])
+        s = score(human_ortho, [rw.warp(f) for f in run.frames], tensors["uv_m"], robot_uv, env[:, :2])
+        results[m] = {"run": run, "scores": s, "robot_uv": robot_uv}
+        if log is not None:
+            _log_run(log, m, run, fps)
+    ctx = {
+        "frames": frames,
+        "human_uv": tensors["uv_m"],
+        "truth_uv": env[:, :2],
+        "task": task,
+        "episode": episode,
+        "dataset": root,
+        "fps": fps,
+        "human_ortho": human_ortho,
+        "robot_warp": rw,
+    }
+    return results, ctx
+
+
+def _log_run(log: Any, method: str, run: Any, fps: int) -> None:
+    from mimic.robots.ur10e_scene import ARM_JOINTS
+
+    for t in range(len(run.q_rad)):
+        log.set_time(frame=t, sim_time=t / fps)
+        log.joints(f"{method}/joints", list(ARM_JOINTS), commanded=run.q_target_rad[t], achieved=run.q_rad[t])
+        log.scalars(f"{method}/mop_head_z_m", float(run.mop_head_world_m[t, 2]))
+        if t % 10 == 0:
+            log.image(f"{method}/third_person", run.frames[t])
+    log.line_strip(f"world/{method}/mop_path", run.mop_head_world_m)
+
+
+def table_rows(results: dict[str, Any]) -> list[list[Any]]:
+    rows = []
+    for m, r in results.items():
+        tc, td = THESIS[m]
+        if r is None:
+            rows.append([METHOD_NAMES[m], "not available", "not available", "n/a", tc, td])
+            continue
+        s = r["scores"]
+        rows.append([METHOD_NAMES[m], s.cosine, s.distance_m, s.distance_truth_m, tc, td])
+    return rows
+
+
+HEADER = [
+    "method",
+    "avg cosine similarity",
+    "distance (m)",
+    "distance to true human mop (m)",
+    "thesis cosine",
+    "thesis distance (m)",
+]
+
+
+def run(args: argparse.Namespace) -> int:
+    from mimic.eval.mop_report import write_mop_report
+    from mimic.eval.report import markdown_table
+    from mimic.robots.render_env import setup_rendering
+    from mimic.runlog import RunLog
+
+    setup_rendering()
+    if not 32 <= args.size <= 512:
+        raise ConfigError(f"--size must be in 32..512, got {args.size}")
+    methods = ["tracking", "tcn-pilqr"] if args.method == "all" else [args.method]
+    t0 = time.monotonic()
+    config = {
+        "checkpoint": str(args.checkpoint),
+        "methods": methods,
+        "pilqr": str(args.pilqr),
+        "size": args.size,
+    }
+    with RunLog("eval-mop", config=config) as log:
+        results, ctx = evaluate(args.checkpoint, methods, args.pilqr, args.size, log)
+        rows = table_rows(results)
+        report = write_mop_report(args.out, results, ctx, markdown_table(HEADER, rows))
+        log.add_output(report, "Table VII report")
+        summ = {
+            f"{m}_{k}": getattr(r["scores"], k)
+            for m, r in results.items()
+            if r
+            for k in ("cosine", "distance_m", "distance_truth_m")
+        }
+        log.summary(**summ, seconds=round(time.monotonic() - t0, 2))
+    print(markdown_table(HEADER, rows))
+    print(
+        f"Table VII for episode {ctx['episode']} ({ctx['task']}) in {time.monotonic() - t0:.1f} s -> {report}; run log {log.dir}"
+    )
+    return 0

@@ -1,0 +1,171 @@
+"""Method 1 end to end: human video → tracked mop positions → robot waypoints → IK → UR10e run.
+
+1. :func:`track_human` — the human third-person frames of one dataset episode; the yellow box's
+   corners by colour (or given); the orthographic warp; MIL tracking of the mop head; its box
+   coordinates ``(u, v)`` per frame (thesis §4.2.1).
+2. :func:`waypoints_world` — ``(u, v)`` in the robot's own yellow box: ``x = BOX_NEAR_X_M + u``,
+   ``y = v`` (world frame of the robot scene, m).
+3. :func:`~mimic.policies.mop_tracking.ik.solve_waypoints` — the joint trajectory.
+4. :func:`execute` — the UR10e follows it, one waypoint per video frame (30 Hz), after a lead-in
+   from the home posture to the first waypoint; the robot's third-person video and its simulated
+   mop-head positions are recorded for evaluation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mimic.errors import DatasetError
+
+THIRD = "observation.images.third_person"
+ENV = "observation.environment_state"
+
+
+@dataclass(frozen=True)
+class HumanTrack:
+    frames: np.ndarray  # (T, H, W, 3) third-person frames of the episode
+    corners_px: np.ndarray  # (4, 2) box corners in the image (bottom-left, bottom-right, top-right, top-left)
+    corner_uv: np.ndarray  # (4, 2) their box coordinates (m)
+    uv_m: np.ndarray  # (T, 2) tracked mop head, box frame (m)
+    ok: np.ndarray  # (T,) tracker success per frame
+    truth_uv_m: np.ndarray  # (T, 2) ground truth (NaN for real footage): evaluation only
+    task: str
+    fps: int
+
+
+@dataclass(frozen=True)
+class RobotRun:
+    frames: np.ndarray  # (T, S, S, 3) robot third-person video
+    mop_head_world_m: np.ndarray  # (T, 3) simulated mop head (pad bottom centre)
+    q_rad: np.ndarray  # (T, 6) achieved joints
+    q_target_rad: np.ndarray  # (T, 6) commanded targets
+    contact_n: np.ndarray  # (T,) pad normal force
+
+
+def load_episode(root: Path, episode: int) -> tuple[np.ndarray, np.ndarray, str, int]:
+    """Third-person frames ``(T, H, W, 3)``, environment state ``(T, 3)``, task and fps of an episode.
+
+    Reads LeRobot's metadata and decodes the episode's video span sequentially with OpenCV
+    (much faster on 2 cores than per-timestamp seeking).
+    """
+    import cv2
+    import pyarrow.parquet as pq
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+    from mimic.data.io import read_info, repo_id_for
+
+    n_eps = int(read_info(root)["total_episodes"])
+    if not 0 <= episode < n_eps:
+        from mimic.errors import EpisodeIndexError
+
+        raise EpisodeIndexError(episode, n_eps, root)
+    meta = LeRobotDatasetMetadata(repo_id_for(root), root=root)
+    if THIRD not in meta.video_keys:
+        raise DatasetError(f"{root} has no {THIRD!r} video; is it a mop-video dataset?")
+    ep = meta.episodes[episode]
+    n, fps = int(ep["length"]), int(meta.fps)
+    cap = cv2.VideoCapture(str(Path(root) / meta.get_video_file_path(episode, THIRD)))
+    cap.set(cv2.CAP_PROP_POS_FRAMES, round(float(ep[f"videos/{THIRD}/from_timestamp"]) * fps))
+    frames = []
+    for _ in range(n):
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    cap.release()
+    if len(frames) != n:
+        raise DatasetError(f"{root} episode {episode}: decoded {len(frames)} of {n} third-person frames")
+    table = pq.read_table(Path(root) / meta.get_data_file_path(episode), columns=["episode_index", ENV])
+    rows = np.flatnonzero(table.column("episode_index").to_numpy() == episode)
+    env = np.array(table.column(ENV).take(rows).to_pylist(), dtype=float).reshape(-1, 3)
+    return np.array(frames), env, str(ep["tasks"][0]), fps
+
+
+def track_human(
+    root: Path,
+    episode: int,
+    *,
+    corners_px: np.ndarray | None = None,
+    corner_uv: Sequence[Sequence[float]] | None = None,
+    init_box: tuple[int, int, int, int] | None = None,
+    px_per_m: float = 100.0,
+) -> HumanTrack:
+    """Track the mop head through one episode's third-person video (see the module doc)."""
+    from mimic.vision.track import find_mop_box, track_mil
+    from mimic.vision.warp import CORNER_UV_RIGHT_SIDE_CAMERA, detect_box_corners, make_warp
+
+    frames, env, task, fps = load_episode(root, episode)
+    corners = (
+        detect_box_corners(list(frames), f"{root} episode {episode}")
+        if corners_px is None
+        else np.asarray(corners_px, float)
+    )
+    warp = make_warp(corners, corner_uv or CORNER_UV_RIGHT_SIDE_CAMERA, px_per_m)
+    ortho = [warp.warp(f) for f in frames]
+    box = init_box or find_mop_box(ortho[0])
+    centres, ok = track_mil(ortho, box)
+    return HumanTrack(frames, corners, warp.corner_uv, warp.ortho_to_uv(centres), ok, env[:, :2], task, fps)
+
+
+def waypoints_world(uv_m: np.ndarray) -> np.ndarray:
+    """Box coordinates ``(T, 2)`` → robot-scene world ``(x, y)`` (T, 2) in m."""
+    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
+
+    uv = np.asarray(uv_m, dtype=float)
+    return np.stack([BOX_NEAR_X_M + uv[:, 0], uv[:, 1]], axis=1)
+
+
+def world_to_uv(xy_world_m: np.ndarray) -> np.ndarray:
+    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
+
+    xy = np.asarray(xy_world_m, dtype=float)
+    return np.stack([xy[..., 0] - BOX_NEAR_X_M, xy[..., 1]], axis=-1)
+
+
+def execute(
+    q_traj_rad: np.ndarray, *, size: int = 128, lead_in_steps: int = 60, robot: object | None = None
+) -> RobotRun:
+    """Run the UR10e through ``q_traj_rad`` (T, 6) at 30 Hz; record its third-person video."""
+    from mimic.robots.ur10e_mop import UR10eMopAdapter
+
+    own = robot is None
+    r = UR10eMopAdapter() if own else robot
+    try:
+        r.reset()
+        for _ in range(lead_in_steps):  # home → first waypoint (velocity-limited), not recorded
+            r.apply_joint_targets(q_traj_rad[0])
+        frames, heads, qs, forces = [], [], [], []
+        for q in q_traj_rad:
+            obs = r.apply_joint_targets(q)
+            frames.append(r.render("third_person", size, size))
+            heads.append(obs["mop_head_pos"])
+            qs.append(obs["q_rad"])
+            forces.append(obs["mop_contact_force_n"][0])
+        return RobotRun(
+            np.array(frames), np.array(heads), np.array(qs), np.asarray(q_traj_rad), np.array(forces)
+        )
+    finally:
+        if own:
+            r.close()
+
+
+def robot_box_warp(size: int, px_per_m: float = 100.0) -> object:
+    """The robot scene's third-person image → box warp, from the camera's exact projection."""
+    from mimic.robots.render_env import setup_rendering
+
+    setup_rendering()
+    import mujoco
+
+    from mimic.robots.ur10e_models import scene_xml
+    from mimic.robots.ur10e_scene import BOX_CORNERS_WORLD_M
+    from mimic.vision.warp import make_warp, project_points
+
+    model = mujoco.MjModel.from_xml_string(scene_xml())
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    px = project_points(model, data, "third_person", BOX_CORNERS_WORLD_M, size, size)
+    return make_warp(px, world_to_uv(BOX_CORNERS_WORLD_M[:, :2]), px_per_m)
