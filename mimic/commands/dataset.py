@@ -154,9 +154,14 @@ def _failed(report: Any, hint: str = "") -> ValidationError:
 
 def validate(args: argparse.Namespace) -> int:
     from mimic.data.validate import check_dataset
+    from mimic.runlog import RunLog
 
     t0 = time.monotonic()
-    report = check_dataset(args.dir)
+    with RunLog("dataset-validate", config={"dir": str(args.dir)}) as log:
+        report = check_dataset(args.dir, progress=True)
+        for problem in report.problems:
+            log.text("validate/problems", problem, level="ERROR")
+        log.summary(problems=len(report.problems), episodes=report.episodes, frames=report.frames)
     if report.fatal:
         raise DatasetError(report.problems[0])
     if report.problems:
@@ -172,8 +177,17 @@ def validate(args: argparse.Namespace) -> int:
 def repair(args: argparse.Namespace) -> int:
     from mimic.data.repair import repair as repair_dataset
     from mimic.data.validate import check_dataset
+    from mimic.runlog import RunLog
 
-    plan = repair_dataset(args.dir, dry_run=args.dry_run)
+    with RunLog("dataset-repair", config={"dir": str(args.dir), "dry_run": args.dry_run}) as log:
+        plan = repair_dataset(args.dir, dry_run=args.dry_run)
+        for a in plan.actions:
+            log.text("repair/actions", f"{a.kind} {a.reason_line()}")
+        log.summary(
+            kept_episodes=len(plan.kept), actions=len(plan.actions), quarantine=str(plan.quarantine or "")
+        )
+        if plan.quarantine:
+            log.add_output(plan.quarantine, "paths moved aside by the repair")
     frames = sum(e.length for e in plan.kept)
     verb = {
         "move": "would move" if args.dry_run else "moved",

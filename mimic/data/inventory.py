@@ -79,6 +79,18 @@ def _read_parquet_footer(path: Path) -> str | None:
     return None
 
 
+def video_size(path: Path) -> tuple[int, int] | None:
+    """``(height, width)`` of the first video stream (None when unreadable)."""
+    import av
+
+    try:
+        with av.open(str(path)) as container:
+            ctx = container.streams.video[0].codec_context
+            return int(ctx.height), int(ctx.width)
+    except (av.FFmpegError, IndexError, OSError):
+        return None
+
+
 def count_video_frames(path: Path, start_s: float, end_s: float, fps: float) -> int | None:
     """Video packets of the first video stream with ``start_s <= pts < end_s`` (no decoding)."""
     import av

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.data.inventory import EpisodeEntry, Inventory, take_inventory, unreferenced_files
+from mimic.data.inventory import EpisodeEntry, Inventory, take_inventory, unreferenced_files, video_size
 from mimic.data.io import read_info
 from mimic.data.spec import MIMIC_EPISODES, read_spec
 from mimic.errors import DatasetError, ValidationError
@@ -40,7 +40,7 @@ class Report:
     fatal: bool = False  # info.json unusable: nothing else could be checked
 
 
-def check_dataset(root: str | Path, *, load: bool = True) -> Report:
+def check_dataset(root: str | Path, *, load: bool = True, progress: bool = False) -> Report:
     """Run every check on ``root``; never raises for a broken dataset, returns its problems."""
     root = Path(root)
     try:
@@ -56,7 +56,7 @@ def check_dataset(root: str | Path, *, load: bool = True) -> Report:
         for rel in unreferenced_files(inv, inv.episodes)
     ]
     problems += count_problems(root, info, inv)
-    problems += content_problems(root, info, inv)
+    problems += content_problems(root, info, inv, progress=progress)
     checked = ["info.json", "files", "counts", "content"]
     if load and not problems:
         problems += load_problems(root, info)
@@ -96,6 +96,7 @@ def count_problems(root: Path, info: dict[str, Any], inv: Inventory) -> list[str
         out.append(f"data/: the parquet files hold {rows} frame(s), meta/info.json total_frames is {frames}")
     for e in eps:
         out += episode_file_problems(inv, info, e)
+        out += video_size_problems(inv, info, e)
     out += _meta_file_problems(root, info, eps)
     out += jsonl_problems(root, n)
     return out
@@ -126,6 +127,19 @@ def episode_file_problems(inv: Inventory, info: dict[str, Any], e: EpisodeEntry)
             out.append(f"episode {e.index}: video {e.videos[key][0]} of {key!r} is missing or unreadable")
         elif got != e.length:
             out.append(f"episode {e.index}: video of {key!r} has {got} frame(s), the parquet has {e.length}")
+    return out
+
+
+def video_size_problems(inv: Inventory, info: dict[str, Any], e: EpisodeEntry) -> list[str]:
+    """Videos of ``e`` whose frame size differs from ``info.json``'s feature shape (H, W)."""
+    out = []
+    for key, (rel, _, _) in e.videos.items():
+        size = video_size(inv.root / rel) if rel in inv.video_files else None
+        want = tuple(info["features"][key]["shape"][:2])
+        if size is not None and size != want:
+            out.append(
+                f"episode {e.index}: video of {key!r} is {size[0]}x{size[1]}, info.json says {want[0]}x{want[1]}"
+            )
     return out
 
 
@@ -214,7 +228,9 @@ def _ranges(values: list[int]) -> str:
 # -- content -----------------------------------------------------------------------------------
 
 
-def content_problems(root: Path, info: dict[str, Any], inv: Inventory) -> list[str]:
+def content_problems(
+    root: Path, info: dict[str, Any], inv: Inventory, *, progress: bool = False
+) -> list[str]:
     """Schema of every data file, then values of every episode (NaN/inf, timestamps, limits)."""
     import pyarrow.parquet as pq
 
@@ -226,8 +242,12 @@ def content_problems(root: Path, info: dict[str, Any], inv: Inventory) -> list[s
         k: (ft.get("names") if isinstance(ft.get("names"), list) else None)
         for k, ft in info["features"].items()
     }
+    from tqdm import tqdm
+
     out = []
-    for rel in inv.data_files:
+    for rel in tqdm(
+        inv.data_files, desc="validate", unit="file", disable=None if progress else True, leave=False
+    ):
         table = pq.read_table(root / rel)
         schema_issues = schema_problems(rel, table.schema, info["features"])
         out += schema_issues

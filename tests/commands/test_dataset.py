@@ -54,6 +54,10 @@ def _info(root, **changes):
     (root / "meta/info.json").write_text(json.dumps(info))
 
 
+def _features(root):
+    return json.loads((root / "meta/info.json").read_text())["features"]
+
+
 def _edit_column(root, episode, key, edit):
     """Rewrite ``key`` of the episode's data file through ``edit(values: np.ndarray)`` (simulated damage)."""
     path = root / DATA.format(episode)
@@ -165,6 +169,22 @@ CASES = [
             for i in range(3)
         ],
         "",
+    ),
+    (
+        "video-size-differs",
+        lambda r: _info(
+            r,
+            features={
+                **_features(r),
+                "observation.images.cam": {
+                    "dtype": "video",
+                    "shape": [64, 64, 3],
+                    "names": ["height", "width", "channels"],
+                },
+            },
+        ),
+        [f"episode {i}: video of 'observation.images.cam' is 32x32, info.json says 64x64" for i in range(3)],
+        "",  # the metadata is wrong, not the episodes: repair keeps them (and does not fix it)
     ),
     (
         "nan-action",

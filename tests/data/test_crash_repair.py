@@ -215,3 +215,25 @@ def test_kill_9_at_random_moments(tmp_path):
             kept = now
             if kept:
                 _check_kept(root, kept, cfg)
+
+
+def test_torn_metadata_is_restored_from_the_checkpoint(tmp_path):
+    """A kill inside lerobot's (non-atomic) JSON/parquet writes leaves torn files; repair restores them."""
+    root, cfg = tmp_path / "ds", FakeConfig(frames=5)
+    assert _wait(_fork(_argv(root, 2, 5, camera=False))) == 0
+    info_text = (root / "meta/info.json").read_text()
+    (root / "meta/info.json").write_text(info_text[: len(info_text) // 2])
+    (root / "meta/stats.json").write_text("{")
+    tasks = root / "meta/tasks.parquet"
+    tasks.write_bytes(tasks.read_bytes()[:-10])
+    plan = repair(root)
+    assert [a.kind + " " + a.path for a in plan.actions] == [
+        "move meta/info.json",
+        "rewrite meta/info.json",
+        "move meta/tasks.parquet",
+        "rewrite meta/tasks.parquet",
+        "move meta/stats.json",
+        "rewrite meta/stats.json",
+    ]
+    assert json.loads((root / "meta/info.json").read_text()) == json.loads(info_text)
+    _check_kept(root, 2, cfg)
