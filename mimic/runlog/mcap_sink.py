@@ -13,6 +13,7 @@ import json
 import os
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -109,10 +110,16 @@ class McapSink:
 
 
 class PeriodicFlusher:
-    """A daemon thread calling ``flush()`` every ``interval_s`` until :meth:`stop`."""
+    """A daemon thread calling ``flush()`` every ``interval_s`` until :meth:`stop`.
 
-    def __init__(self, flush, interval_s: float) -> None:
+    An ``OSError`` in a flush (disk full, file removed) stops the thread and is kept in
+    :attr:`error` for the owner to report; ``last_flush_s`` is the duration of the last flush.
+    """
+
+    def __init__(self, flush: Callable[[], None], interval_s: float) -> None:
         self._flush, self._interval = flush, interval_s
+        self.error: OSError | None = None
+        self.last_flush_s = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="mimic-runlog-flush", daemon=True)
         self._thread.start()
@@ -120,9 +127,14 @@ class PeriodicFlusher:
     def _loop(self) -> None:
         while not self._stop.wait(self._interval):
             t0 = time.monotonic()
-            self._flush()
+            try:
+                self._flush()
+            except OSError as e:
+                self.error = e
+                return
             self.last_flush_s = time.monotonic() - t0
 
     def stop(self) -> None:
+        """Stop the thread (waits for a flush in progress)."""
         self._stop.set()
         self._thread.join(timeout=5.0)

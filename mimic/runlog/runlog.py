@@ -382,6 +382,7 @@ class RunLog:
             end_time=now_iso(),
             duration_s=round(time.monotonic() - self._t0, 6),
             mcap_messages=dict(self.mcap.counts),
+            flush_error=None if self._flusher.error is None else str(self._flusher.error),
         )
         write_atomic(self.json_path, self._manifest)
 
