@@ -45,13 +45,6 @@ def _xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.array([quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]])
 
 
-def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
-    """A slice for contiguous ascending indices (numpy views, no gather), else the indices."""
-    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
-        return slice(int(idx[0]), int(idx[0]) + idx.size)
-    return idx
-
-
 class BaxterAdapter:
     """The :class:`~mimic.robots.adapter.RobotAdapter` of robosuite's Baxter (two 7-DoF arms).
 
@@ -87,6 +80,7 @@ class BaxterAdapter:
         self.kp, self.kd = omega_rad_s**2, 2.0 * zeta * omega_rad_s
         self.joint_names = tuple(n for arm in ARMS for n in joint_names(arm))
         self._index_joints()
+        self._make_io()
         all_cams = [self.model.camera(i).name for i in range(self.model.ncam)]
         for cam in cameras or ():
             if cam not in all_cams:
@@ -118,12 +112,8 @@ class BaxterAdapter:
         ]
         self._act = np.array(act)
         self._tau_lo, self._tau_hi = m.actuator_ctrlrange[act, 0].copy(), m.actuator_ctrlrange[act, 1].copy()
-        self._qsel, self._dsel, self._asel = (
-            _as_slice(self._qadr),
-            _as_slice(self._dadr),
-            _as_slice(self._act),
-        )
-        self._a_full, self._tau_full, self._tau = np.zeros(m.nv), np.zeros(m.nv), np.zeros(len(jids))
+        self._a_full, self._tau_full = np.zeros(m.nv), np.zeros(m.nv)
+        self._e, self._f, self._tau = (np.zeros(len(jids)) for _ in range(3))
         self._hand_bodies = {arm: m.body(ROBOT_PREFIX + hand_frame(arm)).id for arm in ARMS}
         self._base_body = m.body(ROBOT_PREFIX + "base").id
         self._link_bodies = {
@@ -189,25 +179,70 @@ class BaxterAdapter:
         return self.observe()
 
     def step_control(self, q_target_rad: np.ndarray) -> None:
-        """One control period of computed-torque tracking (module docstring), without observing."""
-        m, d, mj = self.model, self.data, self._mj
-        qa, da, act = self._qsel, self._dsel, self._asel
-        q0 = d.qpos[qa].copy()
+        """One control period of computed-torque tracking (module docstring), without observing.
+
+        The inner loop runs on cached views of MuJoCo's buffers with preallocated outputs (8 small
+        numpy ops and 3 MuJoCo calls per 2 ms substep, no temporaries). When the arm dofs are not
+        contiguous (grippers interleave finger joints) they are gathered/scattered around it.
+        """
+        m, d, mj, n = self.model, self.data, self._mj, self.n_substeps
+        v, gather = self._io, self._gather
+        q0 = d.qpos[self._qadr]
         dq_ref = np.asarray(q_target_rad, dtype=float) - q0
-        rdot = dq_ref * self.control_freq_hz
-        a_full, tau_full, tau = self._a_full, self._tau_full, self._tau
-        for k in range(1, self.n_substeps + 1):
+        # c_k = K_p r(s_k) + K_d ṙ with r(s_k) = q0 + dq_ref k/n, so a = c_k − K_p q − K_d q̇
+        c = (
+            self.kp * (q0 + np.outer(np.arange(1, n + 1) / n, dq_ref))
+            + self.kd * self.control_freq_hz * dq_ref
+        )
+        e, f, tau = self._e, self._f, self._tau
+        for k in range(n):
             mj.mj_step1(m, d)  # positions/velocities: M(q), qfrc_bias at the current state
-            r = q0 + dq_ref * (k / self.n_substeps)
-            a_full[da] = self.kp * (r - d.qpos[qa]) + self.kd * (rdot - d.qvel[da])
-            mj.mj_mulM(m, d, tau_full, a_full)
-            np.add(tau_full[da], d.qfrc_bias[da], out=tau)
-            np.minimum(np.maximum(tau, self._tau_lo, out=tau), self._tau_hi, out=tau)
-            d.ctrl[act] = tau
+            if gather:
+                self._gather_state()
+            np.multiply(v["q"], self.kp, out=e)
+            np.subtract(c[k], e, out=e)
+            np.multiply(v["qd"], self.kd, out=f)
+            np.subtract(e, f, out=v["a"])
+            if gather:
+                self._a_full[self._dadr] = v["a"]
+            mj.mj_mulM(m, d, self._tau_full, self._a_full)  # M(q) a
+            np.add(self._tau_full[self._dadr] if gather else v["tau"], v["bias"], out=tau)  # + c(q, q̇)
+            np.maximum(tau, self._tau_lo, out=tau)
+            np.minimum(tau, self._tau_hi, out=v["ctrl"])
+            if gather:
+                d.ctrl[self._act] = v["ctrl"]
             mj.mj_step2(m, d)
         self._update_poses()
         if not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"Baxter physics became unstable at t={d.time:.3f} s (NaN in qpos)")
+
+    def _make_io(self) -> None:
+        """Arrays the control loop reads/writes: views into MjData when the arm dofs are contiguous."""
+        d, nj = self.data, len(self.joint_names)
+
+        def span(idx: np.ndarray) -> slice | None:
+            ok = np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size))
+            return slice(int(idx[0]), int(idx[0]) + idx.size) if ok else None
+
+        sq, sd, sa = span(self._qadr), span(self._dadr), span(self._act)
+        self._gather = sq is None or sd is None or sa is None
+        if self._gather:
+            self._io = {k: np.zeros(nj) for k in ("q", "qd", "bias", "ctrl", "a", "tau")}
+        else:  # MjData's buffers never move, so these views stay valid
+            self._io = {
+                "q": d.qpos[sq],
+                "qd": d.qvel[sd],
+                "bias": d.qfrc_bias[sd],
+                "ctrl": d.ctrl[sa],
+                "a": self._a_full[sd],
+                "tau": self._tau_full[sd],
+            }
+
+    def _gather_state(self) -> None:
+        d, v = self.data, self._io
+        v["q"][:] = d.qpos[self._qadr]
+        v["qd"][:] = d.qvel[self._dadr]
+        v["bias"][:] = d.qfrc_bias[self._dadr]
 
     def _update_poses(self) -> None:
         """Body/geom/camera poses of the current qpos (mj_step2 leaves them one substep old).

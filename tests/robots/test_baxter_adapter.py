@@ -147,9 +147,11 @@ def test_scene_spec_hook_adds_a_table_object_and_grippers():
     a.reset(0)
     box = a.model.body("box_main").id
     z0 = a.data.xpos[box, 2]
+    q_hold = a.joint_positions()
     for _ in range(20):
-        a.apply_joint_targets(a.joint_positions())
+        a.apply_joint_targets(q_hold)
     assert 0.8 < a.data.xpos[box, 2] < z0  # fell onto the table top (0.8 m) and rests there
+    assert np.abs(a.joint_positions() - q_hold).max() < 1e-3  # the arms (now carrying grippers) hold
     a.set_gripper("right", 1.0)
     assert a.serialize()["grippers"] is True and a.serialize()["scene"] == "table"
     a.close()
