@@ -19,8 +19,9 @@ controlling hand. The stand-in does what a person does, in this order:
    σ = 2 cm per axis and 3° (τ_c = 1.5 s);
 5. **redundancy**: Baxter's 7 joints are solved with pinocchio damped-least-squares IK
    (:meth:`mimic.robots.kinematics.Kinematics.ik`), warm-started from the previous frame, with a
-   nullspace pull toward Baxter's neutral elbow-bent posture: like a person, the trainer keeps the
-   elbow in the same, comfortable place instead of flipping between IK branches; the solution is
+   nullspace pull toward one elbow-up posture (:data:`REST_RAD`): like a person, the trainer keeps the
+   elbow in the same, comfortable place (clear of the robot's body) instead of flipping between IK
+   branches; the solution is
    clamped to the joint limits every step, so the recorded joints are always within them. Targets
    the arm cannot reach exactly (rare) give the nearest pose the IK finds, as a trainer would.
 
@@ -40,6 +41,13 @@ from scipy.spatial.transform import Rotation
 from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
 from mimic.sources.vive_body import OperatorBody, neutral_controller_rotation, ou_process, side_sign
 
+# The trainer's habitual elbow posture (rad, s0 s1 e0 e1 w0 w1 w2): Baxter SDK's "untucked" arm
+# pose (``tuck_arms.py``), elbow raised and out, which keeps the upper arm clear of the torso and
+# pedestal when the hand works low in front of the robot. It is the IK nullspace rest posture.
+REST_RAD = {
+    "right": np.array([-0.08, -1.0, 1.19, 1.94, -0.67, 1.03, 0.50]),
+    "left": np.array([0.08, -1.0, -1.19, 1.94, 0.67, 1.03, -0.50]),
+}
 R_MAX = 0.92  # softest-saturation limit of Baxter's reach fraction (see module docstring)
 IK_REST_GAIN = 0.1
 IK_MAX_ITERS = 40
@@ -144,11 +152,19 @@ def trainer_targets(
     return TrainerSession(lag, p_b, quat)
 
 
+def rest_q(arm: str) -> np.ndarray:
+    """Full 14-joint rest posture: :data:`REST_RAD` on ``arm``, Baxter's neutral on the other."""
+    kin = baxter_kinematics()
+    q = neutral_q()
+    q[kin.joint_indices(joint_names(arm))] = REST_RAD[arm]
+    return q
+
+
 def solve_arm(arm: str, targets: TrainerSession, q_start: np.ndarray | None = None) -> np.ndarray:
     """Step 5: IK along the targets; ``(n, 7)`` arm joint angles (rad, ``ARM_JOINTS`` order)."""
     kin = baxter_kinematics()
     idx = kin.joint_indices(joint_names(arm))
-    q_rest = neutral_q()
+    q_rest = rest_q(arm)
     q = q_rest.copy() if q_start is None else q_start.copy()
     out = np.empty((len(targets.target_pos_m), 7))
     for i, (p, quat) in enumerate(zip(targets.target_pos_m, targets.target_quat_xyzw, strict=True)):
@@ -179,7 +195,7 @@ def true_ik(
         hand_frame(arm),
         q0,
         joints=kin.joint_indices(joint_names(arm)),
-        q_rest_rad=neutral_q(),
+        q_rest_rad=rest_q(arm),
         rest_gain=IK_REST_GAIN,
         max_iters=IK_MAX_ITERS,
         tol_pos_m=1e-3,

@@ -57,7 +57,9 @@ class Operator:
     gripper_closed: bool = False
 
     def __post_init__(self) -> None:
-        self.hand_b = human_start_b(self.body, "right")
+        # ready posture: the demonstration start (elbow at 90°) with the hand raised 15 cm, so that
+        # the robot, engaged at this pose, starts above the table
+        self.hand_b = human_start_b(self.body, "right") + np.array([0.0, 0.0, 0.15])
         self.R_hand = vb.neutral_controller_rotation("right")
         n = int(self.delay_s / self.dt_s)
         self._seen: deque[Seen] = deque(maxlen=max(n, 1))

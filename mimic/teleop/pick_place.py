@@ -12,8 +12,11 @@ tracks them with the adapter's joint-position control, at most at Baxter's joint
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import argparse
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,12 +47,12 @@ class TrialResult:
 
 def true_ik_policy() -> Policy:
     """The oracle: the generator's own map + IK of the operator's true hand pose (no lag, noise, model)."""
-    from mimic.robots.baxter_model import baxter_kinematics, joint_names, neutral_q
-    from mimic.sources.vive_trainer import WorkspaceMap, true_ik
+    from mimic.robots.baxter_model import baxter_kinematics, joint_names
+    from mimic.sources.vive_trainer import WorkspaceMap, rest_q, true_ik
 
     kin = baxter_kinematics()
     idx = kin.joint_indices(joint_names("right"))
-    q = {"q": neutral_q()}
+    q = {"q": rest_q("right")}
 
     def policy(state: np.ndarray, op: Operator) -> np.ndarray:
         p, rv = op.truth()
@@ -64,9 +67,11 @@ def model_policy(model: Any) -> Policy:
 
 
 def _goal(op: Operator, seen: Seen, B: np.ndarray, grasp_box: np.ndarray) -> np.ndarray:
+    """The grip-site goal of the phase; far from the target the operator aims higher (clears the box)."""
     up = np.array([0.0, 0.0, 1.0])
+    clear = min(0.4 * float(np.linalg.norm((seen.box_m - seen.grip_m)[:2])), 0.15)
     return {
-        "reach": seen.box_m + PRE_GRASP_M * up,
+        "reach": seen.box_m + (PRE_GRASP_M + clear) * up,
         "descend": seen.box_m,
         "grasp": grasp_box,
         "lift": grasp_box + CARRY_M * up,
@@ -193,3 +198,118 @@ def _log_step(
     log.text("teleop/phase", phase)
     if camera_hz > 0 and k % int(VIVE_HZ / camera_hz) == 0:
         log.image(f"camera/{scene.VIEW_CAMERA}", adapter.render(scene.VIEW_CAMERA, 160, 120))
+
+
+# -- Table IV and the plug-in interface of `mimic teleop pick-place` ---------------------------
+
+
+def table4(results: list[TrialResult]) -> str:
+    """Success rate and mean completion time (successful trials) per policy, thesis beside."""
+    from mimic.eval.report import markdown_table
+
+    thesis = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}
+    rows = []
+    for name in dict.fromkeys(r.policy for r in results):
+        rs = [r for r in results if r.policy == name]
+        ok = [r.time_s for r in rs if r.success]
+        th = thesis.get(name)
+        rows.append(
+            [
+                name,
+                f"{100.0 * len(ok) / len(rs):.0f} ({len(ok)}/{len(rs)})",
+                f"{np.mean(ok):.1f}" if ok else "n/a",
+                f"{th[0]}" if th else "",
+                f"{th[1]}" if th else "",
+            ]
+        )
+    return markdown_table(["Policy", "Success rate (%)", "Mean time (s)", "thesis (%)", "thesis (s)"], rows)
+
+
+def operator_bodies(n: int, seed: int) -> list[Any]:
+    """``n`` teleoperators drawn from the same population as the demonstrators (ids 100, 101, ...)."""
+    from mimic.sources.vive_body import sample_body
+
+    return [sample_body(100 + i, np.random.default_rng([seed, 100 + i])) for i in range(n)]
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument(
+        "--policy", type=Path, nargs="*", default=[], help="correspondence checkpoint folder(s)"
+    )
+    parser.add_argument(
+        "--true-ik", action="store_true", help="also run the oracle (the generator's map + IK)"
+    )
+    parser.add_argument(
+        "--operators", type=int, default=2, help="teleoperators (different bodies; default 2)"
+    )
+    parser.add_argument("--trials", type=int, default=5, help="randomised trials per operator (default 5)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the operators and trial layouts")
+    parser.add_argument(
+        "--max-seconds", type=float, default=60.0, help="time limit of a trial (default 60 s)"
+    )
+    parser.add_argument(
+        "--camera-hz", type=float, default=2.0, help="camera frames per second in the run log (0: none)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from mimic.errors import ConfigError
+    from mimic.policies.correspondence.model import checkpoint_info, load_model
+    from mimic.runlog import RunLog
+
+    if not args.policy and not args.true_ik:
+        raise ConfigError("give --policy DIR... and/or --true-ik")
+    if args.operators < 1 or args.trials < 1 or args.max_seconds <= 0:
+        raise ConfigError("--operators and --trials must be >= 1 and --max-seconds > 0")
+    policies: list[tuple[str, Any]] = [("true-ik", None)] if args.true_ik else []
+    for p in args.policy:
+        doc = checkpoint_info(p)
+        if doc["extra"].get("arm", "right") != "right":
+            raise ConfigError(
+                f"{p}: the pick-and-place task uses the right arm; this model is for the {doc['extra']['arm']} arm"
+            )
+        policies.append((doc["config"]["model"], load_model(p)))
+    bodies = operator_bodies(args.operators, args.seed)
+    results: list[TrialResult] = []
+    cfg = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
+    with RunLog(
+        "teleop-pick-place", config=cfg | {"policy": [str(p) for p in args.policy]}, seed=args.seed
+    ) as log:
+        bar = tqdm(total=len(policies) * len(bodies) * args.trials, unit="trial", desc="pick-place")
+        for name, model in policies:
+            for o, body in enumerate(bodies):
+                for t in range(args.trials):
+                    pol = true_ik_policy() if model is None else model_policy(model)
+                    log.text("teleop", f"trial: {name}, operator {o}, trial {t}")
+                    r = run_trial(
+                        pol,
+                        body,
+                        seed=1000 * args.seed + 10 * o + t,
+                        max_seconds=args.max_seconds,
+                        log=log,
+                        camera_hz=args.camera_hz,
+                        name=name,
+                        operator_id=o,
+                        trial=t,
+                    )
+                    results.append(r)
+                    log.text("teleop", f"result: {asdict(r)}")
+                    bar.update(1)
+                    bar.set_postfix_str(f"{name}: {sum(x.success for x in results if x.policy == name)} ok")
+        bar.close()
+        table = table4(results)
+        md = log.dir / "table4.md"
+        md.write_text(table + "\n")
+        (log.dir / "trials.json").write_text(json.dumps([asdict(r) for r in results], indent=2))
+        log.add_output(md, "Table IV")
+        rates = {n: float(np.mean([r.success for r in results if r.policy == n])) for n, _ in policies}
+        log.summary(**{f"{n}_success": v for n, v in rates.items()})
+    print(table)
+    print(
+        "teleop pick-place: "
+        + ", ".join(f"{n} {100 * v:.0f}% success" for n, v in rates.items())
+        + f"; run log {log.dir}"
+    )
+    return 0
