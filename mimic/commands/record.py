@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from mimic import plugins
-from mimic.errors import ConfigError
+from mimic.errors import ConfigError, MimicError
 
 LOG_HZ = 10.0  # state scalars logged to the run log per second of recording
 VALUE_OPTIONS = ("--root", "--episodes", "--seed", "--config")  # generic options taking a value
@@ -61,9 +61,22 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     kind = _kind_word(argv)
     if kind is None:
         return
-    module = kinds.load(kind)  # UnknownNameError lists the known kinds
+    module = load_kind(kind)
     group = parser.add_argument_group(f"{kind} options")
     module.add_arguments(group, argv)
+
+
+def load_kind(kind: str) -> Any:
+    """The module of ``kind`` (an unknown kind lists the known ones)."""
+    target = plugins.RECORD_KINDS.entry(kind).target  # UnknownNameError lists the known kinds
+    try:
+        return plugins.RECORD_KINDS.load(kind)
+    except ModuleNotFoundError as e:
+        if e.name is None or not target.startswith(e.name):
+            raise
+        raise MimicError(
+            f"dataset kind {kind!r} is registered but its module {target} is not there yet"
+        ) from e
 
 
 def check_recipe(path: Path, kind: str) -> dict[str, Any]:
@@ -85,7 +98,7 @@ def check_recipe(path: Path, kind: str) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    module = plugins.RECORD_KINDS.load(args.kind)
+    module = load_kind(args.kind)
     if not hasattr(module, "make_source"):
         return int(module.run(args) or 0)  # a kind that writes no dataset (e.g. raw footage)
     if args.episodes < 1:
