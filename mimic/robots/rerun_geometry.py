@@ -15,7 +15,11 @@ from typing import Any
 
 import numpy as np
 
-GEOM_COLOR = (200, 60, 60, 255)  # Baxter red, RGBA
+
+def _color(model: Any, g: int) -> tuple[int, int, int, int]:
+    """The geom's RGBA as uint8 (the model's colours, e.g. the fast renderer's Baxter red), opaque."""
+    r, gr, b, _ = (np.clip(model.geom_rgba[g], 0, 1) * 255).astype(int)
+    return int(r), int(gr), int(b), 255
 
 
 def _shape(model: Any, g: int) -> Any:
@@ -23,17 +27,18 @@ def _shape(model: Any, g: int) -> Any:
     import rerun as rr
 
     t, size = int(model.geom_type[g]), model.geom_size[g]
+    color = _color(model, g)
     G = mujoco.mjtGeom
     if t == G.mjGEOM_BOX:
-        return rr.Boxes3D(half_sizes=[size], colors=[GEOM_COLOR], fill_mode="solid")
+        return rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode="solid")
     if t == G.mjGEOM_SPHERE:
-        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[GEOM_COLOR], fill_mode="solid")
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode="solid")
     if t == G.mjGEOM_CAPSULE:  # rerun's capsule runs from its origin along +z for `length`
         return rr.Capsules3D(
-            lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[GEOM_COLOR]
+            lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[color]
         )
     if t == G.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[GEOM_COLOR], fill_mode="solid")
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode="solid")
     if t == G.mjGEOM_MESH:
         mid = int(model.geom_dataid[g])
         v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
@@ -41,7 +46,7 @@ def _shape(model: Any, g: int) -> Any:
         return rr.Mesh3D(
             vertex_positions=model.mesh_vert[v0 : v0 + nv],
             triangle_indices=model.mesh_face[f0 : f0 + nf],
-            albedo_factor=GEOM_COLOR,
+            albedo_factor=color,
         )
     return None  # planes, height fields, ellipsoids: not part of a robot's collision model here
 
