@@ -144,3 +144,23 @@ def test_load_dataset_errors_name_path_and_problem(tmp_path):
     Recorder(tmp_path / "new", src.spec()).finalize()
     with pytest.raises(DatasetError, match=r"has no saved episodes \(info.json total_episodes = 0\)"):
         load_dataset(tmp_path / "new")
+
+
+def test_ctrl_c_during_save_waits_for_the_save(tmp_path, monkeypatch):
+    """SIGINT arriving inside save_episode is held until the episode is on disk, then raised."""
+    import signal
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    original = LeRobotDataset.save_episode
+
+    def interrupted_save(self, *args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C in the middle of the save
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(LeRobotDataset, "save_episode", interrupted_save)
+    root = tmp_path / "ds"
+    with pytest.raises(KeyboardInterrupt):
+        record(root, 2)
+    assert load_dataset(root).num_episodes == 1  # the first save completed, the second never began
+    assert [m["episode_index"] for m in read_episode_meta(root)] == [0]
