@@ -155,3 +155,31 @@ def test_scene_spec_hook_adds_a_table_object_and_grippers():
     a.set_gripper("right", 1.0)
     assert a.serialize()["grippers"] is True and a.serialize()["scene"] == "table"
     a.close()
+
+
+def test_collision_geometry_is_logged_once_under_the_links(adapter, tmp_path):
+    import subprocess
+    from pathlib import Path
+
+    import rerun as rr
+
+    from mimic.robots.rerun_geometry import log_collision_geometry
+
+    m = adapter.model
+    expected = [
+        g
+        for g in range(m.ngeom)
+        if m.geom_group[g] == 0 and m.body(int(m.geom_bodyid[g])).name.startswith("robot0_")
+    ]
+    rec = rr.RecordingStream("geometry-test")
+    rec.save(tmp_path / "geom.rrd")
+    assert log_collision_geometry(rec, m, "world/robot", "robot0_") == len(expected) > 10
+    rec.flush()
+    rec.disconnect()
+    rerun = Path(__file__).resolve().parents[2] / ".venv" / "bin" / "rerun"
+    out = subprocess.run(
+        [str(rerun), "rrd", "stats", str(tmp_path / "geom.rrd")], capture_output=True, text=True
+    )
+    assert out.returncode == 0
+    logged = {line.split(":")[0].strip() for line in out.stdout.splitlines() if "/geom_" in line}
+    assert len(logged) == len(expected) and "/world/robot/right_upper_shoulder/geom_28" in logged
