@@ -29,13 +29,19 @@ SUITE = "foundation"
 CAMERAS = ("frontview", "birdview")
 
 
-def _rate(fn: Callable[[], None], n: int) -> float:
-    """Calls per second of ``fn`` over ``n`` calls (after one warm-up call)."""
+def _rate(fn: Callable[[], None], n: int, repeats: int = 3) -> float:
+    """Calls per second of ``fn``: the best of ``repeats`` runs of ``n // repeats`` calls (after a
+    warm-up call). Best-of-N is the figure least disturbed by other processes on a shared machine.
+    """
     fn()
-    t0 = time.perf_counter()
-    for _ in range(n):
-        fn()
-    return n / (time.perf_counter() - t0)
+    per = max(1, n // repeats)
+    best = 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(per):
+            fn()
+        best = max(best, per / (time.perf_counter() - t0))
+    return best
 
 
 def _row(
@@ -59,15 +65,14 @@ def bench_kinematic(adapter: Any, n: int) -> BenchRow:
     lo, hi = adapter.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (n, lo.size))
     m, d = adapter.model, adapter.data
-    replay_kinematic(adapter, q[:10], ("right", "left"))  # warm-up
-    t0 = time.perf_counter()
-    replay_kinematic(adapter, q, ("right", "left"))
-    fps = n / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    for q_t in q:
-        d.qpos[adapter._qadr] = q_t
-        mujoco.mj_forward(m, d)
-    base = n / (time.perf_counter() - t0)
+
+    def bare() -> None:
+        for q_t in q:
+            d.qpos[adapter._qadr] = q_t
+            mujoco.mj_forward(m, d)
+
+    fps = n * _rate(lambda: replay_kinematic(adapter, q, ("right", "left")), 3)
+    base = n * _rate(bare, 3)
     return _row(
         "kinematic replay",
         fps,
@@ -188,8 +193,15 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
     try:  # warm-up of both paths first (imports, encoder start-up), then the measured runs
         _raw_lerobot(tmp / "raw-warm", spec, frames[:10])
         _mimic_recorder(tmp / "rec-warm", spec, meta, frames[:10])
-        t_raw, _ = _raw_lerobot(tmp / "raw", spec, frames)
-        t_rec, t_save = _mimic_recorder(tmp / "rec", spec, meta, frames)
+        runs = [
+            (
+                _raw_lerobot(tmp / f"raw{i}", spec, frames),
+                _mimic_recorder(tmp / f"rec{i}", spec, meta, frames),
+            )
+            for i in range(1 if quick else 2)
+        ]  # alternating, best of each (least disturbed)
+        t_raw = min(r[0][0] for r in runs)
+        t_rec, t_save = min(r[1][0] for r in runs), min(r[1][1] for r in runs)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     n = len(frames)
