@@ -65,6 +65,6 @@ if command -v uv >/dev/null 2>&1; then UV=(uv); else
   UV=("$PY" -m uv)
 fi
 log "creating .venv from uv.lock with $PY"
-UV_PYTHON_DOWNLOADS=never "${UV[@]}" sync --frozen --python "$PY" --quiet || die "uv sync failed (see above)"
+UV_PYTHON_DOWNLOADS=never "${UV[@]}" sync --frozen --compile-bytecode --python "$PY" --quiet || die "uv sync failed (see above)"
 echo "$want" > "$stamp"
 log "ready: $(.venv/bin/python --version) in .venv"
