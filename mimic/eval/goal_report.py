@@ -45,9 +45,8 @@ def figure10(ev: Any, out: Path) -> Path:
     fig, axes = plt.subplots(1, n_panels, figsize=(4.2 * n_panels, 3.4), squeeze=False)
     ax = axes[0, 0]
     for name, curve in ev.log_loss.items():
-        if (
-            name == "Nearest goal"
-        ):  # a hard 0/1 prediction: its log loss (≈ 13 nats when wrong) hides the others
+        # the nearest goal is a hard 0/1 prediction: its log loss (≈ 13 nats when wrong) hides the others
+        if name == "Nearest goal":
             continue
         ax.plot(GRID * 100, curve, label=name, color=COLORS.get(name), lw=2 if name in models else 1)
     ax.set(

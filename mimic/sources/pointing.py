@@ -208,6 +208,9 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--repeats", type=int, default=None, help="test repeats per goal × mode (overrides --scale)"
     )
+    parser.add_argument(
+        "--goals-used", type=int, default=None, help="reach only the first N balls (quick runs)"
+    )
 
 
 def make_source(args: argparse.Namespace) -> PointingSource:

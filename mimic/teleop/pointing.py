@@ -12,6 +12,7 @@ The arm is Baxter's pinocchio kinematics with its joint position controller (fir
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -32,6 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="layouts, operators, episode noise")
     parser.add_argument(
+        "--threshold", type=float, default=None,
+        help="goal probability at which step assist switches on / sigmoid assist is half on (default 0.5)",
+    )  # fmt: skip
+    parser.add_argument(
         "--horizon",
         type=int,
         default=None,
@@ -40,7 +45,14 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def run_reaches(
-    model: object, mode: str, operators: int, layout: str, seed: int, horizon: int | None, log: object = None
+    model: object,
+    mode: str,
+    operators: int,
+    layout: str,
+    seed: int,
+    horizon: int | None,
+    log: object = None,
+    threshold: float | None = None,
 ) -> list[dict]:
     """One reach per operator × goal with assistance ``mode``; per-reach results."""
     from tqdm import tqdm
@@ -54,6 +66,9 @@ def run_reaches(
     pred = GoalPredictor(model, goals, horizon)  # type: ignore[arg-type]
     results = []
     cfg = src.config
+    assist = cfg.assist
+    if threshold is not None:
+        assist = dataclasses.replace(assist, step_threshold=threshold, sigmoid_centre=threshold)
     for k in tqdm(
         range(operators * len(goals)), desc=f"teleop pointing ({mode})", unit="reach", dynamic_ncols=True
     ):
@@ -61,7 +76,7 @@ def run_reaches(
         pred.reset()
         ep = simulate_episode(
             src.operator(op), src.correspondence, goals, g, q_goals, mode, np.random.default_rng([seed, k]),
-            fps=cfg.fps, reach_tol_m=cfg.reach_tol_m, max_s=cfg.max_s, assist=cfg.assist, smoothing=cfg.smoothing,
+            fps=cfg.fps, reach_tol_m=cfg.reach_tol_m, max_s=cfg.max_s, assist=assist, smoothing=cfg.smoothing,
             predictor=pred,
         )  # fmt: skip
         path = float(np.linalg.norm(np.diff(ep.eef_pos, axis=0), axis=1).sum())
@@ -90,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.operators < 1:
         raise ConfigError(f"--operators must be >= 1, got {args.operators}")
+    if args.threshold is not None and not 0 < args.threshold < 1:
+        raise ConfigError(f"--threshold must be in (0, 1), got {args.threshold}")
     model = GoalIOCModel.load(args.predictor)
     t0 = time.perf_counter()
     modes = ["none"] if args.assist == "none" else [args.assist, "none"]
@@ -105,7 +122,11 @@ def run(args: argparse.Namespace) -> int:
         ]
         log.points("world/goals", goals, radii=np.full(len(goals), 0.04))
         stats = {
-            m: summarise(run_reaches(model, m, args.operators, args.layout, args.seed, args.horizon, log))
+            m: summarise(
+                run_reaches(
+                    model, m, args.operators, args.layout, args.seed, args.horizon, log, args.threshold
+                )
+            )
             for m in modes
         }
         log.summary(**{f"{m}_{k}": v for m, s in stats.items() for k, v in s.items()})

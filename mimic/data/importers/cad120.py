@@ -283,7 +283,11 @@ def _skeleton_line(frame: int, right_hand_mm: np.ndarray, rng: np.random.Generat
         p = base + rng.normal(0, 5, 3) + [0, 400 - 60 * j, 0]
         vals += [1, 0, 0, 0, 1, 0, 0, 0, 1, 1, *p.tolist(), 1]
     for j in range(N_JOINTS - N_ORI_JOINTS):
-        p = right_hand_mm if j == 1 else [*base, -300 + 200 * j, -200, 0, *rng.normal(0, 5, 3)]
+        p = (
+            right_hand_mm
+            if j == 1
+            else base + np.array([-300.0 + 200 * j, -200.0, 0.0]) + rng.normal(0, 5, 3)
+        )
         vals += [*np.asarray(p).tolist(), 1]
     return ",".join(f"{x:.4f}" for x in vals) + ","
 
