@@ -200,7 +200,7 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
             )
             for i in range(1 if quick else 2)
         ]  # alternating, best of each (least disturbed)
-        t_raw = min(r[0][0] for r in runs)
+        t_raw, t_raw_save = min(r[0][0] for r in runs), min(r[0][1] for r in runs)
         t_rec, t_save = min(r[1][0] for r in runs), min(r[1][1] for r in runs)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -225,7 +225,7 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
             None,
             "<= 1 s",
             t_save <= 1.0,
-            "Recorder.save_episode incl. its finalize checkpoint",
+            f"Recorder.save_episode incl. its finalize checkpoint; raw lerobot save_episode + finalize {t_raw_save:.2f} s",
         ),
     ]
 
