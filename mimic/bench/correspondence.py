@@ -1,0 +1,188 @@
+"""Correspondence speed (thesis ch. 2, issue §6): MLP vs SVR-RBF inference, MLP training time.
+
+Inference, all measured in this run on the same simulated Vive data:
+
+* single-sample latency p50/p99 (µs) of the MLP — numpy forward pass of the extracted weights with
+  the standardisation folded in (:meth:`MLPModel.predict_one_fast`) and ``torch.inference_mode`` with
+  one thread — against SVR-RBF's predict of one sample (numpy kernel expansion over its support
+  vectors, the same arrays scikit-learn's ``SVR.predict`` uses); target p50 ≤ 25 µs, p99 ≤ 100 µs,
+  far inside one 90 Hz Vive frame (11 ms);
+* batch throughput (samples/s, batches of 1024) of both.
+
+Training: wall time of the MLP (5 × 64, Adam, batch 32) to the §2.4.5 convergence rule on
+``--scale paper``-sized right-arm data (44,941 frames, simulated in memory), 2 torch threads;
+target ≤ 5 min. ``quick`` uses 4,000 frames and a 20-epoch cap.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mimic.bench import BenchRow
+
+SUITE = "correspondence"
+
+
+def _latencies_us(fn: Callable[[np.ndarray], Any], X: np.ndarray, n: int) -> np.ndarray:
+    for x in X[:50]:
+        fn(x)  # warm-up
+    out = np.empty(n)
+    for i in range(n):
+        x = X[i % len(X)]
+        t0 = time.perf_counter_ns()
+        fn(x)
+        out[i] = (time.perf_counter_ns() - t0) / 1e3
+    return out
+
+
+def _throughput(fn: Callable[[np.ndarray], Any], X: np.ndarray, reps: int) -> float:
+    fn(X)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn(X)
+    return reps * len(X) / (time.perf_counter() - t0)
+
+
+def simulated_arrays(frames_per_demo: list[int], seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(X, Y, episode)`` of right-arm sessions simulated in memory (no dataset written)."""
+    from mimic.sources.vive import ViveBaxterConfig, ViveBaxterSource, relative_state, simulate_session
+
+    src = ViveBaxterSource(ViveBaxterConfig(demonstrators=max(2, len(frames_per_demo)), body_seed=seed))
+    X, Y, E = [], [], []
+    for d, n in enumerate(frames_per_demo):
+        s = simulate_session(src.body(d), "right", int(n), np.random.default_rng([seed, d]))
+        X.append(relative_state(s.vive["left"], s.vive["right"], s.vive["headset"]))
+        Y.append(s.q_arm)
+        E.append(np.full(int(n), d))
+    return np.concatenate(X), np.concatenate(Y), np.concatenate(E)
+
+
+def _models(X: np.ndarray, Y: np.ndarray, E: np.ndarray) -> tuple[Any, Any]:
+    import torch
+
+    from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
+    from mimic.policies.correspondence.data import CorrespondenceData
+    from mimic.policies.correspondence.train import fit_model
+
+    torch.set_num_threads(1)
+    d = CorrespondenceData(X, Y, np.zeros((len(X), 7)), E, np.full(len(X), "right"), E, root=None)  # type: ignore[arg-type]
+    mlp = fit_model(
+        d, CorrespondenceConfig(model="mlp", mlp=MLPConfig(max_epochs=3, window=2)), progress=False
+    )
+    svr = fit_model(d, CorrespondenceConfig(model="svr-rbf"), progress=False)
+    return mlp, svr
+
+
+def inference_rows(mlp: Any, svr: Any, X: np.ndarray, n: int) -> list[BenchRow]:
+    import torch
+
+    torch.set_num_threads(1)
+    net = mlp.to_torch().float()
+    std = mlp.std
+
+    def torch_one(x: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            z = torch.from_numpy(((x - std.x_mean) / std.x_std).astype(np.float32))
+            return net(z).numpy() * std.y_std + std.y_mean
+
+    fast = mlp.predict_one_fast()
+    lat = {
+        k: _latencies_us(f, X, n) for k, f in (("numpy", fast), ("torch", torch_one), ("svr", svr.predict))
+    }
+    p = {k: (float(np.percentile(v, 50)), float(np.percentile(v, 99))) for k, v in lat.items()}
+    sv = svr.S.shape[0]
+    note = f"SVR-RBF has {sv} support vectors (subsample {svr.info.get('subsample')})"
+    rows = [
+        BenchRow(
+            SUITE,
+            "MLP 1-sample p50 (numpy)",
+            p["numpy"][0],
+            "µs",
+            "SVR-RBF 1-sample p50",
+            p["svr"][0],
+            "<= 25 µs",
+            p["numpy"][0] <= 25.0,
+            note,
+        ),
+        BenchRow(
+            SUITE,
+            "MLP 1-sample p99 (numpy)",
+            p["numpy"][1],
+            "µs",
+            "SVR-RBF 1-sample p99",
+            p["svr"][1],
+            "<= 100 µs",
+            p["numpy"][1] <= 100.0,
+        ),
+        BenchRow(
+            SUITE,
+            "MLP 1-sample p50 (torch, 1 thread)",
+            p["torch"][0],
+            "µs",
+            "SVR-RBF 1-sample p50",
+            p["svr"][0],
+            "<= 25 µs",
+            p["torch"][0] <= 25.0,
+        ),
+        BenchRow(
+            SUITE,
+            "MLP 1-sample p99 (torch, 1 thread)",
+            p["torch"][1],
+            "µs",
+            "SVR-RBF 1-sample p99",
+            p["svr"][1],
+            "<= 100 µs",
+            p["torch"][1] <= 100.0,
+        ),
+    ]
+    B = X[:1024] if len(X) >= 1024 else np.resize(X, (1024, 14))
+    reps = 5 if n <= 2000 else 20
+    mt, st = _throughput(mlp.predict, B, reps), _throughput(svr.predict, B, max(1, reps // 5))
+    rows.append(
+        BenchRow(SUITE, "MLP batch throughput (numpy, 1024)", mt, "samples/s", "SVR-RBF batch throughput", st)
+    )
+    return rows
+
+
+def training_row(quick: bool) -> BenchRow:
+    import torch
+
+    from mimic.policies.correspondence.config import MLPConfig
+    from mimic.policies.correspondence.mlp import train_net
+    from mimic.policies.correspondence.model import Standardiser
+    from mimic.sources.vive import ViveBaxterConfig
+
+    frames = [400] * 10 if quick else list(ViveBaxterConfig(scale="paper").session_frames()["right"])
+    X, Y, _ = simulated_arrays(frames, seed=1)
+    std = Standardiser.fit(X, Y)
+    torch.set_num_threads(2)
+    cfg = MLPConfig(max_epochs=20 if quick else MLPConfig().max_epochs)
+    t0 = time.perf_counter()
+    r = train_net(std.zx(X), std.zy(Y), None, cfg.depth, cfg.width, cfg, seed=0)
+    dt = time.perf_counter() - t0
+    torch.set_num_threads(1)
+    note = (
+        f"{len(X)} frames, {len(r.train_loss)} epochs, converged={r.converged} "
+        f"(rule: loss range < {cfg.tol} over {cfg.window} epochs; cap {cfg.max_epochs})"
+    )
+    name = (
+        "MLP training (quick: 4k frames, 20-epoch cap)"
+        if quick
+        else "MLP training to convergence (paper scale)"
+    )
+    return BenchRow(
+        SUITE, name, dt, "s", "", None, "<= 300 s on 2 cores", (dt <= 300.0) if not quick else None, note
+    )
+
+
+def run(quick: bool) -> list[BenchRow]:
+    """The suite's rows (see module docstring)."""
+    X, Y, E = simulated_arrays([1000] * 4 if quick else [1000] * 5, seed=0)
+    mlp, svr = _models(X, Y, E)
+    rows = inference_rows(mlp, svr, X, 2000 if quick else 20000)
+    rows.append(training_row(quick))
+    return rows
