@@ -203,7 +203,7 @@ class Recorder:
             root=tmp,
             use_videos=True,
         )
-        atomic_write_text(tmp / MIMIC_META, json.dumps(self.spec.to_json(), indent=2))
+        atomic_write_text(tmp / MIMIC_META, json.dumps(_jsonable(self.spec.to_json()), indent=2))
         os.replace(tmp / "meta", self.root / "meta")
         tmp.rmdir()
         write_checkpoint(self.root)
