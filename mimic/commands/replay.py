@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from mimic.errors import DatasetError, MimicError
+from mimic.errors import DatasetError, MimicError, UnknownNameError
 from mimic.plugins import ROBOTS
 
 SUPPORTED_ROBOTS = ("baxter",)
+LIMIT_TOL_RAD = 1e-6  # slack of the joint-limit check (float32 storage of on-limit targets)
 ARMS = ("right", "left")
 
 
@@ -86,6 +87,8 @@ def load_episode(root: Path, k: int, mode: str, joint_names: Sequence[str]) -> E
         raise DatasetError(
             f"{root}: meta/mimic.json is missing; replay needs the robot and simulator metadata mimic stores"
         )
+    if spec.robot not in ROBOTS:
+        raise UnknownNameError("robot", str(spec.robot), ROBOTS.names())
     if spec.robot not in SUPPORTED_ROBOTS:
         known = sorted(set(SUPPORTED_ROBOTS))
         raise MimicError(
@@ -126,10 +129,13 @@ def load_episode(root: Path, k: int, mode: str, joint_names: Sequence[str]) -> E
 def check_actions(
     actions: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: Sequence[str], clamp: bool, where: str
 ) -> tuple[np.ndarray, int]:
-    """Refuse (or with ``clamp`` clip) actions outside ``[lower, upper]``; return (actions, n clipped)."""
-    bad = (actions < lower) | (actions > upper)
+    """Refuse (or with ``clamp`` clip) actions outside ``[lower, upper]``; return (actions, n clipped).
+
+    ``LIMIT_TOL_RAD`` (1e-6 rad) of slack absorbs float32 storage of targets that sit exactly on a limit.
+    """
+    bad = (actions < lower - LIMIT_TOL_RAD) | (actions > upper + LIMIT_TOL_RAD)
     if not bad.any():
-        return actions, 0
+        return np.clip(actions, lower, upper), 0
     t, j = map(int, np.argwhere(bad)[0])
     msg = (
         f"{where}: {int(bad.sum())} action value(s) outside the joint limits, first at frame {t} "
@@ -146,8 +152,6 @@ def make_adapter(meta: dict[str, Any], camera: str | None, allow_mismatch: bool,
     cls = ROBOTS.load("baxter")
     adapter = cls(scene=meta.get("scene", "empty"), control_freq_hz=float(meta.get("control_freq_hz", 20.0)))
     if camera is not None and camera not in adapter.cameras():
-        from mimic.errors import UnknownNameError
-
         raise UnknownNameError("camera", camera, adapter.cameras())
     recorded, ours = meta.get("model_xml_sha256"), adapter.serialize()["model_xml_sha256"]
     if recorded and recorded != ours and not allow_mismatch:

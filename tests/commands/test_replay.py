@@ -76,6 +76,12 @@ def test_refuses_a_dataset_of_another_robot(dataset, tmp_path, capsys):
     assert "recorded for robot 'ur10e-mop'" in err and "baxter" in err
 
 
+def test_an_unknown_robot_lists_the_known_ones(dataset, tmp_path, capsys):
+    root = _copy(dataset, tmp_path, edit_spec=lambda s: s.update(robot="r2d2"))
+    assert main(["replay", str(root), "--episode", "0"]) == 2
+    assert "unknown robot 'r2d2'; known: baxter, ur10e-mop" in capsys.readouterr().err
+
+
 def test_refuses_a_dataset_lacking_a_needed_feature(dataset, tmp_path, capsys):
     root = _copy(dataset, tmp_path, edit_spec=lambda s: s["features"].pop("observation.eef.left"))
     assert main(["replay", str(root), "--episode", "0", "--mode", "kinematic"]) == 2
@@ -106,3 +112,7 @@ def test_actions_outside_the_limits_are_refused_or_clamped(capsys):
     clipped, n = check_actions(a, lo, hi, ["j0", "j1", "j2"], clamp=True, where="ds")
     assert n == 1 and clipped[2, 1] == 1.0 and "clamped" in capsys.readouterr().err
     assert check_actions(np.zeros((2, 3)), lo, hi, ["a", "b", "c"], clamp=False, where="ds")[1] == 0
+    past = float(np.nextafter(np.float32(1), np.float32(2)))  # a target on the limit, stored as float32
+    on_limit = np.full((1, 3), past)
+    assert past > 1.0
+    assert check_actions(on_limit, lo, hi, ["a", "b", "c"], clamp=False, where="ds")[0].max() == 1.0
