@@ -73,6 +73,7 @@ class MopVideoConfig:
     height: int = 192
     max_start_offset_s: float = 2.0  # each camera starts up to this long before the clapper
     noise_std: float = 3.0  # sensor noise (grey levels, Gaussian)
+    repeats: int = 0  # pattern repeats per take (0: the motion's own, 3 for sawtooth/scrub, 2 for the turns)
 
     def __post_init__(self) -> None:
         require(self.demonstrators >= 1, f"demonstrators must be >= 1, got {self.demonstrators}")
@@ -92,6 +93,7 @@ class MopVideoConfig:
             f"max_start_offset_s must be in 0.2..10, got {self.max_start_offset_s}",
         )
         require(self.noise_std >= 0, f"noise_std must be >= 0, got {self.noise_std}")
+        require(0 <= self.repeats <= 10, f"repeats must be in 0..10, got {self.repeats}")
 
 
 def sample_demonstrators(n: int, rng: np.random.Generator) -> list[Demonstrator]:
@@ -113,14 +115,14 @@ def sample_demonstrators(n: int, rng: np.random.Generator) -> list[Demonstrator]
     return people
 
 
-def take_style(person: Demonstrator, motion: str, rng: np.random.Generator) -> Style:
+def take_style(person: Demonstrator, motion: str, rng: np.random.Generator, repeats: int = 0) -> Style:
     """A take's style: the person's speed and stroke with take-to-take variation (±8 %)."""
     return Style(
         speed_m_s=person.speed_m_s * float(rng.uniform(0.92, 1.08)),
         stroke_m=person.stroke_m * float(rng.uniform(0.92, 1.08)),
         start_uv_m=(float(rng.uniform(0.12, 0.22)), float(rng.uniform(-0.12, 0.12))),
         dwell_s=float(rng.uniform(0.08, 0.2)),
-        repeats=3 if motion in ("sawtooth", "scrub") else 2,
+        repeats=repeats or (3 if motion in ("sawtooth", "scrub") else 2),
     )
 
 
@@ -132,7 +134,7 @@ def record_take(
 
     from mimic.vision.video import Mp4Writer
 
-    path = make_path(motion, take_style(person, motion, rng))
+    path = make_path(motion, take_style(person, motion, rng, cfg.repeats))
     half_s = float(rng.uniform(0.55, 0.85))  # sheet in (and out) time
     t_rev = cfg.max_start_offset_s + 0.3 + half_s  # every camera is running before the sheet comes in
     t_start = t_rev + half_s + float(rng.uniform(0.3, 0.7))

@@ -13,7 +13,8 @@ Per take (thesis §4.3.3): find the blue-sheet clapper frame ``r_k`` in each vie
 * ``observation.images.third_person``, ``observation.images.first_person`` (video, ``size``²);
 * ``observation.environment_state`` = the true mop-head position ``(u, v, z)`` in the yellow box's
   frame (m), from ``truth.json`` at the third-person frames ``r_tp + j`` — EVALUATION ONLY, never a
-  policy input; NaN for real footage (no ground truth), flagged ``has_ground_truth: false``;
+  policy input; real footage has no ground truth, so its dataset has no such feature
+  (``has_ground_truth: false``; mixing takes with and without ``truth.json`` is refused);
 * task = the motion (``take.json``, else a motion name in the folder name, else ``mopping``).
 
 Episode metadata records the detected clapper frames, the view offset ``r_fp − r_tp`` and, with a
@@ -41,16 +42,18 @@ ENV_NAMES = ["mop_head_u_m", "mop_head_v_m", "mop_head_z_m"]
 KIND = "mop-video"
 
 
-def mop_video_spec(size: int, fps: int) -> DatasetSpec:
-    """The dataset spec: two video views and the evaluation-only mop-head position."""
+def mop_video_spec(size: int, fps: int, ground_truth: bool = True) -> DatasetSpec:
+    """The dataset spec: two video views and (simulated footage) the evaluation-only mop-head position."""
+    features = {
+        "observation.images.third_person": image(size, size),
+        "observation.images.first_person": image(size, size),
+    }
+    if ground_truth:
+        features["observation.environment_state"] = vector(ENV_NAMES)
     return DatasetSpec(
         kind=KIND,
         fps=fps,
-        features={
-            "observation.images.third_person": image(size, size),
-            "observation.images.first_person": image(size, size),
-            "observation.environment_state": vector(ENV_NAMES),
-        },
+        features=features,
         robot=None,
         meta={
             "environment_state": "ground-truth mop head (box frame u, v, z in m), evaluation only",
@@ -130,7 +133,7 @@ def sync_take(third: Path, first: Path, search_s: float) -> dict[str, Any]:
 
 
 def import_take(
-    rec: Any, folder: Path, views: tuple[str, str] | None, size: int, search_s: float
+    rec: Any, folder: Path, views: tuple[str, str] | None, size: int, search_s: float, ground_truth: bool
 ) -> dict[str, Any]:
     """Sync, clip and write one take as an episode; return its episode metadata."""
     from mimic.vision.video import read_frames
@@ -152,14 +155,14 @@ def import_take(
     ):
         if j >= T:
             break
-        rec.add_frame(
-            {
-                "observation.images.third_person": cv2.resize(a, (size, size), interpolation=cv2.INTER_AREA),
-                "observation.images.first_person": cv2.resize(b, (size, size), interpolation=cv2.INTER_AREA),
-                "observation.environment_state": env[j],
-                "task": task,
-            }
-        )
+        frame = {
+            "observation.images.third_person": cv2.resize(a, (size, size), interpolation=cv2.INTER_AREA),
+            "observation.images.first_person": cv2.resize(b, (size, size), interpolation=cv2.INTER_AREA),
+            "task": task,
+        }
+        if ground_truth:
+            frame["observation.environment_state"] = env[j]
+        rec.add_frame(frame)
         written += 1
     ep = {
         "take_id": folder.name,
@@ -208,6 +211,12 @@ def run(args: argparse.Namespace) -> int:
         raise DatasetError(f"--views must name two video stems THIRD,FIRST, got {args.views!r}")
     takes = find_takes(args.raw)
     fps = round(_first_fps(takes[0], views))
+    with_truth = [(t / "truth.json").is_file() for t in takes]
+    if any(with_truth) and not all(with_truth):
+        missing = [t.name for t, w in zip(takes, with_truth, strict=True) if not w]
+        raise DatasetError(
+            f"{args.raw}: takes {', '.join(missing[:5])} have no truth.json but others do; import simulated and real footage separately"
+        )
     config = {
         "raw": str(args.raw),
         "root": str(args.root),
@@ -218,10 +227,10 @@ def run(args: argparse.Namespace) -> int:
     t0, frames, errs = time.monotonic(), 0, []
     with (
         RunLog("import-mop-videos", config=config) as log,
-        Recorder(args.root, mop_video_spec(args.size, fps), resume=args.resume) as rec,
+        Recorder(args.root, mop_video_spec(args.size, fps, all(with_truth)), resume=args.resume) as rec,
     ):
         for i, folder in enumerate(tqdm(takes, unit="take", desc="import mop videos", dynamic_ncols=True)):
-            ep = import_take(rec, folder, views, args.size, args.search_s)
+            ep = import_take(rec, folder, views, args.size, args.search_s, all(with_truth))
             rec.save_episode(ep)
             frames += ep["frames"]
             log.set_time(frame=i)

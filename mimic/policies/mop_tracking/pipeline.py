@@ -47,7 +47,8 @@ class RobotRun:
 
 
 def load_episode(root: Path, episode: int) -> tuple[np.ndarray, np.ndarray, str, int]:
-    """Third-person frames ``(T, H, W, 3)``, environment state ``(T, 3)``, task and fps of an episode.
+    """Third-person frames ``(T, H, W, 3)``, environment state ``(T, 3)`` (NaN without ground
+    truth), task and fps of an episode.
 
     Reads LeRobot's metadata and decodes the episode's video span sequentially with OpenCV
     (much faster on 2 cores than per-timestamp seeking).
@@ -79,9 +80,11 @@ def load_episode(root: Path, episode: int) -> tuple[np.ndarray, np.ndarray, str,
     cap.release()
     if len(frames) != n:
         raise DatasetError(f"{root} episode {episode}: decoded {len(frames)} of {n} third-person frames")
-    table = pq.read_table(Path(root) / meta.get_data_file_path(episode), columns=["episode_index", ENV])
-    rows = np.flatnonzero(table.column("episode_index").to_numpy() == episode)
-    env = np.array(table.column(ENV).take(rows).to_pylist(), dtype=float).reshape(-1, 3)
+    env = np.full((n, 3), np.nan)  # real footage: no ground truth
+    if ENV in meta.features:
+        table = pq.read_table(Path(root) / meta.get_data_file_path(episode), columns=["episode_index", ENV])
+        rows = np.flatnonzero(table.column("episode_index").to_numpy() == episode)
+        env = np.array(table.column(ENV).take(rows).to_pylist(), dtype=float).reshape(-1, 3)
     return np.array(frames), env, str(ep["tasks"][0]), fps
 
 
