@@ -70,3 +70,24 @@ def test_restarts_only_improve_on_a_single_solve():
     single = sum(kin.ik(t, "left_hand", neutral_q(), joints=idx).success for t in targets)
     multi = sum(kin.ik(t, "left_hand", neutral_q(), joints=idx, restarts=20).success for t in targets)
     assert multi >= single and multi > single * 1.05  # one DLS solve stalls on a sizeable share
+
+
+def test_base_transform_follows_the_arena_offset():
+    """robosuite places Baxter differently per arena; FK composed with base_transform() still agrees."""
+    from mimic.robots.baxter import BaxterAdapter
+    from mimic.robots.baxter_scene import SceneSpec
+
+    a = BaxterAdapter(scene=SceneSpec(arena="table", table_full_size=(1.0, 0.8, 0.05)))
+    a.reset(0)
+    T_world_kin = _se3(*a.base_transform())
+    assert np.isclose(T_world_kin.translation[0], -0.26 - 1.0 / 2)  # robosuite's table offset
+    kin = baxter_kinematics()
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        q = kin.random_q(rng)
+        a.set_joint_positions(q)
+        for arm in ARMS:
+            T_pin = T_world_kin * kin.fk_se3(q, hand_frame(arm))
+            p, _ = a.eef_pose(arm)
+            assert np.linalg.norm(T_pin.translation - p) < 1e-9
+    a.close()
