@@ -93,7 +93,8 @@ def _feature_line(key: str, ft: dict[str, Any]) -> str:
         detail = detail if len(detail) <= 90 else detail[:87] + "..."
     else:
         detail = ""
-    return f"    {key:<32} {ft['dtype']}{list(ft['shape'])!s:<14} {detail}"
+    kind = f"{ft['dtype']}{list(ft['shape'])}"
+    return f"    {key:<32} {kind:<18} {detail}".rstrip()
 
 
 def info_text(root: Path) -> str:
