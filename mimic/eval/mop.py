@@ -3,9 +3,9 @@
 For the demonstration a ``mop-tracking`` checkpoint was extracted from (its dataset and episode):
 
 * ``tracking`` (method 1): the UR10e executes the checkpoint's IK trajectory;
-* ``tcn-pilqr`` (method 2): the PILQR controller's rollout, through
-  ``mimic.policies.pilqr.mop_rollout(checkpoint_dir, steps)`` when that policy provides it (see
-  docs/mop_rl.md); otherwise the row says "not available".
+* ``tcn-pilqr`` (method 2): the noise-free rollout of a ``mimic train pilqr`` checkpoint
+  (``--pilqr``, through ``mimic.policies.pilqr.rollout``; docs/mop_rl.md), paired with the human
+  frames it was trained against; without a checkpoint the row says "not available".
 
 Each run's third-person video is recorded; against the human's third-person video: the average
 cosine similarity of the mean Farneback flow inside the box, and the mean distance between the
@@ -20,6 +20,7 @@ import argparse
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -52,22 +53,34 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--size", type=int, default=128, help="robot video size (default 128)")
 
 
-def run_tracking(tensors: dict[str, np.ndarray], size: int) -> Any:
+def run_tracking(tensors: dict[str, np.ndarray], size: int) -> tuple[Any, np.ndarray, int | None]:
+    """Method 1: execute the checkpoint's IK trajectory; one robot frame per human frame."""
     from mimic.policies.mop_tracking.pipeline import execute
 
-    return execute(tensors["q_rad"], size=size)
+    run = execute(tensors["q_rad"], size=size)
+    return run, np.arange(len(tensors["q_rad"])), None
 
 
-def run_pilqr(ckpt: Path, steps: int, size: int) -> Any | None:
-    """The TCN + PILQR rollout, if the pilqr policy offers ``mop_rollout``; else None."""
-    try:
-        import mimic.policies.pilqr as pilqr
-    except ImportError:
+def run_pilqr(pilqr_dir: Path, size: int) -> tuple[Any, np.ndarray, int] | None:
+    """Method 2: the PILQR controller's noise-free rollout (docs/mop_rl.md), or None without a checkpoint.
+
+    Rollout step ``t`` (the state after action ``t``) pairs with human frame ``human_frame_index[t]``.
+    """
+    if not (Path(pilqr_dir) / "config.json").is_file():
         return None
-    fn = getattr(pilqr, "mop_rollout", None)
-    if fn is None or not Path(ckpt).exists():
-        return None
-    return fn(ckpt, steps=steps, size=size)
+    from mimic.policies.pilqr.rollout import load_controller, rollout
+
+    policy = load_controller(pilqr_dir)
+    out = rollout(policy, image_size=size)
+    T = len(out["u_rad"])
+    run = SimpleNamespace(
+        frames=np.asarray(out["frames"]["third_person"])[1 : T + 1],
+        mop_head_world_m=np.asarray(out["mop_head_pos_m"])[1 : T + 1],
+        q_rad=np.asarray(out["q_rad"])[1 : T + 1],
+        q_target_rad=np.asarray(out["u_rad"]),
+        contact_n=np.full(T, np.nan),
+    )
+    return run, np.asarray(policy.human_frame_index, dtype=int)[:T], int(policy.human_episode)
 
 
 def evaluate(
@@ -76,40 +89,36 @@ def evaluate(
     """Run every method and score it; ``(results per method, context)``."""
     from mimic.eval.mop_metrics import score
     from mimic.policies.checkpoint import load_checkpoint
-    from mimic.policies.mop_tracking.pipeline import load_episode, robot_box_warp, world_to_uv
+    from mimic.policies.mop_tracking.pipeline import load_episode, robot_box_warp, track_human, world_to_uv
     from mimic.policies.mop_tracking.train import KIND, expected_shapes
     from mimic.vision.warp import make_warp
 
     doc, tensors = load_checkpoint(ckpt_dir, KIND)
-    T = int(tensors["q_rad"].shape[0])
-    load_checkpoint(ckpt_dir, KIND, expected_shapes(T))
+    load_checkpoint(ckpt_dir, KIND, expected_shapes(int(tensors["q_rad"].shape[0])))
     root, episode = Path(doc["config"]["dataset"]), int(doc["config"]["episode"])
     frames, env, task, fps = load_episode(root, episode)
     hw = make_warp(tensors["corners_px"], tensors["corner_uv_m"], doc["config"].get("px_per_m", 100.0))
-    human_ortho = [hw.warp(f) for f in frames]
     rw = robot_box_warp(size, hw.px_per_m)
+    human = {episode: ([hw.warp(f) for f in frames], tensors["uv_m"], env[:, :2])}
     results: dict[str, Any] = {}
     for m in methods:
-        run = run_tracking(tensors, size) if m == "tracking" else run_pilqr(pilqr_dir, T, size)
-        if run is None:
+        got = run_tracking(tensors, size) if m == "tracking" else run_pilqr(pilqr_dir, size)
+        if got is None:
             results[m] = None
             continue
+        run, idx, ep = got
+        ep = episode if ep is None else ep
+        if ep not in human:  # PILQR imitated another demonstration: track that one too
+            h = track_human(root, ep, corners_px=tensors["corners_px"], corner_uv=tensors["corner_uv_m"])
+            human[ep] = ([hw.warp(f) for f in h.frames], h.uv_m, h.truth_uv_m)
+        ortho, uv, truth = human[ep]
         robot_uv = world_to_uv(run.mop_head_world_m[:, :2])
-        s = score(human_ortho, [rw.warp(f) for f in run.frames], tensors["uv_m"], robot_uv, env[:, :2])
-        results[m] = {"run": run, "scores": s, "robot_uv": robot_uv}
+        s = score([ortho[i] for i in idx], [rw.warp(f) for f in run.frames], uv[idx], robot_uv, truth[idx])
+        results[m] = {"run": run, "scores": s, "robot_uv": robot_uv, "human_episode": ep, "human_index": idx}
         if log is not None:
             _log_run(log, m, run, fps)
-    ctx = {
-        "frames": frames,
-        "human_uv": tensors["uv_m"],
-        "truth_uv": env[:, :2],
-        "task": task,
-        "episode": episode,
-        "dataset": root,
-        "fps": fps,
-        "human_ortho": human_ortho,
-        "robot_warp": rw,
-    }
+    ctx = {"frames": frames, "human_uv": tensors["uv_m"], "truth_uv": env[:, :2], "task": task,
+           "episode": episode, "dataset": root, "fps": fps}  # fmt: skip
     return results, ctx
 
 

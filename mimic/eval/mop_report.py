@@ -12,14 +12,21 @@ from mimic.eval.report import new_figure, save_figure, write_report
 
 def side_by_side(results: dict[str, Any], ctx: dict[str, Any], path: Path, n: int = 5) -> Path:
     """Rows: human third-person, then each method's robot third-person, at ``n`` instants."""
-    rows = [("human", ctx["frames"])] + [(m, r["run"].frames) for m, r in results.items() if r]
-    T = min(len(f) for _, f in rows)
-    idx = np.linspace(0, T - 1, n).astype(int)
+    T = len(ctx["frames"])
+    rows = [("human", ctx["frames"], np.arange(T))]
+    rows += [
+        (m, r["run"].frames, r["human_index"])
+        for m, r in results.items()
+        if r and r["human_episode"] == ctx["episode"]
+    ]
+    idx = np.linspace(0, min(T, *(hi[-1] + 1 for _, _, hi in rows)) - 1, n).astype(int)
     fig, axes = new_figure(len(rows), n, size_in=(2.0 * n, 2.1 * len(rows)))
-    for i, (name, frames) in enumerate(rows):
+    for i, (name, frames, human_index) in enumerate(rows):
         for j, t in enumerate(idx):
             ax = axes[i][j]
-            ax.imshow(frames[t])
+            ax.imshow(
+                frames[int(np.argmin(np.abs(human_index - t)))]
+            )  # the robot frame paired with human frame t
             ax.set_xticks([])
             ax.set_yticks([])
             if i == 0:
@@ -32,10 +39,12 @@ def side_by_side(results: dict[str, Any], ctx: dict[str, Any], path: Path, n: in
 def trajectories(results: dict[str, Any], ctx: dict[str, Any], path: Path) -> Path:
     """Mop paths in the box (u, v) and over time, human (tracked, true) vs robots (simulated)."""
     fig, axes = new_figure(1, 3, size_in=(13.0, 4.0))
-    t = np.arange(len(ctx["human_uv"])) / ctx["fps"]
-    series = [("human (tracked)", ctx["human_uv"], "k-"), ("human (true)", ctx["truth_uv"], "k:")]
-    series += [(f"robot: {m}", r["robot_uv"], "-") for m, r in results.items() if r]
-    for label, uv, style in series:
+    th = np.arange(len(ctx["human_uv"])) / ctx["fps"]
+    series = [("human (tracked)", th, ctx["human_uv"], "k-"), ("human (true)", th, ctx["truth_uv"], "k:")]
+    series += [
+        (f"robot: {m}", r["human_index"] / ctx["fps"], r["robot_uv"], "-") for m, r in results.items() if r
+    ]
+    for label, t, uv, style in series:
         if not np.isfinite(uv).all():
             continue
         n = min(len(t), len(uv))
@@ -61,7 +70,7 @@ def cosines(results: dict[str, Any], ctx: dict[str, Any], path: Path) -> Path:
     for m, r in results.items():
         if r:
             c = r["scores"].per_frame_cos
-            axes[0][0].plot(np.arange(len(c)) / ctx["fps"], c, ".", ms=2, label=m)
+            axes[0][0].plot(r["human_index"][1 : len(c) + 1] / ctx["fps"], c, ".", ms=2, label=m)
     axes[0][0].set(
         xlabel="t (s)",
         ylabel="cosine of mean flows",

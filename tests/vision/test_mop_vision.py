@@ -34,7 +34,7 @@ def test_clapper_is_the_motion_reversal(reversal: int) -> None:
 
 def test_clapper_missing_names_the_video() -> None:
     blank = [np.full((48, 64, 3), 120, np.uint8)] * 10
-    with pytest.raises(DatasetError, match="cam7.mp4: no blue sheet"):
+    with pytest.raises(DatasetError, match=r"cam7\.mp4: no blue sheet"):
         find_clapper(blank, "cam7.mp4")
     with pytest.raises(DatasetError):
         clapper_frame(np.full((5, 2), np.nan), "x")
