@@ -4,7 +4,7 @@ measured in the same call on the same machine.
 | row | value | baseline | target |
 |---|---|---|---|
 | kinematic replay | ``set_joint_positions`` + both hand poses, frames/s | bare ``qpos`` write + ``mj_forward`` | ≥ 5,000 frames/s |
-| dynamic replay | ``apply_joint_targets`` (25 substeps + computed torque), steps/s | robosuite ``TwoArmLift`` Baxter ``env.step`` (OSC, 20 Hz) | ≥ 200 steps/s (10× real time) |
+| dynamic replay | ``apply_joint_targets`` (25 substeps + computed torque), steps/s | robosuite ``env.step`` on the same Baxter world (OSC, 20 Hz) | ≥ 200 steps/s (10× real time) |
 | render 128x128 | adapter "fast" renderer, fps | robosuite's ``sim.render`` with its default settings | ≥ 100 fps |
 | recorder | ``Recorder.add_frame`` + ``save_episode``, frames/s | raw ``LeRobotDataset`` with the same encoder settings | overhead ≤ 10 % |
 | save_episode | one 15 s episode, two 128x128 cameras, s | (none) | ≤ 1 s |
@@ -86,12 +86,35 @@ def bench_kinematic(adapter: Any, n: int) -> BenchRow:
 
 
 def _robosuite_env() -> Any:
-    import robosuite as suite
+    """robosuite's own environment on the adapter's model: Baxter without grippers, empty arena.
 
-    return suite.make(
-        "TwoArmLift",
+    robosuite ships no empty-arena Baxter task, so this is the smallest ``TwoArmEnv`` that
+    composes the same ``ManipulationTask`` as :func:`mimic.robots.baxter_scene.compile_scene`
+    (robosuite's default OSC controllers, its observables, 20 Hz).
+    """
+    from robosuite.environments.manipulation.two_arm_env import TwoArmEnv
+    from robosuite.models.arenas import EmptyArena
+    from robosuite.models.tasks import ManipulationTask
+
+    class MimicBenchEmptyBaxter(TwoArmEnv):
+        def reward(self, action: Any = None) -> float:
+            return 0.0
+
+        def _check_success(self) -> bool:
+            return False
+
+        def _load_model(self) -> None:
+            super()._load_model()
+            model = self.robots[0].robot_model
+            model.set_base_xpos(model.base_xpos_offset["empty"])
+            arena = EmptyArena()
+            arena.set_origin([0, 0, 0])
+            self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[model])
+
+    return MimicBenchEmptyBaxter(
         robots="Baxter",
         env_configuration="single-robot",
+        gripper_types=None,
         has_renderer=False,
         has_offscreen_renderer=True,
         use_camera_obs=False,
@@ -112,7 +135,7 @@ def bench_dynamic(adapter: Any, env: Any, n: int) -> BenchRow:
         "dynamic replay",
         steps,
         "steps/s",
-        "robosuite TwoArmLift Baxter env.step (OSC)",
+        "robosuite env.step, same Baxter world (OSC)",
         base,
         ">= 200 steps/s (10x real time at 20 Hz)",
         steps >= 200,
