@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--episode", type=int, default=None, help="human reference episode (default: a held-out one)"
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads in this process (default 1)"
+    )
 
 
 def load_config(args: argparse.Namespace) -> PilqrConfig:
@@ -84,6 +87,7 @@ def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch
     from tqdm import tqdm
 
     from mimic.policies.checkpoint import read_config
@@ -98,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     from mimic.runlog import RunLog
 
     setup_rendering()
+    torch.set_num_threads(getattr(args, "threads", 1))
     cfg = load_config(args)
     alg = cfg.algorithm
     tcn = load_tcn(args.tcn)

@@ -78,6 +78,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         help="InceptionV3 ImageNet weights (safetensors) → inception backbone",
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch CPU threads (default 1: on shared cores more threads are slower)",
+    )
 
 
 def _config(args: argparse.Namespace) -> TcnConfig:
@@ -99,6 +105,7 @@ def _config(args: argparse.Namespace) -> TcnConfig:
 def run(args: argparse.Namespace) -> int:
     from mimic.runlog import RunLog
 
+    torch.set_num_threads(args.threads)
     cfg = _config(args)
     takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)

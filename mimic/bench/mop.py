@@ -1,0 +1,145 @@
+"""Mop-learning benchmarks (thesis ch. 4, issue §7), each against a baseline measured in the same call.
+
+| row | value | baseline |
+|---|---|---|
+| TCN embedding (batch) | frames/s, batch 64 at the TCN input size | the same frames one at a time |
+| TCN training | s per 100 triplet steps (batch 32) | (none) |
+| PILQR iteration: rollouts / rendering / dynamics fit / LQR-FLM / PI² | s, one iteration's parts | the whole iteration, s (ratio = share) |
+| rollout throughput, 2 workers | control steps/s through a torchrl ``MultiSyncCollector`` | the same with 1 worker (``Collector``) |
+| collector start-up, 2 workers | s until the workers are ready | (none) |
+
+The TCN is untrained (same architecture and cost as a trained one); the scene is the real
+UR10e + mop simulator. ``quick`` shrinks horizons and sample counts.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mimic.bench import BenchRow
+from mimic.robots.render_env import setup_rendering
+
+SUITE = "mop"
+
+
+def _tcn(tmp: Path, size: int) -> Path:
+    import torch
+
+    from mimic.policies.tcn.config import TcnConfig
+    from mimic.policies.tcn.embed import save_tcn
+    from mimic.policies.tcn.model import TCN
+
+    torch.manual_seed(0)
+    return save_tcn(tmp / "tcn", TCN(TcnConfig(image_size=size)), {})
+
+
+def bench_tcn(tcn_dir: Path, quick: bool, n_frames: int | None = None) -> list[BenchRow]:
+    from mimic.policies.tcn.data import Take
+    from mimic.policies.tcn.embed import embed_frames, load_tcn
+    from mimic.policies.tcn.train import train_tcn
+
+    model = load_tcn(tcn_dir)
+    size = model.cfg.image_size
+    n = n_frames or (128 if quick else 512)
+    frames = np.random.default_rng(0).integers(0, 255, (max(n, 120), size, size, 3), dtype=np.uint8)
+    embed_frames(model, frames[:64])
+    t0 = time.perf_counter()
+    embed_frames(model, frames, batch=64)
+    batch_fps = len(frames) / (time.perf_counter() - t0)
+    n1 = min(n, 32 if quick else 128)
+    t0 = time.perf_counter()
+    for f in frames[:n1]:
+        embed_frames(model, f[None])
+    single_fps = n1 / (time.perf_counter() - t0)
+    takes = [Take(frames[:60], frames[60:120], 15.0, f"p{i}", "scrub", i) for i in range(2)]
+    steps = max(2, n // 8) if n_frames else (20 if quick else 100)
+    t0 = time.perf_counter()
+    train_tcn(takes, model.cfg.__class__(image_size=size, steps=steps, batch_size=32), progress=False)
+    per100 = (time.perf_counter() - t0) * 100 / steps
+    return [
+        BenchRow(SUITE, f"TCN embedding, batch 64 at {size}x{size}", batch_fps, "frames/s", "one frame per call",
+                 single_fps, ">= 500 frames/s", batch_fps >= 500),
+        BenchRow(SUITE, "TCN training (32 triplets/step)", per100, "s / 100 steps", note=f"measured over {steps} steps"),
+    ]  # fmt: skip
+
+
+def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = None) -> list[BenchRow]:
+    """One PILQR iteration on the mop (``sizes`` = (rollouts, steps) overrides) with its time split."""
+    from mimic.policies.pilqr.algorithm import Pilqr, Samples
+    from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
+    from mimic.policies.pilqr.lqr import LinearGaussianController
+    from mimic.policies.pilqr.mop import LAYOUT, MopSim
+    from mimic.policies.pilqr.rollout import make_cost
+
+    N, T = sizes or ((4, 10) if quick else (10, 40))
+    cfg = PilqrConfig(horizon=T, algorithm=AlgorithmConfig(samples=N, gmm_max_samples=max(20, N)))
+    sim = MopSim(tcn_dir, cfg.control_hz, cfg.image_size)
+    rng = np.random.default_rng(0)
+    pol = LinearGaussianController.constant(T, LAYOUT.dim, sim.q_home, cfg.algorithm.init_variance)
+    t0 = time.perf_counter()
+    X, U, xi = np.zeros((N, T, LAYOUT.dim)), np.zeros((N, T, 6)), rng.standard_normal((N, T, 6))
+    for i in range(N):
+        x = sim.reset()
+        for t in range(T):
+            X[i, t], U[i, t] = x, pol.act(t, x, xi[i, t])
+            if t < T - 1:
+                x = sim.step(U[i, t])
+    rollout_s = time.perf_counter() - t0
+    sim.close()
+    v = np.tile(np.eye(LAYOUT.embed_dim)[0], (T, 1))
+    pilqr = Pilqr(cfg.algorithm, make_cost(cfg, v), pol)
+    t0 = time.perf_counter()
+    sec = pilqr.iteration(Samples(X, U, xi)).seconds
+    update_s = time.perf_counter() - t0
+    total = rollout_s + update_s
+    parts = {"physics": sim.timing["physics"], "rendering + TCN": sim.timing["render"], "dynamics fit": sec["dynamics"],
+             "LQR-FLM": sec["lqr_flm"], "PI²": sec["pi2"]}  # fmt: skip
+    rows = [
+        BenchRow(SUITE, f"PILQR iteration ({N} rollouts x {T} steps)", total, "s", note="rollouts + update")
+    ]
+    rows += [
+        BenchRow(SUITE, f"PILQR iteration: {k}", s, "s", "whole iteration", total) for k, s in parts.items()
+    ]
+    return rows
+
+
+def bench_workers(tcn_dir: Path, quick: bool) -> list[BenchRow]:
+    """Control steps/s with a 1-worker ``Collector`` and a 2-process ``MultiSyncCollector``."""
+    from mimic.policies.pilqr.envs import collect_samples, make_collector
+    from mimic.policies.pilqr.lqr import LinearGaussianController
+    from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory
+    from mimic.robots.ur10e_scene import HOME_Q_RAD
+
+    N, T = (2, 10) if quick else (4, 40)
+    factory = MopEnvFactory(str(tcn_dir), T, 10.0, 64)
+    pol = LinearGaussianController.constant(T, LAYOUT.dim, HOME_Q_RAD, 0.01)
+    rates, startup = {}, {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        collector, module = make_collector(factory, pol, N, workers=workers, seed=0)
+        collect_samples(collector, module, pol)  # warm-up batch (starts the workers)
+        startup[workers] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        collect_samples(collector, module, pol)
+        rates[workers] = N * T / (time.perf_counter() - t0)
+        collector.shutdown()
+    ratio = rates[2] / rates[1]
+    return [
+        BenchRow(SUITE, "rollout throughput, 2 torchrl workers", rates[2], "steps/s", "1 worker", rates[1],
+                 ">= 1.5x on 2 free cores", ratio >= 1.5, f"ratio {ratio:.2f}; shared cores lower it"),
+        BenchRow(SUITE, "collector start-up + first batch, 2 workers", startup[2], "s", "1 worker", startup[1]),
+    ]  # fmt: skip
+
+
+def run(quick: bool) -> list[BenchRow]:
+    setup_rendering()
+    import torch
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory(prefix="mimic-bench-mop-") as tmp:
+        tcn_dir = _tcn(Path(tmp), 64)
+        return bench_tcn(tcn_dir, quick) + bench_iteration(tcn_dir, quick) + bench_workers(tcn_dir, quick)
