@@ -1,7 +1,7 @@
 """Markdown tables and PNG figures of the goal-prediction evaluation (Table V/VI, Figure 10).
 
-Written privately for this chapter (a shared ``mimic.eval.report`` helper was not available when
-this was written): markdown table formatting and matplotlib (Agg) figures.
+Figures use the shared Agg helpers of :mod:`mimic.eval.report`; the Table V/VI layout (methods ×
+measures × fractions, with the thesis's accuracy rows interleaved) is formatted here.
 """
 
 from __future__ import annotations
@@ -33,16 +33,12 @@ def markdown_table(
 
 
 def figure10(ev: Any, out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from mimic.eval.goal import GRID
+    from mimic.eval.report import new_figure, save_figure
 
     models = [n for n in ("Trajectory likelihood", "Goal likelihood") if n in ev.log_loss]
     n_panels = 1 + (len(models) if ev.kind == "pointing" else 0)
-    fig, axes = plt.subplots(1, n_panels, figsize=(4.2 * n_panels, 3.4), squeeze=False)
+    fig, axes = new_figure(1, n_panels, size_in=(4.2 * n_panels, 3.4))
     ax = axes[0, 0]
     for name, curve in ev.log_loss.items():
         # the nearest goal is a hard 0/1 prediction: its log loss (≈ 13 nats when wrong) hides the others
@@ -64,11 +60,7 @@ def figure10(ev: Any, out: Path) -> Path:
             ax.plot(t, p[:, g], lw=2.5 if true else 0.9, label=f"goal {g}" + (" (true)" if true else ""))
         ax.set(xlabel="% of trajectory", ylabel="P(goal | prefix)", ylim=(0, 1), title=f"({'bc'[k]}) {name}")
         ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    path = out / ("figure10.png" if ev.kind == "pointing" else "figure10d.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / ("figure10.png" if ev.kind == "pointing" else "figure10d.png"))
 
 
 def write_report(ev: Any, out: Path) -> str:
