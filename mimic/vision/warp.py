@@ -25,7 +25,7 @@ import numpy as np
 from mimic.errors import DatasetError
 
 BOX_DEPTH_M, BOX_WIDTH_M = 0.9144, 1.2192
-YELLOW_LO = np.array([18, 110, 110], dtype=np.uint8)
+YELLOW_LO = np.array([18, 70, 90], dtype=np.uint8)  # blurred, compressed tape loses saturation
 YELLOW_HI = np.array([38, 255, 255], dtype=np.uint8)
 # Box coordinates (u, v) of the image corners [bottom-left, bottom-right, top-right, top-left] for a
 # camera standing to the box's right (−v side) looking across it, u to the image right (the
@@ -50,7 +50,7 @@ class BoxWarp:
     @property
     def ortho_size(self) -> tuple[int, int]:
         """``(width, height)`` of the orthographic view in pixels."""
-        return int(round(BOX_DEPTH_M * self.px_per_m)), int(round(BOX_WIDTH_M * self.px_per_m))
+        return round(BOX_DEPTH_M * self.px_per_m), round(BOX_WIDTH_M * self.px_per_m)
 
     def warp(self, rgb: np.ndarray) -> np.ndarray:
         """The orthographic view of the box (everything outside it cropped away)."""
@@ -102,7 +102,8 @@ def detect_box_corners(frames: Sequence[np.ndarray], source: str = "video") -> n
     median = np.median(np.stack(frames[::step]), axis=0).astype(np.uint8)
     hsv = cv2.cvtColor(median, cv2.COLOR_RGB2HSV)
     mask = cv2.inRange(hsv, YELLOW_LO, YELLOW_HI)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    k = 5 if min(mask.shape) < 160 else 3  # thin tape in small frames: bridge wider gaps
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
     contours, hierarchy = cv2.findContours(mask, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
     holes = [
         c for c, h in zip(contours, hierarchy[0] if hierarchy is not None else [], strict=False) if h[3] >= 0

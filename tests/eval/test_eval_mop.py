@@ -23,7 +23,7 @@ def moving_square(direction: tuple[int, int], n: int = 8) -> list[np.ndarray]:
 
 def test_score_same_and_opposite_motion() -> None:
     uv = np.stack([np.linspace(0.2, 0.4, 8), np.zeros(8)], axis=1)
-    same = score(moving_square((1, 0)), moving_square((1, 0)), uv, uv + [0.0, 0.1], uv)
+    same = score(moving_square((1, 0)), moving_square((1, 0)), uv, uv + np.array([0.0, 0.1]), uv)
     assert same.cosine == pytest.approx(1.0, abs=1e-6)
     assert same.distance_m == pytest.approx(0.1) and same.distance_truth_m == pytest.approx(0.1)
     opposite = score(moving_square((1, 0)), moving_square((-1, 0)), uv, uv, None)
