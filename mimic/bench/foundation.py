@@ -171,9 +171,13 @@ def _frames(seconds: float) -> tuple[Any, list[dict[str, Any]]]:
 
 
 def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[float, float]:
+    """Plain lerobot with the recorder's writer settings (h264, streaming encoding, queue, quiet FFmpeg)."""
     from lerobot.configs.video import RGBEncoderConfig
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from mimic.data.io import quiet_ffmpeg
+
+    quiet_ffmpeg()
     ds = LeRobotDataset.create(
         "local/raw",
         fps=spec.fps,
@@ -184,6 +188,7 @@ def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[f
         rgb_encoder=RGBEncoderConfig(vcodec="h264"),
         metadata_buffer_size=1,
         streaming_encoding=True,
+        encoder_queue_maxsize=1024,
     )
     t0 = time.perf_counter()
     for f in frames:
