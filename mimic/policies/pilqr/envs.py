@@ -18,17 +18,22 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
-from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule
-from torch import nn
-from torchrl.data import Composite, Unbounded
-from torchrl.envs import EnvBase
 
-from mimic.errors import SimulationError
-from mimic.policies.pilqr.algorithm import Samples
-from mimic.policies.pilqr.linear import LinearSystem
-from mimic.policies.pilqr.lqr import LinearGaussianController
+from mimic.robots.render_env import setup_rendering
+
+setup_rendering()  # torchrl.envs imports mujoco, which fixes its GL backend on import
+
+import torch  # noqa: E402
+from tensordict import TensorDict, TensorDictBase  # noqa: E402
+from tensordict.nn import TensorDictModule  # noqa: E402
+from torch import nn  # noqa: E402
+from torchrl.data import Composite, Unbounded  # noqa: E402
+from torchrl.envs import EnvBase  # noqa: E402
+
+from mimic.errors import SimulationError  # noqa: E402
+from mimic.policies.pilqr.algorithm import Samples  # noqa: E402
+from mimic.policies.pilqr.linear import LinearSystem  # noqa: E402
+from mimic.policies.pilqr.lqr import LinearGaussianController  # noqa: E402
 
 DTYPE = torch.float64
 

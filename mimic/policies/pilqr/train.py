@@ -97,11 +97,9 @@ def run(args: argparse.Namespace) -> int:
     from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
     from mimic.policies.pilqr.rollout import MopPolicy, make_cost, save_policy
     from mimic.policies.tcn.embed import load_tcn
-    from mimic.robots.render_env import setup_rendering
     from mimic.robots.ur10e_scene import HOME_Q_RAD
     from mimic.runlog import RunLog
 
-    setup_rendering()
     torch.set_num_threads(getattr(args, "threads", 1))
     cfg = load_config(args)
     alg = cfg.algorithm
