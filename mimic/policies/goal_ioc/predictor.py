@@ -44,17 +44,27 @@ class GoalPredictor:
         self._AB = np.concatenate([self.L_inv, -self.L_inv @ self.K_s], axis=2)  # (T, 3, 13)
         self._c = np.einsum("tab,tgb->tga", self.L_inv, self.k)  # (T, G, 3)
         self._inv_dt = 1.0 / self.dt
+        self._log_norm_list = self.log_norm.tolist()
         self.reset()
 
     def reset(self) -> None:
         self.t = 0
         self._as = np.zeros(3 + N_S)  # [a; s] of the last step: a = v_t, s = s_{t−1}
         self.s = np.zeros(N_S)
-        self.loglik = np.zeros(len(self.goals))
+        self._q = np.zeros(len(self.goals))  # Σ_t ‖w_t(g)‖² (goal-dependent part of −2 log P)
+        self._const = 0.0  # Σ_t log-normaliser (the same for every goal)
+
+    @property
+    def loglik(self) -> np.ndarray:
+        """``log P(s_{0:t} | g)`` (G,) of the prefix seen so far."""
+        return self._const - 0.5 * self._q
 
     def update(self, state: np.ndarray) -> np.ndarray:
-        """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,)."""
-        p = np.asarray(state, dtype=float)[:3]
+        """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,).
+
+        The goal-independent log-normaliser cancels in the posterior and is kept aside.
+        """
+        p = state[:3] if isinstance(state, np.ndarray) else np.asarray(state, dtype=float)[:3]
         s = self.s
         if self.t == 0:
             s[:] = 0.0
@@ -65,12 +75,15 @@ class GoalPredictor:
             a_s = self._as
             a_s[:3], a_s[3:] = v, s
             w = self._AB[tau] @ a_s - self._c[tau]  # (G, 3)
-            self.loglik += self.log_norm[tau] - 0.5 * np.einsum("ij,ij->i", w, w)
+            self._q += np.einsum("ij,ij->i", w, w)
+            self._const += self._log_norm_list[tau]
             s[ACC] = (v - s[VEL]) * self._inv_dt
             s[VEL], s[POS] = v, p
         self.t += 1
         d = self.goals - p
-        logit = self.loglik - self.beta * np.sqrt(np.einsum("ij,ij->i", d, d))
+        logit = np.sqrt(np.einsum("ij,ij->i", d, d))
+        logit *= -self.beta
+        logit -= 0.5 * self._q
         logit -= logit.max()
         np.exp(logit, out=logit)
         logit /= logit.sum()
