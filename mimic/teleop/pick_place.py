@@ -121,6 +121,9 @@ def run_trial(
     trial: int = 0,
 ) -> TrialResult:
     """One randomised pick-and-place trial; logs joints/poses (10 Hz) and the camera to ``log`` if given."""
+    from mimic.robots.render_env import setup_rendering
+
+    setup_rendering()  # before robosuite/mujoco are imported (the scene's objects import them)
     from mimic.robots.baxter import BaxterAdapter
     from mimic.robots.baxter_model import neutral_q
 
@@ -253,6 +256,9 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mimic.robots.render_env import setup_rendering
+
+    setup_rendering()
     from tqdm import tqdm
 
     from mimic.errors import ConfigError

@@ -20,22 +20,24 @@ torch.set_num_threads(1)
 
 
 def toy(n: int, seed: int) -> CorrespondenceData:
-    """A smooth non-linear 14 → 7 map (sines of projections and a quadratic), 4 'demonstrators'."""
+    """A smooth non-linear 14 → 7 map (squares and sines of projections), 4 'demonstrators'."""
     rng = np.random.default_rng(seed)
     X = rng.uniform(-1, 1, (n, 14))
-    P = np.random.default_rng(99).normal(0, 0.6, (14, 7))
-    Y = np.sin(2.0 * X @ P) + 0.3 * (X @ P) ** 2
+    g = np.random.default_rng(99)
+    P, Q = g.normal(0, 0.3, (14, 7)), g.normal(0, 0.35, (14, 7))
+    Y = (X @ Q) ** 2 + 0.5 * np.sin(2 * X @ P)
     demo = np.arange(n) % 4
     return CorrespondenceData(X, Y, np.zeros((n, 7)), demo, np.full(n, "right"), demo, Path("toy"))
 
 
 def small_cfg(model: str) -> CorrespondenceConfig:
-    return CorrespondenceConfig(model=model, mlp=MLPConfig(max_epochs=120, batch_size=64, val_fraction=0.1))
+    # a smaller net than the thesis's 5 x 64 (same code path) so the test trains in seconds
+    return CorrespondenceConfig(model=model, mlp=MLPConfig(depth=2, width=32, lr=1e-2, max_epochs=80))
 
 
 @pytest.fixture(scope="module")
 def fitted():
-    train, test = toy(1600, 0), toy(400, 1)
+    train, test = toy(600, 0), toy(300, 1)
     return {m: fit_model(train, small_cfg(m), progress=False) for m in MODELS}, test
 
 
@@ -48,7 +50,7 @@ def test_every_non_linear_model_beats_linear_on_a_non_linear_map(fitted):
     lin = rmse(models["linear"], test)
     scores = {m: rmse(models[m], test) for m in MODELS}
     assert lin > 0.3  # the map is far from linear
-    for m in ("kernel-poly2", "kernel-rbf", "svr-rbf", "svr-poly3", "mlp"):
+    for m in ("kernel-poly2", "kernel-rbf", "svr-poly2", "svr-poly3", "svr-rbf", "mlp"):
         assert scores[m] < 0.6 * lin, scores
 
 
@@ -94,7 +96,7 @@ def test_mlp_numpy_forward_equals_torch(fitted):
     np.testing.assert_allclose(mlp.predict(X), ref, atol=1e-10)
     fast = mlp.predict_one_fast()
     np.testing.assert_allclose(fast(X[3]), mlp.predict(X[3]), atol=1e-10)
-    assert mlp.depth == 5 and mlp.width == 64 and len(mlp.W) == 7
+    assert mlp.depth == 2 and mlp.width == 32 and len(mlp.W) == 4  # ReLU in, 2 sigmoid, linear out
 
 
 def test_mlp_search_picks_the_lowest_validation_loss():
