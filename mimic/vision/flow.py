@@ -13,6 +13,7 @@ zero vector is undefined, and flow noise on a still frame points anywhere).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import cv2
@@ -23,7 +24,7 @@ def mean_flow(frames: Sequence[np.ndarray]) -> np.ndarray:
     """Mean Farneback flow vector ``(N−1, 2)`` (px/frame) of consecutive frames."""
     grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
     out = []
-    for a, b in zip(grey[:-1], grey[1:], strict=True):
+    for a, b in itertools.pairwise(grey):
         flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 15, 3, 5, 1.2, 0)
         out.append(flow.reshape(-1, 2).mean(axis=0))
     return np.array(out).reshape(-1, 2)
