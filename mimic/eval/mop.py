@@ -129,6 +129,8 @@ def _log_run(log: Any, method: str, run: Any, fps: int) -> None:
         log.set_time(frame=t, sim_time=t / fps)
         log.joints(f"{method}/joints", list(ARM_JOINTS), commanded=run.q_target_rad[t], achieved=run.q_rad[t])
         log.scalars(f"{method}/mop_head_z_m", float(run.mop_head_world_m[t, 2]))
+        if getattr(run, "link_poses", None):
+            log.transforms(f"world/{method}/robot", run.link_poses[t])
         if t % 10 == 0:
             log.image(f"{method}/third_person", run.frames[t])
     log.line_strip(f"world/{method}/mop_path", run.mop_head_world_m)

@@ -44,6 +44,7 @@ class RobotRun:
     q_rad: np.ndarray  # (T, 6) achieved joints
     q_target_rad: np.ndarray  # (T, 6) commanded targets
     contact_n: np.ndarray  # (T,) pad normal force
+    link_poses: list[dict[str, tuple[np.ndarray, np.ndarray]]] | None = None  # per frame, for the viewer
 
 
 def load_episode(root: Path, episode: int) -> tuple[np.ndarray, np.ndarray, str, int]:
