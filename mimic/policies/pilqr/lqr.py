@@ -233,6 +233,8 @@ def lqr_flm(
             kl = trajectory_kl(pol, old, dyn)
         except (SolverError, np.linalg.LinAlgError):
             pol, kl = None, np.inf
+        if not np.isfinite(kl):  # a NaN KL (ill-conditioned Σ_old) counts as "step too large"
+            pol, kl = None, np.inf
         if pol is not None:
             res = LqrFlmResult(pol, eta, kl, epsilon, it)
             if kl <= epsilon * (1 + rtol):

@@ -86,13 +86,35 @@ def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
     return out
 
 
+def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any, cfg: PilqrConfig) -> tuple:
+    """Initial samples, then ``iterations`` × (PILQR update + new samples); returns (samples, history)."""
+    from tqdm import tqdm
+
+    from mimic.policies.pilqr.envs import collect_samples
+
+    t0 = time.perf_counter()
+    samples = collect_samples(collector, module, pilqr.controller)
+    rollout_s = time.perf_counter() - t0
+    history = []
+    for i in tqdm(range(1, cfg.algorithm.iterations + 1), desc="pilqr", unit="iter"):
+        terms = pilqr.cost.terms(samples.X)
+        stats = pilqr.iteration(samples)
+        _log_iteration(log, i, stats, terms, rollout_s)
+        history.append({"iteration": i, **dataclasses.asdict(stats), "rollout_seconds": rollout_s})
+        t0 = time.perf_counter()
+        samples = collect_samples(collector, module, pilqr.controller)
+        rollout_s = time.perf_counter() - t0
+        if i % cfg.log_frames_every == 0 or i == cfg.algorithm.iterations:
+            _log_rollout(log, make_policy({}), i)
+    return samples, history
+
+
 def run(args: argparse.Namespace) -> int:
     import torch
-    from tqdm import tqdm
 
     from mimic.policies.checkpoint import read_config
     from mimic.policies.pilqr.algorithm import Pilqr
-    from mimic.policies.pilqr.envs import collect_samples, make_collector
+    from mimic.policies.pilqr.envs import make_collector
     from mimic.policies.pilqr.lqr import LinearGaussianController
     from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
     from mimic.policies.pilqr.rollout import MopPolicy, make_cost, save_policy
@@ -103,8 +125,8 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(getattr(args, "threads", 1))
     cfg = load_config(args)
     alg = cfg.algorithm
-    tcn = load_tcn(args.tcn)
     held_out = read_config(args.tcn).get("extra", {}).get("val_demonstrators", [])
+    tcn = load_tcn(args.tcn)
     episode = (
         args.episode if args.episode is not None else pick_human_episode(args.dataset, args.motion, held_out)
     )
@@ -114,41 +136,28 @@ def run(args: argparse.Namespace) -> int:
     pilqr = Pilqr(alg, cost, pol0)
     factory = MopEnvFactory(str(Path(args.tcn).resolve()), cfg.horizon, cfg.control_hz, cfg.image_size)
     meta = {"dataset": str(args.dataset), "motion": args.motion, "demonstrator": human.demonstrator}
+
+    def make_policy(extra: dict) -> MopPolicy:
+        return MopPolicy(
+            pilqr.controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index, {**meta, **extra}
+        )
+
     config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
     t_start = time.perf_counter()
     with RunLog("train-pilqr", config=config, seed=alg.seed) as log:
         collector, module = make_collector(factory, pol0, alg.samples, cfg.workers, alg.seed)
         try:
-            t0 = time.perf_counter()
-            samples = collect_samples(collector, module, pol0)
-            rollout_s = time.perf_counter() - t0
-            history = []
-            for i in tqdm(range(1, alg.iterations + 1), desc="pilqr", unit="iter"):
-                terms = cost.terms(samples.X)
-                stats = pilqr.iteration(samples)
-                _log_iteration(log, i, stats, terms, rollout_s)
-                history.append({"iteration": i, **dataclasses.asdict(stats), "rollout_seconds": rollout_s})
-                t0 = time.perf_counter()
-                samples = collect_samples(collector, module, pilqr.controller)
-                rollout_s = time.perf_counter() - t0
-                if i % cfg.log_frames_every == 0 or i == alg.iterations:
-                    policy = MopPolicy(
-                        pilqr.controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index, meta
-                    )
-                    _log_rollout(log, policy, i)
+            samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)
         finally:
             collector.shutdown()
         final = cost(samples.X, samples.U).l.sum(axis=1)
-        seconds = time.perf_counter() - t_start
         summary = {"final_cost_mean": float(final.mean()), "initial_cost_mean": history[0]["cost_mean"],
-                   "rollouts": alg.samples * (alg.iterations + 1), "seconds": seconds}  # fmt: skip
-        policy = MopPolicy(pilqr.controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index,
-                           {**meta, **summary, "history": history})  # fmt: skip
-        save_policy(args.out, policy)
+                   "rollouts": alg.samples * (alg.iterations + 1), "seconds": time.perf_counter() - t_start}  # fmt: skip
+        save_policy(args.out, make_policy({**summary, "history": history}))
         log.add_output(args.out, "PILQR controller checkpoint (model.safetensors + config.json)")
         log.summary(**summary)
     print(
-        f"pilqr: {args.motion} (episode {episode}), {summary['rollouts']} rollouts in {seconds:.0f} s "
+        f"pilqr: {args.motion} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
         f"with {cfg.workers} worker(s); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f} "
         f"→ {args.out}"
     )
