@@ -104,7 +104,7 @@ class Pilqr:
         if self.cfg.use_pi2:
             new, etas = pi2_update(
                 res.controller, s.noise, residual, d.l, self.cfg.pi2_kl, self.cfg.covariance_damping,
-                self.cfg.pi2_min_temperature,
+                self.cfg.pi2_min_temperature, self.cfg.min_variance,
             )  # fmt: skip
         sec["pi2"] = time.perf_counter() - t0
         totals = d.l.sum(axis=1)

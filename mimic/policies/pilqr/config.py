@@ -23,6 +23,7 @@ class AlgorithmConfig:
     pi2_kl: float = 1.0  # KL bound of the PI² temperature dual per time step
     pi2_min_temperature: float = 1e-3  # lower bound of the PI² temperature η_t
     covariance_damping: float = 2.0  # PI² covariance multiplier exponent 1/d (0: plain weighted ML)
+    min_variance: float = 1e-5  # floor of the controller's covariance eigenvalues (rad²; ~0.003 rad std)
     use_pi2: bool = True  # PILQR (True) or LQR-FLM alone (False)
     seed: int = 0  # noise and mixture seed
 

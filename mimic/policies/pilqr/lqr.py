@@ -253,6 +253,8 @@ def lqr_flm(
         eta = float(np.clip(eta, eta_min, eta_max))
     if best is None:
         raise SolverError(
-            f"LQR-FLM: no η in [{eta_min:g}, {eta_max:g}] met KL ≤ ε={epsilon:.3g} after {max_iter} iterations"
+            f"LQR-FLM: no η in [{eta_min:g}, {eta_max:g}] met KL ≤ ε={epsilon:.3g} after {max_iter} iterations "
+            f"(last η={eta:.3g}, bracket [{lo:.3g}, {hi:.3g}]; Σ_old eigenvalues in "
+            f"[{np.linalg.eigvalsh(old.Sigma).min():.3g}, {np.linalg.eigvalsh(old.Sigma).max():.3g}])"
         )
     return replace(best, iterations=max_iter)

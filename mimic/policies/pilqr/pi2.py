@@ -58,13 +58,16 @@ def pi2_update(
     epsilon: float,
     covariance_damping: float = 2.0,
     eta_min: float = 1e-3,
+    min_variance: float = 0.0,
 ) -> tuple[LinearGaussianController, np.ndarray]:
     """One PI² step on top of the LQR-FLM controller; returns the controller and η_t (T,).
 
     ``noise`` (N, T, dU) is each sample's standard-normal exploration noise; η_t is set by the KL
     dual on the total cost-to-go and then applied to the residual cost-to-go (as in the PILQR code
     of the GPS library). With ``covariance_damping = d > 0`` the new covariance is
-    ``(tr(Sigma_old⁻¹ Ŝ)/dU)^(1/d) · Sigma_old`` for the weighted ML estimate Ŝ.
+    ``(tr(Sigma_old⁻¹ Ŝ)/dU)^(1/d) · Sigma_old`` for the weighted ML estimate Ŝ. Eigenvalues below
+    ``min_variance`` are raised to it (exploration floor: a collapsed Σ makes the next KL step
+    numerically meaningless).
     """
     L = lqr.chol()
     ffw = lqr.k[None] + np.einsum("tuv,ntv->ntu", L, noise)  # ũ_i,t, (N, T, dU)
@@ -82,4 +85,7 @@ def pi2_update(
             Sigma[t] = max(mult, 1e-12) ** (1.0 / covariance_damping) * lqr.Sigma[t]
         else:
             Sigma[t] = S_hat + 1e-10 * np.eye(lqr.dU)
+        if min_variance > 0:
+            lam, V = np.linalg.eigh(Sigma[t])
+            Sigma[t] = (V * np.maximum(lam, min_variance)) @ V.T
     return LinearGaussianController(lqr.K.copy(), k, Sigma), etas
