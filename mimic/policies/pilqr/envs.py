@@ -154,6 +154,16 @@ class LinearEnvFactory:
         return StepEnv(_LinearSim(self.system), self.system.dX, self.system.dU, self.horizon)
 
 
+def _require_spawn() -> None:
+    """Worker processes must be spawned: forked after MuJoCo/OSMesa and torch's thread pools exist,
+    they hang (seen under ``mimic bench``, where an earlier import had fixed the method to fork).
+    torchrl takes the global start method, so this sets it (only when it is not spawn already)."""
+    import torch.multiprocessing as mp
+
+    if mp.get_start_method(allow_none=True) != "spawn":
+        mp.set_start_method("spawn", force=True)
+
+
 def make_collector(env_factory: Callable[[], EnvBase], pol: LinearGaussianController, n_samples: int,
                    workers: int = 1, seed: int = 0) -> tuple[Any, TensorDictModule]:  # fmt: skip
     """A collector yielding ``n_samples`` whole rollouts per batch; returns (collector, policy module)."""
@@ -167,6 +177,7 @@ def make_collector(env_factory: Callable[[], EnvBase], pol: LinearGaussianContro
     if workers == 1:
         collector = Collector(env_factory, policy, auto_register_policy_transforms=False, **kw)
     else:
+        _require_spawn()
         collector = MultiSyncCollector([env_factory] * workers, policy, cat_results="stack", **kw)
     collector.set_seed(seed)
     return collector, policy
