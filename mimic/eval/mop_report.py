@@ -100,9 +100,9 @@ def write_mop_report(out: Path, results: dict[str, Any], ctx: dict[str, Any], ta
     for m, r in results.items():
         if r:
             s = r["scores"]
-            lines.append(
-                f"- {m}: cosine over {s.cosine_frames} moving frames; mean pad contact force {float(np.mean(r['run'].contact_n)):.1f} N."
-            )
+            force = float(np.mean(r["run"].contact_n))
+            force_s = f"; mean pad contact force {force:.1f} N" if np.isfinite(force) else ""
+            lines.append(f"- {m}: cosine over {s.cosine_frames} moving frames{force_s}.")
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figs]]
     return write_report(
         out, "Table VII: robot mopping vs the human demonstration", [("Results", "\n".join(lines))]
