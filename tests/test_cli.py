@@ -42,9 +42,16 @@ def test_unknown_plugin_lists_known_names(command, registry, capsys):
         assert name in err
 
 
-def test_plugin_help_does_not_import_other_plugins(capsys):
+def test_plugin_help_does_not_import_other_plugins():
+    """`mimic train --help` imports no policy module (checked in a fresh interpreter)."""
+    import subprocess
     import sys
 
-    with pytest.raises(SystemExit):
-        main(["train", "--help"])
-    assert not any(m.startswith("mimic.policies.") and m.endswith(".train") for m in sys.modules)
+    code = (
+        "import sys\n"
+        "from mimic.cli import main\n"
+        "try:\n    main(['train', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('mimic.policies.', 'torch', 'robosuite'))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
