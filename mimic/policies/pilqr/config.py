@@ -49,8 +49,8 @@ class MopCostConfig:
     alpha: float = 1.0  # α, squared-Euclidean weight of eq. 4.2
     beta: float = 1.0  # β, Huber-style (√(γ + d²)) weight of eq. 4.2
     gamma: float = 1e-3  # γ, small constant of eq. 4.2
-    a1: float = 200.0  # eq. 4.3 weight above the floor (z ≥ z_const), per m²
-    a2: float = 2000.0  # eq. 4.3 weight below the floor level, per m²
+    a1: float = 1000.0  # eq. 4.3 weight above the floor (z ≥ z_const), per m² (200 left the mop in the air)
+    a2: float = 10000.0  # eq. 4.3 weight below the floor level, per m²
     z_offset: float = 0.0  # b = −(z_const + z_offset); 0 puts both parabolas' minimum at z_const
     action_weight: float = 0.01  # λ of λ‖u − q‖² (not in the thesis; keeps targets near the joints)
 
