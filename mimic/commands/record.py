@@ -50,7 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     parser.add_argument("kind", metavar="KIND", help="dataset kind: " + ", ".join(kinds.names()))
     parser.add_argument("--root", type=Path, default=None, help="dataset folder (default: datasets/<KIND>)")
-    parser.add_argument("--episodes", type=int, default=1, help="episodes to record (default 1)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="episodes to record (default: the kind's natural count, e.g. every demonstrator × arm; else 1)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="base seed; episode i uses [seed, i] (default 0)")
     parser.add_argument(
         "--config", type=Path, default=None, metavar="FILE", help="TOML recipe with a [KIND] table"
@@ -101,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     module = load_kind(args.kind)
     if not hasattr(module, "make_source"):
         return int(module.run(args) or 0)  # a kind that writes no dataset (e.g. raw footage)
-    if args.episodes < 1:
+    if args.episodes is not None and args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     recipe = check_recipe(args.config, args.kind) if args.config else {}
     root = args.root or Path("datasets") / args.kind
@@ -132,6 +137,9 @@ def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str,
         Recorder(root, spec, resume=args.resume) as rec,
     ):
         t0, first = time.monotonic(), rec.num_episodes
+        if args.episodes is None:  # the source's natural size (demonstrators × arms, ...), less what exists
+            natural = getattr(source, "default_episodes", None)
+            args.episodes = max(int(natural) - first, 0) if natural is not None else 1
         if rec.lock.took_over:
             print(
                 f"mimic record: took over the lock of pid {rec.lock.took_over} (no longer running)",

@@ -200,3 +200,19 @@ def test_kill_9_of_the_real_command_with_a_camera(tmp_path):
     kept = check_dataset(root)
     assert kept.problems == [] and kept.episodes in (2, 3), (validate.stderr, repair.stdout)
     assert (validate.returncode == 0) == ("nothing to repair" in repair.stdout)
+
+
+def test_default_episode_count_is_the_sources_natural_size_less_what_exists(fake, tmp_path, monkeypatch):
+    """Without --episodes a source's `default_episodes` is recorded; a resume records the rest."""
+    import fake_kind
+
+    from mimic.data.io import load_dataset
+
+    monkeypatch.setattr(fake_kind.FakeSource, "default_episodes", 3, raising=False)
+    root = tmp_path / "ds"
+    assert main(["record", "fake", "--root", str(root), "--frames", "3", "--episodes", "2"]) == 0
+    assert main(["record", "fake", "--root", str(root), "--frames", "3", "--resume"]) == 0
+    assert load_dataset(root).num_episodes == 3
+    monkeypatch.delattr(fake_kind.FakeSource, "default_episodes")
+    assert main(["record", "fake", "--root", str(tmp_path / "ds2"), "--frames", "3"]) == 0
+    assert load_dataset(tmp_path / "ds2").num_episodes == 1
