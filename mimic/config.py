@@ -96,15 +96,20 @@ def from_dict[C](cls: type[C], data: dict[str, Any], *, source: str = "config") 
         raise ConfigError(f"{source}: {e}") from e
 
 
-def load_toml[C](cls: type[C], path: str | Path, *, table: str | None = None) -> C:
-    """Load ``cls`` from a TOML file (optionally from one of its tables)."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse the TOML file ``path``; a missing file or a syntax error is a ConfigError naming it."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {path} does not exist")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML: {e}") from e
+
+
+def load_toml[C](cls: type[C], path: str | Path, *, table: str | None = None) -> C:
+    """Load ``cls`` from a TOML file (optionally from one of its tables)."""
+    data = read_toml(path)
     if table is not None:
         data = data.get(table, {})
     return from_dict(cls, data, source=str(path))

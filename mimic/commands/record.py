@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from mimic import plugins
+from mimic.config import read_toml
 from mimic.errors import ConfigError, MimicError
 
 LOG_HZ = 10.0  # state scalars logged to the run log per second of recording
@@ -86,12 +86,7 @@ def load_kind(kind: str) -> Any:
 
 def check_recipe(path: Path, kind: str) -> dict[str, Any]:
     """The recipe ``path`` as a dict; it must be TOML holding exactly one ``[kind]`` table."""
-    if not path.is_file():
-        raise ConfigError(f"config file {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML: {e}") from e
+    data = read_toml(path)
     unknown = sorted(k for k in data if k != kind)
     if unknown:
         raise ConfigError(
