@@ -13,7 +13,10 @@ from a thread sampling ``psutil`` every 50 ms; the RSS growth over the second ha
 shows whether memory is bounded. Throughput (frames/s including ``save_episode`` checkpoints) is
 compared with the 40 Hz real-time rate a live recorder must sustain. The frame data is generated
 before timing starts (smooth random joint motions, a textured scene panning under the cameras), so
-only the recorder is measured. ``quick=True`` runs 90 s / 30 s equivalents for the tests.
+only the recorder is measured. Unpaced camera runs feed frames faster than the video encoder
+threads can encode them, so their ``add_frame`` cost is the back-pressure of LeRobot's bounded
+encoder queue (30 frames per camera); the paced run feeds at 40 Hz wall-clock as a live rig does.
+``quick=True`` runs 90 s / 30 s equivalents for the tests.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ class Scenario:
     seconds: float  # recording length at FPS
     episode_s: float  # episode length (the last episode may be shorter)
     cameras: int  # 0 (state only) or 2 (128x128 each)
+    paced: bool = False  # feed frames at 40 Hz wall-clock, as a live rig does (else as fast as possible)
 
     @property
     def frames(self) -> int:
@@ -60,6 +64,7 @@ class Scenario:
 FULL = (
     Scenario("state 1 h, 5-min episodes", 3600, 300, 0),
     Scenario("2 cams 128x128, 10 min, 5-min episodes", 600, 300, 2),
+    Scenario("2 cams 128x128, 90 s at 40 Hz wall-clock", 90, 90, 2, paced=True),
 )  # the 1-h single episode costs another ~10 min here (save_episode, see embed_rows); QUICK measures it
 QUICK = (
     Scenario("state 90 s, 30-s episodes", 90, 30, 0),
@@ -151,7 +156,7 @@ def record(sc: Scenario, root: Path, progress: bool = True) -> dict[str, Any]:
     floor = scene(np.random.default_rng(0))
     cost = np.zeros(sc.frames, dtype=np.int64)
     saves: list[float] = []
-    k = 0
+    k, t_pace = 0, 0.0
     sampler = RssSampler()
     sampler.start()
     t0 = time.perf_counter()
@@ -162,6 +167,10 @@ def record(sc: Scenario, root: Path, progress: bool = True) -> dict[str, Any]:
     ):
         for ep, length in enumerate(sc.episode_lengths()):
             for frame in frames(sc, length, ep, floor):
+                if k == 0:
+                    t_pace = time.perf_counter()
+                while sc.paced and time.perf_counter() < t_pace + k / FPS:  # frame k is due at k / FPS
+                    time.sleep(0.0005)
                 a = time.perf_counter_ns()
                 rec.add_frame(frame)
                 cost[k] = time.perf_counter_ns() - a

@@ -60,3 +60,9 @@ def test_quick_suite_runs():
     rows = long.run(quick=True)
     assert len(rows) == 5 * len(long.QUICK) + 1 + 1  # + reopen row of the 3-episode recording
     assert all(r.met for r in rows if "frames in the dataset" in r.name)
+
+
+def test_paced_recording_keeps_real_time(tmp_path):
+    sc = long.Scenario("paced", 2, 2, 0, paced=True)  # 80 frames fed at 40 Hz wall-clock
+    r = long.record(sc, tmp_path / "ds", progress=False)
+    assert r["wall_s"] >= (sc.frames - 1) / long.FPS
