@@ -130,6 +130,37 @@ def _last_episode_only() -> Iterator[None]:
         dm.load_episodes = original
 
 
+def _embed_images_batched(dataset: Any) -> Any:
+    """LeRobot's ``embed_images``, but batched, and a no-op when no feature is an image.
+
+    LeRobot (0.6.1) maps ``embed_table_storage`` over the episode row by row even when there are no
+    image columns (videos are not embedded): 1.4-3.5 ms per frame, 12-40 s at the end of a
+    5-minute 40 Hz episode. ``embed_table_storage`` works on whole Arrow tables, so a batched map
+    gives the same table.
+    """
+    import datasets
+    from datasets.table import embed_table_storage
+
+    if not any(isinstance(f, datasets.Image) for f in dataset.features.values()):
+        return dataset
+    fmt = dataset.format
+    dataset = dataset.with_format("arrow").map(embed_table_storage, batched=True)
+    return dataset.with_format(**fmt)
+
+
+@contextlib.contextmanager
+def _fast_embed_images() -> Iterator[None]:
+    """While saving an episode, lerobot's writer embeds images with :func:`_embed_images_batched`."""
+    import lerobot.datasets.dataset_writer as dw
+
+    original = dw.embed_images
+    dw.embed_images = _embed_images_batched
+    try:
+        yield
+    finally:
+        dw.embed_images = original
+
+
 class Recorder:
     """Writes episodes of one :class:`DatasetSpec` into a LeRobot dataset at ``root``.
 
@@ -287,7 +318,7 @@ class Recorder:
                 os.fsync(f.fileno())
             try:
                 _crash_point("before-save", index)
-                with quiet_progress():
+                with quiet_progress(), _fast_embed_images():
                     ds.save_episode()
                 _crash_point("after-save", index)
                 ds.finalize()

@@ -164,3 +164,20 @@ def test_ctrl_c_during_save_waits_for_the_save(tmp_path, monkeypatch):
         record(root, 2)
     assert load_dataset(root).num_episodes == 1  # the first save completed, the second never began
     assert [m["episode_index"] for m in read_episode_meta(root)] == [0]
+
+
+def test_batched_image_embedding_equals_lerobots_row_by_row_one():
+    """The recorder's embed_images shim gives lerobot's table, and skips image-free episodes."""
+    import datasets
+    from lerobot.datasets.io_utils import embed_images
+
+    from mimic.data.recorder import _embed_images_batched
+
+    feats = datasets.Features({"img": datasets.Image(), "x": datasets.Value("float32")})
+    rng = np.random.default_rng(0)
+    imgs = [rng.integers(0, 255, (8, 8, 3), dtype=np.uint8) for _ in range(7)]
+    ds = datasets.Dataset.from_dict({"img": imgs, "x": [float(i) for i in range(7)]}, features=feats)
+    expected = embed_images(ds).with_format("arrow")[:]
+    assert _embed_images_batched(ds).with_format("arrow")[:].equals(expected)
+    no_images = datasets.Dataset.from_dict({"x": [1.0, 2.0]})
+    assert _embed_images_batched(no_images) is no_images
