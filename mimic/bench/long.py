@@ -290,12 +290,11 @@ def embed_rows(n: int) -> list[BenchRow]:
     ``DatasetWriter._save_episode_data`` calls it on every episode even without image features;
     it dominates ``save_episode`` of state-only data (a cost per frame, paid when the episode ends).
     """
+    import datasets
     from datasets.table import embed_table_storage
     from lerobot.datasets.feature_utils import get_hf_features_from_features
     from lerobot.datasets.io_utils import embed_images
     from lerobot.utils.constants import DEFAULT_FEATURES
-
-    import datasets
 
     feats = {**spec_for(Scenario("", 1, 1, 0)).features, **DEFAULT_FEATURES}
     hf = get_hf_features_from_features(feats)
