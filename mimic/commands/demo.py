@@ -50,7 +50,9 @@ def write_report(out: Path, sections: list[tuple[str, DemoSection, bool, float]]
     lines += [f"| {n} | {'ok' if ok else 'FAILED'} | {dt:.0f} | {s.summary} |" for n, s, ok, dt in sections]
     for _, section, _, _ in sections:
         lines += ["", f"## {section.title}", "", section.markdown.strip(), ""]
-        lines += [f"![{fig.stem}]({fig.as_posix()})" for fig in section.figures]
+        lines += [
+            f"![{f.stem}]({f.as_posix()})" for f in section.figures if f.as_posix() not in section.markdown
+        ]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from mimic.errors import MimicError
 
 
 @dataclass
@@ -23,3 +29,16 @@ class DemoSection:
     markdown: str
     figures: list[Path] = field(default_factory=list)
     summary: str = ""
+
+
+def run_mimic(*args: str, ok_codes: Iterable[int] = (0,)) -> str:
+    """Run ``mimic ARGS`` in a child process, as a user would type it; return its stdout.
+
+    An exit status outside ``ok_codes`` raises :class:`MimicError` with the last lines of output.
+    """
+    cmd = [sys.executable, "-m", "mimic.cli", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy(), check=False)
+    if proc.returncode not in tuple(ok_codes):
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
+        raise MimicError(f"`mimic {' '.join(args)}` exited {proc.returncode}: " + " | ".join(tail))
+    return proc.stdout

@@ -8,28 +8,20 @@ per-episode divergence figures read back from the replays' ``run.json`` summarie
 
 from __future__ import annotations
 
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
-from mimic.demo import DemoContext, DemoSection
-from mimic.errors import MimicError
+from mimic.demo import DemoContext, DemoSection, run_mimic
 
 CAMERA = "frontview"
 
 
 def _mimic(*args: str) -> tuple[str, Path | None]:
     """Run ``mimic ARGS`` in a child process; return its stdout and the run folder it printed."""
-    cmd = [sys.executable, "-m", "mimic.cli", *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy(), check=False)
-    if proc.returncode not in (0, 1):  # 1 = a replay past its threshold: reported, not a crash
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
-        raise MimicError(f"`mimic {' '.join(args)}` exited {proc.returncode}: " + " | ".join(tail))
-    found = re.findall(r"run log (\S+)", proc.stdout)
-    return proc.stdout, Path(found[-1]) if found else None
+    stdout = run_mimic(*args, ok_codes=(0, 1))  # 1 = a replay past its threshold: reported, not a crash
+    found = re.findall(r"run log (\S+)", stdout)
+    return stdout, Path(found[-1]) if found else None
 
 
 def _summary(run_dir: Path | None) -> dict[str, Any]:

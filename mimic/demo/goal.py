@@ -9,24 +9,11 @@ calibration, Figure 10) becomes the section.
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
-from mimic.demo import DemoContext, DemoSection
-from mimic.errors import MimicError
-
-
-def _mimic(*args: str) -> str:
-    cmd = [sys.executable, "-m", "mimic.cli", *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy(), check=False)
-    if proc.returncode != 0:
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
-        raise MimicError(f"`mimic {' '.join(args)}` exited {proc.returncode}: " + " | ".join(tail))
-    return proc.stdout
+from mimic.demo import DemoContext, DemoSection, run_mimic
 
 
 def run(ctx: DemoContext) -> DemoSection:
@@ -39,14 +26,14 @@ def run(ctx: DemoContext) -> DemoSection:
         size, episodes, iters = ["--operators", "1", "--goals-used", "5"], 20, ("60", "40")
     else:
         size, episodes, iters = ["--scale", "small"], 160, ("300", "200")
-    rec = _mimic(
+    rec = run_mimic(
         "record", "pointing", "--root", str(root), "--episodes", str(episodes), "--seed", str(ctx.seed), *size
     )
     common = ["train", "goal-ioc", "--dataset", str(root)]
-    _mimic(*common, "--objective", "trajectory", "--out", str(pol / "goal-traj"), "--traj-iters", iters[0])
-    _mimic(*common, "--objective", "goal", "--init", str(pol / "goal-traj"), "--out", str(pol / "goal-goal"),
+    run_mimic(*common, "--objective", "trajectory", "--out", str(pol / "goal-traj"), "--traj-iters", iters[0])
+    run_mimic(*common, "--objective", "goal", "--init", str(pol / "goal-traj"), "--out", str(pol / "goal-goal"),
            "--goal-iters", iters[1])  # fmt: skip
-    out = _mimic("eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "goal-traj"),
+    out = run_mimic("eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "goal-traj"),
                  str(pol / "goal-goal"), "--out", str(report))  # fmt: skip
     md = (report / "report.md").read_text().replace("](figure10.png)", f"]({report.name}/figure10.png)")
     rec_line = next((ln for ln in rec.splitlines() if ln.startswith("recorded")), "")

@@ -11,23 +11,11 @@ it fails), and ``mimic eval mop``, whose report (Table VII, frames, trajectories
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
-from mimic.demo import DemoContext, DemoSection
+from mimic.demo import DemoContext, DemoSection, run_mimic
 from mimic.errors import MimicError
-
-
-def _mimic(*args: str) -> str:
-    cmd = [sys.executable, "-m", "mimic.cli", *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy(), check=False)
-    if proc.returncode != 0:
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
-        raise MimicError(f"`mimic {' '.join(args)}` exited {proc.returncode}: " + " | ".join(tail))
-    return proc.stdout
 
 
 def _recipe(ctx: DemoContext) -> str:
@@ -57,7 +45,7 @@ def _pilqr(ctx: DemoContext, root: Path, pol: Path) -> str:
     """A short TCN + PILQR run; returns a note (empty when it worked)."""
     steps, iters, samples = ("150", "2", "4") if ctx.quick else ("800", "15", "10")
     try:
-        _mimic(
+        run_mimic(
             "train",
             "tcn",
             "--dataset",
@@ -69,7 +57,7 @@ def _pilqr(ctx: DemoContext, root: Path, pol: Path) -> str:
             "--steps",
             steps,
         )
-        _mimic("train", "pilqr", "--dataset", str(root), "--tcn", str(pol / "tcn"), "--motion", "scrub",
+        run_mimic("train", "pilqr", "--dataset", str(root), "--tcn", str(pol / "tcn"), "--motion", "scrub",
                "--out", str(pol / "pilqr"), "--iterations", iters, "--samples", samples)  # fmt: skip
     except MimicError as e:
         return f"TCN + PILQR was skipped: {e}"
@@ -89,15 +77,15 @@ def run(ctx: DemoContext) -> DemoSection:
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
     recipe = ctx.out_dir / "mop-video.toml"
     recipe.write_text(_recipe(ctx))
-    _mimic("record", "mop-video", "--raw", str(raw), "--config", str(recipe), "--seed", str(ctx.seed))
-    imp = _mimic(
+    run_mimic("record", "mop-video", "--raw", str(raw), "--config", str(recipe), "--seed", str(ctx.seed))
+    imp = run_mimic(
         "import", "mop-videos", str(raw), "--root", str(root), "--size", "96" if ctx.quick else "128"
     )
-    _mimic(
+    run_mimic(
         "train", "mop-tracking", "--dataset", str(root), "--task", "scrub", "--out", str(pol / "mop-tracking")
     )
     note = _pilqr(ctx, root, pol)
-    out = _mimic("eval", "mop", "--checkpoint", str(pol / "mop-tracking"), "--pilqr", str(pol / "pilqr"), "--out", str(report),
+    out = run_mimic("eval", "mop", "--checkpoint", str(pol / "mop-tracking"), "--pilqr", str(pol / "pilqr"), "--out", str(report),
                  "--size", "96" if ctx.quick else "128")  # fmt: skip
     md = (report / "report.md").read_text().split("## Results", 1)[-1]
     for fig in ("frames.png", "trajectories.png", "cosines.png"):
