@@ -75,3 +75,14 @@ class RobotAdapter(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+def instability_count(mj: Any, data: Any) -> int:
+    """How often MuJoCo has flagged a bad position, velocity or acceleration in ``data``.
+
+    MuJoCo answers such a state by resetting ``data`` to the model's ``qpos0`` (with a warning),
+    so the state is finite again afterwards; an adapter compares this count before and after a
+    step and raises :class:`~mimic.errors.SimulationError` when it grew.
+    """
+    w = mj.mjtWarning
+    return int(sum(data.warning[k].number for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC)))

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import SimulationError, UnknownNameError
-from mimic.robots.adapter import Pose
+from mimic.robots.adapter import Pose, instability_count
 from mimic.robots.baxter_model import ARMS, hand_frame, joint_names, neutral_q
 from mimic.robots.baxter_scene import ROBOT_PREFIX, SceneSpec, compile_scene, set_render_appearance
 from mimic.robots.render_env import OffscreenRenderer, configure_model_for_rendering, setup_rendering
@@ -195,6 +195,7 @@ class BaxterAdapter:
             + self.kd * self.control_freq_hz * dq_ref
         )
         e, f, tau = self._e, self._f, self._tau
+        resets = instability_count(mj, d)
         for k in range(n):
             mj.mj_step1(m, d)  # positions/velocities: M(q), qfrc_bias at the current state
             if gather:
@@ -213,8 +214,11 @@ class BaxterAdapter:
                 d.ctrl[self._act] = v["ctrl"]
             mj.mj_step2(m, d)
         self._update_poses()
-        if not np.all(np.isfinite(d.qpos)):
-            raise SimulationError(f"Baxter physics became unstable at t={d.time:.3f} s (NaN in qpos)")
+        # MuJoCo resets the state itself on a bad position/velocity/acceleration (then it is finite): count it
+        if instability_count(mj, d) != resets or not np.all(np.isfinite(d.qpos)):
+            raise SimulationError(
+                f"Baxter physics became unstable at t={d.time:.3f} s (NaN or huge state; MuJoCo reset it)"
+            )
 
     def _make_io(self) -> None:
         """Arrays the control loop reads/writes: views into MjData when the arm dofs are contiguous."""

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import SimulationError, UnknownNameError
+from mimic.robots.adapter import instability_count
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, VEL_LIMITS_RAD_S
 
@@ -121,6 +122,7 @@ class UR10eMopAdapter:
         dt = self.model.opt.timestep
         max_step = VEL_LIMITS_RAD_S * dt
         d = self.data
+        resets = instability_count(self._mj, d)
         for _ in range(self.n_substeps):
             self._q_cmd = self._q_cmd + np.clip(q_target - self._q_cmd, -max_step, max_step)
             self._mj.mj_step1(self.model, d)  # kinematics + qfrc_bias of the *current* state
@@ -128,8 +130,12 @@ class UR10eMopAdapter:
             tau = KP * (self._q_cmd - q) - KD * qd + d.qfrc_bias[self._arm_dof]
             d.ctrl[:] = np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
             self._mj.mj_step2(self.model, d)
-        if not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
-            raise SimulationError(f"ur10e-mop physics became unstable at t={d.time:.3f} s (NaN state)")
+        # MuJoCo resets the state itself on a bad position/velocity/acceleration (then it is finite): count it
+        unstable = instability_count(self._mj, d) != resets
+        if unstable or not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
+            raise SimulationError(
+                f"ur10e-mop physics became unstable at t={d.time:.3f} s (NaN or huge state; MuJoCo reset it)"
+            )
         return self.observe()
 
     def observe(self) -> dict[str, np.ndarray]:

@@ -183,3 +183,15 @@ def test_collision_geometry_is_logged_once_under_the_links(adapter, tmp_path):
     assert out.returncode == 0
     logged = {line.split(":")[0].strip() for line in out.stdout.splitlines() if "/geom_" in line}
     assert len(logged) == len(expected) and "/world/robot/right_upper_shoulder/geom_28" in logged
+
+
+def test_a_state_mujoco_had_to_reset_is_a_simulation_error():
+    """MuJoCo resets a blown-up state to qpos0 (finite again); the adapter must not hide that."""
+    from mimic.errors import SimulationError
+    from mimic.robots.baxter import BaxterAdapter
+
+    robot = BaxterAdapter()
+    obs = robot.reset()
+    robot.data.qvel[:] = 1e12
+    with pytest.raises(SimulationError, match="MuJoCo reset it"):
+        robot.apply_joint_targets(obs["q_rad"])

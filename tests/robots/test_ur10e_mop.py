@@ -152,3 +152,15 @@ def test_robosuite_registration() -> None:
     robot.add_gripper(gripper_factory("MopGripper", idn=0))
     model = robot.get_model()
     assert model.njnt == 8 and model.nu == 6
+
+
+def test_a_state_mujoco_had_to_reset_is_a_simulation_error():
+    """MuJoCo resets a blown-up state to qpos0 (finite again); the adapter must not hide that."""
+    from mimic.errors import SimulationError
+    from mimic.robots.ur10e_mop import UR10eMopAdapter
+
+    robot = UR10eMopAdapter()
+    obs = robot.reset()
+    robot.data.qvel[:] = 1e12
+    with pytest.raises(SimulationError, match="MuJoCo reset it"):
+        robot.apply_joint_targets(obs["q_rad"])
