@@ -14,6 +14,7 @@ import sys
 
 from mimic.errors import MimicError
 from mimic.registry import Entry, Registry
+from mimic.robots.render_env import setup_rendering
 
 COMMANDS = Registry(
     "command",
@@ -55,6 +56,7 @@ def build_parser(command: str | None = None, argv: list[str] | None = None) -> a
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    setup_rendering()  # before any command imports mujoco/robosuite/torchrl (they fix the GL backend)
     command = next((a for a in argv if not a.startswith("-")), None)
     try:
         parser = build_parser(command if command in COMMANDS else None, argv)
