@@ -43,7 +43,10 @@ MANIFEST_FORMAT = "mimic-manifest"
 MANIFEST_VERSION = 1
 INFO = "meta/info.json"
 CHUNK = 1 << 20  # bytes read/written per step
-SKIP_DIRS = ("images",)  # LeRobot's PNG staging folder (push_to_hub skips it as well)
+SKIP_DIRS = (
+    "images",  # LeRobot's PNG staging folder (push_to_hub skips it as well)
+    ".mimic-quarantine",  # what `mimic dataset repair` moved aside: local evidence, not the dataset
+)
 SKIP_SUFFIXES = (".part", ".tmp", ".lock")
 _REPO_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[\w.-]+$")
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")

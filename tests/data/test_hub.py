@@ -405,3 +405,19 @@ def test_hub_push_to_a_closed_loopback_endpoint(dataset, monkeypatch):
         DatasetError, match=rf"push to the Hub repo alice/mops at {url} failed: .*Connection refused"
     ):
         hub.push(dataset, "alice/mops", endpoint_url=url, progress=False)
+
+
+def test_quarantined_files_are_not_pushed(dataset, tmp_path):
+    """What `mimic dataset repair` moved aside stays local: it is not part of the dataset."""
+    import shutil
+
+    root = tmp_path / "ds"
+    shutil.copytree(dataset, root, ignore=shutil.ignore_patterns(".mimic.lock"))
+    (root / ".mimic-quarantine" / "20261212-000000").mkdir(parents=True)
+    (root / ".mimic-quarantine" / "20261212-000000" / "REPAIR.txt").write_text("moved aside\n")
+    dest = tmp_path / "remote"
+    hub.push(root, dest.as_uri(), progress=False, command="dataset")
+    manifest = json.loads((dest / hub.MANIFEST).read_text())
+    assert not [f["path"] for f in manifest["files"] if ".mimic-quarantine" in f["path"]]
+    assert not (dest / ".mimic-quarantine").exists()
+    assert {f["path"] for f in manifest["files"]} == set(_digests(dataset))
