@@ -96,48 +96,21 @@ def inference_rows(mlp: Any, svr: Any, X: np.ndarray, n: int) -> list[BenchRow]:
     p = {k: (float(np.percentile(v, 50)), float(np.percentile(v, 99))) for k, v in lat.items()}
     sv = svr.S.shape[0]
     note = f"SVR-RBF has {sv} support vectors (subsample {svr.info.get('subsample')})"
+    targets = ((0, "p50", 25.0), (1, "p99", 100.0))  # (index into p[...], percentile, target µs)
     rows = [
         BenchRow(
             SUITE,
-            "MLP 1-sample p50 (numpy)",
-            p["numpy"][0],
+            f"MLP 1-sample {pct} ({impl})",
+            p[key][i],
             "µs",
-            "SVR-RBF 1-sample p50",
-            p["svr"][0],
-            "<= 25 µs",
-            p["numpy"][0] <= 25.0,
-            note,
-        ),
-        BenchRow(
-            SUITE,
-            "MLP 1-sample p99 (numpy)",
-            p["numpy"][1],
-            "µs",
-            "SVR-RBF 1-sample p99",
-            p["svr"][1],
-            "<= 100 µs",
-            p["numpy"][1] <= 100.0,
-        ),
-        BenchRow(
-            SUITE,
-            "MLP 1-sample p50 (torch, 1 thread)",
-            p["torch"][0],
-            "µs",
-            "SVR-RBF 1-sample p50",
-            p["svr"][0],
-            "<= 25 µs",
-            p["torch"][0] <= 25.0,
-        ),
-        BenchRow(
-            SUITE,
-            "MLP 1-sample p99 (torch, 1 thread)",
-            p["torch"][1],
-            "µs",
-            "SVR-RBF 1-sample p99",
-            p["svr"][1],
-            "<= 100 µs",
-            p["torch"][1] <= 100.0,
-        ),
+            f"SVR-RBF 1-sample {pct}",
+            p["svr"][i],
+            f"<= {target:g} µs",
+            p[key][i] <= target,
+            note if (key, i) == ("numpy", 0) else "",
+        )
+        for key, impl in (("numpy", "numpy"), ("torch", "torch, 1 thread"))
+        for i, pct, target in targets
     ]
     B = X[:1024] if len(X) >= 1024 else np.resize(X, (1024, 14))
     reps = 5 if n <= 2000 else 20
