@@ -21,7 +21,8 @@ controlling hand. The stand-in does what a person does, in this order:
    (:meth:`mimic.robots.kinematics.Kinematics.ik`), warm-started from the previous frame, with a
    nullspace pull toward one elbow-up posture (:data:`REST_RAD`): like a person, the trainer keeps the
    elbow in the same, comfortable place (clear of the robot's body) instead of flipping between IK
-   branches; the solution is
+   branches, and when the arm has drifted far from that habit (:data:`HABIT_DRIFT_RAD`) re-solves
+   from it (:func:`solve_arm`); the solution is
    clamped to the joint limits every step, so the recorded joints are always within them. Targets
    the arm cannot reach exactly (rare) give the nearest pose the IK finds, as a trainer would.
 
@@ -39,6 +40,7 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
+from mimic.robots.kinematics import IKResult
 from mimic.sources.vive_body import OperatorBody, neutral_controller_rotation, ou_process, side_sign
 
 # The trainer's habitual elbow posture (rad, s0 s1 e0 e1 w0 w1 w2): Baxter SDK's "untucked" arm
@@ -51,6 +53,11 @@ REST_RAD = {
 R_MAX = 0.92  # softest-saturation limit of Baxter's reach fraction (see module docstring)
 IK_REST_GAIN = 0.1
 IK_MAX_ITERS = 40
+# A trainer who finds the arm far from their habitual posture (some joint more than this from
+# REST_RAD, about 70°) moves it back through the habit instead of staying on another IK branch;
+# the re-solve from REST_RAD gets more iterations since it starts farther from the target.
+HABIT_DRIFT_RAD = 1.2
+IK_HABIT_ITERS = 100
 
 
 @dataclass(frozen=True)
@@ -161,24 +168,35 @@ def rest_q(arm: str) -> np.ndarray:
 
 
 def solve_arm(arm: str, targets: TrainerSession, q_start: np.ndarray | None = None) -> np.ndarray:
-    """Step 5: IK along the targets; ``(n, 7)`` arm joint angles (rad, ``ARM_JOINTS`` order)."""
+    """Step 5: IK along the targets; ``(n, 7)`` arm joint angles (rad, ``ARM_JOINTS`` order).
+
+    Each frame is solved warm-started from the previous one. When that solution fails or has
+    drifted more than :data:`HABIT_DRIFT_RAD` on some joint from the habitual posture
+    (:data:`REST_RAD`), the trainer re-solves from the habitual posture and keeps whichever solution
+    reaches the target, preferring the one closer to the habit: a person returns to their
+    comfortable elbow posture rather than staying on whatever IK branch the arm wandered onto.
+    """
     kin = baxter_kinematics()
     idx = kin.joint_indices(joint_names(arm))
     q_rest = rest_q(arm)
     q = q_rest.copy() if q_start is None else q_start.copy()
     out = np.empty((len(targets.target_pos_m), 7))
+    kw = {
+        "joints": idx,
+        "q_rest_rad": q_rest,
+        "rest_gain": IK_REST_GAIN,
+        "tol_pos_m": 1e-3,
+        "tol_rot_rad": 1e-2,
+    }
+
+    def preference(r: IKResult) -> tuple[bool, float]:  # reach the target first, then stay near the habit
+        return (not r.success, float(np.linalg.norm(r.q_rad[idx] - q_rest[idx])))
+
     for i, (p, quat) in enumerate(zip(targets.target_pos_m, targets.target_quat_xyzw, strict=True)):
-        res = kin.ik(
-            (p, quat),
-            hand_frame(arm),
-            q,
-            joints=idx,
-            q_rest_rad=q_rest,
-            rest_gain=IK_REST_GAIN,
-            max_iters=IK_MAX_ITERS,
-            tol_pos_m=1e-3,
-            tol_rot_rad=1e-2,
-        )
+        res = kin.ik((p, quat), hand_frame(arm), q, max_iters=IK_MAX_ITERS, **kw)
+        if not res.success or np.max(np.abs(res.q_rad[idx] - q_rest[idx])) > HABIT_DRIFT_RAD:
+            fresh = kin.ik((p, quat), hand_frame(arm), q_rest, max_iters=IK_HABIT_ITERS, **kw)
+            res = min((res, fresh), key=preference)
         q = res.q_rad
         out[i] = q[idx]
     return out
