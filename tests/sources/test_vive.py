@@ -111,3 +111,27 @@ def test_bad_config_and_episode_are_reported():
     src = ViveBaxterSource(ViveBaxterConfig(demonstrators=2))
     with pytest.raises(MimicError, match="episode 4 does not exist"):
         next(src.episode(4, np.random.default_rng(0)))
+
+
+def test_trainer_returns_to_its_habitual_posture_from_another_ik_branch():
+    """Started on a far IK branch of the same hand pose, the trainer re-solves from its habit."""
+    kin = baxter_kinematics()
+    idx = kin.joint_indices(joint_names("right"))
+    q_rest = vt.rest_q("right")
+    target = kin.fk(q_rest, "right_hand")
+    rng = np.random.default_rng(3)
+    far = None
+    for _ in range(200):  # another configuration reaching the same pose, far from the habit
+        res = kin.ik(target, "right_hand", kin.random_q(rng), joints=idx, tol_pos_m=1e-3, tol_rot_rad=1e-2)
+        if res.success and np.max(np.abs(res.q_rad[idx] - q_rest[idx])) > vt.HABIT_DRIFT_RAD + 0.3:
+            far = res.q_rad
+            break
+    assert far is not None
+    n = 5
+    session = vt.TrainerSession(np.zeros(n), np.tile(target[0], (n, 1)), np.tile(target[1], (n, 1)))
+    q = vt.solve_arm("right", session, q_start=far)
+    assert np.max(np.abs(q[0] - q_rest[idx])) <= vt.HABIT_DRIFT_RAD
+    for row in q:  # every frame still reaches the pose
+        full = q_rest.copy()
+        full[idx] = row
+        assert np.linalg.norm(kin.fk(full, "right_hand")[0] - target[0]) < 2e-3
