@@ -49,138 +49,34 @@ from __future__ import annotations
 import argparse
 import contextlib
 import struct
-import tomllib
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mimic.config import ConfigError, from_dict, require
-from mimic.data.spec import DatasetSpec, image, pose_names, vector
+from mimic.data.importers.ros2_map import (
+    COMPRESSED,
+    JOINTS,
+    POSE,
+    RAW_ENCODINGS,
+    BagMap,
+    TopicFeature,
+    TopicSamples,
+    load_map,
+)
+from mimic.data.importers.ros2_resample import (  # noqa: F401 (slerp: re-exported API)
+    Resampled,
+    frame_grid,
+    gap_report,
+    resample,
+    segments,
+    slerp,
+)
+from mimic.data.spec import DatasetSpec
 from mimic.errors import DatasetError, MimicError, ValidationError
 
-POSE, JOINTS = "geometry_msgs/PoseStamped", "sensor_msgs/JointState"
-COMPRESSED, RAW = "sensor_msgs/CompressedImage", "sensor_msgs/Image"
-MSG_TYPES = (POSE, JOINTS, COMPRESSED, RAW)
-RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
-
-
-@dataclass(frozen=True)
-class TopicFeature:
-    """One ``[features."KEY"]`` table of a map file: which topic fills a dataset feature, and how."""
-
-    topic: str  # ROS 2 topic name, e.g. "/vive/right"
-    type: str  # message type, one of MSG_TYPES ("pkg/Type"; "pkg/msg/Type" also accepted)
-    joints: tuple[str, ...] = ()  # JointState: joint names, in the feature's dimension order
-    field: str = "position"  # JointState: "position" (rad|m), "velocity" or "effort"
-    names: tuple[str, ...] = ()  # per-dimension names (default: x y z qx qy qz qw / the joint names)
-    height: int = 0  # image features: height in pixels (required)
-    width: int = 0  # image features: width in pixels (required)
-    resize: bool = False  # image features: rescale other sizes (cv2 INTER_AREA) instead of refusing
-    interpolation: str = ""  # "linear" (default for poses/joints) or "nearest" (images: always)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "type", self.type.replace("/msg/", "/"))
-        require(self.type in MSG_TYPES, f"type must be one of {', '.join(MSG_TYPES)}, got {self.type!r}")
-        require(
-            self.topic.startswith("/"),
-            f"topic must be an absolute ROS name like '/vive/right', got {self.topic!r}",
-        )
-        require(
-            self.interpolation in ("", "linear", "nearest"),
-            f"interpolation must be linear or nearest, got {self.interpolation!r}",
-        )
-        if self.type == JOINTS:
-            require(len(self.joints) > 0, "a sensor_msgs/JointState feature needs joints = [names...]")
-            require(len(set(self.joints)) == len(self.joints), f"joints repeat a name: {list(self.joints)}")
-            require(
-                self.field in ("position", "velocity", "effort"),
-                f"field must be position, velocity or effort, got {self.field!r}",
-            )
-        elif self.joints:
-            raise ConfigError(f"joints applies to sensor_msgs/JointState only, not {self.type}")
-        if self.is_image:
-            require(self.height > 0 and self.width > 0, f"{self.type} features need height and width > 0")
-            require(self.interpolation != "linear", "images are resampled by nearest sample only")
-        elif self.names:
-            require(
-                len(self.names) == self.dims,
-                f"names has {len(self.names)} entries, the feature has {self.dims} dimensions",
-            )
-
-    @property
-    def is_image(self) -> bool:
-        return self.type in (COMPRESSED, RAW)
-
-    @property
-    def dims(self) -> int:
-        return 7 if self.type == POSE else len(self.joints)
-
-    @property
-    def linear(self) -> bool:
-        return not self.is_image and self.interpolation != "nearest"
-
-    def lerobot_feature(self) -> dict[str, Any]:
-        if self.is_image:
-            return image(self.height, self.width)
-        default = pose_names() if self.type == POSE else list(self.joints)
-        return vector(list(self.names) or default)
-
-
-@dataclass(frozen=True)
-class BagMap:
-    """The top level of a map file (the ``features`` tables are parsed into :class:`TopicFeature`)."""
-
-    fps: int  # dataset frames per second
-    task: str = "teleoperation"  # the "task" string of every frame
-    robot: str | None = None  # robot registry name recorded in the spec (e.g. "baxter")
-    stamp: str = "header"  # sample time: "header" (header.stamp) or "log" (bag log time)
-    features: dict[str, Any] = field(default_factory=dict)  # feature key → TopicFeature
-
-    def __post_init__(self) -> None:
-        require(1 <= self.fps <= 1000, f"fps must be in 1..1000, got {self.fps}")
-        require(self.stamp in ("header", "log"), f"stamp must be 'header' or 'log', got {self.stamp!r}")
-        require(len(self.features) > 0, 'the map defines no [features."KEY"] tables')
-
-
-def load_map(path: Path) -> BagMap:
-    """Parse and validate a map file; every bad key of every feature is reported at once."""
-    if not path.is_file():
-        raise ConfigError(f"map file {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML: {e}") from e
-    raw_feats = data.pop("features", {})
-    if not isinstance(raw_feats, dict):
-        raise ConfigError(f"{path}: 'features' must be a table of tables")
-    feats, problems = {}, []
-    for key, table in raw_feats.items():
-        if not isinstance(table, dict):
-            problems.append(f"[features.{key!r}] must be a table")
-            continue
-        try:
-            feats[key] = from_dict(TopicFeature, table, source=f"[features.{key!r}]")
-        except ConfigError as e:
-            problems.append(str(e))
-    if problems:
-        raise ConfigError(f"{path}: " + "; ".join(problems))
-    return from_dict(BagMap, {**data, "features": feats}, source=str(path))
-
-
 # -- reading the bag --------------------------------------------------------------------------
-
-
-@dataclass
-class TopicSamples:
-    """Every sample of one feature, sorted by time: values of poses/joints; images are read later."""
-
-    times_ns: np.ndarray  # (n,) int64 sample times
-    values: np.ndarray | None  # (n, d) float64 for poses/joints; None for images (see ImageCursor)
-    arrival: np.ndarray  # (n,) int: position of each sample in the topic's log-time order
-    log_ns: np.ndarray  # (n,) int64 log time of each sample (checks the second pass over images)
 
 
 def _stamp_ns(msg: Any, log_time: int, stamp: str) -> int:
@@ -338,98 +234,6 @@ def _check_topics(
 
 
 # -- resampling -------------------------------------------------------------------------------
-
-
-def slerp(q0: np.ndarray, q1: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """Shortest-arc spherical interpolation of unit quaternions (…, 4) at fractions ``alpha`` (…,)."""
-    q0 = q0 / np.linalg.norm(q0, axis=-1, keepdims=True)
-    q1 = q1 / np.linalg.norm(q1, axis=-1, keepdims=True)
-    dot = np.sum(q0 * q1, axis=-1)
-    q1 = np.where(dot[..., None] < 0, -q1, q1)  # q and -q are one rotation: take the short way
-    theta = np.arccos(np.clip(np.abs(dot), -1.0, 1.0))[..., None]
-    a = alpha[..., None]
-    small = theta < 1e-6
-    sin_t = np.where(small, 1.0, np.sin(theta))
-    w0 = np.where(small, 1.0 - a, np.sin((1.0 - a) * theta) / sin_t)
-    w1 = np.where(small, a, np.sin(a * theta) / sin_t)
-    q = w0 * q0 + w1 * q1
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-@dataclass(frozen=True)
-class Resampled:
-    """One feature on the frame grid: values (poses/joints) or sample indices (images), and gaps."""
-
-    values: np.ndarray | None  # (N, d) float64, None for images
-    index: np.ndarray  # (N,) int: nearest sample of every frame
-    gap: np.ndarray  # (N,) bool: no sample within the tolerance
-
-
-def frame_grid(samples: dict[str, TopicSamples], fps: int) -> tuple[int, np.ndarray]:
-    """(t_ref_ns, frame times in s from t_ref): from the latest first to the earliest last sample."""
-    t_ref = min(int(s.times_ns[0]) for s in samples.values())
-    start = max(int(s.times_ns[0]) for s in samples.values()) - t_ref
-    end = min(int(s.times_ns[-1]) for s in samples.values()) - t_ref
-    if end < start:
-        raise DatasetError("the mapped topics do not overlap in time (one ends before another starts)")
-    n = int(np.floor((end - start) * 1e-9 * fps + 1e-9)) + 1
-    return t_ref, start * 1e-9 + np.arange(n) / fps
-
-
-def resample(s: TopicSamples, feat: TopicFeature, t_ref: int, t: np.ndarray, tol_s: float) -> Resampled:
-    """Nearest sample / linear+slerp interpolation of one feature at the frame times ``t`` (s)."""
-    ts = (s.times_ns - t_ref) * 1e-9
-    hi = (
-        np.clip(np.searchsorted(ts, t, side="left"), 1, len(ts) - 1) if len(ts) > 1 else np.zeros(len(t), int)
-    )
-    lo = np.maximum(hi - 1, 0)
-    d_lo, d_hi = np.abs(t - ts[lo]), np.abs(ts[hi] - t)
-    nearest = np.where(d_hi < d_lo, hi, lo)
-    gap = np.minimum(d_lo, d_hi) > tol_s
-    if not feat.linear:
-        return Resampled(None, nearest, gap)
-    v = np.asarray(s.values)
-    span = ts[hi] - ts[lo]
-    inside = (span > 0) & (span <= 2 * tol_s) & (ts[lo] <= t) & (t <= ts[hi])
-    alpha = np.where(inside, (t - ts[lo]) / np.where(span > 0, span, 1.0), 0.0)
-    out = v[nearest].copy()
-    lerp = v[lo] + alpha[:, None] * (v[hi] - v[lo])
-    out[inside] = lerp[inside]
-    if feat.type == POSE:
-        q = slerp(v[lo, 3:], v[hi, 3:], alpha)
-        q_near = v[nearest, 3:] / np.linalg.norm(v[nearest, 3:], axis=1, keepdims=True)
-        out[:, 3:] = np.where(inside[:, None], q, q_near)
-        out[:, 3:] *= np.where(out[:, 6:7] < 0, -1.0, 1.0)  # canonical sign: w >= 0
-    return Resampled(out, nearest, gap)
-
-
-def gap_ranges(gap: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
-    """Contiguous runs of gap frames as (first, last) frame times in seconds."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], gap.astype(int), [0]])))
-    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-
-
-def gap_report(bag_map: BagMap, res: dict[str, Resampled], t: np.ndarray) -> list[str]:
-    """One line per feature with gaps: topic, frame count and time ranges (s from the first sample)."""
-    lines = []
-    for key, r in res.items():
-        if r.gap.any():
-            spans = ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in gap_ranges(r.gap, t))
-            lines.append(
-                f"{bag_map.features[key].topic} → {key}: {int(r.gap.sum())} of {len(t)} frames "
-                f"without a sample within tolerance ({spans})"
-            )
-    return lines
-
-
-def segments(gap_any: np.ndarray, min_frames: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
-    """([start, stop) runs of gap-free frames with >= min_frames, the shorter runs that are dropped)."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[1], gap_any.astype(int), [1]])))
-    runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
-    return [r for r in runs if r[1] - r[0] >= min_frames], [r for r in runs if r[1] - r[0] < min_frames]
-
-
-# -- images -----------------------------------------------------------------------------------
 
 
 def decode_image(feat: TopicFeature, msg: Any, where: str) -> np.ndarray:

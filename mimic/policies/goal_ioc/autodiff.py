@@ -120,5 +120,6 @@ def value_and_grad(
     theta = torch.tensor(params.theta, dtype=DT, requires_grad=True)
     J = objective_t(theta, params, data, objective, **kw)  # type: ignore[arg-type]
     J.backward()
-    assert theta.grad is not None  # set by backward(); not an input check
+    if theta.grad is None:  # J does not depend on θ: a bug in objective_t, not in the input
+        raise RuntimeError("autodiff objective: backward() left no gradient on the parameters")
     return float(J.detach()), theta.grad.numpy().copy()
