@@ -3,8 +3,8 @@
 Inference, all measured in this run on the same simulated Vive data:
 
 * single-sample latency p50/p99 (µs) of the MLP — numpy forward pass of the extracted weights with
-  the standardisation folded in (:meth:`MLPModel.predict_one_fast`) and ``torch.inference_mode`` with
-  one thread — against SVR-RBF's predict of one sample (numpy kernel expansion over its support
+  the standardisation and the sigmoids' affine parts folded in (:meth:`MLPModel.predict_one_fast`,
+  float64 and float32) and ``torch.inference_mode`` with one thread — against SVR-RBF's predict of one sample (numpy kernel expansion over its support
   vectors, the same arrays scikit-learn's ``SVR.predict`` uses); target p50 ≤ 25 µs, p99 ≤ 100 µs,
   far inside one 90 Hz Vive frame (11 ms);
 * batch throughput (samples/s, batches of 1024) of both.
@@ -89,10 +89,13 @@ def inference_rows(mlp: Any, svr: Any, X: np.ndarray, n: int) -> list[BenchRow]:
             z = torch.from_numpy(((x - std.x_mean) / std.x_std).astype(np.float32))
             return net(z).numpy() * std.y_std + std.y_mean
 
-    fast = mlp.predict_one_fast()
-    lat = {
-        k: _latencies_us(f, X, n) for k, f in (("numpy", fast), ("torch", torch_one), ("svr", svr.predict))
-    }
+    impls = (
+        ("numpy", mlp.predict_one_fast()),
+        ("numpy32", mlp.predict_one_fast(np.float32)),
+        ("torch", torch_one),
+        ("svr", svr.predict),
+    )
+    lat = {k: _latencies_us(f, X, n) for k, f in impls}
     p = {k: (float(np.percentile(v, 50)), float(np.percentile(v, 99))) for k, v in lat.items()}
     sv = svr.S.shape[0]
     note = f"SVR-RBF has {sv} support vectors (subsample {svr.info.get('subsample')})"
@@ -109,7 +112,7 @@ def inference_rows(mlp: Any, svr: Any, X: np.ndarray, n: int) -> list[BenchRow]:
             p[key][i] <= target,
             note if (key, i) == ("numpy", 0) else "",
         )
-        for key, impl in (("numpy", "numpy"), ("torch", "torch, 1 thread"))
+        for key, impl in (("numpy", "numpy"), ("numpy32", "numpy float32"), ("torch", "torch, 1 thread"))
         for i, pct, target in targets
     ]
     B = X[:1024] if len(X) >= 1024 else np.resize(X, (1024, 14))

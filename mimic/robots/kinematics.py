@@ -106,6 +106,7 @@ class Kinematics:
         tol_pos_m: float = 1e-4,
         tol_rot_rad: float = 1e-3,
         max_step_rad: float = 0.3,
+        null_tol_rad: float | None = None,
         restarts: int = 0,
         rng: np.random.Generator | None = None,
     ) -> IKResult:
@@ -114,6 +115,14 @@ class Kinematics:
         Each step solves ``dq = -Jᵀ (J Jᵀ + λ I)⁻¹ e`` with ``e = log6(T*⁻¹ T)`` (local frame),
         plus ``(I - J⁺J) · rest_gain · (q_rest - q)`` when a rest posture is given (the nullspace
         term resolves redundancy toward a preferred, e.g. elbow-down, posture).
+
+        By default a solve stops as soon as the pose is within tolerance, so a warm-started solve
+        barely moves along the self-motion manifold and the redundant joints keep whatever the
+        history left them at. With ``null_tol_rad`` it also iterates, once the pose is reached,
+        until a whole step (task + nullspace) moves the joints by less than that norm: the
+        solution is then the posture closest to ``q_rest`` among those reaching the target (a
+        local minimum of ``‖q - q_rest‖`` on the self-motion manifold), a function of the target
+        rather than of the path taken to it.
 
         DLS is a local method: from one start it can stall against a joint limit or in a
         configuration where the clamped step points away from the goal. With ``restarts > 0``
@@ -131,6 +140,7 @@ class Kinematics:
             tol_pos_m=tol_pos_m,
             tol_rot_rad=tol_rot_rad,
             max_step_rad=max_step_rad,
+            null_tol_rad=null_tol_rad,
         )
         best = self._ik_once(target, frame, q0_rad, **kwargs)
         idx = np.arange(self.nq) if joints is None else np.asarray(joints)
@@ -166,6 +176,7 @@ class Kinematics:
         tol_pos_m: float,
         tol_rot_rad: float,
         max_step_rad: float,
+        null_tol_rad: float | None = None,
     ) -> IKResult:
         """One DLS solve from ``q0_rad`` (see :meth:`ik`)."""
         T_goal = target if isinstance(target, pin.SE3) else _se3(*target)
@@ -179,7 +190,8 @@ class Kinematics:
             T = self.data.oMf[fid]
             err6 = pin.log6(T_goal.actInv(T)).vector
             pos_err, rot_err = np.linalg.norm(T.translation - T_goal.translation), np.linalg.norm(err6[3:])
-            if pos_err < tol_pos_m and (position_only or rot_err < tol_rot_rad):
+            reached = pos_err < tol_pos_m and (position_only or rot_err < tol_rot_rad)
+            if reached and (null_tol_rad is None or q_rest_rad is None or rest_gain <= 0):
                 return IKResult(q, True, float(pos_err), float(rot_err), it)
             J6 = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL)
             if position_only:  # position error in the world frame, world-aligned Jacobian
@@ -194,6 +206,8 @@ class Kinematics:
             if q_rest_rad is not None and rest_gain > 0:
                 N = np.eye(len(idx)) - J.T @ np.linalg.solve(JJt, J)
                 dq_sub += N @ (rest_gain * (q_rest_rad[idx] - q[idx]))
+                if reached and np.linalg.norm(dq_sub) < null_tol_rad:  # settled on the self-motion manifold
+                    return IKResult(q, True, float(pos_err), float(rot_err), it)
             step = np.max(np.abs(dq_sub))
             if step > max_step_rad:
                 dq_sub *= max_step_rad / step

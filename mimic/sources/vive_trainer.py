@@ -18,13 +18,19 @@ controlling hand. The stand-in does what a person does, in this order:
 4. **imperfect tracking**: the trainer matches the pose by eye: a slowly varying error, OU with
    σ = 2 cm per axis and 3° (τ_c = 1.5 s);
 5. **redundancy**: Baxter's 7 joints are solved with pinocchio damped-least-squares IK
-   (:meth:`mimic.robots.kinematics.Kinematics.ik`), warm-started from the previous frame, with a
-   nullspace pull toward one elbow-up posture (:data:`REST_RAD`): like a person, the trainer keeps the
-   elbow in the same, comfortable place (clear of the robot's body) instead of flipping between IK
-   branches, and when the arm has drifted far from that habit (:data:`HABIT_DRIFT_RAD`) re-solves
-   from it (:func:`solve_arm`); the solution is
-   clamped to the joint limits every step, so the recorded joints are always within them. Targets
-   the arm cannot reach exactly (rare) give the nearest pose the IK finds, as a trainer would.
+   (:meth:`mimic.robots.kinematics.Kinematics.ik`) with a nullspace pull toward one elbow-up posture
+   (:data:`REST_RAD`), iterated until the posture has settled on the self-motion manifold: like a
+   person, the trainer puts the arm in the same comfortable posture (the one nearest the habit among
+   those that reach the hand pose) whenever the hand is in the same place, instead of leaving the
+   elbow and wrist wherever the path happened to leave them. Each frame is solved from the habit
+   (:func:`solve_arm`; a warm start from the previous frame is the fallback when that fails), so the
+   posture is a function of the hand target;
+6. **the arm's speed**: Baxter's joints cannot move faster than their speed limits
+   (:data:`JOINT_SPEED_RAD_S`, 2 rad/s shoulder/elbow, 4 rad/s wrist), so where the comfortable
+   posture switches branch (the wrist unwinding near a limit) the arm swings over in a few frames
+   rather than jumping. Solutions are clamped to the joint limits, so the recorded joints are always
+   within them. Targets the arm cannot reach exactly (rare) give the nearest pose the IK finds, as a
+   trainer would.
 
 The joint angles therefore come from Baxter's own kinematics and the map controller pose → joints is
 as non-linear as the real arm's.
@@ -51,13 +57,11 @@ REST_RAD = {
     "left": np.array([0.08, -1.0, -1.19, 1.94, 0.67, 1.03, -0.50]),
 }
 R_MAX = 0.92  # softest-saturation limit of Baxter's reach fraction (see module docstring)
-IK_REST_GAIN = 0.1
-IK_MAX_ITERS = 40
-# A trainer who finds the arm far from their habitual posture (some joint more than this from
-# REST_RAD, about 70°) moves it back through the habit instead of staying on another IK branch;
-# the re-solve from REST_RAD gets more iterations since it starts farther from the target.
-HABIT_DRIFT_RAD = 1.2
-IK_HABIT_ITERS = 100
+IK_REST_GAIN = 0.3  # nullspace gain per DLS step (the settled posture does not depend on it)
+IK_MAX_ITERS = 150
+IK_SETTLE_RAD = 1e-4  # a step smaller than this ends the solve: the posture has settled
+# Baxter's joint speed limits (rad/s, s0 s1 e0 e1 w0 w1 w2; Rethink hardware specification).
+JOINT_SPEED_RAD_S = np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0])
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,7 @@ class TrainerSession:
     """What the trainer did in one session: the targets it aimed for and its lag."""
 
     lag_s: np.ndarray  # (n,) reaction lag per frame
+    dt_s: float  # frame period
     target_pos_m: np.ndarray  # (n, 3) Baxter hand targets, base frame
     target_quat_xyzw: np.ndarray  # (n, 4)
 
@@ -156,7 +161,7 @@ def trainer_targets(
     rv_b = critically_damped(wmap.rotation(w).as_rotvec(), omega, dt_s)
     err = Rotation.from_rotvec(ou_process(rng, n, 3, np.deg2rad(3.0), 1.5, dt_s))
     quat = (err * Rotation.from_rotvec(rv_b)).as_quat()
-    return TrainerSession(lag, p_b, quat)
+    return TrainerSession(lag, dt_s, p_b, quat)
 
 
 def rest_q(arm: str) -> np.ndarray:
@@ -167,37 +172,54 @@ def rest_q(arm: str) -> np.ndarray:
     return q
 
 
-def solve_arm(arm: str, targets: TrainerSession, q_start: np.ndarray | None = None) -> np.ndarray:
-    """Step 5: IK along the targets; ``(n, 7)`` arm joint angles (rad, ``ARM_JOINTS`` order).
+def _ik_kwargs(arm: str) -> dict:
+    kin = baxter_kinematics()
+    return {
+        "joints": kin.joint_indices(joint_names(arm)),
+        "q_rest_rad": rest_q(arm),
+        "rest_gain": IK_REST_GAIN,
+        "max_iters": IK_MAX_ITERS,
+        "tol_pos_m": 1e-3,
+        "tol_rot_rad": 1e-2,
+        "null_tol_rad": IK_SETTLE_RAD,
+    }
 
-    Each frame is solved warm-started from the previous one. When that solution fails or has
-    drifted more than :data:`HABIT_DRIFT_RAD` on some joint from the habitual posture
-    (:data:`REST_RAD`), the trainer re-solves from the habitual posture and keeps whichever solution
-    reaches the target, preferring the one closer to the habit: a person returns to their
-    comfortable elbow posture rather than staying on whatever IK branch the arm wandered onto.
+
+def comfortable_posture(arm: str, target: pin.SE3 | tuple, q_warm: np.ndarray) -> IKResult:
+    """The trainer's posture for one hand target: settled IK from the habit, else from ``q_warm``.
+
+    Solving from :data:`REST_RAD` every time makes the posture a function of the target; when that
+    solve does not reach the target (a far or awkward pose), the warm start from the previous
+    posture is tried and the better of the two kept (reaching the target first, then nearer the habit).
+    """
+    kin = baxter_kinematics()
+    kw = _ik_kwargs(arm)
+    idx, q_rest = kw["joints"], kw["q_rest_rad"]
+    res = kin.ik(target, hand_frame(arm), q_rest, **kw)
+    if res.success:
+        return res
+    warm = kin.ik(target, hand_frame(arm), q_warm, **kw)
+
+    def preference(r: IKResult) -> tuple[bool, float]:
+        return (not r.success, float(np.linalg.norm(r.q_rad[idx] - q_rest[idx])))
+
+    return min((res, warm), key=preference)
+
+
+def solve_arm(arm: str, targets: TrainerSession, q_start: np.ndarray | None = None) -> np.ndarray:
+    """Steps 5–6: ``(n, 7)`` arm joint angles (rad, ``ARM_JOINTS`` order) along the targets.
+
+    Each frame's :func:`comfortable_posture` is approached at most at :data:`JOINT_SPEED_RAD_S`
+    (the frame period is ``targets.dt_s``) from the previous frame's joints.
     """
     kin = baxter_kinematics()
     idx = kin.joint_indices(joint_names(arm))
-    q_rest = rest_q(arm)
-    q = q_rest.copy() if q_start is None else q_start.copy()
+    q = rest_q(arm) if q_start is None else q_start.copy()
+    step = JOINT_SPEED_RAD_S * targets.dt_s
     out = np.empty((len(targets.target_pos_m), 7))
-    kw = {
-        "joints": idx,
-        "q_rest_rad": q_rest,
-        "rest_gain": IK_REST_GAIN,
-        "tol_pos_m": 1e-3,
-        "tol_rot_rad": 1e-2,
-    }
-
-    def preference(r: IKResult) -> tuple[bool, float]:  # reach the target first, then stay near the habit
-        return (not r.success, float(np.linalg.norm(r.q_rad[idx] - q_rest[idx])))
-
     for i, (p, quat) in enumerate(zip(targets.target_pos_m, targets.target_quat_xyzw, strict=True)):
-        res = kin.ik((p, quat), hand_frame(arm), q, max_iters=IK_MAX_ITERS, **kw)
-        if not res.success or np.max(np.abs(res.q_rad[idx] - q_rest[idx])) > HABIT_DRIFT_RAD:
-            fresh = kin.ik((p, quat), hand_frame(arm), q_rest, max_iters=IK_HABIT_ITERS, **kw)
-            res = min((res, fresh), key=preference)
-        q = res.q_rad
+        want = comfortable_posture(arm, (p, quat), q).q_rad[idx]
+        q[idx] = want if i == 0 and q_start is None else q[idx] + np.clip(want - q[idx], -step, step)
         out[i] = q[idx]
     return out
 
@@ -205,18 +227,6 @@ def solve_arm(arm: str, targets: TrainerSession, q_start: np.ndarray | None = No
 def true_ik(
     arm: str, wmap: WorkspaceMap, hand_pos_b: np.ndarray, hand_rotvec_b: np.ndarray, q0: np.ndarray
 ) -> np.ndarray:
-    """The ideal correspondence (no lag, noise or smoothing): map + IK of one pose; full q (14,)."""
-    kin = baxter_kinematics()
+    """The ideal correspondence (no lag, noise or smoothing): map + the trainer's posture; full q (14,)."""
     target = pin.SE3(wmap.rotation(hand_rotvec_b).as_matrix()[0], wmap.position(hand_pos_b)[0])
-    res = kin.ik(
-        target,
-        hand_frame(arm),
-        q0,
-        joints=kin.joint_indices(joint_names(arm)),
-        q_rest_rad=rest_q(arm),
-        rest_gain=IK_REST_GAIN,
-        max_iters=IK_MAX_ITERS,
-        tol_pos_m=1e-3,
-        tol_rot_rad=1e-2,
-    )
-    return res.q_rad
+    return comfortable_posture(arm, target, q0).q_rad

@@ -113,25 +113,51 @@ def test_bad_config_and_episode_are_reported():
         next(src.episode(4, np.random.default_rng(0)))
 
 
-def test_trainer_returns_to_its_habitual_posture_from_another_ik_branch():
-    """Started on a far IK branch of the same hand pose, the trainer re-solves from its habit."""
+def _random_reachable_target(kin, idx, rng):
+    q = vt.rest_q("right")
+    q[idx] = np.clip(q[idx] + rng.normal(0.0, 0.3, 7), kin.lower_rad[idx] + 0.1, kin.upper_rad[idx] - 0.1)
+    return kin.fk(q, "right_hand")
+
+
+def test_trainer_posture_is_a_settled_function_of_the_hand_target():
+    """The same target gives the same posture whatever the arm's previous posture, and that posture
+    is a constrained minimum of the distance to the habit: its gradient has no nullspace component."""
+    import pinocchio as pin
+
+    kin = baxter_kinematics()
+    idx = kin.joint_indices(joint_names("right"))
+    q_rest = vt.rest_q("right")
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        target = _random_reachable_target(kin, idx, rng)
+        a = vt.comfortable_posture("right", target, q_rest).q_rad
+        b = vt.comfortable_posture("right", target, kin.random_q(rng)).q_rad
+        np.testing.assert_allclose(a[idx], b[idx], atol=1e-9)
+        assert np.linalg.norm(kin.fk(a, "right_hand")[0] - target[0]) < 1e-3
+        pin.framesForwardKinematics(kin.model, kin.data, a)
+        J = pin.computeFrameJacobian(kin.model, kin.data, a, kin.frame_id("right_hand"), pin.LOCAL)[:, idx]
+        N = np.eye(7) - np.linalg.pinv(J) @ J  # exact nullspace projector
+        assert np.linalg.norm(N @ (q_rest[idx] - a[idx])) < 5e-3
+
+
+def test_trainer_moves_the_arm_within_baxters_speed_limits():
+    """From a far posture the trainer swings the arm to the comfortable one at Baxter's joint speeds."""
     kin = baxter_kinematics()
     idx = kin.joint_indices(joint_names("right"))
     q_rest = vt.rest_q("right")
     target = kin.fk(q_rest, "right_hand")
-    rng = np.random.default_rng(3)
-    far = None
-    for _ in range(200):  # another configuration reaching the same pose, far from the habit
-        res = kin.ik(target, "right_hand", kin.random_q(rng), joints=idx, tol_pos_m=1e-3, tol_rot_rad=1e-2)
-        if res.success and np.max(np.abs(res.q_rad[idx] - q_rest[idx])) > vt.HABIT_DRIFT_RAD + 0.3:
-            far = res.q_rad
-            break
-    assert far is not None
-    n = 5
-    session = vt.TrainerSession(np.zeros(n), np.tile(target[0], (n, 1)), np.tile(target[1], (n, 1)))
+    far = q_rest.copy()
+    far[idx] = np.clip(
+        q_rest[idx] + np.array([0.8, 0.5, -1.0, -0.8, 2.0, -1.0, -2.0]),
+        kin.lower_rad[idx],
+        kin.upper_rad[idx],
+    )
+    n, dt = 60, 1 / 40
+    session = vt.TrainerSession(np.zeros(n), dt, np.tile(target[0], (n, 1)), np.tile(target[1], (n, 1)))
     q = vt.solve_arm("right", session, q_start=far)
-    assert np.max(np.abs(q[0] - q_rest[idx])) <= vt.HABIT_DRIFT_RAD
-    for row in q:  # every frame still reaches the pose
-        full = q_rest.copy()
-        full[idx] = row
-        assert np.linalg.norm(kin.fk(full, "right_hand")[0] - target[0]) < 2e-3
+    steps = np.abs(np.diff(np.vstack([far[idx], q]), axis=0))
+    assert np.all(steps <= vt.JOINT_SPEED_RAD_S * dt + 1e-12)
+    assert steps[0].max() == pytest.approx((vt.JOINT_SPEED_RAD_S * dt).max())  # it moves at full speed
+    np.testing.assert_allclose(
+        q[-1], q_rest[idx], atol=1e-3
+    )  # and arrives at the habit (the target's posture)

@@ -66,19 +66,49 @@ class MLPModel:
         Y = self.std.unzy(a @ self.W[-1].T + self.b[-1])
         return Y[0] if single else Y
 
-    def predict_one_fast(self) -> Callable[[np.ndarray], np.ndarray]:
-        """A single-sample predictor with the standardisation folded into the first/last layer (float64)."""
+    def predict_one_fast(self, dtype: Any = np.float64) -> Callable[[np.ndarray], np.ndarray]:
+        """A single-sample predictor, two numpy calls per layer (equal to :meth:`predict` in float64;
+        ``np.float32`` is ~30 % faster here, to ~1e-6 rad).
+
+        The standardisation is folded into the first and last layers, and each sigmoid is written
+        as ``σ(z) = ½ (1 + tanh(z/2))`` with the ½-affine folded into the next layer's weights, so a
+        hidden layer is ``h_i = tanh(A_i h_{i−1} + c_i)`` with ``A_i = ¼ W_i``,
+        ``c_i = ¼ W_i 1 + ½ b_i`` (the first one, after the ReLU: ``A = ½ W``, ``c = ½ b``). The
+        bias rides as a last column of ``A`` against a constant 1 at the end of each preallocated
+        activation buffer, so a layer is one ``np.dot`` and one ``np.tanh`` into buffers (no
+        allocation); a call is ~2 µs of work and ~1 µs of numpy overhead per layer.
+        """
         W0 = self.W[0] / self.std.x_std[None, :]
         b0 = self.b[0] - W0 @ self.std.x_mean
         Wo = self.W[-1] * self.std.y_std[:, None]
         bo = self.b[-1] * self.std.y_std + self.std.y_mean
-        mids = list(zip(self.W[1:-1], self.b[1:-1], strict=True))
+        layers = []  # (A with the bias column, output buffer with a trailing 1)
+        for k, (W, b) in enumerate(zip(self.W[1:-1], self.b[1:-1], strict=True)):
+            A, c = (0.5 * W, 0.5 * b) if k == 0 else (0.25 * W, 0.25 * W.sum(1) + 0.5 * b)
+            layers.append((np.hstack([A, c[:, None]]).astype(dtype), np.ones(len(b) + 1, dtype)))
+        if layers:
+            Ao = np.hstack([0.5 * Wo, (bo + 0.5 * Wo.sum(1))[:, None]])
+        else:  # depth 0: ReLU layer straight into the output
+            Ao = np.hstack([Wo, bo[:, None]])
+        Ao = Ao.astype(dtype)
+        A0 = np.hstack([W0, b0[:, None]]).astype(dtype)
+        x_aug = np.ones(A0.shape[1], dtype)
+        a0 = np.ones(len(b0) + 1, dtype)
+        n_in = A0.shape[1] - 1
+        dot, tanh, relu = np.dot, np.tanh, np.maximum
+        x_in, a0_out = x_aug[:n_in], a0[:-1]  # views made once: slicing costs as much as a ufunc call here
+        chain = [(A, buf, buf[:-1]) for A, buf in layers]
 
         def f(x: np.ndarray) -> np.ndarray:
-            a = np.maximum(W0 @ x + b0, 0.0)
-            for W, b in mids:
-                a = 0.5 * (1.0 + np.tanh(0.5 * (W @ a + b)))
-            return Wo @ a + bo
+            x_in[:] = x
+            dot(A0, x_aug, out=a0_out)
+            relu(a0_out, 0.0, out=a0_out)
+            h = a0
+            for A, buf, z in chain:
+                dot(A, h, out=z)
+                tanh(z, out=z)
+                h = buf
+            return dot(Ao, h)
 
         return f
 

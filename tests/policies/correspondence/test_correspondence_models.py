@@ -96,6 +96,7 @@ def test_mlp_numpy_forward_equals_torch(fitted):
     np.testing.assert_allclose(mlp.predict(X), ref, atol=1e-10)
     fast = mlp.predict_one_fast()
     np.testing.assert_allclose(fast(X[3]), mlp.predict(X[3]), atol=1e-10)
+    np.testing.assert_allclose(mlp.predict_one_fast(np.float32)(X[3]), mlp.predict(X[3]), atol=1e-4)
     assert mlp.depth == 2 and mlp.width == 32 and len(mlp.W) == 4  # ReLU in, 2 sigmoid, linear out
 
 
@@ -142,3 +143,23 @@ def test_tail_split_takes_the_end_of_each_episode():
     ep = np.array([0] * 10 + [1] * 20)
     val = tail_split(ep, 0.1)
     assert val.sum() == 3 and val[9] and val[28] and val[29] and not val[8]
+
+
+@pytest.mark.parametrize("depth", [0, 1, 5])
+def test_mlp_fast_single_sample_path_equals_the_forward_pass(depth):
+    """The tanh-folded, bias-augmented predictor is the same function as the plain forward pass."""
+    from mimic.policies.correspondence.mlp import MLPModel
+    from mimic.policies.correspondence.model import Standardiser
+
+    rng = np.random.default_rng(depth)
+    dims = [14] + [48] * (depth + 1) + [7]
+    W = [rng.normal(0, 1 / np.sqrt(dims[i]), (dims[i + 1], dims[i])) for i in range(depth + 2)]
+    b = [rng.normal(0, 0.3, dims[i + 1]) for i in range(depth + 2)]
+    std = Standardiser(
+        rng.normal(size=14), rng.uniform(0.5, 2, 14), rng.normal(size=7), rng.uniform(0.5, 2, 7)
+    )
+    m = MLPModel(depth, 48, W, b, std)
+    fast = m.predict_one_fast()
+    X = rng.normal(size=(20, 14))
+    np.testing.assert_allclose(np.array([fast(x) for x in X]), m.predict(X), atol=1e-12)
+    assert fast(X[0]) is not fast(X[1])  # a fresh output each call, not a shared buffer
