@@ -188,7 +188,7 @@ def train_net(
 
     torch.manual_seed(seed)
     net = build_torch(depth, width)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, foreach=True)  # one kernel per step, not per tensor
     X, Y = torch.as_tensor(Zx, dtype=torch.float32), torch.as_tensor(Zy, dtype=torch.float32)
     Xv, Yv = (torch.as_tensor(v, dtype=torch.float32) for v in val) if val is not None else (None, None)
     gen = torch.Generator().manual_seed(seed)
