@@ -76,7 +76,7 @@ class UR10eMopAdapter:
         return lo.copy(), hi.copy()
 
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
-        """Home posture (mop head just above the floor near the box's near edge), at rest."""
+        """Home posture (mop joint 0.10 m above the box centre, pad 6 cm up), at rest."""
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[self._arm_qpos] = HOME_Q_RAD
         self._q_cmd = HOME_Q_RAD.copy()

@@ -113,7 +113,7 @@ def test_mop_head_rests_flat_on_the_floor_under_position_control(adapter) -> Non
     kin = ur10e_kinematics()
     from mimic.policies.mop_tracking.ik import solve_waypoints
 
-    q = solve_waypoints(np.array([[1.10, 0.10]]), HOME_Q_RAD).q_rad[0]
+    q = solve_waypoints(np.array([[1.30, 0.10]]), HOME_Q_RAD).q_rad[0]  # box (u, v) = (0.40, 0.10)
     for _ in range(45):  # 1.5 s
         obs = adapter.apply_joint_targets(q)
     assert abs(obs["mop_head_pos"][2]) < 0.01  # pad on the floor (soft contact: millimetres)

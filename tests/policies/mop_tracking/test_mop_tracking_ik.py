@@ -42,3 +42,14 @@ def test_waypoint_pose_and_frame_conversion() -> None:
 def test_unreachable_waypoint_is_reported_not_hidden() -> None:
     res = solve_waypoints(np.array([[3.0, 0.0]]), HOME_Q_RAD)  # 3 m away: beyond the UR10e + mop
     assert not res.success[0] and res.pos_err_m[0] > 0.3
+
+
+def test_the_stand_is_placed_so_that_the_mop_reaches_the_box() -> None:
+    """With the fixed 40° handle the flange trails the mop head by 0.71 m; the box must not put the
+    flange over the shoulder-pan axis where the demonstrators start (the near-edge middle)."""
+    us, vs = np.linspace(0.02, 0.89, 10), np.linspace(-0.59, 0.59, 13)
+    ok = np.array(
+        [solve_waypoints(waypoints_world(np.stack([np.full(13, u), vs], 1)), HOME_Q_RAD).success for u in us]
+    )
+    assert ok.mean() >= 0.94  # out of reach: the far corners, the tape's last cm at the near middle
+    assert ok[(us > 0.1) & (us < 0.85)].all()  # where the demonstrators start and mop, entirely
