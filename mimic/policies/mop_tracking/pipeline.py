@@ -115,6 +115,23 @@ def track_human(
     return HumanTrack(frames, corners, warp.corner_uv, warp.ortho_to_uv(centres), ok, env[:, :2], task, fps)
 
 
+def smooth_path(uv_m: np.ndarray, sigma_s: float, fps: float) -> np.ndarray:
+    """Zero-phase Gaussian low-pass of a tracked path ``(T, 2)``; ``sigma_s`` (s) = 0 returns it unchanged.
+
+    Not in the thesis (its waypoints were the raw tracker output): an option that separates the
+    tracker's frame-to-frame jitter (~3 cm/frame at 128 px, faster than the UR10e's joints allow)
+    from the human's motion (strokes of ~1 s). ``sigma_s = 0.05`` keeps what is slower than ~3 Hz.
+    """
+    uv = np.asarray(uv_m, dtype=float)
+    if sigma_s < 0:
+        raise ValueError(f"sigma_s must be >= 0, got {sigma_s}")
+    if sigma_s == 0 or len(uv) < 2:
+        return uv.copy()
+    from scipy.ndimage import gaussian_filter1d
+
+    return gaussian_filter1d(uv, sigma=sigma_s * fps, axis=0, mode="nearest")
+
+
 def waypoints_world(uv_m: np.ndarray) -> np.ndarray:
     """Box coordinates ``(T, 2)`` → robot-scene world ``(x, y)`` (T, 2) in m."""
     from mimic.robots.ur10e_scene import BOX_NEAR_X_M

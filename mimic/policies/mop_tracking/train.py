@@ -4,8 +4,9 @@
 ``mop-video`` dataset), turn it into robot waypoints and solve the IK once; the checkpoint holds
 the result (safetensors + config.json), which ``mimic eval mop --method tracking`` executes.
 
-Tensors: ``uv_m`` (T, 2) tracked mop head (box frame, m); ``track_ok`` (T,) tracker success;
-``waypoints_world_m`` (T, 2); ``q_rad`` (T, 6) IK joint trajectory (arm joints, ±π limits);
+Tensors: ``uv_m`` (T, 2) tracked mop head (box frame, m; raw tracker output, the human's position
+in Table VII's distance); ``track_ok`` (T,) tracker success; ``waypoints_world_m`` (T, 2) (after the
+optional ``--smooth-s`` low-pass); ``q_rad`` (T, 6) IK joint trajectory (arm joints, ±π limits);
 ``ik_success`` (T,); ``ik_pos_err_m`` (T,); ``corners_px`` (4, 2); ``corner_uv_m`` (4, 2).
 """
 
@@ -58,6 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--px-per-m", type=float, default=100.0, help="orthographic view resolution (default 100 px/m)"
     )
+    parser.add_argument(
+        "--smooth-s",
+        type=float,
+        default=0.0,
+        help="Gaussian low-pass of the tracked path, sigma in s (default 0: raw tracker output, as the thesis)",
+    )
 
 
 def _ints(text: str | None, n: int, what: str) -> list[float] | None:
@@ -87,15 +94,22 @@ def pick_episode(root: Path, episode: int | None, task: str) -> int:
 
 
 def extract(
-    root: Path, episode: int, *, init_box: Any = None, corners: Any = None, px_per_m: float = 100.0
+    root: Path,
+    episode: int,
+    *,
+    init_box: Any = None,
+    corners: Any = None,
+    px_per_m: float = 100.0,
+    smooth_s: float = 0.0,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Track, map and solve one demonstration; ``(tensors, summary)``."""
     from mimic.policies.mop_tracking.ik import solve_waypoints
-    from mimic.policies.mop_tracking.pipeline import track_human, waypoints_world
+    from mimic.policies.mop_tracking.pipeline import smooth_path, track_human, waypoints_world
     from mimic.robots.ur10e_scene import HOME_Q_RAD
 
     h = track_human(root, episode, corners_px=corners, init_box=init_box, px_per_m=px_per_m)
-    wp = waypoints_world(h.uv_m)
+    uv = smooth_path(h.uv_m, smooth_s, h.fps)
+    wp = waypoints_world(uv)
     ik = solve_waypoints(wp, HOME_Q_RAD)
     tensors = {
         "uv_m": h.uv_m,
@@ -108,6 +122,7 @@ def extract(
         "corner_uv_m": h.corner_uv,
     }
     err = np.linalg.norm(h.uv_m - h.truth_uv_m, axis=1)
+    err_wp = np.linalg.norm(uv - h.truth_uv_m, axis=1)
     summary = {
         "frames": len(wp),
         "task": h.task,
@@ -115,6 +130,7 @@ def extract(
         "ik_success_rate": float(ik.success.mean()),
         "tracker_ok_rate": float(h.ok.mean()),
         "tracking_error_mean_m": float(np.nanmean(err)) if np.isfinite(err).any() else None,
+        "waypoint_error_mean_m": float(np.nanmean(err_wp)) if np.isfinite(err_wp).any() else None,
     }
     return {k: np.asarray(v) for k, v in tensors.items()}, summary
 
@@ -125,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
     from mimic.runlog import RunLog
 
     setup_rendering()
+    if not 0.0 <= args.smooth_s <= 1.0:
+        raise ConfigError(f"--smooth-s must be in 0..1 s, got {args.smooth_s}")
     box = _ints(args.init_box, 4, "--init-box")
     corners = _ints(args.corners, 8, "--corners")
     episode = pick_episode(args.dataset, args.episode, args.task)
@@ -134,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
         "px_per_m": args.px_per_m,
         "init_box": box,
         "corners": corners,
+        "smooth_s": args.smooth_s,
     }
     t0 = time.monotonic()
     with RunLog("train-mop-tracking", config=config) as log:
@@ -143,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
             init_box=tuple(int(v) for v in box) if box else None,
             corners=np.array(corners).reshape(4, 2) if corners else None,
             px_per_m=args.px_per_m,
+            smooth_s=args.smooth_s,
         )
         for t, (uv, q) in enumerate(zip(tensors["uv_m"], tensors["q_rad"], strict=True)):
             log.set_time(frame=t, sim_time=t / summary["fps"])
