@@ -27,8 +27,12 @@ import numpy as np
 
 from mimic.errors import ConfigError
 
-THESIS = {"tracking": (0.4752, 0.126), "tcn-pilqr": (0.7218, 0.019)}
-METHOD_NAMES = {"tracking": "Method 1 (Tracking and IK)", "tcn-pilqr": "Method 2 (TCN and RL)"}
+THESIS = {"tracking": (0.4752, 0.126), "tcn-pilqr": (0.7218, 0.019), "tracking-window": (0.4752, 0.126)}
+METHOD_NAMES = {
+    "tracking": "Method 1 (Tracking and IK)",
+    "tcn-pilqr": "Method 2 (TCN and RL)",
+    "tracking-window": "Method 1 on method 2's frames",
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -113,13 +117,50 @@ def evaluate(
             human[ep] = ([hw.warp(f) for f in h.frames], h.uv_m, h.truth_uv_m)
         ortho, uv, truth = human[ep]
         robot_uv = world_to_uv(run.mop_head_world_m[:, :2])
-        s = score([ortho[i] for i in idx], [rw.warp(f) for f in run.frames], uv[idx], robot_uv, truth[idx])
-        results[m] = {"run": run, "scores": s, "robot_uv": robot_uv, "human_episode": ep, "human_index": idx}
+        robot_ortho = [rw.warp(f) for f in run.frames]
+        s = score([ortho[i] for i in idx], robot_ortho, uv[idx], robot_uv, truth[idx])
+        results[m] = {"run": run, "scores": s, "robot_uv": robot_uv, "human_episode": ep, "human_index": idx,
+                      "robot_ortho": robot_ortho}  # fmt: skip
         if log is not None:
             _log_run(log, m, run, fps)
+    window = same_frames_as_pilqr(results, human)
+    if window is not None:
+        results["tracking-window"] = window
     ctx = {"frames": frames, "human_uv": tensors["uv_m"], "truth_uv": env[:, :2], "task": task,
            "episode": episode, "dataset": root, "fps": fps}  # fmt: skip
     return results, ctx
+
+
+def same_frames_as_pilqr(results: dict[str, Any], human: dict[int, Any]) -> dict[str, Any] | None:
+    """Method 1 scored on exactly the human frames method 2 is paired with, or None.
+
+    PILQR imitates ``horizon`` steps at ``control_hz`` (4 s at 10 Hz by default) of the take, method 1
+    the whole take at the video rate; their Table VII rows only compare when they cover the same
+    frames. Method 1's robot frame ``t`` pairs with human frame ``t``, so its run is subsampled at
+    method 2's ``human_index`` and scored as method 2 is (flow between consecutive kept frames).
+    """
+    from mimic.eval.mop_metrics import score
+
+    r1, r2 = results.get("tracking"), results.get("tcn-pilqr")
+    if not r1 or not r2 or r1["human_episode"] != r2["human_episode"]:
+        return None
+    idx = np.asarray(r2["human_index"], dtype=int)
+    idx = idx[idx < len(r1["run"].frames)]
+    ortho, uv, truth = human[r1["human_episode"]]
+    run = r1["run"]
+    sub = SimpleNamespace(
+        frames=run.frames[idx],
+        mop_head_world_m=run.mop_head_world_m[idx],
+        q_rad=run.q_rad[idx],
+        q_target_rad=run.q_target_rad[idx],
+        contact_n=run.contact_n[idx],
+    )
+    robot_ortho = r1["robot_ortho"]
+    s = score(
+        [ortho[i] for i in idx], [robot_ortho[i] for i in idx], uv[idx], r1["robot_uv"][idx], truth[idx]
+    )
+    return {"run": sub, "scores": s, "robot_uv": r1["robot_uv"][idx], "human_episode": r1["human_episode"],
+            "human_index": idx, "robot_ortho": [robot_ortho[i] for i in idx]}  # fmt: skip
 
 
 def _log_run(log: Any, method: str, run: Any, fps: int) -> None:

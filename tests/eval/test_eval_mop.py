@@ -71,3 +71,32 @@ def test_cli_chain_record_import_train_eval(tmp_path) -> None:
     row = next(line for line in text.splitlines() if line.startswith("| Method 1"))
     cos, dist = (float(v) for v in row.split("|")[2:4])
     assert -1.0 <= cos <= 1.0 and 0.0 <= dist < 0.5
+
+
+def test_method_1_is_rescored_on_method_2s_frames() -> None:
+    from types import SimpleNamespace
+
+    from mimic.eval.mop import same_frames_as_pilqr
+
+    T = 12
+    frames = moving_square((1, 0), T)
+    uv = np.stack([np.linspace(0.2, 0.5, T), np.zeros(T)], axis=1)
+    run = SimpleNamespace(
+        frames=np.array(frames),
+        mop_head_world_m=np.zeros((T, 3)),
+        q_rad=np.zeros((T, 6)),
+        q_target_rad=np.zeros((T, 6)),
+        contact_n=np.zeros(T),
+    )
+    r1 = {"run": run, "robot_uv": uv + 0.05, "human_episode": 3, "robot_ortho": frames}
+    idx = np.array([0, 3, 6, 9, 20])  # method 2's human frames (20: past method 1's run, dropped)
+    human = {3: (moving_square((-1, 0), T), uv, uv)}
+    got = same_frames_as_pilqr({"tracking": r1, "tcn-pilqr": {"human_episode": 3, "human_index": idx}}, human)
+    np.testing.assert_array_equal(got["human_index"], [0, 3, 6, 9])
+    assert got["scores"].cosine < -0.95  # the human moves the other way in every kept frame pair
+    assert len(got["scores"].per_frame_cos) == 3 and got["scores"].distance_m == pytest.approx(
+        0.05 * np.sqrt(2)
+    )
+    other = {"tracking": r1, "tcn-pilqr": {"human_episode": 4, "human_index": idx}}
+    assert same_frames_as_pilqr(other, human) is None  # different demonstrations: no common frames
+    assert same_frames_as_pilqr({"tracking": r1, "tcn-pilqr": None}, human) is None
