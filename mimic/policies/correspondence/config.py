@@ -64,6 +64,7 @@ class MLPConfig:
     max_epochs: int = 400  # hard cap if the convergence rule never fires
     tol: float = 1e-4  # convergence: training-loss range over the last `window` epochs < tol
     window: int = 10  # epochs in the convergence window (thesis: ten)
+    patience: int = 0  # > 0: also stop when the validation loss has not improved for this many epochs
     val_fraction: float = 0.1  # frames held out (per episode, the tail) to log a validation loss
     search_trials: int = 6  # --search: random (depth, width) candidates tried
     search_epochs: int = 25  # --search: epochs per candidate
@@ -75,6 +76,7 @@ class MLPConfig:
         require(self.width >= 1, f"mlp width must be >= 1, got {self.width}")
         require(self.lr > 0 and self.tol > 0, f"mlp lr and tol must be > 0, got {self.lr}, {self.tol}")
         require(self.batch_size >= 1 and self.max_epochs >= 1, "mlp batch_size and max_epochs must be >= 1")
+        require(self.patience >= 0, f"mlp patience must be >= 0 (0 = off), got {self.patience}")
         require(
             2 <= self.window <= self.max_epochs, f"mlp window must be in 2..max_epochs, got {self.window}"
         )

@@ -170,6 +170,7 @@ class FitResult:
     train_loss: list[float]
     val_loss: list[float]
     converged: bool
+    best_epoch: int | None = None  # early stopping: the epoch whose weights were kept
 
 
 def train_net(
@@ -183,7 +184,12 @@ def train_net(
     max_epochs: int | None = None,
     on_epoch: Callable[[int, float, float], None] | None = None,
 ) -> FitResult:
-    """Adam on minibatch MSE until :func:`converged` (or ``max_epochs``); standardised arrays in."""
+    """Adam on minibatch MSE until :func:`converged` (or ``max_epochs``); standardised arrays in.
+
+    With ``cfg.patience > 0`` and a validation set, training also stops once the validation loss
+    has not improved for ``patience`` epochs, and the weights of the best validation epoch are
+    returned (early stopping; not the thesis's rule, which only watches the training loss).
+    """
     import torch
 
     torch.manual_seed(seed)
@@ -194,6 +200,8 @@ def train_net(
     gen = torch.Generator().manual_seed(seed)
     train_loss: list[float] = []
     val_loss: list[float] = []
+    early = cfg.patience > 0 and Xv is not None and max_epochs is None
+    best: tuple[float, int, dict[str, Any]] = (float("inf"), -1, {})
     for epoch in range(max_epochs or cfg.max_epochs):
         perm = torch.randperm(len(X), generator=gen)
         total = 0.0
@@ -212,6 +220,12 @@ def train_net(
             on_epoch(epoch, train_loss[-1], val_loss[-1] if val_loss else float("nan"))
         if max_epochs is None and converged(train_loss, cfg.window, cfg.tol):
             return FitResult(net, train_loss, val_loss, True)
+        if early:
+            if val_loss[-1] < best[0]:
+                best = (val_loss[-1], epoch, {k: v.clone() for k, v in net.state_dict().items()})
+            elif epoch - best[1] >= cfg.patience:
+                net.load_state_dict(best[2])
+                return FitResult(net, train_loss, val_loss, False, best_epoch=best[1])
     return FitResult(net, train_loss, val_loss, False)
 
 

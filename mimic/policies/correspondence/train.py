@@ -75,6 +75,7 @@ def fit_mlp(
     info = {
         "epochs": len(r.train_loss),
         "converged": r.converged,
+        "best_epoch": r.best_epoch,
         "final_train_loss": r.train_loss[-1],
         "final_val_loss": r.val_loss[-1] if r.val_loss else None,
         "train_s": time.perf_counter() - t0,

@@ -163,3 +163,33 @@ def test_mlp_fast_single_sample_path_equals_the_forward_pass(depth):
     X = rng.normal(size=(20, 14))
     np.testing.assert_allclose(np.array([fast(x) for x in X]), m.predict(X), atol=1e-12)
     assert fast(X[0]) is not fast(X[1])  # a fresh output each call, not a shared buffer
+
+
+def test_early_stopping_keeps_the_best_validation_epoch():
+    """A wide net on few noisy samples overfits; with patience it stops and returns the best-val weights."""
+    from mimic.policies.correspondence.mlp import train_net
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(140, 14))
+    Y = np.tanh(X[:, :7]) + rng.normal(0, 0.5, (140, 7))  # mostly noise: memorising it hurts validation
+    Zx, Zy, V = X[:100], Y[:100], (X[100:], Y[100:])
+    cfg = MLPConfig(depth=2, width=128, lr=1e-2, batch_size=16, max_epochs=300, patience=5)
+    r = train_net(Zx, Zy, V, cfg.depth, cfg.width, cfg, seed=0)
+    assert r.best_epoch is not None and not r.converged
+    assert len(r.val_loss) == r.best_epoch + 1 + cfg.patience  # stopped exactly `patience` epochs later
+    assert r.best_epoch == int(np.argmin(r.val_loss))
+    with torch.inference_mode():
+        kept = float(
+            torch.mean((r.net(torch.as_tensor(V[0], dtype=torch.float32)) - torch.as_tensor(V[1])) ** 2)
+        )
+    assert kept == pytest.approx(r.val_loss[r.best_epoch], rel=1e-5)  # the best epoch's weights, not the last
+    off = train_net(
+        Zx,
+        Zy,
+        V,
+        cfg.depth,
+        cfg.width,
+        MLPConfig(**{**cfg.__dict__, "patience": 0, "max_epochs": 40}),
+        seed=0,
+    )
+    assert off.best_epoch is None and len(off.val_loss) == 40
