@@ -161,3 +161,16 @@ def test_trainer_moves_the_arm_within_baxters_speed_limits():
     np.testing.assert_allclose(
         q[-1], q_rest[idx], atol=1e-3
     )  # and arrives at the habit (the target's posture)
+
+
+def test_trainer_imperfection_floor_is_a_tenth_of_a_radian_or_more():
+    """Lag, smoothing and by-eye error put the recorded joints measurably off the ideal correspondence
+    (the same map and posture rule on the hand pose *now*): the error no model can remove."""
+    src = ViveBaxterSource(ViveBaxterConfig())
+    body, rng, dt, n = src.body(0), np.random.default_rng(10), 1 / 40, 320
+    hand_p, hand_r = vb.controlling_hand_motion(body, "right", vt.human_start_b(body, "right"), n, dt, rng)
+    wmap = vt.WorkspaceMap(body, "right")
+    q = vt.solve_arm("right", vt.trainer_targets(wmap, hand_p, hand_r, dt, rng))
+    ideal = vt.TrainerSession(np.zeros(n), dt, wmap.position(hand_p), wmap.rotation(hand_r).as_quat())
+    floor = float(np.sqrt(np.mean((q - vt.solve_arm("right", ideal)) ** 2)))
+    assert 0.05 < floor < 0.5, floor
