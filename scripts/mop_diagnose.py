@@ -1,0 +1,137 @@
+"""Diagnostics behind docs/mop.md and docs/mop_rl.md (Table VII's shortfalls, measured).
+
+.venv/bin/python scripts/mop_diagnose.py reach [--near-x 0.70,0.90]
+    IK coverage of the yellow box (19 x 25 grid) for the fixed 40° handle, per stand position.
+.venv/bin/python scripts/mop_diagnose.py perfect-tracker CKPT...
+    method 1 with the human's *true* mop path instead of the MIL track (same IK, robot and
+    Table VII scoring), for mop-tracking checkpoints; plus how well the box flow and the
+    tracked velocity follow the true mop velocity, and the robot's lag behind its waypoints.
+.venv/bin/python scripts/mop_diagnose.py reward PILQR_CKPT...
+    the eq. 4.2 TCN term of the trained controller, of the home posture held, and of the IK of
+    the human's true path (an imitation), on PILQR's own simulator and cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mimic.robots.render_env import setup_rendering
+
+
+def reach(near_x: list[float]) -> None:
+    import mimic.policies.mop_tracking.ik as ik
+    from mimic.robots.ur10e_scene import BOX_DEPTH_M, BOX_WIDTH_M, HOME_Q_RAD
+
+    us = np.linspace(0.02, BOX_DEPTH_M - 0.02, 19)
+    vs = np.linspace(-BOX_WIDTH_M / 2 + 0.02, BOX_WIDTH_M / 2 - 0.02, 25)
+    for x0 in near_x:  # IK is in the world frame: a stand further back = the box further forward
+        ok = np.array(
+            [ik.solve_waypoints(np.stack([np.full(len(vs), x0 + u), vs], 1), HOME_Q_RAD).success for u in us]
+        )
+        print(f"near edge at {x0:.2f} m: {ok.mean():.1%} of the box reachable")
+        for i in range(len(us))[::-1]:
+            print(f"  u={us[i]:.2f} " + "".join("#" if o else "." for o in ok[i]))
+
+
+def _velocity_cosine(flow: np.ndarray, uv: np.ndarray, px_per_m: float = 100.0) -> float:
+    """Cosine of mean box flow (ortho px, v up = −row) with a path's velocity (box m)."""
+    from mimic.vision.flow import cosine_similarity
+
+    v = np.diff(uv, axis=0) * px_per_m
+    return cosine_similarity(flow, np.stack([v[:, 0], -v[:, 1]], 1))[0]
+
+
+def perfect_tracker(ckpts: list[Path]) -> None:
+    from mimic.eval.mop_metrics import score
+    from mimic.policies.checkpoint import load_checkpoint
+    from mimic.policies.mop_tracking.ik import solve_waypoints
+    from mimic.policies.mop_tracking.pipeline import (
+        execute,
+        load_episode,
+        robot_box_warp,
+        waypoints_world,
+        world_to_uv,
+    )
+    from mimic.robots.ur10e_scene import HOME_Q_RAD
+    from mimic.vision.flow import mean_flow
+    from mimic.vision.warp import make_warp
+
+    rw = robot_box_warp(128)
+    for ck in ckpts:
+        doc, t = load_checkpoint(ck, "mop-tracking")
+        frames, env, task, _ = load_episode(Path(doc["config"]["dataset"]), int(doc["config"]["episode"]))
+        hw = make_warp(t["corners_px"], t["corner_uv_m"], doc["config"].get("px_per_m", 100.0))
+        human_ortho = [hw.warp(f) for f in frames]
+        truth = env[:, :2]
+        run = execute(solve_waypoints(waypoints_world(truth), HOME_Q_RAD).q_rad, size=128)
+        robot_uv = world_to_uv(run.mop_head_world_m[:, :2])
+        s = score(human_ortho, [rw.warp(f) for f in run.frames], t["uv_m"], robot_uv, truth)
+        lag = [np.linalg.norm(robot_uv[k:] - truth[: len(truth) - k], axis=1).mean() for k in range(13)]
+        tracked_flow = np.diff(t["uv_m"], axis=0) * 100.0 * np.array([1.0, -1.0])
+        print(json.dumps({
+            "checkpoint": str(ck), "task": task, "perfect_tracker_cosine": round(s.cosine, 4),
+            "perfect_tracker_distance_to_true_m": round(s.distance_truth_m, 4),
+            "robot_lag_frames": int(np.argmin(lag)),
+            "human_box_flow_vs_true_mop_velocity": round(_velocity_cosine(mean_flow(human_ortho), truth), 4),
+            "tracked_velocity_vs_true_velocity": round(_velocity_cosine(tracked_flow, truth), 4),
+        }))  # fmt: skip
+
+
+def reward(ckpts: list[Path]) -> None:
+    from mimic.policies.mop_tracking.ik import solve_waypoints
+    from mimic.policies.mop_tracking.pipeline import load_episode, waypoints_world
+    from mimic.policies.pilqr.lqr import LinearGaussianController
+    from mimic.policies.pilqr.rollout import load_controller, rollout
+    from mimic.robots.ur10e_scene import HOME_Q_RAD
+
+    for ck in ckpts:
+        pol = load_controller(ck)
+        _, env, task, _ = load_episode(Path(pol.meta["dataset"]), pol.human_episode)
+        idx = pol.human_frame_index
+        q_true = solve_waypoints(waypoints_world(env[:, :2]), HOME_Q_RAD).q_rad[idx]
+        T = len(idx)
+
+        K0 = np.zeros(pol.controller.K.shape)
+
+        def open_loop(k: np.ndarray, pol=pol, K0=K0) -> object:
+            return dataclasses.replace(pol, controller=LinearGaussianController(K0, k, pol.controller.Sigma))
+
+        row = {"checkpoint": str(ck), "task": task}
+        for name, p in (
+            ("pilqr", pol),
+            ("home", open_loop(np.tile(HOME_Q_RAD, (T, 1)))),
+            ("imitation", open_loop(q_true)),
+        ):
+            out = rollout(p, cameras=())
+            uv = out["mop_box_uvz_m"][1:, :2]
+            row[name] = {
+                "tcn_term": round(float(out["cost_terms"]["tcn"].sum()), 1),
+                "height_term": round(float(out["cost_terms"]["height"].sum()), 1),
+                "distance_to_true_m": round(float(np.linalg.norm(uv - env[idx, :2], axis=1).mean()), 3),
+            }
+        print(json.dumps(row))
+
+
+def main() -> None:
+    setup_rendering()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="what", required=True)
+    sub.add_parser("reach").add_argument("--near-x", default="0.70,0.80,0.85,0.90,1.00")
+    sub.add_parser("perfect-tracker").add_argument("ckpts", nargs="+", type=Path)
+    sub.add_parser("reward").add_argument("ckpts", nargs="+", type=Path)
+    a = ap.parse_args()
+    if a.what == "reach":
+        reach([float(v) for v in a.near_x.split(",")])
+    elif a.what == "perfect-tracker":
+        perfect_tracker(a.ckpts)
+    else:
+        reward(a.ckpts)
+
+
+if __name__ == "__main__":
+    main()
