@@ -9,15 +9,19 @@ Inference, all measured in this run on the same simulated Vive data:
   far inside one 90 Hz Vive frame (11 ms);
 * batch throughput (samples/s, batches of 1024) of both.
 
-Training: wall time of the MLP (5 × 64, Adam, batch 32) to the §2.4.5 convergence rule on
-``--scale paper``-sized right-arm data (44,941 frames, simulated in memory), 2 torch threads;
-target ≤ 5 min. ``quick`` uses 4,000 frames and a 20-epoch cap.
+Training: wall time of the MLP (5 × 64, Adam) on ``--scale paper``-sized right-arm data (44,941
+frames, simulated in memory; the simulation is not counted), 2 torch threads, with the recipe's
+hyper-parameters (``policies/correspondence-mlp.toml``: early stopping on the validation split) and
+with the §2.4.5 training-loss rule alone; target ≤ 5 min. ``quick`` uses 4,000 frames and a
+20-epoch cap.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -124,35 +128,45 @@ def inference_rows(mlp: Any, svr: Any, X: np.ndarray, n: int) -> list[BenchRow]:
     return rows
 
 
-def training_row(quick: bool) -> BenchRow:
+def training_rows(quick: bool) -> list[BenchRow]:
+    """MLP training time on ``--scale paper``-sized right-arm data: the recipe and the thesis's rule."""
     import torch
 
-    from mimic.policies.correspondence.config import MLPConfig
-    from mimic.policies.correspondence.mlp import train_net
-    from mimic.policies.correspondence.model import Standardiser
+    from mimic.eval.correspondence import model_config
+    from mimic.policies.correspondence.train import fit_mlp
     from mimic.sources.vive import ViveBaxterConfig
 
     frames = [400] * 10 if quick else list(ViveBaxterConfig(scale="paper").session_frames()["right"])
-    X, Y, _ = simulated_arrays(frames, seed=1)
-    std = Standardiser.fit(X, Y)
-    torch.set_num_threads(2)
-    cfg = MLPConfig(max_epochs=20 if quick else MLPConfig().max_epochs)
     t0 = time.perf_counter()
-    r = train_net(std.zx(X), std.zy(Y), None, cfg.depth, cfg.width, cfg, seed=0)
-    dt = time.perf_counter() - t0
+    X, Y, E = simulated_arrays(frames, seed=1)
+    sim_s = time.perf_counter() - t0
+    recipe = model_config("mlp", "right", 0, Path("policies") if Path("policies").is_dir() else None)
+    thesis = dataclasses.replace(recipe, mlp=dataclasses.replace(recipe.mlp, patience=0))
+    if quick:
+        recipe, thesis = (
+            dataclasses.replace(
+                c, mlp=dataclasses.replace(c.mlp, max_epochs=20, window=min(c.mlp.window, 20))
+            )
+            for c in (recipe, thesis)
+        )
+    torch.set_num_threads(2)
+    rows = []
+    for label, cfg in (("recipe (early stopping)", recipe), ("thesis rule only", thesis)):
+        t0 = time.perf_counter()
+        m = fit_mlp(X, Y, E, cfg, progress=False)
+        dt = time.perf_counter() - t0
+        info = m.info
+        note = (
+            f"{len(X)} frames (simulated in {sim_s:.0f} s, not counted), batch {cfg.mlp.batch_size}, "
+            f"{info['epochs']} epochs, converged={info['converged']}, best epoch {info['best_epoch']} "
+            f"(rule: loss range < {cfg.mlp.tol} over {cfg.mlp.window} epochs; patience {cfg.mlp.patience}; "
+            f"cap {cfg.mlp.max_epochs})"
+        )
+        name = f"MLP training, {label}" + (" (quick: 4k frames, 20-epoch cap)" if quick else ", paper scale")
+        met = None if quick else dt <= 300.0
+        rows.append(BenchRow(SUITE, name, dt, "s", "", None, "<= 300 s on 2 cores", met, note))
     torch.set_num_threads(1)
-    note = (
-        f"{len(X)} frames, {len(r.train_loss)} epochs, converged={r.converged} "
-        f"(rule: loss range < {cfg.tol} over {cfg.window} epochs; cap {cfg.max_epochs})"
-    )
-    name = (
-        "MLP training (quick: 4k frames, 20-epoch cap)"
-        if quick
-        else "MLP training to convergence (paper scale)"
-    )
-    return BenchRow(
-        SUITE, name, dt, "s", "", None, "<= 300 s on 2 cores", (dt <= 300.0) if not quick else None, note
-    )
+    return rows
 
 
 def run(quick: bool) -> list[BenchRow]:
@@ -160,5 +174,5 @@ def run(quick: bool) -> list[BenchRow]:
     X, Y, E = simulated_arrays([1000] * 4 if quick else [1000] * 5, seed=0)
     mlp, svr = _models(X, Y, E)
     rows = inference_rows(mlp, svr, X, 2000 if quick else 20000)
-    rows.append(training_row(quick))
+    rows += training_rows(quick)
     return rows
