@@ -30,7 +30,10 @@ from mimic.robots.adapter import instability_count
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, VEL_LIMITS_RAD_S
 
-CAMERAS = {"third_person": "third_person", "first_person": "robot0_first_person"}
+# first_person: on the mop handle's bracket, looking at the head (what the TCN reward sees; before
+# 2026-12-12 it was the fixed mast camera, now "mast", whose view the TCN could not relate to the
+# demonstrator's head camera: docs/mop_rl.md)
+CAMERAS = {"third_person": "third_person", "first_person": "gripper0_head_cam", "mast": "robot0_mast"}
 KP = np.array([4000.0, 4000.0, 2000.0, 500.0, 500.0, 300.0])  # N m / rad
 KD = np.array([200.0, 200.0, 100.0, 25.0, 25.0, 12.0])  # N m s / rad
 ARM_LIMIT_RAD = 2 * np.pi  # datasheet joint range ±2π (IK callers restrict to ±π themselves)

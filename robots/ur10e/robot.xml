@@ -43,12 +43,13 @@
     <body name="base" pos="0 0 0">
       <inertial pos="0 0 0.04" mass="4.4" diaginertia="0.0107 0.0107 0.0124"/>
       <geom name="base_housing" group="1" type="cylinder" pos="0 0 0.04" size="0.095 0.04" material="ur_black" contype="0"/>
-      <!-- the first-person camera, on a mast on the robot stand beside the arm, looking at the work area -->
+      <!-- a fixed overview camera ("mast"), on a mast on the robot stand beside the arm, looking at the work
+           area (the first-person camera the TCN reward uses is on the mop's handle bracket: robots/mop/mop.xml) -->
       <!-- (base frame: the scene yaws the base by pi, so base -x is the world's forward +x) -->
       <body name="camera_mast" pos="0.25 0.35 0">
         <geom name="camera_mast_pole" group="1" type="cylinder" pos="0 0 0.5" size="0.015 0.5" material="ur_black" contype="0"/>
         <geom name="camera_body" group="1" type="box" pos="0 0 1.02" size="0.04 0.03 0.03" material="ur_black" contype="0"/>
-        <camera name="first_person" mode="fixed" pos="-0.04 0 1.02" xyaxes="0 1 0 -0.77 0 0.64" fovy="65"/>
+        <camera name="mast" mode="fixed" pos="-0.04 0 1.02" xyaxes="0 1 0 -0.77 0 0.64" fovy="65"/>
       </body>
       <body name="shoulder_link" pos="0 0 0" quat="1 0 0 0">
         <!-- DH row 1: d=0.1807 a=0 alpha=1.5708; UR mass 7.369 kg, COM [0.021, 0.0, 0.027] in DH frame 1 -->

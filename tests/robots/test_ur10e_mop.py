@@ -164,3 +164,23 @@ def test_a_state_mujoco_had_to_reset_is_a_simulation_error():
     robot.data.qvel[:] = 1e12
     with pytest.raises(SimulationError, match="MuJoCo reset it"):
         robot.apply_joint_targets(obs["q_rad"])
+
+
+def test_first_person_camera_rides_the_tool_and_looks_at_the_mop_head(adapter) -> None:
+    """Like the demonstrator's head camera, the robot's first-person view keeps the mop head in the
+    middle of the image wherever the mop goes; the fixed mast camera sees it move across."""
+    from mimic.policies.mop_tracking.ik import solve_waypoints
+    from mimic.robots.ur10e_mop import CAMERAS
+    from mimic.vision.warp import project_points
+
+    px = {"first_person": [], "mast": []}
+    for xy in ([1.05, 0.45], [1.70, -0.45]):  # near-left and far-right of the box
+        adapter.reset()
+        adapter.set_joint_positions(solve_waypoints(np.array([xy]), HOME_Q_RAD).q_rad[0])
+        head = adapter.observe()["mop_head_pos"][None]
+        for cam in px:
+            px[cam].append(project_points(adapter.model, adapter.data, CAMERAS[cam], head, 128, 128)[0])
+    fp, mast = np.array(px["first_person"]), np.array(px["mast"])
+    assert np.all(np.abs(fp - 64) < 32)  # the head stays in the middle half of the first-person image
+    assert np.linalg.norm(fp[0] - fp[1]) < 10  # and barely moves there
+    assert np.linalg.norm(mast[0] - mast[1]) > 30  # the static mast camera sees it cross the image
