@@ -226,6 +226,12 @@ def _jsonable(v: Any) -> Any:
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (default 1: a 64-wide net trains fastest on one; more only add contention)",
+    )
     g = parser.add_mutually_exclusive_group(required=True)
     g.add_argument("--policies", type=Path, nargs="+", help="checkpoint folders to test")
     g.add_argument(
@@ -259,6 +265,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.max_folds is not None and args.max_folds < 1:
         raise ConfigError(f"--max-folds must be >= 1, got {args.max_folds}")
+    import torch
+
+    torch.set_num_threads(max(1, args.threads))
     data = load_correspondence(args.dataset)
     cfg = {
         "dataset": str(args.dataset),

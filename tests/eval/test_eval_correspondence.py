@@ -135,3 +135,21 @@ def test_cv_protocol_through_the_cli(tiny_dataset, tmp_path):
     assert len(res["t1"]["linear"]["left"]) == 2  # two LOOCV folds
     assert res["withheld"]["left arm"]["demonstrator"] not in res["withheld"]["left arm"]["loocv_on"]
     assert 0 < res["offline"]["svr-rbf"]["left"]["eef_m"] < 1.0
+
+
+def test_arrays_equal_lerobots_own_rows(tiny_dataset):
+    """The Arrow fast path of load_correspondence reads what LeRobotDataset returns frame by frame."""
+    from mimic.data.io import load_dataset
+    from mimic.policies.correspondence.data import load_correspondence
+
+    d = load_correspondence(tiny_dataset)
+    ds = load_dataset(tiny_dataset)
+    assert len(d.X) == ds.num_frames
+    for i in (0, 1, len(d.X) // 2, len(d.X) - 1):
+        row = ds.hf_dataset[i]
+        np.testing.assert_array_equal(d.X[i], np.asarray(row["observation.state"], dtype=np.float32))
+        np.testing.assert_array_equal(d.Y[i], np.asarray(row["action"], dtype=np.float32))
+        assert d.episode[i] == int(row["episode_index"]) and d.demonstrator[i] == int(
+            np.ravel(row["demonstrator"])[0]
+        )
+        assert d.arm[i] == ds.meta.tasks.index[int(row["task_index"])]

@@ -54,7 +54,7 @@ class CorrespondenceData:
 
 def load_correspondence(root: str | Path) -> CorrespondenceData:
     """Read a ``vive-baxter`` dataset (LeRobot v3) into arrays; clear errors for anything else."""
-    from mimic.data.io import load_dataset
+    from mimic.data.io import _to_numpy, load_dataset
 
     root = Path(root)
     ds = load_dataset(root)
@@ -62,16 +62,23 @@ def load_correspondence(root: str | Path) -> CorrespondenceData:
     missing = [k for k in REQUIRED if k not in cols]
     if missing:
         raise DatasetError(f"{root}: not a vive-baxter dataset, features missing: {', '.join(missing)}")
-    hf = ds.hf_dataset.with_format("numpy")
+    # straight from the Arrow table: 100x faster than numpy-formatted columns (which go row by row)
+    table = ds.hf_dataset.data.table if hasattr(ds.hf_dataset.data, "table") else ds.hf_dataset.data
+    feats = ds.meta.features
+
+    def col(key: str) -> np.ndarray:
+        ft = feats.get(key, {"dtype": "int64", "shape": [1]})
+        return _to_numpy(table.column(key).combine_chunks(), ft)
+
     tasks = {int(i): str(t) for t, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)}
-    arm = np.array([tasks[int(i)] for i in hf["task_index"]])
+    arm = np.array([tasks[int(i)] for i in col("task_index").reshape(-1)])
     return CorrespondenceData(
-        X=np.asarray(hf["observation.state"], dtype=np.float64),
-        Y=np.asarray(hf["action"], dtype=np.float64),
-        eef=np.asarray(hf["observation.eef"], dtype=np.float64),
-        demonstrator=np.asarray(hf["demonstrator"]).reshape(-1).astype(int),
+        X=col("observation.state").astype(np.float64),
+        Y=col("action").astype(np.float64),
+        eef=col("observation.eef").astype(np.float64),
+        demonstrator=col("demonstrator").reshape(-1).astype(int),
         arm=arm,
-        episode=np.asarray(hf["episode_index"]).reshape(-1).astype(int),
+        episode=col("episode_index").reshape(-1).astype(int),
         root=root,
     )
 

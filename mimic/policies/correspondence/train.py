@@ -123,6 +123,12 @@ def training_split(
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
     parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (default 1: a 64-wide net trains fastest on one; more only add contention)",
+    )
+    parser.add_argument(
         "--model", choices=MODELS, default=None, help="which model (default: the config's, mlp)"
     )
     parser.add_argument("--arm", choices=("right", "left"), default=None, help="which arm (default right)")
@@ -150,8 +156,11 @@ def load_config(args: argparse.Namespace) -> CorrespondenceConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch
+
     from mimic.runlog import RunLog
 
+    torch.set_num_threads(max(1, args.threads))
     cfg = load_config(args)
     data = load_correspondence(args.dataset).for_arm(cfg.arm)
     train, held = training_split(data, args.withhold, cfg.seed)
