@@ -10,7 +10,7 @@ Inference, all measured in this run on the same simulated Vive data:
 * batch throughput (samples/s, batches of 1024) of both.
 
 Training: wall time of the MLP (5 × 64, Adam) on ``--scale paper``-sized right-arm data (44,941
-frames, simulated in memory; the simulation is not counted), 2 torch threads, with the recipe's
+frames, simulated in memory; the simulation is not counted), one torch thread, with the recipe's
 hyper-parameters (``policies/correspondence-mlp.toml``: early stopping on the validation split) and
 with the §2.4.5 training-loss rule alone; target ≤ 5 min. ``quick`` uses 4,000 frames and a
 20-epoch cap.
@@ -149,7 +149,7 @@ def training_rows(quick: bool) -> list[BenchRow]:
             )
             for c in (recipe, thesis)
         )
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)  # as `mimic train correspondence`: one thread trains a 64-wide net fastest
     rows = []
     for label, cfg in (("recipe (early stopping)", recipe), ("thesis rule only", thesis)):
         t0 = time.perf_counter()
@@ -165,7 +165,6 @@ def training_rows(quick: bool) -> list[BenchRow]:
         name = f"MLP training, {label}" + (" (quick: 4k frames, 20-epoch cap)" if quick else ", paper scale")
         met = None if quick else dt <= 300.0
         rows.append(BenchRow(SUITE, name, dt, "s", "", None, "<= 300 s on 2 cores", met, note))
-    torch.set_num_threads(1)
     return rows
 
 
