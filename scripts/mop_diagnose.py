@@ -117,6 +117,36 @@ def reward(ckpts: list[Path]) -> None:
         print(json.dumps(row))
 
 
+def sync(raw: Path, search_s: float = 8.0) -> None:
+    from mimic.vision import sync as sy
+    from mimic.vision.video import read_frames, video_info
+
+    err: dict[str, list[int]] = {"symmetry": [], "extremum": []}
+    off: dict[str, list[int]] = {"symmetry": [], "extremum": []}
+    for take in sorted(p for p in raw.iterdir() if (p / "truth.json").exists()):
+        truth = json.loads((take / "truth.json").read_text())["cameras"]
+        got = {}
+        for cam in ("third_person", "first_person"):
+            fps = video_info(take / f"{cam}.mp4")[0]
+            cs, _ = sy.track_sheet(read_frames(take / f"{cam}.mp4", stop=int(search_s * fps)))
+            new, axis = sy.clapper_frame(cs)
+            a, b = sy.first_visible_run(np.all(np.isfinite(cs), axis=1))
+            s = cs[a:b, axis]
+            ok = np.isfinite(s)
+            old = a + int(np.argmax(np.where(ok, np.abs(s - s[ok][0]), -np.inf)))
+            g = truth[cam]["clapper_frame"]
+            got[cam] = {"symmetry": new - g, "extremum": old - g}
+        for k in err:
+            err[k] += [got[c][k] for c in got]
+            off[k].append(got["first_person"][k] - got["third_person"][k])
+    for what, d in (("clapper frames", err), ("view offsets", off)):
+        for k, v in d.items():
+            a = np.abs(v)
+            print(
+                f"{what}, {k}: exact {(a == 0).sum()}, off by 1 {(a == 1).sum()}, more {(a > 1).sum()} of {len(a)}"
+            )
+
+
 def main() -> None:
     setup_rendering()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -124,11 +154,14 @@ def main() -> None:
     sub.add_parser("reach").add_argument("--near-x", default="0.70,0.80,0.85,0.90,1.00")
     sub.add_parser("perfect-tracker").add_argument("ckpts", nargs="+", type=Path)
     sub.add_parser("reward").add_argument("ckpts", nargs="+", type=Path)
+    sub.add_parser("sync").add_argument("raw", type=Path)
     a = ap.parse_args()
     if a.what == "reach":
         reach([float(v) for v in a.near_x.split(",")])
     elif a.what == "perfect-tracker":
         perfect_tracker(a.ckpts)
+    elif a.what == "sync":
+        sync(a.raw)
     else:
         reward(a.ckpts)
 

@@ -7,9 +7,16 @@ while the sheet comes in, its centre's coordinate along the direction of motion 
 increasing (or decreasing); "we keep on discarding the frames till this trend breaks". Frames
 before that moment are dropped in every view, which aligns the views.
 
-To be robust to pixel noise the reversal is the extremum of the centre's coordinate (along the
-axis of its largest excursion) over the sheet's first visible stretch — the last frame of the
-monotonic trend, i.e. the same frame the thesis's rule stops at for a clean track.
+To be robust to pixel noise the reversal is found from the sheet's whole in-and-out stroke, not
+from one frame: the extremum of the centre's coordinate (along the axis of its largest excursion)
+over the first visible stretch brackets it — the last frame of the monotonic trend, the frame the
+thesis's rule stops at — and the reversal instant is the symmetry centre of the stroke: for every
+level the coordinate passes on the way in and again on the way out (linear interpolation between
+frames), the midpoint of the two crossing times; their median is the reversal in fractional
+frames, and the clapper frame is the frame nearest to it. The sheet is brought in and taken out
+the same way, so this holds under any perspective (a monotone image of a symmetric path is
+symmetric); the extremum alone is off by a frame when noise or a camera's sub-frame phase puts
+two samples near the top level.
 """
 
 from __future__ import annotations
@@ -97,7 +104,42 @@ def clapper_frame(centres_px: np.ndarray, source: str = "video") -> tuple[int, i
     s = run[:, axis]
     first = s[ok][0]
     dev = np.where(ok, np.abs(s - first), -np.inf)
-    return a + int(np.argmax(dev)), axis
+    peak = int(np.argmax(dev))
+    return a + round(symmetry_centre(np.where(ok, dev, np.nan), peak)), axis
+
+
+def symmetry_centre(dev: np.ndarray, peak: int, n_levels: int = 15) -> float:
+    """Fractional frame about which the stroke ``dev`` (N,) rises to ``dev[peak]`` and falls back.
+
+    Levels between the lower of the two ends' values and the peak (their upper 80 %, away from
+    the flat top): each is crossed once on the way in and once on the way out; the median of the
+    crossing midpoints. Falls back to ``peak`` where either side has too few frames.
+    """
+    up, down = dev[: peak + 1], dev[peak:]
+    up_ok, down_ok = np.isfinite(up), np.isfinite(down)
+    if up_ok.sum() < 3 or down_ok.sum() < 3:
+        return float(peak)
+    lo = max(np.nanmin(up), np.nanmin(down))
+    top = dev[peak]
+    if not top > lo:
+        return float(peak)
+    mids = []
+    for level in lo + (top - lo) * np.linspace(0.2, 0.8, n_levels):
+        t_in = _crossing(np.flatnonzero(up_ok), up[up_ok], level)
+        t_out = _crossing(np.flatnonzero(down_ok), down[down_ok], level, falling=True)
+        if t_in is not None and t_out is not None:
+            mids.append(0.5 * (t_in + peak + t_out))
+    return float(np.median(mids)) if mids else float(peak)
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float, falling: bool = False) -> float | None:
+    """Interpolated time where ``y`` (sampled at ``t``) last rises through / first falls through ``level``."""
+    pairs = range(len(y) - 1) if falling else range(len(y) - 2, -1, -1)
+    for i in pairs:
+        y0, y1 = y[i], y[i + 1]
+        if (y0 >= level > y1) if falling else (y0 < level <= y1):
+            return float(t[i] + (level - y0) / (y1 - y0) * (t[i + 1] - t[i]))
+    return None
 
 
 def find_clapper(frames: Iterable[np.ndarray], source: str = "video") -> ClapperTrack:

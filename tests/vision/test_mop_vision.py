@@ -105,3 +105,20 @@ def test_flow_cosine_knows_directions() -> None:
     still = np.zeros_like(right)
     c, per = cosine_similarity(right, still)
     assert np.isnan(c) and np.isnan(per).all()
+
+
+def test_clapper_is_the_symmetry_centre_of_the_stroke_not_a_noisy_top_sample() -> None:
+    from mimic.vision.sync import symmetry_centre
+
+    t = np.arange(45, dtype=float)
+    t_rev = 20.45  # between frames 20 and 21, nearer 20
+    tau = np.abs(t - t_rev)
+    s = 100.0 - 9.0 * np.where(tau > 1.5, tau, (tau**2 + 1.5**2) / 3.0)  # in and out at 9 px/frame
+    s[21] += 1.2  # pixel noise on one sample near the top: the extremum is now frame 21
+    cs = np.stack([s, np.full_like(s, 40.0)], axis=1)
+    cs[:4] = cs[41:] = np.nan  # the sheet is out of view at both ends
+    assert int(np.argmax(np.nan_to_num(s - s[4], nan=-1.0))) == 21
+    assert clapper_frame(cs, "x") == (20, 0)
+    dev = np.abs(s - s[4])
+    dev[:4] = dev[41:] = np.nan
+    assert symmetry_centre(dev, 21) == pytest.approx(t_rev, abs=0.1)
