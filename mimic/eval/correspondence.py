@@ -226,12 +226,9 @@ def _jsonable(v: Any) -> Any:
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
-    parser.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        help="torch threads (default 1: a 64-wide net trains fastest on one; more only add contention)",
-    )
+    from mimic.policies.correspondence.train import add_threads_argument
+
+    add_threads_argument(parser)
     g = parser.add_mutually_exclusive_group(required=True)
     g.add_argument("--policies", type=Path, nargs="+", help="checkpoint folders to test")
     g.add_argument(

@@ -120,14 +120,19 @@ def training_split(
     return data.select(data.demonstrator != held), held
 
 
-def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
-    parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
+def add_threads_argument(parser: argparse.ArgumentParser) -> None:
+    """``--threads`` of the correspondence commands (train, eval --cv)."""
     parser.add_argument(
         "--threads",
         type=int,
         default=1,
         help="torch threads (default 1: a 64-wide net trains fastest on one; more only add contention)",
     )
+
+
+def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
+    add_threads_argument(parser)
     parser.add_argument(
         "--model", choices=MODELS, default=None, help="which model (default: the config's, mlp)"
     )
