@@ -163,7 +163,8 @@ def training_rows(quick: bool) -> list[BenchRow]:
             f"cap {cfg.mlp.max_epochs})"
         )
         name = f"MLP training, {label}" + (" (quick: 4k frames, 20-epoch cap)" if quick else ", paper scale")
-        met = None if quick else dt <= 300.0
+        stopped = bool(info["converged"]) or info["best_epoch"] is not None  # its rule fired, not the cap
+        met = None if quick else stopped and dt <= 300.0
         rows.append(BenchRow(SUITE, name, dt, "s", "", None, "<= 300 s on 2 cores", met, note))
     return rows
 
