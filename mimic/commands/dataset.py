@@ -230,6 +230,8 @@ def push(args: argparse.Namespace) -> int:
 
 def pull(args: argparse.Namespace) -> int:
     stats = _hub().pull(args.src, args.dir, **_opts(args))
+    if stats.get("moved_aside"):
+        print(f"moved the dataset that was in {args.dir} aside to {stats['moved_aside']}")
     print(f"pulled {args.src} -> {args.dir}: {_transfer(stats)}")
     return 0
 

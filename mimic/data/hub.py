@@ -18,6 +18,13 @@ hash are skipped, and a ``.part`` is continued from its length (range read) and 
 zero if the result does not verify. ``meta/info.json`` (what makes a folder a LeRobot dataset) is
 moved aside while other files are fetched and written last, and the local copy of the manifest is
 written only after every file verified: a partially pulled target never looks complete.
+
+**A pull never replaces another dataset.** The target must be empty, a completed pull of the same
+manifest, an interrupted pull of the same manifest (``mimic-pull.json.part`` records which one while
+a pull is under way), or hold only files that already verify against the manifest. Anything else —
+another dataset with the same LeRobot file names, another version of this one, a stray file — is
+refused before a byte is written, naming both datasets and the files that differ. ``force=True``
+(``--force``) first moves the old folder aside to ``DIR.replaced-YYYYmmdd-HHMMSS`` (never deletes).
 """
 
 from __future__ import annotations
@@ -48,6 +55,7 @@ SKIP_DIRS = (
     ".mimic-quarantine",  # what `mimic dataset repair` moved aside: local evidence, not the dataset
 )
 SKIP_SUFFIXES = (".part", ".tmp", ".lock")
+PULL_MARKER = "mimic-pull.json.part"  # in the target while a pull is under way: source + manifest hash
 _REPO_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[\w.-]+$")
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")
 Stats = dict[str, Any]  # {"files": fetched/sent, "bytes": transferred, "seconds": wall, "skipped": n}
@@ -96,6 +104,11 @@ def add_pull_arguments(parser: ArgumentParser) -> None:
     _common_arguments(parser)
     parser.add_argument(
         "--revision", help="Hub revision (default: LeRobot's codebase version tag, e.g. v3.0)"
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="if DIR holds a different dataset, move it aside to DIR.replaced-<time> first (never deleted)",
     )
 
 
@@ -430,11 +443,13 @@ def pull(src: str, root: Path, **opts: Any) -> Stats:
         fs, base = open_fs(src, opts.get("endpoint_url"), parse_storage_options(opts.get("storage_option")))
     raw = _read_remote(fs, f"{base}/{MANIFEST}", src)
     entries = parse_manifest(raw, root, f"{src}/{MANIFEST}")
-    _refuse_foreign(root, entries, src)
+    moved_aside = _prepare_target(root, entries, raw, src, force=bool(opts.get("force")))
     root.mkdir(parents=True, exist_ok=True)
     with DatasetLock(root, "pulling"):  # one pull (or recorder) at a time in this folder
+        _write_marker(root, src, raw)
         stats = _pull_files(fs, base, src, root, entries, raw, opts.get("progress", True))
-    return {**stats, "seconds": time.perf_counter() - t0}
+        (root / PULL_MARKER).unlink(missing_ok=True)
+    return {**stats, "seconds": time.perf_counter() - t0, "moved_aside": moved_aside}
 
 
 def _transport_errors() -> tuple[type[BaseException], ...]:
@@ -457,24 +472,113 @@ def _read_remote(fs: Any, path: str, src: str) -> bytes:
         raise DatasetError(f"cannot read {src}/{MANIFEST}: {e}") from e
 
 
-def _refuse_foreign(root: Path, entries: list[FileEntry], src: str) -> None:
-    """Pull only into an empty folder or an earlier (possibly interrupted) pull of the same files."""
+def _manifest_digest(raw: bytes) -> str:
+    return hashlib.sha256(raw).hexdigest()
+
+
+def _write_marker(root: Path, src: str, raw: bytes) -> None:
+    """Record which manifest this folder is being pulled from, so a resumed pull recognises it."""
+    tmp = root / (PULL_MARKER + ".tmp")
+    tmp.write_text(json.dumps({"source": src, "manifest_sha256": _manifest_digest(raw)}))
+    os.replace(tmp, root / PULL_MARKER)
+
+
+def _marker_digest(root: Path) -> str | None:
+    try:
+        doc = json.loads((root / PULL_MARKER).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return doc.get("manifest_sha256") if isinstance(doc, dict) else None
+
+
+def _prepare_target(root: Path, entries: list[FileEntry], raw: bytes, src: str, force: bool) -> str | None:
+    """Refuse (or with ``force`` move aside) a target that holds anything but this dataset.
+
+    Returns where the old folder was moved, or ``None``. Nothing in ``root`` is written or
+    removed when the pull is refused.
+    """
     if not root.exists():
-        return
+        return None
+    if not root.is_dir():
+        raise DatasetError(f"cannot pull {src} into {root}: it is a file, not a folder")
+    problems = _target_problems(root, entries, raw)
+    if not problems:
+        return None
+    if force:
+        return str(_move_aside(root))
+    raise DatasetError(
+        f"cannot pull {src} into {root}: {root} holds a different dataset ({_describe_local(root)}); "
+        f"{'; '.join(problems)}. Nothing was changed. Pull into an empty folder, or pass --force to "
+        f"move {root} aside to {root.name}.replaced-<time> first"
+    )
+
+
+def _target_problems(root: Path, entries: list[FileEntry], raw: bytes) -> list[str]:
+    """Why ``root`` is not (a complete or interrupted pull of) the manifest ``raw``; empty if it is."""
     from mimic.data.lock import LOCK_NAME
 
-    known = {e.path for e in entries} | {e.path + ".part" for e in entries} | {MANIFEST, LOCK_NAME}
-    foreign = [
+    present = [
         p.relative_to(root).as_posix()
         for p in sorted(root.rglob("*"))
-        if (p.is_file() or p.is_symlink()) and p.relative_to(root).as_posix() not in known
+        if (p.is_file() or p.is_symlink()) and p.name != LOCK_NAME
     ]
+    if not present:
+        return []
+    digest = _manifest_digest(raw)
+    local_manifest = root / MANIFEST
+    if _marker_digest(root) == digest or (local_manifest.is_file() and local_manifest.read_bytes() == raw):
+        return []  # an interrupted or completed pull of exactly this manifest: resume / re-verify
+    by_path = {e.path: e for e in entries}
+    foreign, differing = [], []
+    for rel in present:
+        if rel in (MANIFEST, PULL_MARKER):
+            differing.append(rel)  # a pull of another manifest (another dataset or version)
+        elif rel.endswith(".part") and rel[: -len(".part")] in by_path:
+            continue  # a download in progress: continued or fetched again, always verified
+        elif rel not in by_path:
+            foreign.append(rel)
+        elif not _is_intact(root / rel, by_path[rel]):
+            differing.append(rel)
+    out = []
+    if differing:
+        out.append(f"{len(differing)} file(s) differ from the source's manifest ({_shown(differing)})")
     if foreign:
-        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
-        raise DatasetError(
-            f"cannot pull {src} into {root}: it holds files that are not in the manifest ({shown}); "
-            "pull into an empty folder or into an earlier pull of the same dataset"
-        )
+        out.append(f"{len(foreign)} file(s) are not in the manifest ({_shown(foreign)})")
+    return out
+
+
+def _shown(paths: list[str], n: int = 5) -> str:
+    return ", ".join(paths[:n]) + (f" and {len(paths) - n} more" if len(paths) > n else "")
+
+
+def _describe_local(root: Path) -> str:
+    """A short description of what ``root`` holds, for the refusal message."""
+    info = root / INFO
+    if not info.is_file():
+        info = root / (INFO + ".part")
+    try:
+        doc = json.loads(info.read_text())
+    except (OSError, json.JSONDecodeError):
+        n = sum(1 for p in root.rglob("*") if p.is_file())
+        return f"{n} file(s), no readable {INFO}"
+    return (
+        f"LeRobot {doc.get('codebase_version', '?')}, {doc.get('total_episodes', '?')} episode(s), "
+        f"{doc.get('total_frames', '?')} frame(s), robot {doc.get('robot_type') or 'none'}"
+    )
+
+
+def _move_aside(root: Path) -> Path:
+    """Rename ``root`` to a fresh ``<name>.replaced-<time>[-k]`` sibling while holding its lock."""
+    from mimic.data.lock import DatasetLock
+
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    aside = root.with_name(f"{root.name}.replaced-{stamp}")
+    k = 1
+    while aside.exists():
+        aside, k = root.with_name(f"{root.name}.replaced-{stamp}-{k}"), k + 1
+    with DatasetLock(root, "moving aside before a pull"):  # refuse if a recorder is writing it
+        os.replace(root, aside)
+    return aside
 
 
 def _pull_files(

@@ -55,8 +55,7 @@ def s3_endpoint():
     mp.undo()
 
 
-@pytest.fixture(scope="module")
-def dataset(tmp_path_factory) -> Path:
+def _make_dataset(root: Path, seed: int) -> Path:
     """Two short episodes: a 3-D state, a 3-D action and one 16x16 camera (video)."""
     from mimic.data.recorder import Recorder
     from mimic.data.spec import DatasetSpec, image, vector
@@ -71,8 +70,7 @@ def dataset(tmp_path_factory) -> Path:
             "observation.images.cam": image(16, 16),
         },
     )
-    root = tmp_path_factory.mktemp("hub") / "ds"
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     with Recorder(root, spec) as rec:
         for ep in range(2):
             for i in range(8):
@@ -86,6 +84,11 @@ def dataset(tmp_path_factory) -> Path:
                 )
             rec.save_episode({"seed": ep})
     return root
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    return _make_dataset(tmp_path_factory.mktemp("hub") / "ds", seed=0)
 
 
 def _digests(root: Path) -> dict[str, str]:
@@ -194,8 +197,11 @@ def test_interrupted_pull_resumes_and_fetches_only_what_is_missing(dataset, s3_e
     hub.push(dataset, src, endpoint_url=s3_endpoint, progress=False)
     files = sorted(_digests(dataset))
     out = tmp_path / "r"
-    # a first pull dies half-way: simulate its leftovers exactly (complete files, one .part, one bad file)
+    # a first pull dies half-way: simulate its leftovers exactly (its marker, complete files, one .part,
+    # one bad file)
     kept, partial, broken = files[: len(files) // 2], files[-2], files[-1]
+    out.mkdir()
+    hub._write_marker(out, src, _s3(s3_endpoint).cat_file(f"{BUCKET}/resume/{hub.MANIFEST}"))
     for rel in [*kept, broken]:
         (out / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(dataset / rel, out / rel)
@@ -234,7 +240,9 @@ def test_pull_that_fails_midway_then_completes(dataset, s3_endpoint, tmp_path):
     with pytest.raises(DatasetError, match=f"{victim} is listed in the manifest but missing at the source"):
         hub.pull(src, out, endpoint_url=s3_endpoint, progress=False)
     assert not (out / hub.INFO).exists() and not (out / hub.MANIFEST).exists()
-    done_before = len([p for p in out.rglob("*") if p.is_file() and p.name != ".mimic.lock"])
+    done_before = len(
+        [p for p in out.rglob("*") if p.is_file() and p.name not in (".mimic.lock", hub.PULL_MARKER)]
+    )
     fs.pipe_file(f"{BUCKET}/mid/{victim}", body)
     got = hub.pull(src, out, endpoint_url=s3_endpoint, progress=False)
     assert got["skipped"] == done_before and _digests(out) == _digests(dataset)
@@ -245,10 +253,69 @@ def test_foreign_target_and_missing_manifest_are_refused(dataset, s3_endpoint, t
     hub.push(dataset, src, endpoint_url=s3_endpoint, progress=False)
     (tmp_path / "f").mkdir()
     (tmp_path / "f" / "notes.txt").write_text("mine")
-    with pytest.raises(DatasetError, match=r"holds files that are not in the manifest \(notes.txt\)"):
+    with pytest.raises(DatasetError, match=r"1 file\(s\) are not in the manifest \(notes.txt\)"):
         hub.pull(src, tmp_path / "f", endpoint_url=s3_endpoint, progress=False)
     with pytest.raises(DatasetError, match=f"s3://{BUCKET}/nothing has no mimic-manifest.json"):
         hub.pull(f"s3://{BUCKET}/nothing", tmp_path / "n", endpoint_url=s3_endpoint, progress=False)
+
+
+def test_pull_never_replaces_a_different_dataset(dataset, tmp_path):
+    """A dataset with the same LeRobot file names but other contents is refused, untouched;
+    ``force`` moves it aside (kept whole) and pulls into a fresh folder."""
+    src = f"file://{tmp_path / 'store' / 'a'}"
+    hub.push(dataset, src, progress=False)
+    other = _make_dataset(tmp_path / "other", seed=1)
+    before = _digests(other)
+    assert set(before) & set(_digests(dataset))  # same file names: the case the old check missed
+    with pytest.raises(DatasetError) as err:
+        hub.pull(src, other, progress=False)
+    msg = str(err.value)
+    assert f"cannot pull {src} into {other}" in msg and "holds a different dataset" in msg
+    assert "file(s) differ from the source's manifest" in msg and "Nothing was changed" in msg
+    assert _digests(other) == before and not (other / hub.PULL_MARKER).exists()
+    stats = hub.pull(src, other, progress=False, force=True)
+    aside = Path(stats["moved_aside"])
+    assert aside.parent == other.parent and aside.name.startswith("other.replaced-")
+    assert _digests(aside) == before and _digests(other) == _digests(dataset)
+    assert hub.pull(src, other, progress=False)["skipped"] > 0  # a re-pull of the same is fine
+
+
+def test_cli_pull_over_another_dataset_exits_non_zero(dataset, tmp_path, capsys):
+    from mimic.cli import main
+
+    src = f"file://{tmp_path / 'a'}"
+    hub.push(dataset, src, progress=False)
+    other = _make_dataset(tmp_path / "other", seed=1)
+    before = _digests(other)
+    assert main(["dataset", "pull", src, str(other), "--no-progress"]) != 0
+    assert "holds a different dataset" in capsys.readouterr().err and _digests(other) == before
+    assert main(["dataset", "pull", src, str(other), "--no-progress", "--force"]) == 0
+    assert "moved the dataset that was in" in capsys.readouterr().out
+    assert _digests(other) == _digests(dataset)
+
+
+def test_interrupted_pull_of_another_source_is_refused(dataset, tmp_path):
+    """The pull marker tells an interrupted pull of *this* manifest from one of another dataset."""
+    src_a, src_b = f"file://{tmp_path / 'a'}", f"file://{tmp_path / 'b'}"
+    hub.push(dataset, src_a, progress=False)
+    hub.push(_make_dataset(tmp_path / "other", seed=1), src_b, progress=False)
+    out = tmp_path / "out"
+    hub.pull(src_a, out, progress=False)
+    (out / hub.MANIFEST).unlink()  # as an interrupted pull leaves it: no manifest yet ...
+    hub._write_marker(out, src_a, (tmp_path / "a" / hub.MANIFEST).read_bytes())  # ... and the marker
+    with pytest.raises(DatasetError, match="holds a different dataset"):
+        hub.pull(src_b, out, progress=False)
+    got = hub.pull(src_a, out, progress=False)  # the same source resumes and completes
+    assert _digests(out) == _digests(dataset) and not (out / hub.PULL_MARKER).exists()
+    assert got["files"] == 0 and got["skipped"] == len(_digests(dataset))  # all verified in place
+
+
+def test_pull_into_a_file_is_refused(dataset, tmp_path):
+    src = f"file://{tmp_path / 'a'}"
+    hub.push(dataset, src, progress=False)
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(DatasetError, match="it is a file, not a folder"):
+        hub.pull(src, tmp_path / "f", progress=False)
 
 
 def test_file_url_round_trip(dataset, tmp_path):
