@@ -11,20 +11,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from mimic.demo import DemoContext, DemoSection
+from mimic.demo import DemoContext, DemoSection, run_mimic
 
 MLP_QUICK = 'model = "mlp"\n[mlp]\nmax_epochs = 25\n'
 
 
 def _record(ctx: DemoContext, root: Path) -> None:
-    from mimic.cli import main
-
     if (root / "meta" / "info.json").is_file():
         return  # reuse a dataset recorded by an earlier demo run
     demos, secs = ("4", "15") if ctx.quick else ("5", "40")
     args = ["record", "vive-baxter", "--root", str(root), "--demonstrators", demos, "--session-seconds", secs]
-    if main([*args, "--seed", str(ctx.seed)]) != 0:
-        raise RuntimeError("mimic record vive-baxter failed")
+    run_mimic(*args, "--seed", str(ctx.seed))
 
 
 def _teleop(ctx: DemoContext, mlp_dir: Path) -> str:
@@ -44,8 +41,6 @@ def _teleop(ctx: DemoContext, mlp_dir: Path) -> str:
 
 
 def run(ctx: DemoContext) -> DemoSection:
-    from mimic.cli import main
-
     out = Path(ctx.out_dir)
     root = out / "datasets" / "vive-baxter"
     _record(ctx, root)
@@ -73,8 +68,7 @@ def run(ctx: DemoContext) -> DemoSection:
     ]
     if ctx.quick:
         ev += ["--arm", "right", "--max-folds", "2"]
-    if main(ev) != 0:
-        raise RuntimeError("mimic eval correspondence failed")
+    run_mimic(*ev)
     mlp_dir = out / "policies" / "correspondence-mlp"
     tr = [
         "train",
@@ -88,8 +82,7 @@ def run(ctx: DemoContext) -> DemoSection:
         "--seed",
         str(ctx.seed),
     ]
-    if main([*tr, "--config", str(cfg_dir / "correspondence-mlp.toml")] if ctx.quick else tr) != 0:
-        raise RuntimeError("mimic train correspondence failed")
+    run_mimic(*tr, *(["--config", str(cfg_dir / "correspondence-mlp.toml")] if ctx.quick else []))
     tables = (
         (report / "report.md")
         .read_text()
