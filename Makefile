@@ -16,6 +16,7 @@ test-slow:
 
 lint: setup
 	.venv/bin/ruff check mimic tests && .venv/bin/ruff format --check mimic tests
+	.venv/bin/mypy mimic
 
 bench: setup
 	.venv/bin/mimic bench

@@ -8,6 +8,10 @@ so it is no edge of the runtime graph and no local import, but it still counts f
 
 Checks:
 
+- every record kind's source (the class its ``make_source`` returns) has the methods of
+  :class:`mimic.sources.base.DemonstrationSource` with the protocol's parameters and types (and,
+  slow tier, mypy agrees);
+
 - no import cycles among mimic's modules, counting module-level and function-local imports (a
   cycle hidden by moving an import into a function is still a cycle);
 - no function-local imports of mimic's own modules (those belong at the top of the module;
@@ -20,11 +24,21 @@ Checks:
 from __future__ import annotations
 
 import ast
+import inspect
+import os
+import subprocess
+import sys
+import typing
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
+
+from mimic import plugins
+from mimic.sources.base import DemonstrationSource, SizedDemonstrationSource
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1] / "mimic"
 
@@ -315,3 +329,129 @@ def test_layering(tree_imports: list[Import]) -> None:
 def test_known_layering_exception_is_gone(tree_imports: list[Import], pair: tuple[str, str]) -> None:
     still = [str(v) for v in layer_violations(tree_imports) if (v.source, v.target) == pair]
     assert not still, "still imported against the layering:\n" + "\n".join(still)
+
+
+# -- the DemonstrationSource protocol -----------------------------------------------------------------
+
+SOURCE_METHODS = ("spec", "episode", "episode_meta", "close")
+
+
+def protocol_mismatches(cls: type) -> list[str]:
+    """How ``cls`` differs from :class:`DemonstrationSource` (method names, parameters, annotations)."""
+    problems = []
+    for name in SOURCE_METHODS:
+        impl = getattr(cls, name, None)
+        if not callable(impl):
+            problems.append(f"{cls.__qualname__} has no method {name}()")
+            continue
+        want = getattr(DemonstrationSource, name)
+        got_params, want_params = (
+            list(inspect.signature(impl).parameters),
+            list(inspect.signature(want).parameters),
+        )
+        if got_params != want_params:
+            problems.append(
+                f"{cls.__qualname__}.{name}{tuple(got_params)}: the protocol has {tuple(want_params)}"
+            )
+        got_hints, want_hints = typing.get_type_hints(impl), typing.get_type_hints(want)
+        if got_hints != want_hints:
+            problems.append(f"{cls.__qualname__}.{name} is typed {got_hints}: the protocol says {want_hints}")
+    return problems
+
+
+def source_classes() -> dict[str, type]:
+    """Record kind -> the class its ``make_source`` returns (kinds that write no dataset are left out)."""
+    out = {}
+    for kind in plugins.RECORD_KINDS.names():
+        module = plugins.RECORD_KINDS.load(kind)
+        if hasattr(module, "make_source"):
+            out[kind] = typing.get_type_hints(module.make_source)["return"]
+        else:
+            assert callable(getattr(module, "run", None)), (
+                f"record kind {kind} has neither make_source nor run"
+            )
+    return out
+
+
+def test_every_record_kind_source_follows_the_protocol() -> None:
+    classes = source_classes()
+    assert {"baxter-motion", "vive-baxter", "pointing"} <= set(classes)  # mop-video writes raw footage
+    problems = [p for cls in classes.values() for p in protocol_mismatches(cls)]
+    assert not problems, "\n".join(problems)
+
+
+def test_protocol_check_catches_a_wrong_source() -> None:
+    class Wrong:
+        def spec(self) -> int:
+            return 0
+
+        def episode(self, index: int) -> Iterator[dict[str, Any]]:
+            yield {}
+
+    problems = protocol_mismatches(Wrong)
+    assert any("spec is typed" in p for p in problems)
+    assert any("episode('self', 'index')" in p for p in problems)
+    assert sum("has no method" in p for p in problems) == 2  # episode_meta, close
+    assert not isinstance(Wrong(), DemonstrationSource)
+
+
+def test_runtime_protocols_tell_sized_sources_apart() -> None:
+    class Source:
+        def spec(self) -> Any: ...
+        def episode(self, index: int, rng: np.random.Generator) -> Iterator[dict[str, Any]]:
+            yield {}
+
+        def episode_meta(self) -> dict[str, Any]:
+            return {}
+
+        def close(self) -> None: ...
+
+    class Sized(Source):
+        def __init__(self) -> None:
+            self.default_episodes = 4
+
+    assert isinstance(Source(), DemonstrationSource)
+    assert not isinstance(Source(), SizedDemonstrationSource)
+    assert isinstance(Sized(), SizedDemonstrationSource)
+
+
+MYPY_SNIPPET = """\
+import argparse
+
+from mimic.sources import baxter_motion, pointing, vive
+from mimic.sources.base import DemonstrationSource, SizedDemonstrationSource
+
+
+class NotASource:
+    def spec(self) -> int:
+        return 0
+
+
+def check(args: argparse.Namespace) -> None:
+    a: DemonstrationSource = baxter_motion.make_source(args)
+    b: SizedDemonstrationSource = vive.make_source(args)
+    c: SizedDemonstrationSource = pointing.make_source(args)
+    d: DemonstrationSource = NotASource()  # the one error expected: line 16
+"""
+
+
+@pytest.mark.slow
+def test_mypy_sees_every_source_as_a_demonstration_source(tmp_path: Path) -> None:
+    pytest.importorskip("mypy")
+    snippet = tmp_path / "sources_check.py"
+    snippet.write_text(MYPY_SNIPPET)
+    repo = PACKAGE_DIR.parent
+    cmd = [
+        sys.executable,
+        "-m",
+        "mypy",
+        "--config-file",
+        str(repo / "pyproject.toml"),
+        "--follow-imports=silent",
+    ]
+    env = {**os.environ, "MYPYPATH": str(repo)}  # the snippet imports this checkout's mimic
+    proc = subprocess.run(
+        [*cmd, str(snippet)], cwd=repo, env=env, capture_output=True, text=True, check=False
+    )
+    errors = [ln for ln in proc.stdout.splitlines() if ": error:" in ln]
+    assert [ln.split(":")[1] for ln in errors] == ["16"], proc.stdout + proc.stderr

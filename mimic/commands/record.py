@@ -15,13 +15,20 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mimic import plugins
 from mimic.config import read_toml
 from mimic.errors import ConfigError, MimicError
+from mimic.sources.base import DemonstrationSource, SizedDemonstrationSource
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
+
+    from mimic.data.recorder import Recorder
+    from mimic.runlog import RunLog
 
 LOG_HZ = 10.0  # state scalars logged to the run log per second of recording
 VALUE_OPTIONS = ("--root", "--episodes", "--seed", "--config")  # generic options taking a value
@@ -105,14 +112,14 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     recipe = check_recipe(args.config, args.kind) if args.config else {}
     root = args.root or Path("datasets") / args.kind
-    source = module.make_source(args)
+    source: DemonstrationSource = module.make_source(args)
     try:
         return _record(args, source, root, recipe)
     finally:
         source.close()
 
 
-def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str, Any]) -> int:
+def _record(args: argparse.Namespace, source: DemonstrationSource, root: Path, recipe: dict[str, Any]) -> int:
     from tqdm import tqdm
 
     from mimic.data.recorder import Recorder
@@ -133,8 +140,10 @@ def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str,
     ):
         t0, first = time.monotonic(), rec.num_episodes
         if args.episodes is None:  # the source's natural size (demonstrators × arms, ...), less what exists
-            natural = getattr(source, "default_episodes", None)
-            args.episodes = max(int(natural) - first, 0) if natural is not None else 1
+            if isinstance(source, SizedDemonstrationSource):
+                args.episodes = max(source.default_episodes - first, 0)
+            else:
+                args.episodes = 1
         if rec.lock.took_over:
             print(
                 f"mimic record: took over the lock of pid {rec.lock.took_over} (no longer running)",
@@ -164,7 +173,13 @@ def _record(args: argparse.Namespace, source: Any, root: Path, recipe: dict[str,
 
 
 def _record_episode(
-    source: Any, rec: Any, log: Any, i: int, seed: int, bar: Any, stats: dict[str, int]
+    source: DemonstrationSource,
+    rec: Recorder,
+    log: RunLog,
+    i: int,
+    seed: int,
+    bar: tqdm,
+    stats: dict[str, int],
 ) -> None:
     spec = rec.spec
     every = max(1, round(spec.fps / LOG_HZ))

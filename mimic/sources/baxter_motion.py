@@ -29,10 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from mimic.config import require
+from mimic.config import from_dict, load_toml, require, to_dict
 from mimic.data.spec import DatasetSpec, image, pose_names, vector
+from mimic.robots.baxter import BaxterAdapter
 from mimic.robots.baxter_model import ARMS
 from mimic.robots.render_env import setup_rendering
+from mimic.sources.base import DemonstrationSource
 
 KIND = "baxter-motion"
 TASK = "random smooth joint-space motion of both arms"
@@ -85,14 +87,12 @@ def features(joint_names: Sequence[str], cameras: Sequence[str], size: int) -> d
     return feats
 
 
-class BaxterMotionSource:
-    """A :class:`DemonstrationSource` of random smooth Baxter motions."""
+class BaxterMotionSource(DemonstrationSource):
+    """A :class:`~mimic.sources.base.DemonstrationSource` of random smooth Baxter motions."""
 
-    def __init__(self, config: BaxterMotionConfig, adapter: Any = None) -> None:
+    def __init__(self, config: BaxterMotionConfig, adapter: BaxterAdapter | None = None) -> None:
         setup_rendering()  # before mujoco is first imported
         import mujoco
-
-        from mimic.robots.baxter import BaxterAdapter
 
         self.config = config
         self.adapter = adapter or BaxterAdapter(cameras=config.cameras or None, control_freq_hz=config.fps)
@@ -182,8 +182,6 @@ class BaxterMotionSource:
 
 
 def _config_dict(c: BaxterMotionConfig) -> dict[str, Any]:
-    from mimic.config import to_dict
-
     return to_dict(c)
 
 
@@ -202,8 +200,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def make_source(args: argparse.Namespace) -> BaxterMotionSource:
-    from mimic.config import from_dict, load_toml
-
     cfg_path = getattr(args, "config", None)
     base = load_toml(BaxterMotionConfig, cfg_path, table=KIND) if cfg_path else BaxterMotionConfig()
     overrides: dict[str, Any] = {}
