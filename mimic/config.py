@@ -12,11 +12,15 @@ import tomllib
 import types
 import typing
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, Protocol
 
 from mimic.errors import ConfigError
 
-C = TypeVar("C")
+
+class DataclassInstance(Protocol):
+    """Any dataclass (class or instance): what :func:`dataclasses.fields` accepts."""
+
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
 
 def _type_name(tp: Any) -> str:
@@ -66,10 +70,10 @@ def _check(value: Any, tp: Any) -> tuple[bool, Any]:
     return isinstance(value, tp), value
 
 
-def from_dict[C](cls: type[C], data: dict[str, Any], *, source: str = "config") -> C:
+def from_dict[C: DataclassInstance](cls: type[C], data: dict[str, Any], *, source: str = "config") -> C:
     """Build the dataclass ``cls`` from ``data``; every bad key is reported at once."""
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     problems: list[str] = []
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
@@ -77,7 +81,7 @@ def from_dict[C](cls: type[C], data: dict[str, Any], *, source: str = "config") 
             problems.append(f"unknown key {key!r} (known: {', '.join(sorted(fields))})")
             continue
         tp = hints[key]
-        if dataclasses.is_dataclass(tp) and isinstance(value, dict):
+        if isinstance(tp, type) and dataclasses.is_dataclass(tp) and isinstance(value, dict):
             try:
                 kwargs[key] = from_dict(tp, value, source=f"{source} [{key}]")
             except ConfigError as e:
@@ -107,7 +111,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML: {e}") from e
 
 
-def load_toml[C](cls: type[C], path: str | Path, *, table: str | None = None) -> C:
+def load_toml[C: DataclassInstance](cls: type[C], path: str | Path, *, table: str | None = None) -> C:
     """Load ``cls`` from a TOML file (optionally from one of its tables)."""
     data = read_toml(path)
     if table is not None:
@@ -115,7 +119,7 @@ def load_toml[C](cls: type[C], path: str | Path, *, table: str | None = None) ->
     return from_dict(cls, data, source=str(path))
 
 
-def to_dict(cfg: Any) -> dict[str, Any]:
+def to_dict(cfg: DataclassInstance) -> dict[str, Any]:
     """A JSON/TOML-friendly dict of a config dataclass (Paths become strings)."""
 
     def conv(v: Any) -> Any:

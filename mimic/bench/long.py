@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.data.recorder import Recorder
+from mimic.data.spec import DatasetSpec, image, pose_names, vector
 
 SUITE = "long"
 FPS = 40
@@ -135,9 +137,7 @@ def frames(sc: Scenario, length: int, episode: int, floor: np.ndarray) -> Iterat
         yield f
 
 
-def spec_for(sc: Scenario) -> Any:
-    from mimic.data.spec import DatasetSpec, image, pose_names, vector
-
+def spec_for(sc: Scenario) -> DatasetSpec:
     feats = {
         "observation.state": vector(pose_names("left.") + pose_names("right.")),
         "action": vector([f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]),
@@ -150,8 +150,6 @@ def spec_for(sc: Scenario) -> Any:
 def record(sc: Scenario, root: Path, progress: bool = True) -> dict[str, Any]:
     """Record ``sc`` into ``root``; per-call add_frame costs (ns), save_episode times, RSS samples."""
     from tqdm import tqdm
-
-    from mimic.data.recorder import Recorder
 
     floor = scene(np.random.default_rng(0))
     cost = np.zeros(sc.frames, dtype=np.int64)
@@ -171,16 +169,16 @@ def record(sc: Scenario, root: Path, progress: bool = True) -> dict[str, Any]:
                     t_pace = time.perf_counter()
                 while sc.paced and time.perf_counter() < t_pace + k / FPS:  # frame k is due at k / FPS
                     time.sleep(0.0005)
-                a = time.perf_counter_ns()
+                t_ns = time.perf_counter_ns()
                 rec.add_frame(frame)
-                cost[k] = time.perf_counter_ns() - a
+                cost[k] = time.perf_counter_ns() - t_ns
                 k += 1
                 if k in (int(sc.frames * WINDOW), sc.frames // 2):
                     marks[k] = time.perf_counter()
                 bar.update(1)
-            a = time.perf_counter()
+            t_s = time.perf_counter()
             rec.save_episode({"seed": ep})
-            saves.append(time.perf_counter() - a)
+            saves.append(time.perf_counter() - t_s)
     wall = time.perf_counter() - t0
     samples = sampler.stop()
     return {

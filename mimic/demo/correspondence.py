@@ -12,6 +12,8 @@ import json
 from pathlib import Path
 
 from mimic.demo import DemoContext, DemoSection, run_mimic
+from mimic.policies.correspondence.model import load_model
+from mimic.teleop.pick_place import model_policy, operator_bodies, run_trial, table4, true_ik_policy
 
 MLP_QUICK = 'model = "mlp"\n[mlp]\nmax_epochs = 25\n'
 
@@ -25,9 +27,6 @@ def _record(ctx: DemoContext, root: Path) -> None:
 
 
 def _teleop(ctx: DemoContext, mlp_dir: Path) -> str:
-    from mimic.policies.correspondence.model import load_model
-    from mimic.teleop.pick_place import model_policy, operator_bodies, run_trial, table4, true_ik_policy
-
     body = operator_bodies(1, ctx.seed)[0]
     limit = 30.0 if ctx.quick else 60.0
     results = [

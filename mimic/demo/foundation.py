@@ -9,10 +9,12 @@ per-episode divergence figures read back from the replays' ``run.json`` summarie
 from __future__ import annotations
 
 import re
+import shutil
 from pathlib import Path
 from typing import Any
 
 from mimic.demo import DemoContext, DemoSection, run_mimic
+from mimic.runlog import read_manifest
 
 CAMERA = "frontview"
 
@@ -25,8 +27,6 @@ def _mimic(*args: str) -> tuple[str, Path | None]:
 
 
 def _summary(run_dir: Path | None) -> dict[str, Any]:
-    from mimic.runlog import read_manifest
-
     return read_manifest(run_dir)["summary"] if run_dir else {}
 
 
@@ -48,8 +48,6 @@ def run(ctx: DemoContext) -> DemoSection:
         CAMERA,
     ]
     if root.exists():
-        import shutil
-
         shutil.rmtree(root)
     _, rec_run = _mimic(*rec_args)
     val_out, _ = _mimic("dataset", "validate", str(root))

@@ -14,6 +14,7 @@ import json
 import shutil
 from pathlib import Path
 
+from mimic.data.spec import read_episode_meta
 from mimic.demo import DemoContext, DemoSection, run_mimic
 from mimic.errors import MimicError
 
@@ -25,8 +26,6 @@ def _recipe(ctx: DemoContext) -> str:
 
 
 def _sync_lines(root: Path) -> list[str]:
-    from mimic.data.spec import read_episode_meta
-
     lines = []
     for m in read_episode_meta(root):
         found = {c: v["clapper_frame"] for c, v in m["sync"].items()}

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 import pinocchio as pin
@@ -32,6 +33,21 @@ class IKResult:
     pos_err_m: float  # ‖p - p*‖ at the solution
     rot_err_rad: float  # angle of R*ᵀR at the solution
     iterations: int
+
+
+class _DLSOptions(TypedDict):
+    """The options of one damped least-squares solve (see :meth:`Kinematics.ik`)."""
+
+    joints: np.ndarray | None
+    q_rest_rad: np.ndarray | None
+    rest_gain: float
+    position_only: bool
+    damping: float
+    max_iters: int
+    tol_pos_m: float
+    tol_rot_rad: float
+    max_step_rad: float
+    null_tol_rad: float | None
 
 
 class Kinematics:
@@ -130,7 +146,7 @@ class Kinematics:
         ``joints`` subset (the other joints keep ``q0``; ``rng`` defaults to a fixed seed, so
         results are deterministic) and the first success, else the smallest error, is returned.
         """
-        kwargs = dict(
+        kwargs = _DLSOptions(
             joints=joints,
             q_rest_rad=q_rest_rad,
             rest_gain=rest_gain,
@@ -189,10 +205,11 @@ class Kinematics:
             pin.framesForwardKinematics(self.model, self.data, q)
             T = self.data.oMf[fid]
             err6 = pin.log6(T_goal.actInv(T)).vector
-            pos_err, rot_err = np.linalg.norm(T.translation - T_goal.translation), np.linalg.norm(err6[3:])
+            pos_err = float(np.linalg.norm(T.translation - T_goal.translation))
+            rot_err = float(np.linalg.norm(err6[3:]))
             reached = pos_err < tol_pos_m and (position_only or rot_err < tol_rot_rad)
             if reached and (null_tol_rad is None or q_rest_rad is None or rest_gain <= 0):
-                return IKResult(q, True, float(pos_err), float(rot_err), it)
+                return IKResult(q, True, pos_err, rot_err, it)
             J6 = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL)
             if position_only:  # position error in the world frame, world-aligned Jacobian
                 J6 = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -206,8 +223,9 @@ class Kinematics:
             if q_rest_rad is not None and rest_gain > 0:
                 N = np.eye(len(idx)) - J.T @ np.linalg.solve(JJt, J)
                 dq_sub += N @ (rest_gain * (q_rest_rad[idx] - q[idx]))
-                if reached and np.linalg.norm(dq_sub) < null_tol_rad:  # settled on the self-motion manifold
-                    return IKResult(q, True, float(pos_err), float(rot_err), it)
+                settled = null_tol_rad is not None and np.linalg.norm(dq_sub) < null_tol_rad
+                if reached and settled:  # settled on the self-motion manifold
+                    return IKResult(q, True, pos_err, rot_err, it)
             step = np.max(np.abs(dq_sub))
             if step > max_step_rad:
                 dq_sub *= max_step_rad / step

@@ -11,20 +11,23 @@ from :meth:`mimic.runlog.RunLog.transforms`, so the viewer shows the robot movin
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+import rerun as rr
+
+if TYPE_CHECKING:
+    import mujoco  # imported at run time only after the rendering backend is set (render_env)
 
 
-def _color(model: Any, g: int) -> tuple[int, int, int, int]:
+def _color(model: mujoco.MjModel, g: int) -> tuple[int, int, int, int]:
     """The geom's RGBA as uint8 (the model's colours, e.g. the fast renderer's Baxter red), opaque."""
     r, gr, b, _ = (np.clip(model.geom_rgba[g], 0, 1) * 255).astype(int)
     return int(r), int(gr), int(b), 255
 
 
-def _shape(model: Any, g: int) -> Any:
+def _shape(model: mujoco.MjModel, g: int) -> rr.AsComponents | None:
     import mujoco
-    import rerun as rr
 
     t, size = int(model.geom_type[g]), model.geom_size[g]
     color = _color(model, g)
@@ -51,10 +54,10 @@ def _shape(model: Any, g: int) -> Any:
     return None  # planes, height fields, ellipsoids: not part of a robot's collision model here
 
 
-def log_collision_geometry(rec: Any, model: Any, root: str, prefix: str, group: int = 0) -> int:
+def log_collision_geometry(
+    rec: rr.RecordingStream, model: mujoco.MjModel, root: str, prefix: str, group: int = 0
+) -> int:
     """Log every group-``group`` geom of bodies named ``prefix*`` statically; return how many."""
-    import rerun as rr
-
     count = 0
     for g in range(model.ngeom):
         body = model.body(int(model.geom_bodyid[g])).name
@@ -67,7 +70,7 @@ def log_collision_geometry(rec: Any, model: Any, root: str, prefix: str, group: 
         w, x, y, z = model.geom_quat[g]
         rec.log(
             path,
-            rr.Transform3D(translation=model.geom_pos[g], quaternion=np.array([x, y, z, w])),
+            rr.Transform3D(translation=model.geom_pos[g], quaternion=rr.Quaternion(xyzw=[x, y, z, w])),
             static=True,
         )
         rec.log(path, shape, static=True)

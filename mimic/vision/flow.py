@@ -25,7 +25,8 @@ def mean_flow(frames: Sequence[np.ndarray]) -> np.ndarray:
     grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
     out = []
     for a, b in itertools.pairwise(grey):
-        flow = cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 15, 3, 5, 1.2, 0)
+        dest = np.zeros((*a.shape, 2), np.float32)  # output only: flags=0 ignores its contents
+        flow = cv2.calcOpticalFlowFarneback(a, b, dest, 0.5, 3, 15, 3, 5, 1.2, 0)
         out.append(flow.reshape(-1, 2).mean(axis=0))
     return np.array(out).reshape(-1, 2)
 

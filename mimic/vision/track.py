@@ -42,9 +42,9 @@ def track_mil(
     """
     if len(frames) == 0:
         raise DatasetError("no frames to track")
-    tracker = cv2.TrackerMIL_create()
-    tracker.init(cv2.cvtColor(frames[0], cv2.COLOR_RGB2BGR), tuple(int(v) for v in init_box))
-    x, y, w, h = init_box
+    x, y, w, h = (int(v) for v in init_box)
+    tracker = cv2.TrackerMIL.create()
+    tracker.init(cv2.cvtColor(frames[0], cv2.COLOR_RGB2BGR), (x, y, w, h))
     centres, ok = [np.array([x + w / 2, y + h / 2])], [True]
     for f in frames[1:]:
         found, box = tracker.update(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))

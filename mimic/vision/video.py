@@ -20,7 +20,7 @@ class Mp4Writer:
     def __init__(self, path: str | Path, fps: float, width: int, height: int) -> None:
         self.path = Path(path)
         self.size = (width, height)
-        self._w = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), self.size)
+        self._w = cv2.VideoWriter(str(self.path), cv2.VideoWriter.fourcc(*"mp4v"), float(fps), self.size)
         if not self._w.isOpened():
             raise DatasetError(f"cannot open {self.path} for writing (OpenCV's FFmpeg backend missing?)")
         self.frames = 0

@@ -18,11 +18,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from mimic.errors import DatasetError
+
+if TYPE_CHECKING:
+    import mujoco  # imported at run time only after the rendering backend is set (render_env)
 
 BOX_DEPTH_M, BOX_WIDTH_M = 0.9144, 1.2192
 YELLOW_LO = np.array([18, 70, 90], dtype=np.uint8)  # blurred, compressed tape loses saturation
@@ -127,7 +131,12 @@ def detect_box_corners(frames: Sequence[np.ndarray], source: str = "video") -> n
 
 
 def project_points(
-    model: object, data: object, camera: str, points_world: np.ndarray, width: int, height: int
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    camera: str,
+    points_world: np.ndarray,
+    width: int,
+    height: int,
 ) -> np.ndarray:
     """Pixel coordinates ``(N, 2)`` of world points in a MuJoCo camera (pinhole, fovy; OpenCV convention)."""
     cam = model.camera(camera)
