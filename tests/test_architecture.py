@@ -302,7 +302,7 @@ def test_no_import_cycles(tree_imports: list[Import]) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="213 function-local import statements of mimic modules today (in 52 files); "
+    reason="204 function-local import statements of mimic modules today (in 47 files); "
     "they move to the top of their modules",
 )
 def test_no_function_local_imports_of_mimic(tree_imports: list[Import]) -> None:
