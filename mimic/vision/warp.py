@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from mimic.errors import DatasetError
 
@@ -77,16 +78,14 @@ class BoxWarp:
         return self.ortho_to_uv(pts)
 
 
-def make_warp(
-    corners_px: np.ndarray, corner_uv: Sequence[Sequence[float]], px_per_m: float = 100.0
-) -> BoxWarp:
-    """The warp from four image corners and their box coordinates."""
-    corners_px = np.asarray(corners_px, dtype=np.float64).reshape(4, 2)
+def make_warp(corners_px: npt.ArrayLike, corner_uv: npt.ArrayLike, px_per_m: float = 100.0) -> BoxWarp:
+    """The warp from four image corners ``(4, 2)`` px and their box coordinates ``(u, v)`` ``(4, 2)`` m."""
+    px = np.asarray(corners_px, dtype=np.float64).reshape(4, 2)
     uv = np.asarray(corner_uv, dtype=np.float64).reshape(4, 2)
-    stub = BoxWarp(np.eye(3), corners_px, uv, px_per_m)
+    stub = BoxWarp(np.eye(3), px, uv, px_per_m)
     dst = stub.uv_to_ortho(uv).astype(np.float32)
-    H = cv2.getPerspectiveTransform(corners_px.astype(np.float32), dst)
-    return BoxWarp(H, corners_px, uv, px_per_m)
+    H = cv2.getPerspectiveTransform(px.astype(np.float32), dst)
+    return BoxWarp(H, px, uv, px_per_m)
 
 
 def order_corners(pts: np.ndarray) -> np.ndarray:
