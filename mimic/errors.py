@@ -56,6 +56,13 @@ class CheckpointError(MimicError):
     """A policy checkpoint with missing, extra or mis-shaped tensors, or a bad config."""
 
 
+class ObservationError(MimicError, KeyError):
+    """An observation handed to a policy that lacks a feature key or has the wrong shape."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
 class SimulationError(MimicError):
     """A simulator failure that a caller may recover from (unstable physics, bad state size)."""
 

@@ -1,13 +1,19 @@
 """Checkpoints: tensors in ``model.safetensors`` + a JSON config; loading never unpickles.
 
-``save_checkpoint(dir, kind, config, tensors)`` writes ``dir/model.safetensors`` and
-``dir/config.json`` (``{"kind": ..., "format_version": 1, "config": {...}, "extra": {...}}``).
-``load_checkpoint(dir, kind, expected)`` checks the kind and that every expected tensor is present
-with the expected shape, and reports every missing, extra or mis-shaped tensor in one error.
+``save_checkpoint(dir, type, config, tensors)`` writes ``dir/model.safetensors`` and
+``dir/config.json``::
+
+    {"type": ..., "format_version": 2, "model_sha256": ..., "config": {...}, "extra": {...}}
+
+``load_checkpoint(dir, type, expected)`` checks the type, that ``model.safetensors`` is the file that
+was saved (its SHA-256), and that every expected tensor is present with the expected shape; every
+missing, extra or mis-shaped tensor is reported in one error. Checkpoints of format 1 (``"kind"``
+instead of ``"type"``, no hash) are still read.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -20,7 +26,7 @@ from mimic.errors import CheckpointError
 
 CONFIG_FILE = "config.json"
 TENSORS_FILE = "model.safetensors"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 def save_checkpoint(
@@ -37,26 +43,57 @@ def save_checkpoint(
     tmp = out / (TENSORS_FILE + ".tmp")
     save_file(arrays, str(tmp))
     os.replace(tmp, out / TENSORS_FILE)
-    doc = {"kind": kind, "format_version": FORMAT_VERSION, "config": config, "extra": extra or {}}
+    doc = {
+        "type": kind,
+        "format_version": FORMAT_VERSION,
+        "model_sha256": file_sha256(out / TENSORS_FILE),
+        "config": config,
+        "extra": extra or {},
+    }
     tmp = out / (CONFIG_FILE + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, default=_json_default))
     os.replace(tmp, out / CONFIG_FILE)
     return out
 
 
-def read_config(ckpt_dir: str | Path) -> dict[str, Any]:
-    """The ``config.json`` document of a checkpoint folder."""
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_json(ckpt_dir: str | Path) -> dict[str, Any]:
+    """The raw ``config.json`` object of a checkpoint folder (mimic's or LeRobot's layout)."""
     path = Path(ckpt_dir) / CONFIG_FILE
     if not path.is_file():
-        raise CheckpointError(f"{ckpt_dir}: {CONFIG_FILE} is missing (not a mimic checkpoint folder)")
+        raise CheckpointError(f"{ckpt_dir}: {CONFIG_FILE} is missing (not a policy checkpoint folder)")
     try:
         doc = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise CheckpointError(f"{path}: not valid JSON: {e}") from e
-    for key in ("kind", "config"):
-        if key not in doc:
-            raise CheckpointError(f"{path}: key {key!r} is missing")
+    if not isinstance(doc, dict):
+        raise CheckpointError(f"{path}: expected a JSON object, got {type(doc).__name__}")
     return doc
+
+
+def stored_type(doc: dict[str, Any]) -> str | None:
+    """The policy type of a ``config.json`` object (``"type"``; format 1 called it ``"kind"``)."""
+    t = doc.get("type", doc.get("kind"))
+    return t if isinstance(t, str) else None
+
+
+def read_config(ckpt_dir: str | Path) -> dict[str, Any]:
+    """The ``config.json`` document of a mimic checkpoint folder, with its ``"type"`` key set."""
+    doc = read_json(ckpt_dir)
+    path = Path(ckpt_dir) / CONFIG_FILE
+    kind = stored_type(doc)
+    if kind is None:
+        raise CheckpointError(f"{path}: key 'type' is missing")
+    if "config" not in doc:
+        raise CheckpointError(f"{path}: key 'config' is missing")
+    return {**doc, "type": kind, "extra": doc.get("extra", {})}
 
 
 def load_checkpoint(
@@ -67,9 +104,9 @@ def load_checkpoint(
     """Load ``(config_doc, tensors)``; check kind and, if given, the exact tensor set and shapes."""
     doc = read_config(ckpt_dir)
     kinds = (kind,) if isinstance(kind, str) else kind
-    if doc["kind"] not in kinds:
+    if doc["type"] not in kinds:
         raise CheckpointError(
-            f"{ckpt_dir}: checkpoint kind is {doc['kind']!r}, expected {' or '.join(kinds)}"
+            f"{ckpt_dir}: checkpoint type is {doc['type']!r}, expected {' or '.join(kinds)}"
         )
     path = Path(ckpt_dir) / TENSORS_FILE
     if not path.is_file():
@@ -78,6 +115,12 @@ def load_checkpoint(
         tensors = load_file(str(path))
     except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
         raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
+    saved = doc.get("model_sha256")
+    if saved is not None and file_sha256(path) != saved:
+        raise CheckpointError(
+            f"{path}: the file was changed after it was saved (SHA-256 differs from {CONFIG_FILE}'s "
+            f"model_sha256); retrain or restore it"
+        )
     if expected_shapes is not None:
         check_tensors(path, tensors, expected_shapes)
     return doc, tensors

@@ -33,7 +33,7 @@ def test_wrong_kind_and_missing_files(tmp_path):
     with pytest.raises(CheckpointError, match=r"config\.json is missing"):
         load_checkpoint(tmp_path, "toy")
     save_checkpoint(tmp_path, "toy", {}, {"w": np.zeros(1)})
-    with pytest.raises(CheckpointError, match="checkpoint kind is 'toy', expected mlp"):
+    with pytest.raises(CheckpointError, match="checkpoint type is 'toy', expected mlp"):
         load_checkpoint(tmp_path, "mlp")
     (tmp_path / "config.json").write_text("{not json")
     with pytest.raises(CheckpointError, match="not valid JSON"):
@@ -47,4 +47,4 @@ def test_a_pickle_file_is_not_loaded(tmp_path):
     (tmp_path / "model.safetensors").write_bytes(pickle.dumps({"w": np.zeros(1)}))
     with pytest.raises(CheckpointError, match="not a readable safetensors file"):
         load_checkpoint(tmp_path, "toy")
-    assert json.loads((tmp_path / "config.json").read_text())["kind"] == "toy"
+    assert json.loads((tmp_path / "config.json").read_text())["type"] == "toy"

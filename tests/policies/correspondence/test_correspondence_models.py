@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +126,14 @@ def test_missing_tensor_is_reported(fitted, tmp_path):
     t = load_file(str(tmp_path / "m" / "model.safetensors"))
     del t["A"]
     save_file(t, str(tmp_path / "m" / "model.safetensors"))
+    with pytest.raises(CheckpointError, match="changed after it was saved"):
+        load_model(tmp_path / "m")
+    # a format-1 checkpoint (no hash) still gets every tensor checked
+    cfg = tmp_path / "m" / "config.json"
+    doc = json.loads(cfg.read_text())
+    doc.pop("model_sha256")
+    doc["kind"] = doc.pop("type")
+    cfg.write_text(json.dumps(doc))
     with pytest.raises(CheckpointError, match="missing tensor 'A'"):
         load_model(tmp_path / "m")
 
