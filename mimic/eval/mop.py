@@ -72,9 +72,10 @@ def run_pilqr(pilqr_dir: Path, size: int) -> tuple[Any, np.ndarray, int] | None:
     """
     if not (Path(pilqr_dir) / "config.json").is_file():
         return None
-    from mimic.policies.pilqr.rollout import load_controller, rollout
+    from mimic.policies.pilqr.policy import PilqrPolicy
+    from mimic.policies.pilqr.rollout import rollout
 
-    policy = load_controller(pilqr_dir)
+    policy = PilqrPolicy.from_pretrained(pilqr_dir).mop
     out = rollout(policy, image_size=size)
     T = len(out["u_rad"])
     run = SimpleNamespace(
@@ -92,16 +93,15 @@ def evaluate(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run every method and score it; ``(results per method, context)``."""
     from mimic.eval.mop_metrics import score
-    from mimic.policies.checkpoint import load_checkpoint
     from mimic.policies.mop_tracking.pipeline import load_episode, robot_box_warp, track_human, world_to_uv
-    from mimic.policies.mop_tracking.train import KIND, expected_shapes
+    from mimic.policies.mop_tracking.policy import TrackingPolicy
     from mimic.vision.warp import make_warp
 
-    doc, tensors = load_checkpoint(ckpt_dir, KIND)
-    load_checkpoint(ckpt_dir, KIND, expected_shapes(int(tensors["q_rad"].shape[0])))
-    root, episode = Path(doc["config"]["dataset"]), int(doc["config"]["episode"])
+    tracking = TrackingPolicy.from_pretrained(ckpt_dir)
+    tensors = tracking.tensors
+    root, episode = Path(tracking.config.dataset), tracking.config.episode
     frames, env, task, fps = load_episode(root, episode)
-    hw = make_warp(tensors["corners_px"], tensors["corner_uv_m"], doc["config"].get("px_per_m", 100.0))
+    hw = make_warp(tensors["corners_px"], tensors["corner_uv_m"], tracking.config.px_per_m)
     rw = robot_box_warp(size, hw.px_per_m)
     human = {episode: ([hw.warp(f) for f in frames], tensors["uv_m"], env[:, :2])}
     results: dict[str, Any] = {}

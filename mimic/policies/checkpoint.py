@@ -84,6 +84,14 @@ def stored_type(doc: dict[str, Any]) -> str | None:
     return t if isinstance(t, str) else None
 
 
+def check_type(ckpt_dir: str | Path, kinds: tuple[str, ...]) -> str:
+    """The stored type of ``ckpt_dir``; a :class:`CheckpointError` naming both unless in ``kinds``."""
+    kind = stored_type(read_json(ckpt_dir))
+    if kind not in kinds:
+        raise CheckpointError(f"{ckpt_dir}: checkpoint type is {kind!r}, expected {' or '.join(kinds)}")
+    return kind
+
+
 def read_config(ckpt_dir: str | Path) -> dict[str, Any]:
     """The ``config.json`` document of a mimic checkpoint folder, with its ``"type"`` key set."""
     doc = read_json(ckpt_dir)

@@ -262,7 +262,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from mimic.errors import ConfigError
-    from mimic.policies.correspondence.model import checkpoint_info, load_model
+    from mimic.policies.correspondence.policy import CorrespondencePolicy
     from mimic.runlog import RunLog
 
     if not args.policy and not args.true_ik:
@@ -271,12 +271,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--operators and --trials must be >= 1 and --max-seconds > 0")
     policies: list[tuple[str, Any]] = [("true-ik", None)] if args.true_ik else []
     for p in args.policy:
-        doc = checkpoint_info(p)
-        if doc["extra"].get("arm", "right") != "right":
+        loaded = CorrespondencePolicy.from_pretrained(p)  # mimic's or lerobot-train's layout
+        if loaded.arm != "right":
             raise ConfigError(
-                f"{p}: the pick-and-place task uses the right arm; this model is for the {doc['extra']['arm']} arm"
+                f"{p}: the pick-and-place task uses the right arm; this model is for the {loaded.arm} arm"
             )
-        policies.append((doc["config"]["model"], load_model(p)))
+        policies.append((loaded.model.name, loaded.model))
     bodies = operator_bodies(args.operators, args.seed)
     results: list[TrialResult] = []
     cfg = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}

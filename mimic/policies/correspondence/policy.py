@@ -27,12 +27,18 @@ from safetensors.numpy import load_file
 from mimic.config import from_dict, to_dict
 from mimic.errors import CheckpointError
 from mimic.policies.base import as_action, observation_array
-from mimic.policies.checkpoint import CONFIG_FILE, TENSORS_FILE, check_tensors, read_config, read_json
+from mimic.policies.checkpoint import (
+    CONFIG_FILE,
+    TENSORS_FILE,
+    check_tensors,
+    check_type,
+    read_config,
+    read_json,
+)
 from mimic.policies.correspondence.config import MODELS, N_IN, N_OUT, CorrespondenceConfig
 from mimic.policies.correspondence.kernels import KERNELS, KernelExpansionModel, LinearModel
 from mimic.policies.correspondence.mlp import MLPModel
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, load_model, save_model
-from mimic.policies.registry import policy_type
 
 STATE = "observation.state"
 LEROBOT_TYPE = "mimic_correspondence"
@@ -65,7 +71,7 @@ class CorrespondencePolicy:
 
     @classmethod
     def from_pretrained(cls, ckpt_dir: str | Path) -> CorrespondencePolicy:
-        if policy_type(ckpt_dir) == LEROBOT_TYPE:
+        if check_type(ckpt_dir, (cls.type, LEROBOT_TYPE)) == LEROBOT_TYPE:
             return _from_lerobot(ckpt_dir)
         model = load_model(ckpt_dir)
         doc = read_config(ckpt_dir)

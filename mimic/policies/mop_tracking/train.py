@@ -20,22 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from mimic.config import to_dict
 from mimic.errors import ConfigError
-
-KIND = "mop-tracking"
-
-
-def expected_shapes(T: int) -> dict[str, tuple[int, ...]]:
-    return {
-        "uv_m": (T, 2),
-        "track_ok": (T,),
-        "waypoints_world_m": (T, 2),
-        "q_rad": (T, 6),
-        "ik_success": (T,),
-        "ik_pos_err_m": (T,),
-        "corners_px": (4, 2),
-        "corner_uv_m": (4, 2),
-    }
+from mimic.policies.mop_tracking.policy import TrackingConfig, TrackingPolicy
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -136,7 +123,6 @@ def extract(
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.policies.checkpoint import save_checkpoint
     from mimic.robots.render_env import setup_rendering
     from mimic.runlog import RunLog
 
@@ -146,14 +132,8 @@ def run(args: argparse.Namespace) -> int:
     box = _ints(args.init_box, 4, "--init-box")
     corners = _ints(args.corners, 8, "--corners")
     episode = pick_episode(args.dataset, args.episode, args.task)
-    config = {
-        "dataset": str(args.dataset),
-        "episode": episode,
-        "px_per_m": args.px_per_m,
-        "init_box": box,
-        "corners": corners,
-        "smooth_s": args.smooth_s,
-    }
+    cfg = TrackingConfig(str(args.dataset), episode, args.px_per_m, box, corners, args.smooth_s)
+    config = to_dict(cfg)
     t0 = time.monotonic()
     with RunLog("train-mop-tracking", config=config) as log:
         tensors, summary = extract(
@@ -168,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
             log.set_time(frame=t, sim_time=t / summary["fps"])
             log.scalars("track/uv_m", {"u": float(uv[0]), "v": float(uv[1])})
             log.joints("robot/ik", [f"j{i}" for i in range(6)], commanded=q)
-        save_checkpoint(args.out, KIND, config, tensors, extra=summary)
+        TrackingPolicy(cfg, tensors, summary).save_pretrained(args.out)
         log.summary(**summary, seconds=round(time.monotonic() - t0, 2))
         log.add_output(args.out, "mop-tracking checkpoint (waypoints + IK joint trajectory)")
     terr = summary["tracking_error_mean_m"]

@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from mimic.config import from_dict, to_dict
-from mimic.policies.checkpoint import load_checkpoint, read_config, save_checkpoint
+from mimic.errors import CheckpointError
+from mimic.policies.checkpoint import check_tensors, load_checkpoint, save_checkpoint
 from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.cost import MopCost
 from mimic.policies.pilqr.lqr import LinearGaussianController
@@ -52,28 +53,48 @@ def make_cost(cfg: PilqrConfig, v: np.ndarray, z_const: float = 0.0) -> MopCost:
     return MopCost(v, LAYOUT, c.alpha, c.beta, c.gamma, c.a1, b, c.a2, b, z_const, c.action_weight)
 
 
-def save_policy(out: str | Path, policy: MopPolicy) -> Path:
+def policy_shapes(T: int) -> dict[str, tuple[int, ...]]:
+    """Tensor names and shapes of a checkpoint of horizon ``T``."""
+    dX, dU = LAYOUT.dim, LAYOUT.n_joints
+    return {"K": (T, dU, dX), "k": (T, dU), "Sigma": (T, dU, dU), "human_embedding": (T, LAYOUT.embed_dim),
+            "human_frame_index": (T,)}  # fmt: skip
+
+
+def policy_tensors(policy: MopPolicy) -> dict[str, np.ndarray]:
     pol = policy.controller
-    tensors = {"K": pol.K, "k": pol.k, "Sigma": pol.Sigma, "human_embedding": policy.v,
-               "human_frame_index": policy.human_frame_index.astype(np.int64)}  # fmt: skip
+    return {"K": pol.K, "k": pol.k, "Sigma": pol.Sigma, "human_embedding": policy.v,
+            "human_frame_index": policy.human_frame_index.astype(np.int64)}  # fmt: skip
+
+
+def policy_document(policy: MopPolicy) -> dict[str, Any]:
+    """``config`` and ``extra`` of the checkpoint's ``config.json``."""
     extra = {"tcn_dir": policy.tcn_dir, "human_episode": policy.human_episode, **policy.meta}
-    return save_checkpoint(out, KIND, to_dict(policy.config), tensors, extra)
+    return {"type": KIND, "config": to_dict(policy.config), "extra": extra}
 
 
-def load_controller(ckpt_dir: str | Path) -> MopPolicy:
-    """Load a ``mimic train pilqr`` checkpoint (shapes checked against its config)."""
-    doc = read_config(ckpt_dir)
-    cfg = from_dict(PilqrConfig, doc["config"], source=f"{ckpt_dir}/config.json")
-    T, dX, dU = cfg.horizon, LAYOUT.dim, LAYOUT.n_joints
-    shapes = {"K": (T, dU, dX), "k": (T, dU), "Sigma": (T, dU, dU), "human_embedding": (T, LAYOUT.embed_dim),
-              "human_frame_index": (T,)}  # fmt: skip
-    doc, t = load_checkpoint(ckpt_dir, KIND, shapes)
+def save_policy(out: str | Path, policy: MopPolicy) -> Path:
+    doc = policy_document(policy)
+    return save_checkpoint(out, KIND, doc["config"], policy_tensors(policy), doc["extra"])
+
+
+def policy_from_arrays(doc: dict[str, Any], t: dict[str, np.ndarray], where: object) -> MopPolicy:
+    """The policy of a ``config.json`` document and its (shape-checked) tensors."""
+    cfg = from_dict(PilqrConfig, doc["config"], source=f"{where}/config.json")
+    check_tensors(where, t, policy_shapes(cfg.horizon))
     extra = dict(doc.get("extra", {}))
+    if "tcn_dir" not in extra or "human_episode" not in extra:
+        raise CheckpointError(f"{where}: config.json extra lacks 'tcn_dir' or 'human_episode'")
     pol = LinearGaussianController(t["K"].astype(float), t["k"].astype(float), t["Sigma"].astype(float))
     return MopPolicy(
         pol, cfg, t["human_embedding"].astype(float), str(extra.pop("tcn_dir")), int(extra.pop("human_episode")),
         t["human_frame_index"].astype(int), extra,
     )  # fmt: skip
+
+
+def load_controller(ckpt_dir: str | Path) -> MopPolicy:
+    """Load a ``mimic train pilqr`` checkpoint (shapes checked against its config)."""
+    doc, t = load_checkpoint(ckpt_dir, KIND)
+    return policy_from_arrays(doc, t, ckpt_dir)
 
 
 def rollout(
