@@ -7,7 +7,12 @@ Inference, all measured in this run on the same simulated Vive data:
   float64 and float32) and ``torch.inference_mode`` with one thread — against SVR-RBF's predict of one sample (numpy kernel expansion over its support
   vectors, the same arrays scikit-learn's ``SVR.predict`` uses); target p50 ≤ 25 µs, p99 ≤ 100 µs,
   far inside one 90 Hz Vive frame (11 ms);
-* batch throughput (samples/s, batches of 1024) of both.
+* batch throughput (samples/s, batches of 1024) of both;
+* ``select_action`` latency p50/p99 (µs) of the same MLP through the policy contract, one
+  ``(1, 14)`` observation tensor per call: the LeRobot policy (``mimic_correspondence``, as
+  ``lerobot-eval`` calls it: pre-processor → ``select_action`` → post-processor, and
+  ``select_action`` alone) and mimic's :class:`CorrespondencePolicy` (tensor → numpy forward →
+  tensor), each against mimic's numpy path (:meth:`MLPModel.predict_one_fast`) in the same run.
 
 Training: wall time of the MLP (5 × 64, Adam) on ``--scale paper``-sized right-arm data (44,941
 frames, simulated in memory; the simulation is not counted), one torch thread, with the recipe's
@@ -128,6 +133,50 @@ def inference_rows(mlp: Any, svr: Any, X: np.ndarray, n: int) -> list[BenchRow]:
     return rows
 
 
+def select_action_rows(mlp: Any, X: np.ndarray, n: int) -> list[BenchRow]:
+    """``select_action`` p50/p99 through the LeRobot wrapper and mimic's policy vs the numpy path."""
+    import tempfile
+
+    import torch
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from mimic.policies.correspondence.policy import CorrespondencePolicy
+    from mimic.policies.lerobot_plugin.export import export_lerobot
+    from mimic.policies.lerobot_plugin.modeling_mimic_correspondence import MimicCorrespondencePolicy
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        CorrespondencePolicy(mlp).save_pretrained(Path(tmp) / "mimic")
+        out = export_lerobot(Path(tmp) / "mimic", Path(tmp) / "lerobot")
+        lr = MimicCorrespondencePolicy.from_pretrained(out)
+        pre, post = make_pre_post_processors(lr.config, pretrained_path=str(out))
+    ours = CorrespondencePolicy(mlp)
+    obs = [{"observation.state": torch.as_tensor(x[None], dtype=torch.float32)} for x in X[:1000]]
+    k = iter(range(10**9))
+
+    def lerobot_full(_: np.ndarray) -> Any:
+        return post(lr.select_action(pre(obs[next(k) % len(obs)])))
+
+    def lerobot_bare(_: np.ndarray) -> Any:
+        return lr.select_action(obs[next(k) % len(obs)])
+
+    def mimic_policy(_: np.ndarray) -> Any:
+        return ours.select_action(obs[next(k) % len(obs)])
+
+    base = _latencies_us(mlp.predict_one_fast(), X, n)
+    rows = []
+    for label, fn in (("LeRobot policy + processors", lerobot_full), ("LeRobot policy alone", lerobot_bare),
+                      ("mimic CorrespondencePolicy", mimic_policy)):  # fmt: skip
+        lat = _latencies_us(fn, X, n)
+        for pct in (50, 99):
+            rows.append(BenchRow(
+                SUITE, f"MLP select_action p{pct} ({label})", float(np.percentile(lat, pct)), "µs",
+                f"MLP 1-sample p{pct} (mimic numpy path)", float(np.percentile(base, pct)),
+                note="one (1, 14) float32 tensor per call, 1 torch thread" if pct == 50 else "",
+            ))  # fmt: skip
+    return rows
+
+
 def training_rows(quick: bool) -> list[BenchRow]:
     """MLP training time on ``--scale paper``-sized right-arm data: the recipe and the thesis's rule."""
     import torch
@@ -174,5 +223,6 @@ def run(quick: bool) -> list[BenchRow]:
     X, Y, E = simulated_arrays([1000] * 4 if quick else [1000] * 5, seed=0)
     mlp, svr = _models(X, Y, E)
     rows = inference_rows(mlp, svr, X, 2000 if quick else 20000)
+    rows += select_action_rows(mlp, X, 2000 if quick else 20000)
     rows += training_rows(quick)
     return rows

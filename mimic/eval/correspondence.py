@@ -226,7 +226,7 @@ def _jsonable(v: Any) -> Any:
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
-    from mimic.policies.correspondence.train import add_threads_argument
+    from mimic.policies.runtime import add_threads_argument
 
     add_threads_argument(parser)
     g = parser.add_mutually_exclusive_group(required=True)

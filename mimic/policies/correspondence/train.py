@@ -15,12 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from mimic.config import from_dict, load_toml, to_dict
+from mimic.config import to_dict
 from mimic.errors import ConfigError
+from mimic.policies import runtime
 from mimic.policies.correspondence.config import MODELS, CorrespondenceConfig
 from mimic.policies.correspondence.data import CorrespondenceData, load_correspondence, withheld_demonstrator
 from mimic.policies.correspondence.kernels import fit_sklearn
-from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, save_model
+from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser
+from mimic.policies.correspondence.policy import CorrespondencePolicy
 
 
 def tail_split(episode: np.ndarray, fraction: float) -> np.ndarray:
@@ -120,24 +122,14 @@ def training_split(
     return data.select(data.demonstrator != held), held
 
 
-def add_threads_argument(parser: argparse.ArgumentParser) -> None:
-    """``--threads`` of the correspondence commands (train, eval --cv)."""
-    parser.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        help="torch threads (default 1: a 64-wide net trains fastest on one; more only add contention)",
-    )
-
-
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
-    add_threads_argument(parser)
+    runtime.add_threads_argument(parser)
     parser.add_argument(
         "--model", choices=MODELS, default=None, help="which model (default: the config's, mlp)"
     )
     parser.add_argument("--arm", choices=("right", "left"), default=None, help="which arm (default right)")
-    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
+    runtime.add_out_argument(parser, "correspondence")
     parser.add_argument(
         "--config", type=Path, default=None, help="hyper-parameters, e.g. policies/correspondence-mlp.toml"
     )
@@ -155,21 +147,16 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def load_config(args: argparse.Namespace) -> CorrespondenceConfig:
-    base = load_toml(CorrespondenceConfig, args.config) if args.config else CorrespondenceConfig()
-    over = {k: v for k, v in (("model", args.model), ("arm", args.arm), ("seed", args.seed)) if v is not None}
-    return from_dict(CorrespondenceConfig, {**to_dict(base), **over}, source=str(args.config or "options"))
+    over = {"model": args.model, "arm": args.arm, "seed": args.seed}
+    return runtime.load_recipe(CorrespondenceConfig, args.config, over)
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
-
-    from mimic.runlog import RunLog
-
-    torch.set_num_threads(max(1, args.threads))
+    runtime.set_threads(args.threads)
     cfg = load_config(args)
     data = load_correspondence(args.dataset).for_arm(cfg.arm)
     train, held = training_split(data, args.withhold, cfg.seed)
-    with RunLog("train-correspondence", config=to_dict(cfg), seed=cfg.seed) as log:
+    with runtime.train_log("correspondence", to_dict(cfg), cfg.seed) as log:
         t0 = time.perf_counter()
         model = fit_model(train, cfg, search=args.search, log=log)
         dt = time.perf_counter() - t0
@@ -183,11 +170,10 @@ def run(args: argparse.Namespace) -> int:
             "train_s": dt,
             "train_rmse_rad": rmse,
         }
-        out = save_model(model, args.out, to_dict(cfg), extra)
-        log.add_output(out, f"{cfg.model} correspondence checkpoint ({cfg.arm} arm)")
-        log.summary(train_rmse_rad=rmse, train_s=dt, n_train=len(train.X))
-    print(
-        f"train correspondence: {cfg.model} ({cfg.arm} arm) on {len(train.X)} frames of demonstrators "
-        f"{train.demonstrators()} in {dt:.1f} s, train RMSE {rmse:.4f} rad -> {out}"
-    )
+        policy = CorrespondencePolicy(model, cfg, extra)
+        out = runtime.finish(log, policy, args.out, f"{cfg.model} correspondence checkpoint ({cfg.arm} arm)",
+                             train_rmse_rad=rmse, train_s=dt, n_train=len(train.X))  # fmt: skip
+    text = (f"{cfg.model} ({cfg.arm} arm) on {len(train.X)} frames of demonstrators {train.demonstrators()} "
+            f"in {dt:.1f} s, train RMSE {rmse:.4f} rad")  # fmt: skip
+    print(runtime.summary_line("correspondence", text, out, log))
     return 0

@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import CheckpointError, ConfigError
+from mimic.policies import runtime
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.model import GoalIOCModel
 from mimic.policies.goal_ioc.objective import TrajectorySet
 from mimic.policies.goal_ioc.params import initial_params
+from mimic.policies.goal_ioc.policy import GoalIOCPolicy
 from mimic.policies.goal_ioc.train_loop import fit
 
 TABLE = "goal-ioc"
@@ -36,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--objective", choices=("trajectory", "goal"), required=True, help="training objective"
     )
-    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
+    runtime.add_out_argument(parser, "goal-ioc")
+    runtime.add_threads_argument(parser)
     parser.add_argument(
         "--config", type=Path, default=None, help="TOML with a [goal-ioc] table (policies/goal-ioc.toml)"
     )
@@ -51,15 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def load_config(args: argparse.Namespace) -> GoalIOCConfig:
-    from mimic.config import from_dict, load_toml, to_dict
-
-    base = load_toml(GoalIOCConfig, args.config, table=TABLE) if args.config else GoalIOCConfig()
-    over = {
-        k: getattr(args, k)
-        for k in ("traj_iters", "goal_iters", "gradient")
-        if getattr(args, k, None) is not None
-    }
-    return from_dict(GoalIOCConfig, {**to_dict(base), **over}, source="goal-ioc options")
+    over = {k: getattr(args, k, None) for k in ("traj_iters", "goal_iters", "gradient")}
+    return runtime.load_recipe(GoalIOCConfig, args.config, over, table=TABLE)
 
 
 def train_model(
@@ -106,34 +102,30 @@ def train_model(
 
 def run(args: argparse.Namespace) -> int:
     from mimic.config import to_dict
-    from mimic.policies.goal_ioc.data import load_trajectories
-    from mimic.runlog import RunLog
+    from mimic.policies.goal_ioc.data import load_trajectories, simulated_trajectories
 
+    runtime.set_threads(getattr(args, "threads", 1))
     cfg = load_config(args)
     if args.init is not None and args.objective != "goal":
         raise ConfigError("--init is only used with --objective goal")
     if args.simulate:
-        from mimic.policies.goal_ioc.data import simulated_trajectories
-
         data, dt = simulated_trajectories(args.simulate, layout=0)
     else:
         data, dt = load_trajectories(args.dataset, layout=0)
-    init = GoalIOCModel.load(args.init) if args.init else None
+    init = GoalIOCPolicy.from_pretrained(args.init).model if args.init else None
+    source = str(args.dataset or f"simulate:{args.simulate}")
     t0 = time.perf_counter()
-    with RunLog("train-goal-ioc", config={**to_dict(cfg), "objective": args.objective, "dataset": str(args.dataset or f"simulate:{args.simulate}")},
-                seed=cfg.seed) as log:  # fmt: skip
+    with runtime.train_log(
+        "goal-ioc", {**to_dict(cfg), "objective": args.objective, "dataset": source}, cfg.seed
+    ) as log:
         model = train_model(data, dt, args.objective, cfg, init, log)
-        out = model.save(
-            args.out, {**to_dict(cfg), "dataset": str(args.dataset or f"simulate:{args.simulate}")}
-        )
-        log.add_output(out, f"goal-ioc checkpoint ({args.objective} likelihood)")
-        final = (
-            model.history[args.objective]["curve"][-1]
-            if model.history.get(args.objective, {}).get("curve")
-            else None
-        )
+        curve = model.history.get(args.objective, {}).get("curve")
+        final = curve[-1] if curve else None
         secs = time.perf_counter() - t0
-        log.summary(objective=args.objective, trajectories=len(data), final_J=final, seconds=secs)
-    print(f"trained goal-ioc ({args.objective} likelihood) on {len(data)} trajectories in {secs:.1f} s, "
-          f"final J={final if final is None else round(final, 4)} -> {out}; run log {log.dir}")  # fmt: skip
+        out = runtime.finish(log, GoalIOCPolicy(model, cfg, {"dataset": source}), args.out,
+                             f"goal-ioc checkpoint ({args.objective} likelihood)", objective=args.objective,
+                             trajectories=len(data), final_J=final, seconds=secs)  # fmt: skip
+    text = (f"{args.objective} likelihood on {len(data)} trajectories in {secs:.1f} s, "
+            f"final J={final if final is None else round(final, 4)}")  # fmt: skip
+    print(runtime.summary_line("goal-ioc", text, out, log))
     return 0

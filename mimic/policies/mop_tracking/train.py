@@ -22,6 +22,7 @@ import numpy as np
 
 from mimic.config import to_dict
 from mimic.errors import ConfigError
+from mimic.policies import runtime
 from mimic.policies.mop_tracking.policy import TrackingConfig, TrackingPolicy
 
 
@@ -33,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--task", default="scrub", help="motion to imitate when --episode is not given (default scrub)"
     )
-    parser.add_argument("--out", type=Path, default=Path("policies/mop-tracking"), help="checkpoint folder")
+    runtime.add_out_argument(parser, "mop-tracking")
+    runtime.add_threads_argument(parser)
     parser.add_argument(
         "--init-box", default=None, metavar="X,Y,W,H", help="initial mop box in the orthographic view (px)"
     )
@@ -124,9 +126,9 @@ def extract(
 
 def run(args: argparse.Namespace) -> int:
     from mimic.robots.render_env import setup_rendering
-    from mimic.runlog import RunLog
 
     setup_rendering()
+    runtime.set_threads(args.threads)
     if not 0.0 <= args.smooth_s <= 1.0:
         raise ConfigError(f"--smooth-s must be in 0..1 s, got {args.smooth_s}")
     box = _ints(args.init_box, 4, "--init-box")
@@ -135,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = TrackingConfig(str(args.dataset), episode, args.px_per_m, box, corners, args.smooth_s)
     config = to_dict(cfg)
     t0 = time.monotonic()
-    with RunLog("train-mop-tracking", config=config) as log:
+    with runtime.train_log("mop-tracking", config) as log:
         tensors, summary = extract(
             args.dataset,
             episode,
@@ -148,13 +150,12 @@ def run(args: argparse.Namespace) -> int:
             log.set_time(frame=t, sim_time=t / summary["fps"])
             log.scalars("track/uv_m", {"u": float(uv[0]), "v": float(uv[1])})
             log.joints("robot/ik", [f"j{i}" for i in range(6)], commanded=q)
-        TrackingPolicy(cfg, tensors, summary).save_pretrained(args.out)
-        log.summary(**summary, seconds=round(time.monotonic() - t0, 2))
-        log.add_output(args.out, "mop-tracking checkpoint (waypoints + IK joint trajectory)")
+        out = runtime.finish(log, TrackingPolicy(cfg, tensors, summary), args.out,
+                             "mop-tracking checkpoint (waypoints + IK joint trajectory)", **summary,
+                             seconds=round(time.monotonic() - t0, 2))  # fmt: skip
     terr = summary["tracking_error_mean_m"]
     terr_s = f", tracking error vs ground truth {terr:.3f} m" if terr is not None else ""
-    print(
-        f"mop-tracking: episode {episode} ({summary['task']}), {summary['frames']} waypoints, IK success "
-        f"{summary['ik_success_rate']:.1%}{terr_s} in {time.monotonic() - t0:.1f} s -> {args.out}; run log {log.dir}"
-    )
+    text = (f"episode {episode} ({summary['task']}), {summary['frames']} waypoints, IK success "
+            f"{summary['ik_success_rate']:.1%}{terr_s} in {time.monotonic() - t0:.1f} s")  # fmt: skip
+    print(runtime.summary_line("mop-tracking", text, out, log))
     return 0

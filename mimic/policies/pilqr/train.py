@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from mimic.config import load_toml, to_dict
+from mimic.config import to_dict
+from mimic.policies import runtime
 from mimic.policies.pilqr.config import PilqrConfig
 
 DEFAULT_CONFIG = Path("policies/pilqr.toml")
@@ -35,10 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     parser.add_argument("--tcn", type=Path, required=True, help="TCN checkpoint folder (mimic train tcn)")
     parser.add_argument("--motion", default="scrub", help="motion to imitate (task name; default scrub)")
-    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
-    parser.add_argument(
-        "--config", type=Path, default=None, help=f"TOML hyper-parameters (default {DEFAULT_CONFIG})"
-    )
+    runtime.add_out_argument(parser, "pilqr")
+    runtime.add_config_argument(parser, DEFAULT_CONFIG)
     parser.add_argument("--iterations", type=int, default=None, help="PILQR iterations (default 15)")
     parser.add_argument("--samples", type=int, default=None, help="rollouts per iteration (default 10)")
     parser.add_argument("--workers", type=int, default=None, help="torchrl collector processes (default 1)")
@@ -47,21 +46,17 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--episode", type=int, default=None, help="human reference episode (default: a held-out one)"
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
-    parser.add_argument(
-        "--threads", type=int, default=1, help="torch CPU threads in this process (default 1)"
-    )
+    runtime.add_threads_argument(parser)
 
 
 def load_config(args: argparse.Namespace) -> PilqrConfig:
-    path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
-    cfg = load_toml(PilqrConfig, path) if path else PilqrConfig()
-    alg = {
-        k: getattr(args, k) for k in ("iterations", "samples", "seed") if getattr(args, k, None) is not None
-    }
-    top = {k: getattr(args, k) for k in ("workers", "horizon") if getattr(args, k, None) is not None}
-    if alg:
-        top["algorithm"] = dataclasses.replace(cfg.algorithm, **alg)
-    return dataclasses.replace(cfg, **top) if top else cfg
+    def given(*keys: str) -> dict[str, Any]:
+        return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+
+    over: dict[str, Any] = given("workers", "horizon")
+    if alg := given("iterations", "samples", "seed"):
+        over["algorithm"] = alg
+    return runtime.load_recipe(PilqrConfig, args.config, over, default=DEFAULT_CONFIG)
 
 
 def _log_iteration(log: Any, i: int, stats: Any, terms: dict[str, np.ndarray], rollout_s: float) -> None:
@@ -110,23 +105,21 @@ def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
 
-    from mimic.policies.checkpoint import read_config
     from mimic.policies.pilqr.algorithm import Pilqr
     from mimic.policies.pilqr.envs import make_collector
     from mimic.policies.pilqr.lqr import LinearGaussianController
     from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
-    from mimic.policies.pilqr.rollout import MopPolicy, make_cost, save_policy
-    from mimic.policies.tcn.embed import load_tcn
+    from mimic.policies.pilqr.policy import PilqrPolicy
+    from mimic.policies.pilqr.rollout import MopPolicy, make_cost
+    from mimic.policies.tcn.policy import TcnEmbedder
     from mimic.robots.ur10e_scene import HOME_Q_RAD
-    from mimic.runlog import RunLog
 
-    torch.set_num_threads(getattr(args, "threads", 1))
+    runtime.set_threads(getattr(args, "threads", 1))
     cfg = load_config(args)
     alg = cfg.algorithm
-    held_out = read_config(args.tcn).get("extra", {}).get("val_demonstrators", [])
-    tcn = load_tcn(args.tcn)
+    embedder = TcnEmbedder.from_pretrained(args.tcn)
+    held_out, tcn = embedder.extra.get("val_demonstrators", []), embedder.model
     episode = (
         args.episode if args.episode is not None else pick_human_episode(args.dataset, args.motion, held_out)
     )
@@ -144,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
     t_start = time.perf_counter()
-    with RunLog("train-pilqr", config=config, seed=alg.seed) as log:
+    with runtime.train_log("pilqr", config, alg.seed) as log:
         collector, module = make_collector(factory, pol0, alg.samples, cfg.workers, alg.seed)
         try:
             samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)
@@ -153,12 +146,10 @@ def run(args: argparse.Namespace) -> int:
         final = cost(samples.X, samples.U).l.sum(axis=1)
         summary = {"final_cost_mean": float(final.mean()), "initial_cost_mean": history[0]["cost_mean"],
                    "rollouts": alg.samples * (alg.iterations + 1), "seconds": time.perf_counter() - t_start}  # fmt: skip
-        save_policy(args.out, make_policy({**summary, "history": history}))
-        log.add_output(args.out, "PILQR controller checkpoint (model.safetensors + config.json)")
-        log.summary(**summary)
-    print(
-        f"pilqr: {args.motion} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
-        f"with {cfg.workers} worker(s); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f} "
-        f"→ {args.out}"
-    )
+        policy = PilqrPolicy(make_policy({**summary, "history": history}))
+        out = runtime.finish(log, policy, args.out, "PILQR controller checkpoint (model.safetensors + config.json)",
+                             **summary)  # fmt: skip
+    text = (f"{args.motion} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
+            f"with {cfg.workers} worker(s); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f}")  # fmt: skip
+    print(runtime.summary_line("pilqr", text, out, log))
     return 0

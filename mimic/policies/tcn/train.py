@@ -18,11 +18,13 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from mimic.config import load_toml, to_dict
+from mimic.config import to_dict
+from mimic.policies import runtime
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, load_takes, split_by_demonstrator, to_tensor
-from mimic.policies.tcn.embed import save_tcn, takes_alignment
+from mimic.policies.tcn.embed import takes_alignment
 from mimic.policies.tcn.model import TCN, triplet_loss
+from mimic.policies.tcn.policy import TcnEmbedder
 
 DEFAULT_CONFIG = Path("policies/tcn.toml")
 
@@ -65,10 +67,8 @@ def train_tcn(
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="mop-video dataset (two synced cameras)")
-    parser.add_argument("--out", type=Path, required=True, help="checkpoint folder to write")
-    parser.add_argument(
-        "--config", type=Path, default=None, help=f"TOML hyper-parameters (default {DEFAULT_CONFIG})"
-    )
+    runtime.add_out_argument(parser, "tcn")
+    runtime.add_config_argument(parser, DEFAULT_CONFIG)
     parser.add_argument("--task", default=None, help="train on one motion only (e.g. scrub; default: all)")
     parser.add_argument("--steps", type=int, default=None, help="override the config's optimiser steps")
     parser.add_argument(
@@ -78,39 +78,27 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         help="InceptionV3 ImageNet weights (safetensors) → inception backbone",
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
-    parser.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        help="torch CPU threads (default 1: on shared cores more threads are slower)",
-    )
+    runtime.add_threads_argument(parser)
 
 
 def _config(args: argparse.Namespace) -> TcnConfig:
-    import dataclasses
-
-    path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
-    cfg = load_toml(TcnConfig, path) if path else TcnConfig()
-    changes: dict = {}
-    if args.steps is not None:
-        changes["steps"] = args.steps
-    if args.seed is not None:
-        changes["seed"] = args.seed
-    if args.backbone_weights is not None:
-        changes["backbone"] = "inception"
-        changes["image_size"] = max(cfg.image_size, 75)
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    cfg = runtime.load_recipe(
+        TcnConfig, args.config, {"steps": args.steps, "seed": args.seed}, default=DEFAULT_CONFIG
+    )
+    if args.backbone_weights is None:
+        return cfg
+    return runtime.load_recipe(
+        TcnConfig, None, {**to_dict(cfg), "backbone": "inception", "image_size": max(cfg.image_size, 75)}
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
-
-    torch.set_num_threads(args.threads)
+    runtime.set_threads(args.threads)
     cfg = _config(args)
     takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
-    with RunLog("train-tcn", config=config, seed=cfg.seed) as log:
+    with runtime.train_log("tcn", config, cfg.seed) as log:
 
         def on_step(step: int, loss: float, active: float) -> None:
             log.set_time(frame=step)
@@ -128,12 +116,10 @@ def run(args: argparse.Namespace) -> int:
             "alignment_train": train_acc, "alignment_chance": chance, "align_k": cfg.align_k,
             "final_loss": float(np.mean(losses[-50:])), "train_seconds": seconds,
         }  # fmt: skip
-        save_tcn(args.out, model, extra)
-        log.add_output(args.out, "TCN checkpoint (model.safetensors + config.json)")
-        log.summary(**{k: v for k, v in extra.items() if not isinstance(v, list)})
-    print(
-        f"tcn: {len(train)} train / {len(val)} held-out takes, {cfg.steps} steps in {seconds:.0f} s, "
-        f"loss {extra['final_loss']:.4f}; alignment ±{cfg.align_k} frames: held-out {acc:.1%} "
-        f"(train {train_acc:.1%}, chance {chance:.1%}) → {args.out}"
-    )
+        out = runtime.finish(log, TcnEmbedder(model, extra), args.out, "TCN checkpoint (model.safetensors + config.json)",
+                             **{k: v for k, v in extra.items() if not isinstance(v, list)})  # fmt: skip
+    text = (f"{len(train)} train / {len(val)} held-out takes, {cfg.steps} steps in {seconds:.0f} s, "
+            f"loss {extra['final_loss']:.4f}; alignment ±{cfg.align_k} frames: held-out {acc:.1%} "
+            f"(train {train_acc:.1%}, chance {chance:.1%})")  # fmt: skip
+    print(runtime.summary_line("tcn", text, out, log))
     return 0

@@ -1,0 +1,102 @@
+"""The runtime every ``mimic train <policy>`` plug-in shares.
+
+A train plug-in supplies its config class, the command-line overrides of its recipe and its fit;
+this module owns the rest, once:
+
+* ``--threads`` (:func:`add_threads_argument`, :func:`set_threads`);
+* ``--config`` recipe + CLI overrides → the typed config (:func:`load_recipe`; unknown keys are an
+  error, nested tables merge key by key);
+* ``--out`` and its default ``policies/<kind>`` (:func:`add_out_argument`);
+* the run log ``recordings/<time>-train-<kind>/`` (:func:`train_log`) and what a finished run
+  records: the checkpoint written through the policy contract, its outputs and the summary
+  (:func:`finish`);
+* the one summary line ``train <kind>: ... -> OUT; run log DIR`` (:func:`summary_line`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from mimic.config import from_dict, load_toml, to_dict
+from mimic.policies.base import Policy
+from mimic.runlog import RunLog
+
+POLICIES_DIR = Path("policies")  # checkpoints (git-ignored) and recipes of the repository layout
+
+
+def add_threads_argument(parser: argparse.ArgumentParser, default: int = 1) -> None:
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=default,
+        help=f"torch CPU threads (default {default}: small nets train fastest on one; more only add contention)",
+    )
+
+
+def set_threads(n: int) -> None:
+    torch.set_num_threads(max(1, int(n)))
+
+
+def default_out(kind: str) -> Path:
+    """Where ``mimic train <kind>`` writes its checkpoint without ``--out``."""
+    return POLICIES_DIR / kind
+
+
+def add_out_argument(parser: argparse.ArgumentParser, kind: str) -> None:
+    parser.add_argument(
+        "--out", type=Path, default=default_out(kind), help=f"checkpoint folder (default {default_out(kind)})"
+    )
+
+
+def add_config_argument(parser: argparse.ArgumentParser, default: Path | None = None, table: str | None = None) -> None:
+    where = f" with a [{table}] table" if table else ""
+    dflt = f" (default {default} when it exists)" if default else ""
+    parser.add_argument("--config", type=Path, default=None, help=f"TOML hyper-parameters{where}{dflt}")
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_recipe[C](
+    cls: type[C],
+    path: Path | None,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    table: str | None = None,
+    default: Path | None = None,
+) -> C:
+    """The config ``cls`` from the recipe ``path`` (else ``default`` if that file exists, else the
+    built-in defaults) with ``overrides`` (``None`` values are ignored; nested dicts merge)."""
+    path = path or (default if default is not None and default.is_file() else None)
+    base = load_toml(cls, path, table=table) if path else cls()
+    over = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if not over:
+        return base
+    return from_dict(cls, _merge(to_dict(base), over), source=f"{path or 'defaults'} + options")
+
+
+def train_log(kind: str, config: Any, seed: int | None = None) -> RunLog:
+    """The run log of ``mimic train <kind>``."""
+    return RunLog(f"train-{kind}", config=config, seed=seed)
+
+
+def finish(log: RunLog, policy: Policy, out: Path, description: str, **summary: Any) -> Path:
+    """Write ``policy`` to ``out`` and record it and the summary in the run log."""
+    written = policy.save_pretrained(out)
+    log.add_output(written, description)
+    log.summary(**summary)
+    return Path(written)
+
+
+def summary_line(kind: str, text: str, out: Path, log: RunLog) -> str:
+    """The one line a train command prints at the end."""
+    return f"train {kind}: {text} -> {out}; run log {log.dir}"

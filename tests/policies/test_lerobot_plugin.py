@@ -1,0 +1,153 @@
+"""mimic policies inside stock LeRobot: ``lerobot-train --policy.type=mimic_correspondence`` trains the
+MLP through LeRobot's own loop on a vive-baxter dataset, the checkpoint loads in mimic (teleop
+included), and exported mimic checkpoints load in LeRobot's factory (mimic.policies.lerobot_plugin)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from mimic.cli import main
+from mimic.policies import load_policy
+from mimic.policies.correspondence.config import CorrespondenceConfig
+from mimic.policies.correspondence.kernels import KernelExpansionModel, LinearModel
+from mimic.policies.correspondence.mlp import MLPModel, build_torch
+from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser
+from mimic.policies.correspondence.policy import CorrespondencePolicy
+
+PLUGIN = "--policy.discover_packages_path=mimic.policies.lerobot_plugin"
+REPO = Path(__file__).resolve().parents[2]
+torch.set_num_threads(1)
+
+
+def lerobot_cli(name: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    """A stock lerobot command of this environment, with mimic importable."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+           "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}  # fmt: skip
+    exe = Path(sys.executable).parent / name
+    return subprocess.run([str(exe), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def vive(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("vive") / "vive"
+    argv = ["record", "vive-baxter", "--root", str(root), "--demonstrators", "3", "--session-seconds", "5"]
+    assert main(argv) == 0
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(vive: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from mimic.data.spec import read_episode_meta
+
+    right = [int(m["episode_index"]) for m in read_episode_meta(vive) if m.get("task") == "right"]
+    out = tmp_path_factory.mktemp("lr") / "run"
+    r = lerobot_cli(
+        "lerobot-train", PLUGIN, "--policy.type=mimic_correspondence", "--policy.depth=2", "--policy.width=16",
+        "--policy.device=cpu", "--policy.push_to_hub=false", "--dataset.repo_id=local/vive",
+        f"--dataset.root={vive}", f"--dataset.episodes={json.dumps(right)}", "--steps=30", "--batch_size=32",
+        "--save_freq=30", "--log_freq=10", "--num_workers=0", "--wandb.enable=false", f"--output_dir={out}",
+        cwd=out.parent,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert (ckpt / "model.safetensors").is_file(), r.stderr[-2000:]
+    return ckpt
+
+
+def test_lerobot_train_fits_the_mlp_and_mimic_loads_it(trained: Path, vive: Path):
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from mimic.policies.correspondence.data import load_correspondence
+    from mimic.policies.lerobot_plugin.modeling_mimic_correspondence import MimicCorrespondencePolicy
+
+    assert json.loads((trained / "config.json").read_text())["type"] == "mimic_correspondence"
+    policy = load_policy(trained)
+    assert policy.type == "correspondence" and policy.model.name == "mlp" and policy.model.depth == 2
+    data = load_correspondence(vive).for_arm("right")
+    lr = MimicCorrespondencePolicy.from_pretrained(trained)
+    pre, post = make_pre_post_processors(lr.config, pretrained_path=str(trained))
+    X = torch.as_tensor(data.X[:64], dtype=torch.float32)
+    via_lerobot = post(lr.select_action(pre({"observation.state": X})))
+    via_mimic = policy.select_action({"observation.state": X})
+    np.testing.assert_allclose(via_mimic.numpy(), via_lerobot.numpy(), atol=1e-5)
+    # 30 steps of Adam from a Glorot start: better than predicting the mean pose
+    err = np.mean((policy.model.predict(data.X) - data.Y) ** 2)
+    assert err < np.mean((data.Y - data.Y.mean(0)) ** 2)
+
+
+def test_the_lerobot_checkpoint_runs_in_mimic_teleop(trained: Path):
+    argv = ["teleop", "pick-place", "--policy", str(trained), "--operators", "1", "--trials", "1",
+            "--max-seconds", "1", "--camera-hz", "0"]  # fmt: skip
+    assert main(argv) == 0
+
+
+def test_a_left_arm_lerobot_checkpoint_is_refused_by_teleop(trained: Path, tmp_path: Path, capsys):
+    import shutil
+
+    left = tmp_path / "left"
+    shutil.copytree(trained, left)
+    cfg = json.loads((left / "config.json").read_text())
+    (left / "config.json").write_text(json.dumps({**cfg, "arm": "left"}))
+    assert main(["teleop", "pick-place", "--policy", str(left), "--trials", "1"]) == 2
+    assert "uses the right arm; this model is for the left arm" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("model", ["linear", "mlp", "svr-rbf"])
+def test_an_exported_mimic_checkpoint_acts_the_same_in_lerobot(model: str, tmp_path: Path):
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from mimic.policies.lerobot_plugin.export import export_lerobot
+
+    policy = fitted_like(model)
+    obs = {"observation.state": torch.randn(5, 14, generator=torch.Generator().manual_seed(0))}
+    policy.save_pretrained(tmp_path / "mimic")
+    out = export_lerobot(tmp_path / "mimic", tmp_path / "lerobot")
+    cls = get_policy_class(json.loads((out / "config.json").read_text())["type"])
+    lr = cls.from_pretrained(out)
+    pre, post = make_pre_post_processors(lr.config, pretrained_path=str(out))
+    got = post(lr.select_action(pre(dict(obs))))
+    want = policy.select_action(obs)
+    np.testing.assert_allclose(got.numpy(), want.numpy(), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(
+        load_policy(out).select_action(obs).numpy(), want.numpy(), rtol=1e-4, atol=1e-4
+    )
+
+
+def fitted_like(model: str) -> CorrespondencePolicy:
+    """A correspondence policy with random parameters of the given model's form."""
+    rng = np.random.default_rng(1)
+    std = Standardiser(rng.normal(size=14), 1 + rng.random(14), rng.normal(size=7), 1 + rng.random(7))
+    if model == "linear":
+        m: CorrespondenceModel = LinearModel(rng.normal(size=(7, 14)), rng.normal(size=7))
+    elif model == "mlp":
+        m = MLPModel.from_torch(build_torch(2, 16), 2, 16, std, {})
+    else:
+        S, A = rng.normal(size=(9, 14)), rng.normal(size=(9, 7))
+        m = KernelExpansionModel(model, "rbf", 1 / 14, 0, 1.0, S, A, rng.normal(size=7), std)
+    return CorrespondencePolicy(m, CorrespondenceConfig(model=model), {"arm": "right"})
+
+
+def test_lerobot_refuses_to_train_a_closed_form_model():
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    from mimic.policies.lerobot_plugin.configuration_mimic_correspondence import MimicCorrespondenceConfig
+    from mimic.policies.lerobot_plugin.modeling_mimic_correspondence import MimicCorrespondencePolicy
+
+    cfg = MimicCorrespondenceConfig(
+        model="svr-rbf", n_support=4, device="cpu",
+        input_features={"observation.state": PolicyFeature(FeatureType.STATE, (14,))},
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (7,))},
+    )  # fmt: skip
+    batch = {"observation.state": torch.zeros(2, 14), "action": torch.zeros(2, 7)}
+    with pytest.raises(ValueError, match="closed-form fit: train it with `mimic train correspondence`"):
+        MimicCorrespondencePolicy(cfg).forward(batch)
+    with pytest.raises(ValueError, match=r"needs the feature 'observation\.state' of shape \[14\]"):
+        MimicCorrespondenceConfig(device="cpu", input_features={}, output_features={}).validate_features()
