@@ -25,6 +25,7 @@ COMMANDS = Registry(
         "replay": Entry("mimic.commands.replay", "replay a dataset episode on the simulated robot"),
         "train": Entry("mimic.commands.train", "train a policy or model"),
         "eval": Entry("mimic.commands.evaluate", "evaluate policies and write the paper-style report"),
+        "policy": Entry("mimic.commands.policy", "inspect policy checkpoints; export them for LeRobot"),
         "teleop": Entry("mimic.commands.teleop", "closed-loop simulated teleoperation"),
         "view": Entry("mimic.commands.view", "open the rerun viewer on a run folder or .rrd file"),
         "bench": Entry(

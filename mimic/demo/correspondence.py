@@ -28,14 +28,20 @@ def _record(ctx: DemoContext, root: Path) -> None:
 
 
 def _teleop(ctx: DemoContext, mlp_dir: Path) -> str:
-    from mimic.policies.correspondence.model import load_model
+    from mimic.policies.correspondence.policy import CorrespondencePolicy
     from mimic.teleop.pick_place import model_policy, operator_bodies, run_trial, table4, true_ik_policy
 
     body = operator_bodies(1, ctx.seed)[0]
     limit = 30.0 if ctx.quick else 60.0
     results = [
         run_trial(true_ik_policy(), body, seed=ctx.seed, max_seconds=limit, name="true-ik"),
-        run_trial(model_policy(load_model(mlp_dir)), body, seed=ctx.seed, max_seconds=limit, name="mlp"),
+        run_trial(
+            model_policy(CorrespondencePolicy.from_pretrained(mlp_dir).model),
+            body,
+            seed=ctx.seed,
+            max_seconds=limit,
+            name="mlp",
+        ),
     ]
     return (
         table4(results)

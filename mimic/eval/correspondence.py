@@ -147,13 +147,13 @@ def evaluate_policies(
     data: CorrespondenceData, dirs: Sequence[Path], test_demo: int | None, frames: int
 ) -> dict[str, Any]:
     """Test saved checkpoints on the demonstrator their training withheld (or ``test_demo``)."""
-    from mimic.policies.correspondence.model import checkpoint_info, load_model
+    from mimic.policies.correspondence.policy import CorrespondencePolicy
 
     res: dict[str, Any] = {"t1": {}, "offline": {}, "withheld": {}, "info": {}}
     for ckpt in dirs:
-        doc = checkpoint_info(ckpt)
-        name, arm = doc["config"]["model"], doc["extra"].get("arm", doc["config"]["train"]["arm"])
-        held = test_demo if test_demo is not None else doc["extra"].get("withheld_demonstrator")
+        policy = CorrespondencePolicy.from_pretrained(ckpt)  # mimic's or lerobot-train's layout
+        name, arm = policy.model.name, policy.arm
+        held = test_demo if test_demo is not None else policy.extra.get("withheld_demonstrator")
         if held is None:
             raise ConfigError(
                 f"{ckpt}: trained on every demonstrator (--withhold none); pass --test-demonstrator ID"
@@ -162,11 +162,11 @@ def evaluate_policies(
         test = d.select(d.demonstrator == held)
         if len(test.X) == 0:
             raise ConfigError(f"{ckpt}: demonstrator {held} has no {arm}-arm frames in {data.root}")
-        r = offline_metrics(load_model(ckpt), test, arm, frames)
+        r = offline_metrics(policy.model, test, arm, frames)
         res["t1"].setdefault(name, {})[arm] = [r["rmse"]]
         res["offline"].setdefault(name, {})[arm] = r
         res["withheld"][arm] = {"demonstrator": held, "n_test": len(test.X), "eef_true": test.eef[:frames]}
-        res["info"].setdefault(name, {})[arm] = doc["config"]["params"] | {"checkpoint": str(ckpt)}
+        res["info"].setdefault(name, {})[arm] = policy.model.params() | {"checkpoint": str(ckpt)}
     return res
 
 

@@ -127,14 +127,14 @@ def run(args: argparse.Namespace) -> int:
     from mimic.data.spec import read_spec
     from mimic.eval.goal_report import write_report
     from mimic.policies.goal_ioc.data import read_episodes, to_trajectories
-    from mimic.policies.goal_ioc.model import GoalIOCModel
+    from mimic.policies.goal_ioc.policy import GoalIOCPolicy
     from mimic.runlog import RunLog
 
     name = args.dataset.name if args.dataset else f"pointing-{args.simulate}"
     out = args.out or Path("reports") / f"goal-ioc-{name}"
     spec = read_spec(args.dataset) if args.dataset else None
     kind = spec.kind if spec else "pointing"
-    models = [GoalIOCModel.load(p) for p in args.policies]
+    models = [GoalIOCPolicy.from_pretrained(p).model for p in args.policies]
     t0 = time.perf_counter()
     with RunLog(
         "eval-goal-ioc", config={"dataset": name, "policies": [str(p) for p in args.policies]}

@@ -53,7 +53,9 @@ def add_out_argument(parser: argparse.ArgumentParser, kind: str) -> None:
     )
 
 
-def add_config_argument(parser: argparse.ArgumentParser, default: Path | None = None, table: str | None = None) -> None:
+def add_config_argument(
+    parser: argparse.ArgumentParser, default: Path | None = None, table: str | None = None
+) -> None:
     where = f" with a [{table}] table" if table else ""
     dflt = f" (default {default} when it exists)" if default else ""
     parser.add_argument("--config", type=Path, default=None, help=f"TOML hyper-parameters{where}{dflt}")

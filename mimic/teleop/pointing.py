@@ -99,7 +99,7 @@ def summarise(results: list[dict]) -> dict[str, float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.policies.goal_ioc.model import GoalIOCModel
+    from mimic.policies.goal_ioc.policy import GoalIOCPolicy
     from mimic.runlog import RunLog
     from mimic.sources.pointing import PointingConfig, PointingSource
 
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--operators must be >= 1, got {args.operators}")
     if args.threshold is not None and not 0 < args.threshold < 1:
         raise ConfigError(f"--threshold must be in (0, 1), got {args.threshold}")
-    model = GoalIOCModel.load(args.predictor)
+    model = GoalIOCPolicy.from_pretrained(args.predictor).model
     t0 = time.perf_counter()
     modes = ["none"] if args.assist == "none" else [args.assist, "none"]
     config = {

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -47,12 +48,13 @@ def vive(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def trained(vive: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     from mimic.data.spec import read_episode_meta
 
-    right = [int(m["episode_index"]) for m in read_episode_meta(vive) if m.get("task") == "right"]
+    right = [int(m["episode_index"]) for m in read_episode_meta(vive) if m["arm"] == "right"]
+    assert right, "the dataset has right-arm episodes"
     out = tmp_path_factory.mktemp("lr") / "run"
     r = lerobot_cli(
         "lerobot-train", PLUGIN, "--policy.type=mimic_correspondence", "--policy.depth=2", "--policy.width=16",
         "--policy.device=cpu", "--policy.push_to_hub=false", "--dataset.repo_id=local/vive",
-        f"--dataset.root={vive}", f"--dataset.episodes={json.dumps(right)}", "--steps=30", "--batch_size=32",
+        f"--dataset.root={vive}", f"--dataset.episodes=[{','.join(map(str, right))}]", "--steps=30", "--batch_size=32",
         "--save_freq=30", "--log_freq=10", "--num_workers=0", "--wandb.enable=false", f"--output_dir={out}",
         cwd=out.parent,
     )  # fmt: skip
@@ -83,21 +85,24 @@ def test_lerobot_train_fits_the_mlp_and_mimic_loads_it(trained: Path, vive: Path
     assert err < np.mean((data.Y - data.Y.mean(0)) ** 2)
 
 
+@pytest.mark.slow  # builds the robosuite pick-and-place scene (~25 s a trial on 2 cores)
 def test_the_lerobot_checkpoint_runs_in_mimic_teleop(trained: Path):
     argv = ["teleop", "pick-place", "--policy", str(trained), "--operators", "1", "--trials", "1",
             "--max-seconds", "1", "--camera-hz", "0"]  # fmt: skip
     assert main(argv) == 0
 
 
-def test_a_left_arm_lerobot_checkpoint_is_refused_by_teleop(trained: Path, tmp_path: Path, capsys):
-    import shutil
-
+def test_teleop_loads_the_lerobot_checkpoint_and_checks_its_arm(trained: Path, tmp_path: Path, capsys):
+    """``mimic teleop pick-place --policy DIR`` loads it (the arm check runs after loading)."""
     left = tmp_path / "left"
     shutil.copytree(trained, left)
     cfg = json.loads((left / "config.json").read_text())
     (left / "config.json").write_text(json.dumps({**cfg, "arm": "left"}))
     assert main(["teleop", "pick-place", "--policy", str(left), "--trials", "1"]) == 2
     assert "uses the right arm; this model is for the left arm" in capsys.readouterr().err
+    (left / "model.safetensors").write_bytes(b"\0" * 16)
+    assert main(["teleop", "pick-place", "--policy", str(left), "--trials", "1"]) == 2
+    assert "model.safetensors: not a readable safetensors file" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("model", ["linear", "mlp", "svr-rbf"])
@@ -151,3 +156,27 @@ def test_lerobot_refuses_to_train_a_closed_form_model():
         MimicCorrespondencePolicy(cfg).forward(batch)
     with pytest.raises(ValueError, match=r"needs the feature 'observation\.state' of shape \[14\]"):
         MimicCorrespondenceConfig(device="cpu", input_features={}, output_features={}).validate_features()
+
+
+def test_policy_command_exports_and_describes(tmp_path: Path, capsys):
+    fitted_like("mlp").save_pretrained(tmp_path / "mlp")
+    assert main(["policy", "export", str(tmp_path / "mlp"), str(tmp_path / "lr")]) == 0
+    assert json.loads((tmp_path / "lr" / "config.json").read_text())["type"] == "mimic_correspondence"
+    assert (tmp_path / "lr" / "policy_preprocessor.json").is_file()
+    assert main(["policy", "info", str(tmp_path / "lr")]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "type 'mimic_correspondence' (loads as CorrespondencePolicy)" in out
+        and "net.0.weight: [16, 14]" in out
+    )
+    assert main(["policy", "export", str(tmp_path / "mlp"), str(tmp_path / "lr")]) == 2
+    assert "exists; export writes a new folder" in capsys.readouterr().err
+
+
+def test_policy_command_names_an_unknown_type(tmp_path: Path, capsys):
+    fitted_like("linear").save_pretrained(tmp_path / "p")
+    doc = json.loads((tmp_path / "p" / "config.json").read_text())
+    (tmp_path / "p" / "config.json").write_text(json.dumps({**doc, "type": "act"}))
+    assert main(["policy", "info", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown policy type (in" in err and "'act'; known: correspondence, goal-ioc" in err

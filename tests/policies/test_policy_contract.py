@@ -225,7 +225,7 @@ def test_a_folder_of_another_type_is_refused(name, tmp_path):
     doc = json.loads((Path(out) / "config.json").read_text())
     doc["type"] = "no-such-type"
     (Path(out) / "config.json").write_text(json.dumps(doc))
-    with pytest.raises(UnknownNameError, match="no-such-type.*known: correspondence, goal-ioc"):
+    with pytest.raises(UnknownNameError, match=r"no-such-type.*known: correspondence, goal-ioc"):
         load_policy(out)
 
 
@@ -236,10 +236,10 @@ def test_missing_or_tampered_weights_are_named(name, tmp_path):
     weights = out / "model.safetensors"
     data = weights.read_bytes()
     weights.write_bytes(data[: len(data) // 2])  # truncated
-    with pytest.raises(CheckpointError, match="model.safetensors"):
+    with pytest.raises(CheckpointError, match=r"model\.safetensors"):
         load_policy(out)
     weights.unlink()
-    with pytest.raises(CheckpointError, match="model.safetensors"):
+    with pytest.raises(CheckpointError, match=r"model\.safetensors"):
         load_policy(out)
     if not name.startswith("mimic_"):  # mimic's layout records the file's SHA-256
         flipped = bytearray(data)
