@@ -9,11 +9,14 @@ their mimic classes read both layouts.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mimic.errors import CheckpointError, UnknownNameError
-from mimic.policies.base import Policy
 from mimic.policies.checkpoint import CONFIG_FILE, read_json, stored_type
 from mimic.registry import Entry, Registry
+
+if TYPE_CHECKING:  # the contract imports torch; naming a type must not
+    from mimic.policies.base import Policy
 
 POLICY_TYPES = Registry(
     "policy type",
