@@ -39,15 +39,10 @@ OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
 
 def model_config(model: str, arm: str, seed: int, config_dir: Path | None) -> CorrespondenceConfig:
     """``config_dir/correspondence-<model>.toml`` if it exists, else defaults; model/arm/seed set."""
-    from mimic.config import from_dict, load_toml, to_dict
+    from mimic.policies.runtime import load_recipe
 
     path = config_dir / f"correspondence-{model}.toml" if config_dir else None
-    base = load_toml(CorrespondenceConfig, path) if path and path.is_file() else CorrespondenceConfig()
-    return from_dict(
-        CorrespondenceConfig,
-        {**to_dict(base), "model": model, "arm": arm, "seed": seed},
-        source=str(path or model),
-    )
+    return load_recipe(CorrespondenceConfig, None, {"model": model, "arm": arm, "seed": seed}, default=path)
 
 
 def offline_metrics(model: Any, test: CorrespondenceData, arm: str, frames: int) -> dict[str, Any]:
