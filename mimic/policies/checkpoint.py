@@ -64,6 +64,17 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def check_hash(path: Path, expected: str | None) -> None:
+    """Raise a :class:`CheckpointError` if ``path``'s SHA-256 is not ``expected`` (``None``: no record)."""
+    if not path.is_file():
+        raise CheckpointError(f"{path.parent}: {TENSORS_FILE} is missing")
+    if expected is not None and file_sha256(path) != expected:
+        raise CheckpointError(
+            f"{path}: the file was changed after it was saved (SHA-256 differs from {CONFIG_FILE}'s "
+            "model_sha256); retrain or restore it"
+        )
+
+
 def read_json(ckpt_dir: str | Path) -> dict[str, Any]:
     """The raw ``config.json`` object of a checkpoint folder (mimic's or LeRobot's layout)."""
     path = Path(ckpt_dir) / CONFIG_FILE
@@ -123,12 +134,7 @@ def load_checkpoint(
         tensors = load_file(str(path))
     except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
         raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
-    saved = doc.get("model_sha256")
-    if saved is not None and file_sha256(path) != saved:
-        raise CheckpointError(
-            f"{path}: the file was changed after it was saved (SHA-256 differs from {CONFIG_FILE}'s "
-            f"model_sha256); retrain or restore it"
-        )
+    check_hash(path, doc.get("model_sha256"))
     if expected_shapes is not None:
         check_tensors(path, tensors, expected_shapes)
     return doc, tensors

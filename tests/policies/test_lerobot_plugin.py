@@ -17,6 +17,7 @@ import pytest
 import torch
 
 from mimic.cli import main
+from mimic.errors import CheckpointError
 from mimic.policies import load_policy
 from mimic.policies.correspondence.config import CorrespondenceConfig
 from mimic.policies.correspondence.kernels import KernelExpansionModel, LinearModel
@@ -138,6 +139,12 @@ def test_an_exported_mimic_checkpoint_acts_the_same_in_lerobot(model: str, tmp_p
     np.testing.assert_allclose(
         load_policy(out).select_action(obs).numpy(), want.numpy(), rtol=1e-4, atol=1e-4
     )
+    weights = out / "model.safetensors"
+    data = bytearray(weights.read_bytes())
+    data[-1] ^= 0xFF  # a changed weight: LeRobot's own loader refuses it too
+    weights.write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="changed after it was saved"):
+        cls.from_pretrained(out)
 
 
 def fitted_like(model: str) -> CorrespondencePolicy:

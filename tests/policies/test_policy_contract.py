@@ -241,12 +241,11 @@ def test_missing_or_tampered_weights_are_named(name, tmp_path):
     weights.unlink()
     with pytest.raises(CheckpointError, match=r"model\.safetensors"):
         load_policy(out)
-    if not name.startswith("mimic_"):  # mimic's layout records the file's SHA-256
-        flipped = bytearray(data)
-        flipped[-1] ^= 0xFF  # a changed weight, still a readable file
-        weights.write_bytes(bytes(flipped))
-        with pytest.raises(CheckpointError, match="changed after it was saved"):
-            load_policy(out)
+    flipped = bytearray(data)  # config.json records the file's SHA-256 (both layouts)
+    flipped[-1] ^= 0xFF  # a changed weight, still a readable file
+    weights.write_bytes(bytes(flipped))
+    with pytest.raises(CheckpointError, match="changed after it was saved"):
+        load_policy(out)
 
 
 @pytest.mark.parametrize("name", sorted(n for n in CASES if not n.startswith("mimic_") and n != "tcn"))

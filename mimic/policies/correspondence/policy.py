@@ -30,6 +30,7 @@ from mimic.policies.base import as_action, observation_array
 from mimic.policies.checkpoint import (
     CONFIG_FILE,
     TENSORS_FILE,
+    check_hash,
     check_tensors,
     check_type,
     read_config,
@@ -154,6 +155,7 @@ def _from_lerobot(ckpt_dir: str | Path) -> CorrespondencePolicy:
         tensors = load_file(str(path))
     except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
         raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
+    check_hash(path, cfg.get("model_sha256"))
     model = model_from_state_dict(cfg, tensors, path)
     arm = str(cfg.get("arm", "right"))
     return CorrespondencePolicy(

@@ -9,7 +9,7 @@ from lerobot.configs.types import NormalizationMode
 from lerobot.optim import AdamConfig
 
 from mimic.policies.correspondence.config import MODELS, N_IN, N_OUT, MLPConfig
-from mimic.policies.lerobot_plugin.features import require_feature
+from mimic.policies.lerobot_plugin.common import require_feature
 
 TRAINABLE = ("mlp", "linear")  # fit by gradient descent; kernel ridge / SVR are closed-form fits
 
@@ -28,6 +28,7 @@ class MimicCorrespondenceConfig(PreTrainedConfig):
     coef0: float = 1.0  # kernel / svr: polynomial offset
     optimizer_lr: float = MLPConfig.lr  # Adam, as mimic train correspondence
     # z-scores are computed inside the model from the dataset stats: the processors pass through
+    model_sha256: str | None = None  # SHA-256 of model.safetensors, set when saved
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
             "STATE": NormalizationMode.IDENTITY,

@@ -8,7 +8,7 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.configs.types import NormalizationMode
 from lerobot.optim import AdamConfig
 
-from mimic.policies.lerobot_plugin.features import require_feature
+from mimic.policies.lerobot_plugin.common import require_feature
 from mimic.policies.pilqr.mop import LAYOUT
 
 
@@ -19,6 +19,7 @@ class MimicPilqrConfig(PreTrainedConfig):
 
     horizon: int = 30  # control steps T of the controller
     mimic_config: str = "{}"  # the mimic checkpoint's config.json document (JSON), kept whole
+    model_sha256: str | None = None  # SHA-256 of model.safetensors, set when saved
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {"STATE": NormalizationMode.IDENTITY, "ACTION": NormalizationMode.IDENTITY}
     )

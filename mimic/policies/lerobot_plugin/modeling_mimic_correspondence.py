@@ -20,6 +20,7 @@ from torch import Tensor, nn
 from mimic.policies.correspondence.config import N_IN, N_OUT
 from mimic.policies.correspondence.kernels import KERNELS
 from mimic.policies.correspondence.mlp import build_torch
+from mimic.policies.lerobot_plugin.common import HashedWeights
 from mimic.policies.lerobot_plugin.configuration_mimic_correspondence import (
     TRAINABLE,
     MimicCorrespondenceConfig,
@@ -35,7 +36,7 @@ def _stat(stats: Mapping[str, Any] | None, key: str, which: str, n: int, default
     return torch.as_tensor(np.asarray(value, dtype=np.float32).reshape(n))
 
 
-class MimicCorrespondencePolicy(PreTrainedPolicy):
+class MimicCorrespondencePolicy(HashedWeights, PreTrainedPolicy):
     config_class = MimicCorrespondenceConfig
     name = "mimic_correspondence"
 

@@ -14,11 +14,12 @@ import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor
 
+from mimic.policies.lerobot_plugin.common import HashedWeights
 from mimic.policies.lerobot_plugin.configuration_mimic_pilqr import MimicPilqrConfig
 from mimic.policies.pilqr.mop import LAYOUT
 
 
-class MimicPilqrPolicy(PreTrainedPolicy):
+class MimicPilqrPolicy(HashedWeights, PreTrainedPolicy):
     config_class = MimicPilqrConfig
     name = "mimic_pilqr"
 

@@ -24,7 +24,7 @@ from safetensors.numpy import load_file
 
 from mimic.errors import CheckpointError
 from mimic.policies.base import as_action, observation_array
-from mimic.policies.checkpoint import TENSORS_FILE, check_type, read_json
+from mimic.policies.checkpoint import TENSORS_FILE, check_hash, check_type, read_json
 from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.mop import LAYOUT
 from mimic.policies.pilqr.rollout import MopPolicy, load_controller, policy_from_arrays, save_policy
@@ -75,4 +75,5 @@ class PilqrPolicy:
             ) from e
         except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
             raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
+        check_hash(path, cfg.get("model_sha256"))
         return cls(policy_from_arrays(doc, tensors, ckpt_dir))
