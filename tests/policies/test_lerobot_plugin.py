@@ -100,6 +100,16 @@ def test_lerobot_train_fits_the_mlp_and_mimic_loads_it(trained: Path, vive: Path
     assert len(losses) == 3 and losses[-1] < losses[0], losses
 
 
+def test_mimic_eval_takes_the_lerobot_checkpoint(trained: Path, vive: Path, tmp_path: Path):
+    argv = ["eval", "correspondence", "--dataset", str(vive), "--policies", str(trained),
+            "--test-demonstrator", "0", "--out", str(tmp_path / "report")]  # fmt: skip
+    assert main(argv) == 0
+    results = json.loads((tmp_path / "report" / "results.json").read_text())
+    rmse = results["t1"]["mlp"]["right"][0]
+    assert np.isfinite(rmse) and rmse > 0
+    assert results["info"]["mlp"]["right"]["depth"] == 2  # the lerobot-trained 2 x 16 network
+
+
 @pytest.mark.slow  # builds the robosuite pick-and-place scene (~25 s a trial on 2 cores)
 def test_the_lerobot_checkpoint_runs_in_mimic_teleop(trained: Path):
     argv = ["teleop", "pick-place", "--policy", str(trained), "--operators", "1", "--trials", "1",
