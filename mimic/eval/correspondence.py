@@ -39,15 +39,10 @@ OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
 
 def model_config(model: str, arm: str, seed: int, config_dir: Path | None) -> CorrespondenceConfig:
     """``config_dir/correspondence-<model>.toml`` if it exists, else defaults; model/arm/seed set."""
-    from mimic.config import from_dict, load_toml, to_dict
+    from mimic.policies.runtime import load_recipe
 
     path = config_dir / f"correspondence-{model}.toml" if config_dir else None
-    base = load_toml(CorrespondenceConfig, path) if path and path.is_file() else CorrespondenceConfig()
-    return from_dict(
-        CorrespondenceConfig,
-        {**to_dict(base), "model": model, "arm": arm, "seed": seed},
-        source=str(path or model),
-    )
+    return load_recipe(CorrespondenceConfig, None, {"model": model, "arm": arm, "seed": seed}, default=path)
 
 
 def offline_metrics(model: Any, test: CorrespondenceData, arm: str, frames: int) -> dict[str, Any]:
@@ -147,13 +142,13 @@ def evaluate_policies(
     data: CorrespondenceData, dirs: Sequence[Path], test_demo: int | None, frames: int
 ) -> dict[str, Any]:
     """Test saved checkpoints on the demonstrator their training withheld (or ``test_demo``)."""
-    from mimic.policies.correspondence.model import checkpoint_info, load_model
+    from mimic.policies.correspondence.policy import CorrespondencePolicy
 
     res: dict[str, Any] = {"t1": {}, "offline": {}, "withheld": {}, "info": {}}
     for ckpt in dirs:
-        doc = checkpoint_info(ckpt)
-        name, arm = doc["config"]["model"], doc["extra"].get("arm", doc["config"]["train"]["arm"])
-        held = test_demo if test_demo is not None else doc["extra"].get("withheld_demonstrator")
+        policy = CorrespondencePolicy.from_pretrained(ckpt)  # mimic's or lerobot-train's layout
+        name, arm = policy.model.name, policy.arm
+        held = test_demo if test_demo is not None else policy.extra.get("withheld_demonstrator")
         if held is None:
             raise ConfigError(
                 f"{ckpt}: trained on every demonstrator (--withhold none); pass --test-demonstrator ID"
@@ -162,11 +157,11 @@ def evaluate_policies(
         test = d.select(d.demonstrator == held)
         if len(test.X) == 0:
             raise ConfigError(f"{ckpt}: demonstrator {held} has no {arm}-arm frames in {data.root}")
-        r = offline_metrics(load_model(ckpt), test, arm, frames)
+        r = offline_metrics(policy.model, test, arm, frames)
         res["t1"].setdefault(name, {})[arm] = [r["rmse"]]
         res["offline"].setdefault(name, {})[arm] = r
         res["withheld"][arm] = {"demonstrator": held, "n_test": len(test.X), "eef_true": test.eef[:frames]}
-        res["info"].setdefault(name, {})[arm] = doc["config"]["params"] | {"checkpoint": str(ckpt)}
+        res["info"].setdefault(name, {})[arm] = policy.model.params() | {"checkpoint": str(ckpt)}
     return res
 
 
@@ -226,7 +221,7 @@ def _jsonable(v: Any) -> Any:
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
-    from mimic.policies.correspondence.train import add_threads_argument
+    from mimic.policies.runtime import add_threads_argument
 
     add_threads_argument(parser)
     g = parser.add_mutually_exclusive_group(required=True)
