@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -140,7 +139,7 @@ def training_rows(quick: bool) -> list[BenchRow]:
     t0 = time.perf_counter()
     X, Y, E = simulated_arrays(frames, seed=1)
     sim_s = time.perf_counter() - t0
-    recipe = model_config("mlp", "right", 0, Path("policies") if Path("policies").is_dir() else None)
+    recipe = model_config("mlp", "right", 0, None)  # mimic's shipped policies/correspondence-mlp.toml
     thesis = dataclasses.replace(recipe, mlp=dataclasses.replace(recipe.mlp, patience=0))
     if quick:
         recipe, thesis = (

@@ -32,17 +32,20 @@ from mimic.policies.correspondence.data import (
     loocv_folds,
     withheld_demonstrator,
 )
+from mimic.resources import resource_path
 from mimic.sources.vive import fk_eef
 
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
 
 
 def model_config(model: str, arm: str, seed: int, config_dir: Path | None) -> CorrespondenceConfig:
-    """``config_dir/correspondence-<model>.toml`` if it exists, else defaults; model/arm/seed set."""
+    """``config_dir/correspondence-<model>.toml`` if it exists (else defaults), or mimic's shipped one
+    when ``config_dir`` is None; model/arm/seed set."""
     from mimic.config import from_dict, load_toml, to_dict
 
-    path = config_dir / f"correspondence-{model}.toml" if config_dir else None
-    base = load_toml(CorrespondenceConfig, path) if path and path.is_file() else CorrespondenceConfig()
+    name = f"correspondence-{model}.toml"
+    path = config_dir / name if config_dir else resource_path(f"policies/{name}")
+    base = load_toml(CorrespondenceConfig, path) if path.is_file() else CorrespondenceConfig()
     return from_dict(
         CorrespondenceConfig,
         {**to_dict(base), "model": model, "arm": arm, "seed": seed},
@@ -244,8 +247,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--configs",
         type=Path,
-        default=Path("policies"),
-        help="folder with correspondence-<model>.toml hyper-parameters (default policies/)",
+        default=None,
+        help="folder with correspondence-<model>.toml hyper-parameters (default: the ones shipped with mimic)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed (withheld demonstrator, subsampling, init)")
     parser.add_argument(
@@ -260,6 +263,10 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 def run(args: argparse.Namespace) -> int:
     from mimic.runlog import RunLog
 
+    if args.configs is not None and not args.configs.is_dir():
+        raise ConfigError(
+            f"--configs {args.configs}: not a folder (expected one holding correspondence-<model>.toml)"
+        )
     if args.max_folds is not None and args.max_folds < 1:
         raise ConfigError(f"--max-folds must be >= 1, got {args.max_folds}")
     import torch
@@ -280,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
                 args.arm or ("right", "left"),
                 args.models or MODELS,
                 args.seed,
-                args.configs if args.configs.is_dir() else None,
+                args.configs,
                 args.max_folds,
                 args.frames,
                 log,

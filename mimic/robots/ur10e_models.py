@@ -23,10 +23,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
-UR10E_XML = ROBOTS_DIR / "ur10e" / "robot.xml"
-MOP_XML = ROBOTS_DIR / "mop" / "mop.xml"
-ARENA_XML = ROBOTS_DIR / "scene" / "mop_arena.xml"
+from mimic.resources import resource_path
+
+UR10E_XML = resource_path("robots/ur10e/robot.xml")
+MOP_XML = resource_path("robots/mop/mop.xml")
+ARENA_XML = resource_path("robots/scene/mop_arena.xml")
+ROBOTS_DIR = UR10E_XML.parents[1]
 
 PEDESTAL_HEIGHT_M = 0.80  # top of the stand in robots/scene/mop_arena.xml
 # The base is yawed by pi on the stand, so that reaching the box (world +x) needs a shoulder-pan

@@ -16,6 +16,7 @@ MCAP they are topics with a leading ``/``. Positions are metres in the frame of 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import os
 import sys
 import time
@@ -126,6 +127,7 @@ class RunLog:
             "status": "running",
             "error": None,
             "files": {"rrd": self.rrd_path.name, "mcap": self.mcap_path.name},
+            "inputs": [],
             "outputs": [],
             "summary": {},
         }
@@ -329,6 +331,15 @@ class RunLog:
     def add_output(self, path: Path | str, description: str) -> None:
         """List a file the run wrote in ``run.json`` ``outputs`` (absolute path)."""
         self._manifest["outputs"].append({"path": str(Path(path).absolute()), "description": description})
+
+    def add_input(self, path: Path | str, description: str) -> None:
+        """List a file the run read (a recipe, a robot description) in ``run.json`` ``inputs``, with its SHA-256."""
+        p = Path(path)
+        digest = hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else None
+        self._manifest["inputs"].append(
+            {"path": str(p.absolute()), "description": description, "sha256": digest}
+        )
+        write_atomic(self.json_path, self._manifest)
 
     def summary(self, **values: Any) -> None:
         """Add key/values to ``run.json`` ``summary`` (the run's headline numbers)."""

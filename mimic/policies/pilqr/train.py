@@ -25,8 +25,9 @@ import numpy as np
 
 from mimic.config import load_toml, to_dict
 from mimic.policies.pilqr.config import PilqrConfig
+from mimic.resources import origin, resource_path
 
-DEFAULT_CONFIG = Path("policies/pilqr.toml")
+DEFAULT_CONFIG = "policies/pilqr.toml"  # shipped with mimic (mimic.resources)
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -53,8 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def load_config(args: argparse.Namespace) -> PilqrConfig:
-    path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
-    cfg = load_toml(PilqrConfig, path) if path else PilqrConfig()
+    path = resource_path(DEFAULT_CONFIG, args.config)
+    cfg = load_toml(PilqrConfig, path)
     alg = {
         k: getattr(args, k) for k in ("iterations", "samples", "seed") if getattr(args, k, None) is not None
     }
@@ -145,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
     config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
     t_start = time.perf_counter()
     with RunLog("train-pilqr", config=config, seed=alg.seed) as log:
+        recipe = resource_path(DEFAULT_CONFIG, args.config)
+        log.add_input(recipe, f"PILQR hyper-parameters ({origin(recipe)})")
         collector, module = make_collector(factory, pol0, alg.samples, cfg.workers, alg.seed)
         try:
             samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)

@@ -23,8 +23,9 @@ from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, load_takes, split_by_demonstrator, to_tensor
 from mimic.policies.tcn.embed import save_tcn, takes_alignment
 from mimic.policies.tcn.model import TCN, triplet_loss
+from mimic.resources import origin, resource_path
 
-DEFAULT_CONFIG = Path("policies/tcn.toml")
+DEFAULT_CONFIG = "policies/tcn.toml"  # shipped with mimic (mimic.resources)
 
 
 def train_tcn(
@@ -89,8 +90,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 def _config(args: argparse.Namespace) -> TcnConfig:
     import dataclasses
 
-    path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
-    cfg = load_toml(TcnConfig, path) if path else TcnConfig()
+    path = resource_path(DEFAULT_CONFIG, args.config)
+    cfg = load_toml(TcnConfig, path)
     changes: dict = {}
     if args.steps is not None:
         changes["steps"] = args.steps
@@ -111,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
     with RunLog("train-tcn", config=config, seed=cfg.seed) as log:
+        recipe = resource_path(DEFAULT_CONFIG, args.config)
+        log.add_input(recipe, f"TCN hyper-parameters ({origin(recipe)})")
 
         def on_step(step: int, loss: float, active: float) -> None:
             log.set_time(frame=step)
