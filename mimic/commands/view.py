@@ -45,7 +45,16 @@ def _target(path_arg: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Open the viewer; SIGTERM/SIGHUP stop it like Ctrl-C does (the rerun child never outlives us)."""
+    from mimic.runlog.children import stop_children_on_signals
+
+    with stop_children_on_signals():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mimic.runlog import viewer
+    from mimic.runlog.children import Terminated, stop
 
     target = _target(args.path)
     if target.status == "crashed":
@@ -77,9 +86,10 @@ def run(args: argparse.Namespace) -> int:
         proc.wait()
     except KeyboardInterrupt:
         pass
+    except Terminated as e:
+        print(f"view: stopped by signal {e.signum}; served {target.rrd} for {time.monotonic() - t0:.0f} s")
+        raise
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait(timeout=10)
+        stop(proc)
     print(f"view: served {target.rrd} for {time.monotonic() - t0:.0f} s")
     return 0

@@ -14,6 +14,8 @@ import re
 import subprocess
 from pathlib import Path
 
+from mimic.runlog import children
+
 _CHUNK = re.compile(r"^Chunk\(\S+\) with (\d[\d,_]*) rows .*? - (\S+) - data columns")
 
 
@@ -31,7 +33,7 @@ def rerun_cli() -> Path:
 
 
 def _run(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
+    return children.run(
         [str(rerun_cli()), *args], capture_output=True, text=True, timeout=timeout, check=False
     )
 

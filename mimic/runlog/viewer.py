@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mimic.errors import MimicError
+from mimic.runlog import children
 from mimic.runlog.manifest import read_manifest, run_status
 from mimic.runlog.rrd import rerun_cli
 
@@ -95,7 +96,7 @@ def serve_web(rrd: Path, web_port: int, grpc_port: int) -> subprocess.Popen:
     """Start ``rerun --serve-web`` for ``rrd`` on localhost; the caller stops it (``terminate``)."""
     cmd = [str(rerun_cli()), "--serve-web", str(rrd), "--bind", "127.0.0.1"]
     cmd += ["--web-viewer-port", str(web_port), "--port", str(grpc_port), "--hide-welcome-screen"]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return children.popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def wait_serving(proc: subprocess.Popen, web_port: int, timeout_s: float = 30.0) -> None:
@@ -128,4 +129,8 @@ def open_native(rrd: Path) -> int:
         raise MimicError(
             "no display (DISPLAY/WAYLAND_DISPLAY unset) for the native viewer; use `mimic view PATH --web`"
         )
-    return subprocess.call([str(rerun_cli()), str(rrd)])
+    proc = children.popen([str(rerun_cli()), str(rrd)])
+    try:
+        return proc.wait()
+    finally:
+        children.stop(proc)

@@ -6,6 +6,7 @@ import asyncio
 import json
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -15,6 +16,7 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from mimic.cli import main
@@ -230,3 +232,33 @@ def test_a_port_in_use_is_refused(saved_run, capsys):
         assert main(["view", str(saved_run), "--web", "--port", str(port), "--no-browser"]) == 2
     err = capsys.readouterr().err
     assert f"--port {port}: the port is in use on 127.0.0.1 (pass --port 0 for a free one)" in err
+
+
+def _rerun_child(proc: subprocess.Popen) -> psutil.Process:
+    (child,) = psutil.Process(proc.pid).children()
+    assert "rerun" in child.name()
+    return child
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGKILL])
+def test_a_stopped_web_viewer_takes_rerun_with_it(saved_run, sig):
+    """D2: SIGTERM (or SIGHUP, or kill -9) of `mimic view --web` left the rerun server listening."""
+    viewer = WebViewer(saved_run)
+    child = _rerun_child(viewer.proc)
+    assert _listening(viewer.port)
+    viewer.proc.send_signal(sig)
+    out, _ = viewer.proc.communicate(timeout=30)
+    assert viewer.proc.returncode == (-sig if sig == signal.SIGKILL else 128 + sig), out
+    try:
+        child.wait(timeout=15)
+    except psutil.TimeoutExpired:
+        child.kill()
+        raise AssertionError(f"rerun (pid {child.pid}) outlived mimic view stopped by {sig!r}") from None
+    assert not _listening(viewer.port)
+    if sig != signal.SIGKILL:
+        assert f"view: stopped by signal {int(sig)}" in out
