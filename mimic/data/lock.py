@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mimic.errors import LockError
+from mimic.errors import DatasetError, LockError
 
 LOCK_NAME = ".mimic.lock"
 
@@ -56,7 +56,14 @@ class DatasetLock:
         """Take the lock or raise :class:`LockError` naming the holder's pid."""
         if self._fd is not None:
             return self
-        self.root.mkdir(parents=True, exist_ok=True)
+        if self.root.exists() and not self.root.is_dir():
+            raise DatasetError(
+                f"{self.root} is a file, not a dataset folder; name a folder (new or existing)"
+            )
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise DatasetError(f"cannot create the dataset folder {self.root}: {e.strerror}") from None
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

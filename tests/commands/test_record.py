@@ -216,3 +216,21 @@ def test_default_episode_count_is_the_sources_natural_size_less_what_exists(fake
     monkeypatch.delattr(fake_kind.FakeSource, "default_episodes")
     assert main(["record", "fake", "--root", str(tmp_path / "ds2"), "--frames", "3"]) == 0
     assert load_dataset(tmp_path / "ds2").num_episodes == 1
+
+
+@pytest.mark.parametrize(
+    ("where", "message"),
+    [
+        ("file", "is a file, not a dataset folder; name a folder (new or existing)"),
+        ("file/below", "cannot create the dataset folder"),
+    ],
+)
+def test_root_that_is_a_file_is_refused(fake, tmp_path, capsys, where, message):
+    """D3: `--root <a file>` ended in a FileExistsError traceback from the lock."""
+    (tmp_path / "file").write_text("not a dataset")
+    root = tmp_path / where
+    assert main(["record", "fake", "--root", str(root), "--frames", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mimic: error: {message}" if where == "file/below" else f"mimic: error: {root}")
+    assert message in err and "Traceback" not in err
+    assert (tmp_path / "file").read_text() == "not a dataset"
