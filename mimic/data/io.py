@@ -197,6 +197,19 @@ def episode_video_frames(source: str | Path | Any, k: int, key: str) -> np.ndarr
     start = float(ep[f"videos/{key}/from_timestamp"])
     timestamps = [start + i / ds.meta.fps for i in range(int(ep["length"]))]
     path = ds.root / ds.meta.get_video_file_path(k, key)
+    if not path.is_file():
+        raise DatasetError(f"{path}: video of {key!r} (episode {k}) is missing")
     quiet_ffmpeg()
-    frames = decode_video_frames(path, timestamps, ds.tolerance_s, ds._video_backend, return_uint8=True)
+    try:
+        frames = decode_video_frames(path, timestamps, ds.tolerance_s, ds._video_backend, return_uint8=True)
+    except Exception as e:  # a decoder failure (truncated or corrupt file) names the file, not the decoder
+        raise DatasetError(
+            f"{path}: cannot decode {key!r} of episode {k} at {timestamps[0]:.3f}-{timestamps[-1]:.3f} s "
+            f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else 'no message'}); "
+            "the file is truncated or corrupt (`mimic dataset validate --deep` checks every video)"
+        ) from None
+    if frames.shape[0] != len(timestamps):
+        raise DatasetError(
+            f"{path}: {frames.shape[0]} frames of {key!r} for the {len(timestamps)} of episode {k}"
+        )
     return frames.permute(0, 2, 3, 1).numpy()  # (T, C, H, W) -> (T, H, W, C)

@@ -74,6 +74,20 @@ def test_video_frames_decode_what_was_recorded(tmp_path):
         episode_video_frames(root, 0, "observation.images.nope")
 
 
+@pytest.mark.parametrize("cut", [0.5, 0.0])
+def test_a_truncated_video_is_a_dataset_error_naming_the_file(tmp_path, cut):
+    """D4: `replay --camera` on a truncated mp4 ended in a decoder traceback."""
+    root = tmp_path / "cam"
+    record(root, 1, FakeConfig(frames=6, camera=True))
+    (video,) = (root / "videos").rglob("*.mp4")
+    video.write_bytes(video.read_bytes()[: int(video.stat().st_size * cut)])
+    with pytest.raises(
+        DatasetError, match=rf"^{re.escape(str(video))}: cannot decode 'observation.images.cam' of episode 0"
+    ) as e:
+        episode_video_frames(root, 0, "observation.images.cam")
+    assert "truncated or corrupt" in str(e.value)
+
+
 def test_resume_refuses_other_spec_listing_every_difference(tmp_path):
     root = tmp_path / "ds"
     src = record(root, 1)
