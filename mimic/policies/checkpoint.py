@@ -36,12 +36,25 @@ def save_checkpoint(
     arrays = {k: np.ascontiguousarray(v) for k, v in tensors.items()}
     tmp = out / (TENSORS_FILE + ".tmp")
     save_file(arrays, str(tmp))
+    os.chmod(tmp, 0o666 & ~_umask())  # safetensors creates 0600; a checkpoint is shared like any file
     os.replace(tmp, out / TENSORS_FILE)
     doc = {"kind": kind, "format_version": FORMAT_VERSION, "config": config, "extra": extra or {}}
     tmp = out / (CONFIG_FILE + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, default=_json_default))
     os.replace(tmp, out / CONFIG_FILE)
     return out
+
+
+def _umask() -> int:
+    """The process's umask (Linux reports it in /proc; elsewhere reading it means setting it back)."""
+    status = Path("/proc/self/status")
+    if status.is_file():
+        for line in status.read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def read_config(ckpt_dir: str | Path) -> dict[str, Any]:

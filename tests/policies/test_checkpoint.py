@@ -48,3 +48,17 @@ def test_a_pickle_file_is_not_loaded(tmp_path):
     with pytest.raises(CheckpointError, match="not a readable safetensors file"):
         load_checkpoint(tmp_path, "toy")
     assert json.loads((tmp_path / "config.json").read_text())["kind"] == "toy"
+
+
+def test_checkpoint_files_follow_the_umask(tmp_path):
+    """Checkpoints were written 0600 (safetensors' temp-file mode); they follow the umask like other files."""
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        out = save_checkpoint(tmp_path / "ck", "k", {"a": 1}, {"w": np.zeros((2, 2), np.float32)})
+    finally:
+        os.umask(old)
+    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()}
+    assert modes == {"model.safetensors": 0o644, "config.json": 0o644}
