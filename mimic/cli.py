@@ -27,6 +27,7 @@ COMMANDS = Registry(
         "eval": Entry("mimic.commands.evaluate", "evaluate policies and write the paper-style report"),
         "teleop": Entry("mimic.commands.teleop", "closed-loop simulated teleoperation"),
         "view": Entry("mimic.commands.view", "open the rerun viewer on a run folder or .rrd file"),
+        "runlog": Entry("mimic.commands.runlog", "recover a killed run's run.mcap and run.rrd"),
         "bench": Entry(
             "mimic.commands.bench", "benchmarks, as ratios against baselines measured in the same run"
         ),

@@ -1,4 +1,4 @@
-"""The MCAP half of the run log: JSON channels, one per logged path, flushed in chunks.
+"""The MCAP half of the run log: protobuf channels, one per logged path, flushed in chunks.
 
 The file is written with ``mcap.writer.Writer`` (zstd-compressed chunks with CRCs, message
 indexes, statistics and a summary section at :meth:`McapSink.close`). For crash safety the chunk
@@ -9,43 +9,23 @@ in progress is closed and written to disk every ``flush_interval_s`` (a chunk pe
 
 from __future__ import annotations
 
-import json
 import os
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
+from google.protobuf.message import Message
 from mcap.writer import CompressionType, Writer
 
-
-def _json_default(o: Any) -> Any:
-    """numpy scalars and arrays to plain JSON."""
-    if hasattr(o, "tolist"):
-        return o.tolist()
-    return str(o)
-
-
-try:  # orjson encodes the per-step messages ~10x faster than the standard library
-    import orjson
-
-    def dumps(msg: dict[str, Any]) -> bytes:
-        """``msg`` as compact JSON bytes (numpy arrays and scalars allowed)."""
-        return orjson.dumps(msg, default=_json_default, option=orjson.OPT_SERIALIZE_NUMPY)
-
-except ImportError:  # pragma: no cover - orjson is installed with the locked environment
-
-    def dumps(msg: dict[str, Any]) -> bytes:
-        """``msg`` as compact JSON bytes (numpy arrays and scalars allowed)."""
-        return json.dumps(msg, default=_json_default, separators=(",", ":")).encode()
+from mimic.runlog.schemas import file_descriptor_set
 
 
 class McapSink:
-    """JSON-encoded MCAP channels keyed by topic; thread-safe (one lock around the writer).
+    """Protobuf-encoded MCAP channels keyed by topic; thread-safe (one lock around the writer).
 
-    ``write(topic, schema, msg, log_time_ns)`` registers the schema (by its ``title``) and the
-    channel on first use. ``flush()`` ends the current chunk and writes it to disk (with ``fsync``
+    ``write(topic, msg, log_time_ns)`` registers the message's schema (by its full name, as a
+    ``FileDescriptorSet``) and the channel on first use. ``flush()`` ends the current chunk and writes it to disk (with ``fsync``
     when ``fsync=True``); ``close()`` writes the summary section and footer.
     """
 
@@ -64,28 +44,26 @@ class McapSink:
         self._closed = False
         self.counts: dict[str, int] = {}
 
-    def write(self, topic: str, schema: dict[str, Any], msg: dict[str, Any], log_time_ns: int) -> None:
-        """Append ``msg`` (a JSON-able dict following ``schema``) to channel ``topic``."""
-        data = dumps(msg)
+    def write(self, topic: str, msg: Message, log_time_ns: int) -> None:
+        """Append the protobuf message ``msg`` to channel ``topic``."""
+        data = msg.SerializeToString()
         with self._lock:
             if self._closed:
                 return
             cid = self._channels.get(topic)
             if cid is None:
-                cid = self._register(topic, schema)
+                cid = self._register(topic, msg)
             self._writer.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns)
             self.counts[topic] = self.counts.get(topic, 0) + 1
             self._dirty = True
 
-    def _register(self, topic: str, schema: dict[str, Any]) -> int:
-        name = schema["title"]
+    def _register(self, topic: str, msg: Message) -> int:
+        name = msg.DESCRIPTOR.full_name
         sid = self._schemas.get(name)
         if sid is None:
-            sid = self._writer.register_schema(
-                name=name, encoding="jsonschema", data=json.dumps(schema).encode()
-            )
+            sid = self._writer.register_schema(name=name, encoding="protobuf", data=file_descriptor_set(msg))
             self._schemas[name] = sid
-        cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        cid = self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=sid)
         self._channels[topic] = cid
         return cid
 

@@ -16,21 +16,26 @@ from pathlib import Path
 from typing import Any
 
 import zstandard
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 from mcap.summary import Summary
 
-_DECODE_ERRORS = (McapError, CRCValidationError, zstandard.ZstdError, struct.error, ValueError, EOFError)
+from mimic.runlog.schemas import to_dict
+
+DECODE_ERRORS = (McapError, CRCValidationError, zstandard.ZstdError, struct.error, ValueError, EOFError)
 
 
 @dataclass
 class McapContents:
     """What an MCAP file holds: schemas and channels by id, messages in file order.
 
-    ``messages`` are ``(topic, log_time_ns, decoded)`` with ``decoded`` the parsed JSON (raw
-    bytes for a non-JSON channel). ``complete`` is True when the footer was read (the writer
+    ``messages`` are ``(topic, log_time_ns, decoded)`` with ``decoded`` a dict: a protobuf message
+    decoded with the schema stored in the file (:func:`mimic.runlog.schemas.to_dict`), or parsed
+    JSON (raw bytes for any other encoding). ``complete`` is True when the footer was read (the writer
     closed the file); ``skipped_chunks`` counts torn or CRC-failing chunks left out.
     """
 
@@ -41,6 +46,20 @@ class McapContents:
     complete: bool = False
     skipped_chunks: int = 0
     summary: Summary | None = None
+    _classes: dict[int, Any] = field(default_factory=dict, repr=False)  # schema id -> message class
+
+    def message_class(self, schema_id: int) -> Any:
+        """The protobuf message class of schema ``schema_id`` (built from its FileDescriptorSet)."""
+        if schema_id not in self._classes:
+            schema = self.schemas[schema_id]
+            pool = descriptor_pool.DescriptorPool()
+            files = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+            for fd in files.file:
+                pool.Add(fd)
+            self._classes[schema_id] = message_factory.GetMessageClass(
+                pool.FindMessageTypeByName(schema.name)
+            )
+        return self._classes[schema_id]
 
     def counts(self) -> dict[str, int]:
         """Message count per topic."""
@@ -71,7 +90,12 @@ def _take(out: McapContents, record: Any) -> None:
         ch = out.channels.get(record.channel_id)
         topic = ch.topic if ch else f"<channel {record.channel_id}>"
         data: Any = record.data
-        if ch is None or ch.message_encoding == "json":  # a channel lost with a torn chunk: try JSON
+        if ch is not None and ch.message_encoding == "protobuf" and ch.schema_id in out.schemas:
+            try:
+                data = to_dict(out.message_class(ch.schema_id).FromString(record.data))
+            except DecodeError:
+                data = record.data
+        elif ch is None or ch.message_encoding == "json":  # a channel lost with a torn chunk: try JSON
             try:
                 data = json.loads(record.data)
             except ValueError:
@@ -94,14 +118,14 @@ def read_mcap(path: Path | str) -> McapContents:
                 record = next(records)
             except StopIteration:
                 break
-            except _DECODE_ERRORS as e:
+            except DECODE_ERRORS as e:
                 if isinstance(e, McapError) and "invalid magic" in str(e) and not out.schemas:
                     raise
                 break  # truncated: the rest of the file is a torn record
             if isinstance(record, Chunk):
                 try:
                     inner = breakup_chunk(record, validate_crc=True)
-                except _DECODE_ERRORS:
+                except DECODE_ERRORS:
                     out.skipped_chunks += 1
                     continue
                 for r in inner:

@@ -4,7 +4,8 @@ A :class:`RunLog` owns one run folder ``$MIMIC_RECORDINGS/<YYYYmmdd-HHMMSS>-<com
 
 - ``run.rrd``: a rerun recording (its own ``rr.RecordingStream``, never the global one) with the
   timelines ``frame`` (sequence), ``sim_time`` (duration, s) and ``wall_time`` (timestamp);
-- ``run.mcap``: the same data as JSON-schema MCAP channels, one channel per logged path;
+- ``run.mcap``: the same data as protobuf MCAP channels in the Foxglove schemas (one channel per
+  logged path; :mod:`mimic.runlog.schemas`), which rerun's MCAP loader and Foxglove decode;
 - ``run.json``: the manifest (:mod:`mimic.runlog.manifest`).
 
 Both recordings are flushed every ``flush_interval_s`` (default 1 s) by a background thread, so a
@@ -169,9 +170,6 @@ class RunLog:
         self.rec.set_time("wall_time", timestamp=np.datetime64(self._ns(), "ns"))
         self._rr_time_stale = self._wall_ns is None
 
-    def _step(self) -> dict[str, Any]:
-        return {"frame": self._frame, "sim_time": self._sim_time}
-
     def _once(self, key: str, path: str, make: Any) -> None:
         """Log the static archetype ``make()`` (series names, axes) the first time ``key`` is seen."""
         if key not in self._static:
@@ -194,9 +192,7 @@ class RunLog:
             self._cols.add(path, "scalars", ("",), times, np.array([[vals["value"]]]))
         self._kinds.setdefault(path, "scalar")
         ns = times[2]
-        self.mcap.write(
-            _topic(path), msgs.SCALARS, {"timestamp": msgs.stamp(ns), **self._step(), "values": vals}, ns
-        )
+        self.mcap.write(_topic(path), msgs.scalars(ns, self._frame, self._sim_time, vals), ns)
 
     def joints(
         self,
@@ -232,15 +228,11 @@ class RunLog:
         self._cols.add(path, "scalars", tuple(names), times, table)
         self._kinds.setdefault(path, "joints")
         ns = times[2]
-        msg = {
-            "timestamp": msgs.stamp(ns),
-            **self._step(),
-            "name": names,
-            "commanded": None,
-            "achieved": None,
-        }
-        msg.update({label: col.tolist() for label, col in zip(labels, cols, strict=True)})
-        self.mcap.write(_topic(path), msgs.JOINT_STATE, msg, ns)
+        series = dict(zip(labels, cols, strict=True))
+        msg = msgs.joint_state(
+            ns, self._frame, self._sim_time, names, series.get("commanded"), series.get("achieved")
+        )
+        self.mcap.write(_topic(path), msg, ns)
 
     def transforms(
         self, path: str, poses: Mapping[str, tuple[Any, Any]], *, axis_length: float = 0.1
@@ -262,7 +254,7 @@ class RunLog:
         make = self._tf_msgs.get((path, names))
         if make is None:
             make = self._tf_msgs[(path, names)] = msgs.FrameTransformsMessage(path, names)
-        self.mcap.write(_topic(path), msgs.FRAME_TRANSFORMS, make(ns, pos, quat), ns)
+        self.mcap.write(_topic(path), make(ns, pos, quat), ns)
 
     def image(self, path: str, rgb: np.ndarray, *, quality: int = 90) -> None:
         """A camera image, RGB uint8 (H, W, 3) (or gray (H, W)); JPEG-encoded once for both recordings."""
@@ -284,7 +276,7 @@ class RunLog:
         self.rec.log(path, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
         self._kinds.setdefault(path, "image")
         ns = self._ns()
-        self.mcap.write(_topic(path), msgs.COMPRESSED_IMAGE, msgs.compressed_image(ns, path, jpeg), ns)
+        self.mcap.write(_topic(path), msgs.compressed_image(ns, path, jpeg), ns)
 
     def points(self, path: str, positions: Any, colors: Any = None, radii: Any = None) -> None:
         """3-D points (N, 3) m; ``colors`` (N, 3|4) or (3|4,) RGB(A) 0..255 or 0..1, ``radii`` (N,) or scalar, m."""
@@ -296,12 +288,7 @@ class RunLog:
         self._kinds.setdefault(path.split("/")[0], "3d")
         ns = self._ns()
         frame_id = path.rpartition("/")[0]
-        self.mcap.write(
-            _topic(path),
-            msgs.SCENE_UPDATE,
-            msgs.scene_points(ns, frame_id or path, path, xyz, colors, radii),
-            ns,
-        )
+        self.mcap.write(_topic(path), msgs.scene_points(ns, frame_id or path, path, xyz, colors, radii), ns)
 
     def line_strip(self, path: str, points: Any, *, color: Any = None, width: float = 0.005) -> None:
         """A 3-D polyline through ``points`` (N, 3) m, ``width`` m."""
@@ -313,9 +300,7 @@ class RunLog:
         self._kinds.setdefault(path.split("/")[0], "3d")
         ns = self._ns()
         frame_id = path.rpartition("/")[0] or path
-        self.mcap.write(
-            _topic(path), msgs.SCENE_UPDATE, msgs.scene_line_strip(ns, frame_id, path, xyz, color, width), ns
-        )
+        self.mcap.write(_topic(path), msgs.scene_line_strip(ns, frame_id, path, xyz, color, width), ns)
 
     def text(self, path: str, message: str, *, level: str = "INFO") -> None:
         """A log line (``level`` one of DEBUG, INFO, WARN, ERROR, CRITICAL)."""
@@ -325,7 +310,7 @@ class RunLog:
         self.rec.log(path, rr.TextLog(message, level=level.upper()))
         self._kinds.setdefault(path, "text")
         ns = self._ns()
-        self.mcap.write(_topic(path), msgs.LOG, msgs.log_message(ns, self.command, message, level), ns)
+        self.mcap.write(_topic(path), msgs.log_message(ns, self.command, message, level), ns)
 
     # ----------------------------------------------------------------------------- manifest
     def add_output(self, path: Path | str, description: str) -> None:

@@ -1,229 +1,188 @@
-"""JSON schemas of the run log's MCAP channels, and the message builders that follow them.
+"""Protobuf messages of the run log's MCAP channels, and the builders that fill them.
 
-Where a Foxglove schema fits, the channel uses it under its Foxglove name (so Foxglove Studio and
-other MCAP tools show the data natively): ``foxglove.CompressedImage`` for cameras,
-``foxglove.FrameTransforms`` for link poses, ``foxglove.SceneUpdate`` for points and line strips,
-``foxglove.Log`` for text. The schemas are written here field for field after the published
-Foxglove message definitions (https://docs.foxglove.dev/docs/visualization/message-schemas).
-Scalars and joint states have no Foxglove equivalent and use the ``mimic.*`` schemas below.
+Every channel is protobuf-encoded (MCAP ``message_encoding = "protobuf"``, the schema a
+``FileDescriptorSet``), so that stock MCAP tools decode it without mimic:
 
-Times in Foxglove messages are ``{"sec": int, "nsec": int}`` wall-clock (UNIX epoch) times; every
-mimic message also carries the run's ``frame`` and ``sim_time`` (s) where they are set.
+| what | message | rerun's MCAP loader | Foxglove |
+|---|---|---|---|
+| camera images | ``foxglove.CompressedImage`` | ``EncodedImage`` | Image panel |
+| link poses | ``foxglove.FrameTransforms`` | ``Transform3D`` per link | 3D panel (TF tree) |
+| points, line strips | ``foxglove.SceneUpdate`` | decoded protobuf fields | 3D panel |
+| text | ``foxglove.Log`` | ``TextLog`` | Log panel |
+| scalar series | ``mimic.Scalars`` (below) | decoded protobuf fields | Plot panel |
+| joint plots | ``mimic.JointState`` (below) | decoded protobuf fields | Plot panel |
+
+The Foxglove schemas come from the ``foxglove-schemas-protobuf`` package. Foxglove has no message
+for named scalars or for commanded-vs-achieved joints, so those two are defined here (proto3, built
+with ``descriptor_pb2``: no generated code). Times are ``google.protobuf.Timestamp`` wall-clock
+(UNIX epoch) times; the two mimic messages also carry the run's ``frame`` and ``sim_time`` (s) as
+protobuf wrappers (absent where unset). Doubles carry NaN and ±inf as they are (the JSON channels of earlier
+versions wrote ``null``, breaking their own schema).
 """
 
 from __future__ import annotations
 
-import base64
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2, wrappers_pb2
+from google.protobuf.message import Message
 
-_TIME = {
-    "type": "object",
-    "title": "time",
-    "properties": {
-        "sec": {"type": "integer", "minimum": 0},
-        "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-    },
-}
-_NUM = {"type": "number"}
-_VEC3 = {"title": "foxglove.Vector3", "type": "object", "properties": {k: _NUM for k in "xyz"}}
-_QUAT = {"title": "foxglove.Quaternion", "type": "object", "properties": {k: _NUM for k in "xyzw"}}
-_POSE = {"title": "foxglove.Pose", "type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
-_COLOR = {"title": "foxglove.Color", "type": "object", "properties": {k: _NUM for k in "rgba"}}
-_POINT3 = {"title": "foxglove.Point3", "type": "object", "properties": {k: _NUM for k in "xyz"}}
-_STEP = {
-    "frame": {"type": ["integer", "null"], "description": "run-log frame index"},
-    "sim_time": {"type": ["number", "null"], "description": "simulated time, s"},
-}
+_F = descriptor_pb2.FieldDescriptorProto
 
 
-def _obj(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
-    return {"title": title, "description": description, "type": "object", "properties": properties}
+def _mimic_messages() -> dict[str, type[Message]]:
+    """``mimic.Scalars`` and ``mimic.JointState``, built from a hand-written file descriptor."""
+    fp = descriptor_pb2.FileDescriptorProto(name="mimic/runlog.proto", package="mimic", syntax="proto3")
+    fp.dependency.extend(["google/protobuf/timestamp.proto", "google/protobuf/wrappers.proto"])
 
+    def field(
+        msg: Any, name: str, number: int, kind: int, repeated: bool = False, type_name: str = ""
+    ) -> None:
+        label = _F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL
+        f = msg.field.add(name=name, number=number, type=kind, label=label)
+        if type_name:
+            f.type_name = type_name
 
-COMPRESSED_IMAGE = _obj(
-    "foxglove.CompressedImage",
-    "A compressed image",
-    {
-        "timestamp": _TIME,
-        "frame_id": {"type": "string"},
-        "data": {"type": "string", "contentEncoding": "base64"},
-        "format": {"type": "string", "description": "jpeg, png, ..."},
-    },
-)
-
-FRAME_TRANSFORMS = _obj(
-    "foxglove.FrameTransforms",
-    "An array of FrameTransform messages",
-    {
-        "transforms": {
-            "type": "array",
-            "items": _obj(
-                "foxglove.FrameTransform",
-                "A transform between two reference frames in 3D space",
-                {
-                    "timestamp": _TIME,
-                    "parent_frame_id": {"type": "string"},
-                    "child_frame_id": {"type": "string"},
-                    "translation": _VEC3,
-                    "rotation": _QUAT,
-                },
-            ),
-        }
-    },
-)
-
-_SPHERE = _obj("foxglove.SpherePrimitive", "A sphere", {"pose": _POSE, "size": _VEC3, "color": _COLOR})
-_LINE = _obj(
-    "foxglove.LinePrimitive",
-    "A line (type 0 = LINE_STRIP)",
-    {
-        "type": {"type": "integer", "description": "0 LINE_STRIP, 1 LINE_LOOP, 2 LINE_LIST"},
-        "pose": _POSE,
-        "thickness": _NUM,
-        "scale_invariant": {"type": "boolean"},
-        "points": {"type": "array", "items": _POINT3},
-        "color": _COLOR,
-        "colors": {"type": "array", "items": _COLOR},
-        "indices": {"type": "array", "items": {"type": "integer"}},
-    },
-)
-_ENTITY = _obj(
-    "foxglove.SceneEntity",
-    "A visual element in a 3D scene",
-    {
-        "timestamp": _TIME,
-        "frame_id": {"type": "string"},
-        "id": {"type": "string"},
-        "lifetime": {"type": "object", "title": "duration", "properties": _TIME["properties"]},
-        "frame_locked": {"type": "boolean"},
-        "spheres": {"type": "array", "items": _SPHERE},
-        "lines": {"type": "array", "items": _LINE},
-    },
-)
-SCENE_UPDATE = _obj(
-    "foxglove.SceneUpdate",
-    "An update to the entities displayed in a 3D scene",
-    {
-        "deletions": {"type": "array", "items": {"type": "object"}},
-        "entities": {"type": "array", "items": _ENTITY},
-    },
-)
-
-LOG = _obj(
-    "foxglove.Log",
-    "A log message",
-    {
-        "timestamp": _TIME,
-        "level": {
-            "type": "integer",
-            "description": "0 UNKNOWN, 1 DEBUG, 2 INFO, 3 WARNING, 4 ERROR, 5 FATAL",
-        },
-        "message": {"type": "string"},
-        "name": {"type": "string"},
-        "file": {"type": "string"},
-        "line": {"type": "integer", "minimum": 0},
-    },
-)
-
-SCALARS = _obj(
-    "mimic.Scalars",
-    "Named scalar values at one step (a float logged alone is stored under the name 'value')",
-    {"timestamp": _TIME, **_STEP, "values": {"type": "object", "additionalProperties": _NUM}},
-)
-
-JOINT_STATE = _obj(
-    "mimic.JointState",
-    "Joint positions, commanded and achieved (rad or m), laid out like sensor_msgs/JointState",
-    {
-        "timestamp": _TIME,
-        **_STEP,
-        "name": {"type": "array", "items": {"type": "string"}},
-        "commanded": {"type": ["array", "null"], "items": _NUM},
-        "achieved": {"type": ["array", "null"], "items": _NUM},
-    },
-)
-
-LEVELS = {"TRACE": 1, "DEBUG": 1, "INFO": 2, "WARN": 3, "WARNING": 3, "ERROR": 4, "CRITICAL": 5, "FATAL": 5}
-
-
-def stamp(ns: int) -> dict[str, int]:
-    """A Foxglove time ``{"sec", "nsec"}`` from nanoseconds since the UNIX epoch."""
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-
-
-def compressed_image(ns: int, frame_id: str, data: bytes, fmt: str = "jpeg") -> dict[str, Any]:
-    """A ``foxglove.CompressedImage`` message; ``data`` is base64-encoded as JSON requires."""
+    scalars = fp.message_type.add(name="Scalars")
+    entry = scalars.nested_type.add(name="ValuesEntry")
+    entry.options.map_entry = True
+    field(entry, "key", 1, _F.TYPE_STRING)
+    field(entry, "value", 2, _F.TYPE_DOUBLE)
+    joints = fp.message_type.add(name="JointState")
+    for msg in (scalars, joints):
+        field(msg, "timestamp", 1, _F.TYPE_MESSAGE, type_name=".google.protobuf.Timestamp")
+        field(msg, "frame", 2, _F.TYPE_MESSAGE, type_name=".google.protobuf.Int64Value")  # absent: not set
+        field(msg, "sim_time", 3, _F.TYPE_MESSAGE, type_name=".google.protobuf.DoubleValue")  # s
+    field(scalars, "values", 4, _F.TYPE_MESSAGE, repeated=True, type_name=".mimic.Scalars.ValuesEntry")
+    field(joints, "name", 4, _F.TYPE_STRING, repeated=True)
+    field(joints, "commanded", 5, _F.TYPE_DOUBLE, repeated=True)  # rad or m; empty: not logged
+    field(joints, "achieved", 6, _F.TYPE_DOUBLE, repeated=True)
+    pool = descriptor_pool.DescriptorPool()
+    for dep in (timestamp_pb2, wrappers_pb2):
+        proto = descriptor_pb2.FileDescriptorProto()
+        dep.DESCRIPTOR.CopyToProto(proto)
+        pool.Add(proto)
+    pool.Add(fp)
     return {
-        "timestamp": stamp(ns),
-        "frame_id": frame_id,
-        "data": base64.b64encode(data).decode(),
-        "format": fmt,
+        n: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"mimic.{n}"))
+        for n in ("Scalars", "JointState")
     }
 
 
-class FrameTransformsMessage:
-    """``foxglove.FrameTransforms`` messages for one parent and a fixed set of child frames.
+_MIMIC = _mimic_messages()
+Scalars = _MIMIC["Scalars"]
+JointState = _MIMIC["JointState"]
+LEVELS = {"TRACE": 1, "DEBUG": 1, "INFO": 2, "WARN": 3, "WARNING": 3, "ERROR": 4, "CRITICAL": 5, "FATAL": 5}
 
-    The message dicts are built once and their numbers overwritten per call (a 25-link robot at
-    100 Hz would otherwise spend most of its logging time building dicts); :meth:`__call__`
-    returns the same dict each time, so serialise it before the next call.
+
+def file_descriptor_set(message: Message | type[Message]) -> bytes:
+    """The MCAP schema of a protobuf channel: the message's file and every file it imports."""
+    out = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: Any) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        proto = out.file.add()
+        fd.CopyToProto(proto)
+
+    add(message.DESCRIPTOR.file)
+    return out.SerializeToString()
+
+
+def _step(msg: Message, frame: int | None, sim_time: float | None) -> None:
+    if frame is not None:
+        msg.frame.value = int(frame)
+    if sim_time is not None:
+        msg.sim_time.value = float(sim_time)
+
+
+def scalars(ns: int, frame: int | None, sim_time: float | None, values: dict[str, float]) -> Message:
+    """A ``mimic.Scalars`` message: named values at one step (a lone float under ``"value"``)."""
+    msg = Scalars()
+    msg.timestamp.FromNanoseconds(ns)
+    _step(msg, frame, sim_time)
+    msg.values.update(values)
+    return msg
+
+
+def joint_state(
+    ns: int,
+    frame: int | None,
+    sim_time: float | None,
+    names: Sequence[str],
+    commanded: Sequence[float] | None,
+    achieved: Sequence[float] | None,
+) -> Message:
+    """A ``mimic.JointState``: joint ``names`` with their ``commanded`` and ``achieved`` positions."""
+    msg = JointState()
+    msg.timestamp.FromNanoseconds(ns)
+    _step(msg, frame, sim_time)
+    msg.name.extend(names)
+    if commanded is not None:
+        msg.commanded.extend(commanded)
+    if achieved is not None:
+        msg.achieved.extend(achieved)
+    return msg
+
+
+def compressed_image(ns: int, frame_id: str, data: bytes, fmt: str = "jpeg") -> Message:
+    """A ``foxglove.CompressedImage`` (``data``: the encoded bytes, ``fmt`` jpeg or png)."""
+    msg = CompressedImage(frame_id=frame_id, data=data, format=fmt)
+    msg.timestamp.FromNanoseconds(ns)
+    return msg
+
+
+class FrameTransformsMessage:
+    """``foxglove.FrameTransforms`` for one parent and a fixed set of child frames.
+
+    The message is built once and its numbers overwritten per call (a 25-link robot at 100 Hz
+    would otherwise spend most of its logging time building messages); :meth:`__call__` returns
+    the same message each time, so serialise it before the next call.
     """
 
     def __init__(self, parent: str, names: Sequence[str]) -> None:
-        self._t = {"sec": 0, "nsec": 0}
-        self._items = [
-            {
-                "timestamp": self._t,
-                "parent_frame_id": parent,
-                "child_frame_id": f"{parent}/{name}",
-                "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-                "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-            }
-            for name in names
-        ]
-        self._msg = {"transforms": self._items}
+        self._msg = FrameTransforms()
+        for name in names:
+            self._msg.transforms.add(parent_frame_id=parent, child_frame_id=f"{parent}/{name}")
 
-    def __call__(self, ns: int, pos: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
+    def __call__(self, ns: int, pos: np.ndarray, quat: np.ndarray) -> Message:
         """The message with frame ``i`` at ``pos[i]`` m (n, 3), orientation ``quat[i]`` xyzw (n, 4)."""
-        self._t["sec"], self._t["nsec"] = divmod(ns, 1_000_000_000)
-        for item, p, q in zip(self._items, pos.tolist(), quat.tolist(), strict=True):
-            tr, rot = item["translation"], item["rotation"]
-            tr["x"], tr["y"], tr["z"] = p
-            rot["x"], rot["y"], rot["z"], rot["w"] = q
+        for item, p, q in zip(self._msg.transforms, pos.tolist(), quat.tolist(), strict=True):
+            item.timestamp.FromNanoseconds(ns)
+            tr, rot = item.translation, item.rotation
+            tr.x, tr.y, tr.z = p
+            rot.x, rot.y, rot.z, rot.w = q
         return self._msg
 
 
-def _rgba(color: Sequence[float] | None) -> dict[str, float]:
-    """A Foxglove colour from RGB(A) in 0..1 or 0..255."""
+def _rgba(color: Any, target: Any) -> None:
+    """Fill a ``foxglove.Color`` from RGB(A) in 0..1 or 0..255 (default a light blue)."""
     c = [0.2, 0.6, 1.0, 1.0] if color is None else [float(x) for x in color]
     if max(c) > 1.0:
         c = [x / 255.0 for x in c]
     if len(c) == 3:
         c.append(1.0)
-    return {"r": c[0], "g": c[1], "b": c[2], "a": c[3]}
+    target.r, target.g, target.b, target.a = c
 
 
-_IDENTITY = {
-    "position": {"x": 0.0, "y": 0.0, "z": 0.0},
-    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-}
+def _entity(ns: int, frame_id: str, entity_id: str) -> tuple[Message, Any]:
+    msg = SceneUpdate()
+    entity = msg.entities.add(frame_id=frame_id, id=entity_id, frame_locked=False)
+    entity.timestamp.FromNanoseconds(ns)
+    return msg, entity
 
 
-def _entity(ns: int, frame_id: str, entity_id: str, **prims: list) -> dict[str, Any]:
-    return {
-        "timestamp": stamp(ns),
-        "frame_id": frame_id,
-        "id": entity_id,
-        "lifetime": {"sec": 0, "nsec": 0},
-        "frame_locked": False,
-        **prims,
-    }
-
-
-def scene_points(ns: int, frame_id: str, entity_id: str, xyz: np.ndarray, colors, radii) -> dict[str, Any]:
+def scene_points(ns: int, frame_id: str, entity_id: str, xyz: np.ndarray, colors: Any, radii: Any) -> Message:
     """A ``foxglove.SceneUpdate`` drawing ``xyz`` (N, 3) m as spheres of diameter ``2 * radii``."""
     n = len(xyz)
     cols = (
@@ -232,47 +191,60 @@ def scene_points(ns: int, frame_id: str, entity_id: str, xyz: np.ndarray, colors
         else None
     )
     rad = np.broadcast_to(np.asarray(0.01 if radii is None else radii, dtype=float), (n,))
-    spheres = []
+    msg, entity = _entity(ns, frame_id, entity_id)
     for i in range(n):
+        sphere = entity.spheres.add()
+        sphere.pose.position.x, sphere.pose.position.y, sphere.pose.position.z = map(float, xyz[i])
+        sphere.pose.orientation.w = 1.0
         d = 2.0 * float(rad[i])
-        pose = {
-            "position": dict(zip("xyz", map(float, xyz[i]), strict=True)),
-            "orientation": _IDENTITY["orientation"],
-        }
-        spheres.append(
-            {
-                "pose": pose,
-                "size": {"x": d, "y": d, "z": d},
-                "color": _rgba(None if cols is None else cols[i]),
-            }
-        )
-    return {"deletions": [], "entities": [_entity(ns, frame_id, entity_id, spheres=spheres)]}
+        sphere.size.x = sphere.size.y = sphere.size.z = d
+        _rgba(None if cols is None else cols[i], sphere.color)
+    return msg
 
 
 def scene_line_strip(
-    ns: int, frame_id: str, entity_id: str, xyz: np.ndarray, color, width: float
-) -> dict[str, Any]:
+    ns: int, frame_id: str, entity_id: str, xyz: np.ndarray, color: Any, width: float
+) -> Message:
     """A ``foxglove.SceneUpdate`` drawing ``xyz`` (N, 3) m as one LINE_STRIP of ``width`` m."""
-    line = {
-        "type": 0,
-        "pose": _IDENTITY,
-        "thickness": float(width),
-        "scale_invariant": False,
-        "points": [dict(zip("xyz", map(float, p), strict=True)) for p in xyz],
-        "color": _rgba(color),
-        "colors": [],
-        "indices": [],
-    }
-    return {"deletions": [], "entities": [_entity(ns, frame_id, entity_id, lines=[line])]}
+    msg, entity = _entity(ns, frame_id, entity_id)
+    line = entity.lines.add(type=0, thickness=float(width), scale_invariant=False)
+    line.pose.orientation.w = 1.0
+    for p in np.asarray(xyz, dtype=float):
+        point = line.points.add()
+        point.x, point.y, point.z = map(float, p)
+    _rgba(color, line.color)
+    return msg
 
 
-def log_message(ns: int, name: str, message: str, level: str) -> dict[str, Any]:
-    """A ``foxglove.Log`` message."""
-    return {
-        "timestamp": stamp(ns),
-        "level": LEVELS.get(level.upper(), 0),
-        "message": message,
-        "name": name,
-        "file": "",
-        "line": 0,
-    }
+def log_message(ns: int, name: str, message: str, level: str) -> Message:
+    """A ``foxglove.Log`` (level 1 DEBUG, 2 INFO, 3 WARNING, 4 ERROR, 5 FATAL)."""
+    msg = Log(level=LEVELS.get(level.upper(), 0), message=message, name=name)
+    msg.timestamp.FromNanoseconds(ns)
+    return msg
+
+
+def to_dict(msg: Message) -> dict[str, Any]:
+    """A decoded message as plain Python: every field (scalar defaults included; an unset message
+    field is None), Timestamps as ``{"sec", "nsec"}``, wrappers as their value, maps as dicts,
+    repeated fields as lists, bytes as bytes."""
+    out: dict[str, Any] = {}
+    for fd in msg.DESCRIPTOR.fields:
+        value = getattr(msg, fd.name)
+        if fd.message_type is not None and fd.message_type.GetOptions().map_entry:
+            out[fd.name] = dict(value)
+        elif fd.is_repeated:
+            out[fd.name] = [_value(v) if fd.message_type is not None else v for v in value]
+        elif fd.message_type is not None:
+            out[fd.name] = _value(value) if msg.HasField(fd.name) else None
+        else:
+            out[fd.name] = value
+    return out
+
+
+def _value(msg: Message) -> Any:
+    name = msg.DESCRIPTOR.full_name
+    if name == "google.protobuf.Timestamp":
+        return {"sec": msg.seconds, "nsec": msg.nanos}
+    if name.startswith("google.protobuf.") and name.endswith("Value"):
+        return msg.value
+    return to_dict(msg)

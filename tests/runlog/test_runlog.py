@@ -101,9 +101,9 @@ def test_mcap_reads_back_with_every_channel(run):
         assert set(topics) == set(EXPECTED)
         for topic, (schema, count) in EXPECTED.items():
             ch = topics[topic]
-            assert ch.message_encoding == "json"
+            assert ch.message_encoding == "protobuf"
             assert summary.schemas[ch.schema_id].name == schema
-            assert summary.schemas[ch.schema_id].encoding == "jsonschema"
+            assert summary.schemas[ch.schema_id].encoding == "protobuf"
             assert summary.statistics.channel_message_counts[ch.id] == count, topic
         assert summary.statistics.message_count == sum(c for _, c in EXPECTED.values())
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
@@ -119,12 +119,10 @@ def test_mcap_reads_back_with_every_channel(run):
 
 
 def test_mcap_messages_follow_their_schemas_and_carry_the_values(run):
-    jsonschema = pytest.importorskip("jsonschema")
     contents = read_mcap(run.mcap_path)
     assert contents.complete and contents.skipped_chunks == 0
-    schemas = {s.name: json.loads(s.data) for s in contents.schemas.values()}
-    for topic, _, msg in contents.messages:
-        jsonschema.validate(msg, schemas[contents.schema_of(topic)])
+    for topic in EXPECTED:  # the stored schema's own message name
+        assert contents.schema_of(topic) == EXPECTED[topic][0]
     joints = contents.on("/robot/joints")
     assert [m["frame"] for m in joints] == list(range(N_STEPS))
     np.testing.assert_allclose(joints[7]["achieved"], np.array([0.1, 0.2, 0.3]) * 7)
@@ -136,12 +134,10 @@ def test_mcap_messages_follow_their_schemas_and_carry_the_values(run):
     loss = contents.on("/train/loss")
     assert loss[3]["values"] == {"train": pytest.approx(0.25), "val": pytest.approx(0.5)}
     assert contents.on("/log")[0]["level"] == 3  # WARN in foxglove.Log
-    import base64
-
     img = contents.on("/camera/front")[2]
     assert img["format"] == "jpeg"
     rgb = cv2.cvtColor(
-        cv2.imdecode(np.frombuffer(base64.b64decode(img["data"]), np.uint8), cv2.IMREAD_COLOR),
+        cv2.imdecode(np.frombuffer(img["data"], np.uint8), cv2.IMREAD_COLOR),
         cv2.COLOR_BGR2RGB,
     )
     assert rgb.shape == (48, 64, 3)

@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 
 from mimic.runlog import RunLog, read_mcap, run_status
 from mimic.runlog.rrd import has_footer, recover_rrd, rrd_row_counts, verify_rrd
+from mimic.runlog.schemas import to_dict
 
 CHILD = textwrap.dedent(
     """
@@ -128,8 +129,8 @@ def test_reader_matches_the_mcap_reader_on_a_complete_file(finished_mcap):
     ours = read_mcap(finished_mcap)
     with open(finished_mcap, "rb") as f:
         theirs = [
-            (ch.topic, m.log_time, json.loads(m.data))
-            for _, ch, m in make_reader(f).iter_messages(log_time_order=False)
+            (ch.topic, m.log_time, to_dict(ours.message_class(s.id).FromString(m.data)))
+            for s, ch, m in make_reader(f).iter_messages(log_time_order=False)
         ]
     assert ours.complete and ours.summary is not None
     assert ours.messages == theirs and len(theirs) == 600
