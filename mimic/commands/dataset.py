@@ -33,6 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     p.add_argument("dir", type=Path, metavar="DIR")
     p = sub.add_parser("validate", help="check everything; list every problem at once")
     p.add_argument("dir", type=Path, metavar="DIR")
+    p.add_argument(
+        "--deep",
+        action="store_true",
+        help="also verify every parquet file against its checksum recorded at save",
+    )
     p = sub.add_parser("repair", help="restore the saved episodes after a crash (moves the rest aside)")
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("--dry-run", action="store_true", help="only say what would be done")
@@ -158,8 +163,8 @@ def validate(args: argparse.Namespace) -> int:
     from mimic.runlog import RunLog
 
     t0 = time.monotonic()
-    with RunLog("dataset-validate", config={"dir": str(args.dir)}) as log:
-        report = check_dataset(args.dir, progress=True)
+    with RunLog("dataset-validate", config={"dir": str(args.dir), "deep": args.deep}) as log:
+        report = check_dataset(args.dir, progress=True, deep=args.deep)
         for problem in report.problems:
             log.text("validate/problems", problem, level="ERROR")
         log.summary(problems=len(report.problems), episodes=report.episodes, frames=report.frames)
@@ -197,7 +202,13 @@ def repair(args: argparse.Namespace) -> int:
     for a in plan.actions:
         print(f"  {verb[a.kind]} {a.path}: {a.reason}")
     if not plan.actions:
-        print(f"{args.dir}: nothing to repair ({len(plan.kept)} episodes, {frames} frames)")
+        report = check_dataset(args.dir)
+        if report.problems:  # not a crash tail: repair has nothing to move, but the dataset is not valid
+            raise _failed(
+                report,
+                "\n(repair found no crash leftovers to move aside; it restores files and counts, not values)",
+            )
+        print(f"{args.dir}: nothing to repair ({len(plan.kept)} episodes, {frames} frames); it validates")
         return 0
     moved = sum(a.kind == "move" for a in plan.actions)
     where = f" to {plan.quarantine}" if plan.quarantine else ""

@@ -206,7 +206,7 @@ def episode_video_frames(source: str | Path | Any, k: int, key: str) -> np.ndarr
         raise DatasetError(
             f"{path}: cannot decode {key!r} of episode {k} at {timestamps[0]:.3f}-{timestamps[-1]:.3f} s "
             f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else 'no message'}); "
-            "the file is truncated or corrupt (`mimic dataset validate --deep` checks every video)"
+            "the file is truncated or corrupt (`mimic dataset validate --deep` checks it against its checksum)"
         ) from None
     if frames.shape[0] != len(timestamps):
         raise DatasetError(

@@ -22,7 +22,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import signal
+import tempfile
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -30,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.checksums import CHECKSUMS, checksums_text, updated_checksums
 from mimic.data.io import quiet_ffmpeg, quiet_progress, repo_id_for
 from mimic.data.lock import LOCK_NAME, DatasetLock
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec, read_spec
@@ -71,7 +74,8 @@ def _sigint_deferred() -> Iterator[list[int]]:
 
 
 def write_checkpoint(root: Path) -> None:
-    """Record the current (consistent) metadata of ``root`` in ``meta/mimic_checkpoint.json``."""
+    """Record the current (consistent) metadata of ``root`` in ``meta/mimic_checkpoint.json``, and the
+    SHA-256 of parquet files saved since the last checkpoint in ``meta/mimic_checksums.json``."""
     import pandas as pd
 
     meta = root / "meta"
@@ -84,6 +88,7 @@ def write_checkpoint(root: Path) -> None:
         "tasks": [] if tasks is None else [str(t) for t in tasks.sort_values("task_index").index],
     }
     atomic_write_text(root / CHECKPOINT, json.dumps(checkpoint))
+    atomic_write_text(root / CHECKSUMS, checksums_text(updated_checksums(root)))
 
 
 class _LastEpisodes:
@@ -161,6 +166,22 @@ def _fast_embed_images() -> Iterator[None]:
         dw.embed_images = original
 
 
+def _encode_outside_the_dataset(encoder: Any, scratch: Path) -> None:
+    """Make LeRobot's streaming encoder write its episode videos under ``scratch``.
+
+    LeRobot (0.6.1) puts each episode's ``tmp*`` encoder folder into the dataset root, so a kill
+    during frames left a folder that made the dataset fail validation until repair. Outside the
+    dataset a kill leaves the dataset as it was after the last saved episode; ``save_episode``
+    moves the finished MP4 into ``videos/`` as before.
+    """
+    start_episode = encoder.start_episode
+
+    def start_in_scratch(*args: Any, temp_dir: Path | None = None, **kwargs: Any) -> Any:
+        return start_episode(*args, temp_dir=scratch, **kwargs)
+
+    encoder.start_episode = start_in_scratch
+
+
 class Recorder:
     """Writes episodes of one :class:`DatasetSpec` into a LeRobot dataset at ``root``.
 
@@ -194,6 +215,7 @@ class Recorder:
         self._allow_nonfinite = allow_nonfinite
         self._ds: Any = None  # the open LeRobotDataset (write mode) or None between episodes
         self._pending = 0  # frames added to the episode in progress
+        self._scratch_dir: Path | None = None  # where the streaming encoder writes (see _open)
         self.lock = DatasetLock(self.root, purpose=f"recording {spec.kind}").acquire()
         try:
             if any(p.name not in (LOCK_NAME, _CREATE_TMP) for p in self.root.iterdir()):
@@ -223,8 +245,6 @@ class Recorder:
 
         tmp = self.root / _CREATE_TMP
         if tmp.exists():
-            import shutil
-
             shutil.rmtree(tmp)  # our own leftover of an interrupted create (empty metadata only)
         LeRobotDatasetMetadata.create(
             self.repo_id,
@@ -270,7 +290,16 @@ class Recorder:
                 self._ds = LeRobotDataset.resume(
                     self.repo_id, root=self.root, rgb_encoder=self._encoder(), **self._writer_kwargs
                 )
+            encoder = getattr(self._ds.writer, "_streaming_encoder", None)
+            if encoder is not None:
+                _encode_outside_the_dataset(encoder, self._scratch())
         return self._ds
+
+    def _scratch(self) -> Path:
+        """This recorder's folder for the episode videos being encoded (outside the dataset)."""
+        if self._scratch_dir is None:
+            self._scratch_dir = Path(tempfile.mkdtemp(prefix=f"mimic-encoder-{os.getpid()}-"))
+        return self._scratch_dir
 
     @property
     def num_episodes(self) -> int:
@@ -350,6 +379,9 @@ class Recorder:
                 self._ds = None
         finally:
             self.lock.release()
+            if self._scratch_dir is not None:
+                shutil.rmtree(self._scratch_dir, ignore_errors=True)
+                self._scratch_dir = None
 
     def __enter__(self) -> Recorder:
         return self

@@ -10,7 +10,8 @@ Checks, in order (each problem is one line naming the file, episode, feature, fr
 4. content of every episode: column shapes/dtypes = ``info.json`` features, no NaN/inf,
    ``frame_index = 0..T-1``, timestamps increase in steps of ``1/fps`` (``mimic.data.checks.TOLERANCE_S``), global
    ``index`` contiguous, actions inside ``meta["joint_limits"]`` of ``meta/mimic.json``;
-5. ``LeRobotDataset`` loads it and decodes its first and last frame (only when 1-3 found nothing).
+5. ``LeRobotDataset`` loads it and decodes its first and last frame (only when 1-3 found nothing);
+6. with ``deep``: every parquet file has the SHA-256 recorded when it was saved (:mod:`mimic.data.checksums`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.checksums import checksum_problems
 from mimic.data.inventory import EpisodeEntry, Inventory, take_inventory, unreferenced_files, video_size
 from mimic.data.io import read_info
 from mimic.data.spec import MIMIC_EPISODES, read_spec
@@ -40,8 +42,13 @@ class Report:
     fatal: bool = False  # info.json unusable: nothing else could be checked
 
 
-def check_dataset(root: str | Path, *, load: bool = True, progress: bool = False) -> Report:
-    """Run every check on ``root``; never raises for a broken dataset, returns its problems."""
+def check_dataset(
+    root: str | Path, *, load: bool = True, progress: bool = False, deep: bool = False
+) -> Report:
+    """Run every check on ``root``; never raises for a broken dataset, returns its problems.
+
+    ``deep`` also verifies every parquet file against the SHA-256 recorded when it was saved.
+    """
     root = Path(root)
     try:
         info = read_info(root)
@@ -56,8 +63,12 @@ def check_dataset(root: str | Path, *, load: bool = True, progress: bool = False
         for rel in unreferenced_files(inv, inv.episodes)
     ]
     problems += count_problems(root, info, inv)
-    problems += content_problems(root, info, inv, progress=progress)
     checked = ["info.json", "files", "counts", "content"]
+    if deep:
+        bad, verified = checksum_problems(root)
+        problems += bad
+        checked.insert(2, f"checksums of {verified} file(s)")
+    problems += content_problems(root, info, inv, progress=progress)
     if load and not problems:
         problems += load_problems(root, info)
         checked.append("LeRobotDataset load")

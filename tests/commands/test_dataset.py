@@ -278,7 +278,7 @@ def test_validate_and_repair_a_healthy_dataset(base, capsys):
         f"{base}: valid (3 episodes, 36 frames; checked info.json, files, counts, content, LeRobotDataset load in "
     )
     assert main(["dataset", "repair", str(base)]) == 0
-    assert capsys.readouterr().out == f"{base}: nothing to repair (3 episodes, 36 frames)\n"
+    assert capsys.readouterr().out == f"{base}: nothing to repair (3 episodes, 36 frames); it validates\n"
 
 
 def test_repair_restores_then_is_idempotent(ds, capsys):
@@ -301,10 +301,42 @@ def test_repair_restores_then_is_idempotent(ds, capsys):
         ]
     )
     assert main(["dataset", "repair", str(ds)]) == 0
-    assert capsys.readouterr().out == f"{ds}: nothing to repair (2 episodes, 24 frames)\n"
+    assert capsys.readouterr().out == f"{ds}: nothing to repair (2 episodes, 24 frames); it validates\n"
 
 
 def test_push_without_hub_module_is_a_clear_error(base, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "mimic.data.hub", None)
     assert main(["dataset", "push", str(base), "file:///tmp/x"]) == 2
     assert "dataset push/pull is not available: mimic.data.hub" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("damage", "expected", "hint"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_repair_exit_status_agrees_with_validate(ds, capsys, damage, expected, hint):
+    """D7: repair said "nothing to repair" and exited 0 on datasets that validate rejects."""
+    damage(ds)
+    repaired = main(["dataset", "repair", str(ds)])
+    out, err = capsys.readouterr()
+    valid = main(["dataset", "validate", str(ds)])
+    capsys.readouterr()
+    assert (repaired == 0) == (valid == 0), (out, err)
+
+
+
+def _scribble(path, n=64, seed=0):
+    """Overwrite ``n`` bytes in the middle of ``path`` with random ones (the footer stays valid)."""
+    data = bytearray(path.read_bytes())
+    at = len(data) // 3
+    data[at : at + n] = np.random.default_rng(seed).integers(0, 256, n, dtype=np.uint8).tobytes()
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("target", [DATA.format(1), VIDEO.format(0)])
+def test_deep_validate_finds_bytes_changed_after_save(ds, capsys, target):
+    """D7: 64 random bytes in a saved file are caught by their SHA-256 recorded at save."""
+    assert main(["dataset", "validate", "--deep", str(ds)]) == 0
+    assert "checksums of 9 file(s)" in capsys.readouterr().out
+    _scribble(ds / target)
+    assert main(["dataset", "validate", "--deep", str(ds)]) == 2
+    err = capsys.readouterr().err
+    assert f"  - {target}: SHA-256 " in err and "recorded when it was saved (its bytes changed" in err
+    assert main(["dataset", "repair", str(ds)]) != 0 or main(["dataset", "validate", str(ds)]) == 0

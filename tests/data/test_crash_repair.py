@@ -157,6 +157,9 @@ def test_kill_9_at_a_fraction_of_a_recording(tmp_path, fraction, camera):
     assert _wait(pid) == -signal.SIGKILL
     lines = progress.read_text().split("\n")[:-1]
     episode, frame = map(int, lines[-1].split())
+    if frame < frames - 1:  # killed between frames, not in a save: D9, the dataset validates as it is
+        assert check_dataset(root, load=False).problems == []
+        assert not list(root.glob("tmp*"))
     repair(root)
     kept = check_dataset(root, load=False).episodes
     # everything before the episode in progress survives; that one only if it was complete
