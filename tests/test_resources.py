@@ -136,7 +136,7 @@ def test_wheel_installs_and_works_from_another_directory(tmp_path: Path) -> None
     out = json.loads(run(str(venv_py), "-c", WHEEL_CHECK, cwd=elsewhere).stdout.strip().splitlines()[-1])
     site = tmp_path / "venv" / "lib"
     assert Path(out["root"]).is_relative_to(site) and out["root"].endswith("mimic/_resources")
-    assert out["baxter_nq"] > 14 and out["ur10e_nq"] >= 6
+    assert out["baxter_nq"] == 14 and out["ur10e_nq"] >= 6  # 14 arm joints; 6 arm + the mop
     # a command that reads a recipe: the bench's "recipe" MLP row uses policies/correspondence-mlp.toml
     env["MIMIC_RECORDINGS"] = str(tmp_path / "rec")
     res = run(

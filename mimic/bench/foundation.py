@@ -6,8 +6,8 @@ measured in the same call on the same machine.
 | kinematic replay | ``set_joint_positions`` + both hand poses, frames/s | bare ``qpos`` write + ``mj_forward`` | ≥ 5,000 frames/s |
 | dynamic replay | ``apply_joint_targets`` (25 substeps + computed torque), steps/s | robosuite ``env.step`` on the same Baxter world (OSC, 20 Hz) | ≥ 200 steps/s (10× real time) |
 | render 128x128 | adapter "fast" renderer, fps | robosuite's ``sim.render`` with its default settings | ≥ 100 fps |
-| recorder | ``Recorder.add_frame`` + ``save_episode``, frames/s | raw ``LeRobotDataset`` with the same encoder settings | overhead ≤ 10 % |
-| save_episode | one 15 s episode, two 128x128 cameras, s | (none) | ≤ 1 s |
+| recorder | ``Recorder.add_frame`` + ``save_episode``, frames/s | raw ``LeRobotDataset`` with the same encoder settings | overhead ≤ 10 % (≤ 1.1x its time) |
+| save_episode | one 15 s episode, two 128x128 cameras, s | raw ``save_episode`` + ``finalize`` | ≤ 1 s |
 | run-log overhead | % of a 100 Hz loop (``mimic.runlog.bench``) | (none) | ≤ 5 % |
 """
 
@@ -170,12 +170,13 @@ def _frames(seconds: float) -> tuple[Any, list[dict[str, Any]]]:
     return (spec, meta), frames
 
 
-def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[float, float]:
-    """Plain lerobot with the recorder's writer settings (h264, streaming encoding, queue, quiet FFmpeg)."""
-    from lerobot.configs.video import RGBEncoderConfig
+def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[float, float, float]:
+    """Plain lerobot with the recorder's writer settings (h264 and its preset, streaming encoding,
+    queue, quiet FFmpeg), none of the recorder's own work (checkpoints, checksums, sampled video stats)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from mimic.data.io import quiet_ffmpeg
+    from mimic.data.recorder import encoder_config
 
     quiet_ffmpeg()
     ds = LeRobotDataset.create(
@@ -185,7 +186,7 @@ def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[f
         root=root,
         robot_type=spec.robot,
         use_videos=True,
-        rgb_encoder=RGBEncoderConfig(vcodec="h264"),
+        rgb_encoder=encoder_config(),
         metadata_buffer_size=1,
         streaming_encoding=True,
         encoder_queue_maxsize=1024,
@@ -193,25 +194,26 @@ def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[f
     t0 = time.perf_counter()
     for f in frames:
         ds.add_frame(dict(f))
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     ds.save_episode()
     ds.finalize()
-    return time.perf_counter() - t0, time.perf_counter() - t1
+    return time.perf_counter() - t0, time.perf_counter() - t1, time.process_time() - c1
 
 
 def _mimic_recorder(
     root: Path, spec: Any, meta: dict[str, Any], frames: list[dict[str, Any]]
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
+    """(total s, save_episode s, save_episode CPU s of all threads) of the recorder."""
     from mimic.data.recorder import Recorder
 
     with Recorder(root, spec) as rec:
         t0 = time.perf_counter()
         for f in frames:
             rec.add_frame(dict(f))
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         rec.save_episode(meta)
-        t2 = time.perf_counter()
-    return t2 - t0, t2 - t1
+        t2, c2 = time.perf_counter(), time.process_time()
+    return t2 - t0, t2 - t1, c2 - c1
 
 
 def bench_recorder(quick: bool) -> list[BenchRow]:
@@ -228,10 +230,12 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
             )
             for i in range(1 if quick else 2)
         ]  # alternating, best of each (least disturbed)
-        t_raw, t_raw_save = min(r[0][0] for r in runs), min(r[0][1] for r in runs)
-        t_rec, t_save = min(r[1][0] for r in runs), min(r[1][1] for r in runs)
+        t_raw, t_raw_save, c_raw_save = (min(r[0][k] for r in runs) for k in range(3))
+        t_rec, t_save, c_save = (min(r[1][k] for r in runs) for k in range(3))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    from mimic.data.recorder import encoder_config
+
     n = len(frames)
     overhead = 100.0 * (t_rec - t_raw) / t_raw
     return [
@@ -243,17 +247,20 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
             n / t_raw,
             "overhead <= 10 %",
             overhead <= 10,
-            f"overhead {overhead:+.1f} % ({n} frames, two 128x128 cameras)",
+            f"overhead {overhead:+.1f} %, total time {t_rec:.2f} s vs {t_raw:.2f} s = {t_rec / t_raw:.2f}x "
+            f"({n} frames, two 128x128 cameras)",
         ),
         _row(
             f"save_episode ({seconds:.0f} s, 2 cameras)",
             t_save,
             "s",
-            "",
-            None,
+            "raw lerobot save_episode + finalize",
+            t_raw_save,
             "<= 1 s",
             t_save <= 1.0,
-            f"Recorder.save_episode incl. its finalize checkpoint; raw lerobot save_episode + finalize {t_raw_save:.2f} s",
+            "Recorder.save_episode incl. finalize, checkpoint and checksums; both h264 "
+            f"{encoder_config().preset}, streaming; the recorder's video stats from sampled frames; "
+            f"CPU time (all threads) {c_save:.2f} s vs raw {c_raw_save:.2f} s",
         ),
     ]
 

@@ -166,6 +166,69 @@ def _fast_embed_images() -> Iterator[None]:
         dw.embed_images = original
 
 
+VIDEO_STATS_FRAMES = (
+    100  # frames per episode and camera the video stats use at least (lerobot's minimum sample)
+)
+VIDEO_STATS_PIXELS = 4096  # pixels per kept frame at most (every k-th in raster order)
+
+
+class _SampledFrameStats:
+    """Per-camera video stats from evenly strided frames of the episode, not from every frame.
+
+    LeRobot's streaming encoder threads update a ``RunningQuantileStats`` (means, extremes and
+    5,000-bin histograms per channel) with every frame; that costs several times the h264 encoding
+    itself and is most of ``save_episode``, which waits for the threads to drain. LeRobot's own
+    non-streaming path computes video stats from a sample of frames
+    (``compute_stats.sample_indices``, 100 frames for episodes up to ~500). This tracker keeps
+    frames ``0, s, 2s, ...`` (``s`` doubling whenever more than ``2 * VIDEO_STATS_FRAMES`` are
+    kept, so between 100 and 200 frames), of each at most ``VIDEO_STATS_PIXELS`` pixels (every
+    k-th in raster order), and computes the same statistics over them at the end; ``count`` is
+    that of every pixel of every frame, so episodes weigh in ``aggregate_stats`` as before.
+    """
+
+    def __init__(self, real: type, *args: Any, **kwargs: Any) -> None:
+        self._real, self._args, self._kwargs = real, args, kwargs
+        self._kept: list[np.ndarray] = []
+        self._stride, self._seen, self._rows = 1, 0, 0
+
+    def update(self, batch: np.ndarray) -> None:
+        if self._seen % self._stride == 0:
+            self._rows = len(batch)
+            self._kept.append(np.array(batch[:: max(1, len(batch) // VIDEO_STATS_PIXELS)], copy=True))
+            if len(self._kept) > 2 * VIDEO_STATS_FRAMES:
+                self._kept, self._stride = self._kept[::2], self._stride * 2
+        self._seen += 1
+
+    def get_statistics(self) -> dict[str, np.ndarray]:
+        stats = self._real(*self._args, **self._kwargs)
+        stats.update(np.concatenate(self._kept))
+        out = stats.get_statistics()
+        out["count"] = np.array([self._seen * self._rows])
+        return out
+
+
+def _use_sampled_video_stats() -> None:
+    """Give LeRobot's streaming encoder threads (only those) :class:`_SampledFrameStats` (idempotent).
+
+    The thread imports ``RunningQuantileStats`` from ``compute_stats`` when it starts, so the
+    module attribute becomes a factory that hands other callers the real class as before.
+    """
+    import lerobot.datasets.compute_stats as cs
+    from lerobot.datasets.video_utils import _CameraEncoderThread
+
+    if getattr(cs.RunningQuantileStats, "_mimic_sampled", False):
+        return
+    real = cs.RunningQuantileStats
+
+    def tracker(*args: Any, **kwargs: Any) -> Any:
+        if isinstance(threading.current_thread(), _CameraEncoderThread):
+            return _SampledFrameStats(real, *args, **kwargs)
+        return real(*args, **kwargs)
+
+    tracker._mimic_sampled = True  # type: ignore[attr-defined]
+    cs.RunningQuantileStats = tracker  # type: ignore[misc]
+
+
 def _encode_outside_the_dataset(encoder: Any, scratch: Path) -> None:
     """Make LeRobot's streaming encoder write its episode videos under ``scratch``.
 
@@ -180,6 +243,18 @@ def _encode_outside_the_dataset(encoder: Any, scratch: Path) -> None:
         return start_episode(*args, temp_dir=scratch, **kwargs)
 
     encoder.start_episode = start_in_scratch
+
+
+def encoder_config(vcodec: str = "h264", preset: str | None = "ultrafast") -> Any:
+    """The recorder's ``RGBEncoderConfig``: ``vcodec`` with ``preset`` (libx264's fastest by default).
+
+    At 128x128 libx264's ``ultrafast`` preset costs about half the CPU of its default (``medium``)
+    per frame, at the price of larger files (CRF and GOP stay LeRobot's defaults: same quality,
+    same random access); ``preset=None`` keeps the codec's default.
+    """
+    from lerobot.configs.video import RGBEncoderConfig
+
+    return RGBEncoderConfig(vcodec=vcodec, preset=preset) if preset else RGBEncoderConfig(vcodec=vcodec)
 
 
 class Recorder:
@@ -201,6 +276,7 @@ class Recorder:
         repo_id: str | None = None,
         streaming_encoding: bool = True,
         vcodec: str = "h264",
+        video_preset: str | None = "ultrafast",
         encoder_queue_frames: int = 1024,
         allow_nonfinite: bool = False,
     ) -> None:
@@ -211,7 +287,7 @@ class Recorder:
             "streaming_encoding": streaming_encoding,
             "encoder_queue_maxsize": encoder_queue_frames,  # lerobot drops frames when it is full
         }
-        self._vcodec = vcodec
+        self._vcodec, self._preset = vcodec, video_preset
         self._allow_nonfinite = allow_nonfinite
         self._ds: Any = None  # the open LeRobotDataset (write mode) or None between episodes
         self._pending = 0  # frames added to the episode in progress
@@ -231,13 +307,13 @@ class Recorder:
             raise
         self._episodes = int(json.loads((self.root / "meta/info.json").read_text())["total_episodes"])
         quiet_ffmpeg()
+        if self.spec.camera_keys():
+            _use_sampled_video_stats()
 
     # -- lifecycle -------------------------------------------------------------------------
 
     def _encoder(self) -> Any:
-        from lerobot.configs.video import RGBEncoderConfig
-
-        return RGBEncoderConfig(vcodec=self._vcodec) if self.spec.camera_keys() else None
+        return encoder_config(self._vcodec, self._preset) if self.spec.camera_keys() else None
 
     def _create(self) -> None:
         """Write the empty dataset's metadata (lerobot creates only missing folders, so via a temp one)."""

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.checksums import read_checksums
 from mimic.data.inventory import QUARANTINE, EpisodeEntry, Inventory, take_inventory, unreferenced_files
 from mimic.data.io import read_info
 from mimic.data.lock import DatasetLock
@@ -123,6 +124,24 @@ def _file_actions(inv: Inventory, kept: list[EpisodeEntry]) -> list[Action]:
     return actions
 
 
+def _refuse_corruption(root: Path, actions: list[Action]) -> None:
+    """A file that was complete when its episode was checkpointed cannot be a crash leftover.
+
+    Its SHA-256 is in ``meta/mimic_checksums.json`` only after the save that wrote it finished, and
+    such files are never written again; so if repair would move one aside, its bytes changed later
+    (disk corruption, an outside edit) and dropping its episode would lose saved data.
+    """
+    recorded = read_checksums(root)
+    hit = [a for a in actions if a.kind == "move" and a.path in recorded]
+    if hit:
+        raise DatasetError(
+            f"cannot repair {root}: {', '.join(a.path for a in hit)} "
+            f"{'was' if len(hit) == 1 else 'were'} complete when saved (SHA-256 recorded in "
+            f"meta/mimic_checksums.json) and changed since: corruption, not an interrupted recording; "
+            "restore the file(s) from a copy (`mimic dataset validate --deep` lists every changed file)"
+        )
+
+
 def _jsonl_split(root: Path, n: int) -> tuple[list[str], list[str]]:
     path = root / MIMIC_EPISODES
     keep, drop, seen = [], [], set()
@@ -183,6 +202,7 @@ def plan_repair(root: str | Path) -> RepairPlan:
     kept = _kept_prefix(info, inv)
     plan = RepairPlan(root, info, kept, actions)
     plan.actions += _file_actions(inv, kept)
+    _refuse_corruption(root, plan.actions)
     _plan_metadata(plan)
     return plan
 

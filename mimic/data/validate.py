@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.data.checksums import checksum_problems
+from mimic.data.checksums import checksum_problems, read_checksums
 from mimic.data.inventory import EpisodeEntry, Inventory, take_inventory, unreferenced_files, video_size
 from mimic.data.io import read_info
 from mimic.data.spec import MIMIC_EPISODES, read_spec
@@ -56,7 +56,13 @@ def check_dataset(
         return Report(root, [str(e)], 0, 0, ["info.json"], fatal=True)
     problems: list[str] = []
     inv = take_inventory(root, info)
-    problems += [f"{rel}: {why}" for rel, why in inv.unreadable.items()]
+    recorded = read_checksums(root)
+    problems += [
+        f"{rel}: {why}"
+        if rel not in recorded
+        else f"{rel}: unreadable, but it was complete when saved (its SHA-256 is recorded): its bytes changed since"
+        for rel, why in inv.unreadable.items()
+    ]
     problems += [f"{rel}: leftover {why}" for rel, why in inv.leftovers.items()]
     problems += [
         f"{rel}: no episode refers to it (written by an interrupted save)"

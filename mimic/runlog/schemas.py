@@ -157,8 +157,10 @@ class FrameTransformsMessage:
 
     def __call__(self, ns: int, pos: np.ndarray, quat: np.ndarray) -> Message:
         """The message with frame ``i`` at ``pos[i]`` m (n, 3), orientation ``quat[i]`` xyzw (n, 4)."""
+        sec, nsec = divmod(ns, 1_000_000_000)
         for item, p, q in zip(self._msg.transforms, pos.tolist(), quat.tolist(), strict=True):
-            item.timestamp.FromNanoseconds(ns)
+            stamp = item.timestamp
+            stamp.seconds, stamp.nanos = sec, nsec
             tr, rot = item.translation, item.rotation
             tr.x, tr.y, tr.z = p
             rot.x, rot.y, rot.z, rot.w = q

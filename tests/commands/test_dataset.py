@@ -96,6 +96,19 @@ def _shorter_video(root, episode, keep):
             out.mux(packet)
 
 
+def _as_if_killed_in_save(root, name="file-002"):
+    """A kill inside a save happens before the checkpoint records the episode's checksums."""
+    path = root / "meta/mimic_checksums.json"
+    doc = json.loads(path.read_text())
+    doc["files"] = {k: v for k, v in doc["files"].items() if name not in k}
+    path.write_text(json.dumps(doc))
+
+
+def _truncate_last_data_file(root):
+    _as_if_killed_in_save(root)
+    (root / DATA.format(2)).write_bytes((root / DATA.format(2)).read_bytes()[:-200])
+
+
 def _append(path, text):
     with open(path, "a") as f:
         f.write(text)
@@ -217,7 +230,7 @@ CASES = [
     ),
     (
         "parquet-without-footer",
-        lambda r: (r / DATA.format(2)).write_bytes((r / DATA.format(2)).read_bytes()[:-200]),
+        _truncate_last_data_file,
         None,  # filled in below: the size is the file's
         HINT.replace("3 saved", "2 saved"),
     ),
@@ -282,7 +295,7 @@ def test_validate_and_repair_a_healthy_dataset(base, capsys):
 
 
 def test_repair_restores_then_is_idempotent(ds, capsys):
-    (ds / DATA.format(2)).write_bytes((ds / DATA.format(2)).read_bytes()[:-200])
+    _truncate_last_data_file(ds)
     (ds / "tmpabc123").mkdir()
     assert main(["dataset", "repair", str(ds)]) == 0
     out = capsys.readouterr().out.splitlines()
@@ -321,7 +334,6 @@ def test_repair_exit_status_agrees_with_validate(ds, capsys, damage, expected, h
     assert (repaired == 0) == (valid == 0), (out, err)
 
 
-
 def _scribble(path, n=64, seed=0):
     """Overwrite ``n`` bytes in the middle of ``path`` with random ones (the footer stays valid)."""
     data = bytearray(path.read_bytes())
@@ -340,3 +352,18 @@ def test_deep_validate_finds_bytes_changed_after_save(ds, capsys, target):
     err = capsys.readouterr().err
     assert f"  - {target}: SHA-256 " in err and "recorded when it was saved (its bytes changed" in err
     assert main(["dataset", "repair", str(ds)]) != 0 or main(["dataset", "validate", str(ds)]) == 0
+
+
+def test_repair_refuses_a_saved_file_that_changed_since(ds, capsys):
+    """A file complete at its checkpoint (checksum recorded) that no longer reads is corruption:
+    repair refuses instead of dropping its episode as if a crash had torn it."""
+    (ds / DATA.format(2)).write_bytes((ds / DATA.format(2)).read_bytes()[:-200])
+    assert main(["dataset", "validate", str(ds)]) == 2
+    err = capsys.readouterr().err
+    assert f"  - {DATA.format(2)}: unreadable, but it was complete when saved" in err
+    assert "`mimic dataset repair` cannot fix this: cannot repair" in err
+    before = sorted(p.relative_to(ds) for p in ds.rglob("*") if p.is_file())
+    assert main(["dataset", "repair", str(ds)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mimic: error: cannot repair {ds}: {DATA.format(2)}") and "corruption" in err
+    assert sorted(p.relative_to(ds) for p in ds.rglob("*") if p.is_file()) == before  # nothing moved

@@ -195,3 +195,26 @@ def test_batched_image_embedding_equals_lerobots_row_by_row_one():
     assert _embed_images_batched(ds).with_format("arrow")[:].equals(expected)
     no_images = datasets.Dataset.from_dict({"x": [1.0, 2.0]})
     assert _embed_images_batched(no_images) is no_images
+
+
+def test_sampled_video_stats_agree_with_every_frame_stats():
+    """The streaming encoder's video stats from strided frames and pixels vs LeRobot's every-frame ones."""
+    from lerobot.datasets.compute_stats import RunningQuantileStats
+
+    from mimic.data.recorder import VIDEO_STATS_FRAMES, _SampledFrameStats
+
+    rng = np.random.default_rng(0)
+    full, sampled = RunningQuantileStats(), _SampledFrameStats(RunningQuantileStats)
+    n, rows = 450, 128 * 128
+    for t in range(n):  # brightness drifts over the episode, texture is random
+        level = 60 + 120 * t / n
+        frame = np.clip(rng.normal(level, 30, (rows, 3)), 0, 255).astype(np.uint8)
+        full.update(frame)
+        sampled.update(frame)
+    assert VIDEO_STATS_FRAMES <= len(sampled._kept) <= 2 * VIDEO_STATS_FRAMES
+    want, got = full.get_statistics(), sampled.get_statistics()
+    assert got["count"] == want["count"] == n * rows
+    np.testing.assert_allclose(got["mean"], want["mean"], atol=1.0)  # of 0..255
+    np.testing.assert_allclose(got["std"], want["std"], rtol=0.02)
+    for q in ("q10", "q50", "q90"):
+        np.testing.assert_allclose(got[q], want[q], atol=3.0)
