@@ -32,7 +32,7 @@ from mimic.policies.correspondence.data import (
     loocv_folds,
     withheld_demonstrator,
 )
-from mimic.resources import resource_path
+from mimic.resources import origin, resource_path
 from mimic.sources.vive import fk_eef
 
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
@@ -281,6 +281,11 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
     }
     with RunLog("eval-correspondence", config=cfg, seed=args.seed) as log:
+        for m in args.models or MODELS if args.cv else ():
+            name = f"correspondence-{m}.toml"
+            path = args.configs / name if args.configs else resource_path(f"policies/{name}")
+            if path.is_file():
+                log.add_input(path, f"{m} hyper-parameters ({origin(path)})")
         if args.cv:
             res = run_protocol(
                 data,
