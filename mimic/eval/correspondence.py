@@ -32,17 +32,24 @@ from mimic.policies.correspondence.data import (
     loocv_folds,
     withheld_demonstrator,
 )
+from mimic.resources import origin, resource_path, resources_root
 from mimic.sources.vive import fk_eef
 
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
 
 
 def model_config(model: str, arm: str, seed: int, config_dir: Path | None) -> CorrespondenceConfig:
-    """``config_dir/correspondence-<model>.toml`` if it exists, else defaults; model/arm/seed set."""
+    """``config_dir/correspondence-<model>.toml`` if it exists (else defaults), or mimic's shipped one
+    when ``config_dir`` is None; model/arm/seed set."""
     from mimic.policies.runtime import load_recipe
 
-    path = config_dir / f"correspondence-{model}.toml" if config_dir else None
-    return load_recipe(CorrespondenceConfig, None, {"model": model, "arm": arm, "seed": seed}, default=path)
+    name = f"correspondence-{model}.toml"
+    default: str | Path = config_dir / name if config_dir else f"policies/{name}"
+    if isinstance(default, str) and not (resources_root() / default).is_file():
+        default = None  # mimic ships recipes for some models only; the rest use built-in defaults
+    return load_recipe(
+        CorrespondenceConfig, None, {"model": model, "arm": arm, "seed": seed}, default=default
+    )
 
 
 def offline_metrics(model: Any, test: CorrespondenceData, arm: str, frames: int) -> dict[str, Any]:
@@ -239,8 +246,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--configs",
         type=Path,
-        default=Path("policies"),
-        help="folder with correspondence-<model>.toml hyper-parameters (default policies/)",
+        default=None,
+        help="folder with correspondence-<model>.toml hyper-parameters (default: the ones shipped with mimic)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed (withheld demonstrator, subsampling, init)")
     parser.add_argument(
@@ -255,6 +262,10 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 def run(args: argparse.Namespace) -> int:
     from mimic.runlog import RunLog
 
+    if args.configs is not None and not args.configs.is_dir():
+        raise ConfigError(
+            f"--configs {args.configs}: not a folder (expected one holding correspondence-<model>.toml)"
+        )
     if args.max_folds is not None and args.max_folds < 1:
         raise ConfigError(f"--max-folds must be >= 1, got {args.max_folds}")
     import torch
@@ -269,13 +280,18 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
     }
     with RunLog("eval-correspondence", config=cfg, seed=args.seed) as log:
+        for m in args.models or MODELS if args.cv else ():
+            name = f"correspondence-{m}.toml"
+            path = args.configs / name if args.configs else resource_path(f"policies/{name}")
+            if path.is_file():
+                log.add_input(path, f"{m} hyper-parameters ({origin(path)})")
         if args.cv:
             res = run_protocol(
                 data,
                 args.arm or ("right", "left"),
                 args.models or MODELS,
                 args.seed,
-                args.configs if args.configs.is_dir() else None,
+                args.configs,
                 args.max_folds,
                 args.frames,
                 log,

@@ -42,6 +42,7 @@ def save_checkpoint(
     arrays = {k: np.ascontiguousarray(v) for k, v in tensors.items()}
     tmp = out / (TENSORS_FILE + ".tmp")
     save_file(arrays, str(tmp))
+    os.chmod(tmp, 0o666 & ~_umask())  # safetensors creates 0600; a checkpoint is shared like any file
     os.replace(tmp, out / TENSORS_FILE)
     doc = {
         "type": kind,
@@ -54,6 +55,18 @@ def save_checkpoint(
     tmp.write_text(json.dumps(doc, indent=2, default=_json_default))
     os.replace(tmp, out / CONFIG_FILE)
     return out
+
+
+def _umask() -> int:
+    """The process's umask (Linux reports it in /proc; elsewhere reading it means setting it back)."""
+    status = Path("/proc/self/status")
+    if status.is_file():
+        for line in status.read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def file_sha256(path: Path) -> str:

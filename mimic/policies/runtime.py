@@ -24,6 +24,7 @@ import torch
 
 from mimic.config import from_dict, load_toml, to_dict
 from mimic.policies.base import Policy
+from mimic.resources import origin, resource_path
 from mimic.runlog import RunLog
 
 POLICIES_DIR = Path("policies")  # checkpoints (git-ignored) and recipes of the repository layout
@@ -68,17 +69,28 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def recipe_file(path: Path | None, default: str | Path | None = None) -> Path | None:
+    """The recipe to read: the user's ``path`` (it must exist), else ``default`` — a recipe shipped
+    with mimic by name (``"policies/tcn.toml"``, found by :mod:`mimic.resources`, never relative to
+    the working directory) or a file that is used if it exists — else ``None`` (built-in defaults)."""
+    if path is not None:
+        return resource_path(str(default), path) if isinstance(default, str) else Path(path)
+    if isinstance(default, str):
+        return resource_path(default)
+    return default if default is not None and default.is_file() else None
+
+
 def load_recipe[C](
     cls: type[C],
     path: Path | None,
     overrides: Mapping[str, Any] | None = None,
     *,
     table: str | None = None,
-    default: Path | None = None,
+    default: str | Path | None = None,
 ) -> C:
-    """The config ``cls`` from the recipe ``path`` (else ``default`` if that file exists, else the
-    built-in defaults) with ``overrides`` (``None`` values are ignored; nested dicts merge)."""
-    path = path or (default if default is not None and default.is_file() else None)
+    """The config ``cls`` from the recipe :func:`recipe_file` picks, with ``overrides`` (``None``
+    values are ignored; nested dicts merge)."""
+    path = recipe_file(path, default)
     base = load_toml(cls, path, table=table) if path else cls()
     over = {k: v for k, v in (overrides or {}).items() if v is not None}
     if not over:
@@ -86,9 +98,13 @@ def load_recipe[C](
     return from_dict(cls, _merge(to_dict(base), over), source=f"{path or 'defaults'} + options")
 
 
-def train_log(kind: str, config: Any, seed: int | None = None) -> RunLog:
-    """The run log of ``mimic train <kind>``."""
-    return RunLog(f"train-{kind}", config=config, seed=seed)
+def train_log(kind: str, config: Any, seed: int | None = None, recipe: Path | None = None) -> RunLog:
+    """The run log of ``mimic train <kind>``; ``recipe`` (the file the config came from) is listed
+    in its inputs, saying whether it is mimic's default or the user's own."""
+    log = RunLog(f"train-{kind}", config=config, seed=seed)
+    if recipe is not None:
+        log.add_input(recipe, f"{kind} hyper-parameters ({origin(recipe)})")
+    return log
 
 
 def finish(log: RunLog, policy: Policy, out: Path, description: str, **summary: Any) -> Path:

@@ -74,6 +74,20 @@ def test_video_frames_decode_what_was_recorded(tmp_path):
         episode_video_frames(root, 0, "observation.images.nope")
 
 
+@pytest.mark.parametrize("cut", [0.5, 0.0])
+def test_a_truncated_video_is_a_dataset_error_naming_the_file(tmp_path, cut):
+    """D4: `replay --camera` on a truncated mp4 ended in a decoder traceback."""
+    root = tmp_path / "cam"
+    record(root, 1, FakeConfig(frames=6, camera=True))
+    (video,) = (root / "videos").rglob("*.mp4")
+    video.write_bytes(video.read_bytes()[: int(video.stat().st_size * cut)])
+    with pytest.raises(
+        DatasetError, match=rf"^{re.escape(str(video))}: cannot decode 'observation.images.cam' of episode 0"
+    ) as e:
+        episode_video_frames(root, 0, "observation.images.cam")
+    assert "truncated or corrupt" in str(e.value)
+
+
 def test_resume_refuses_other_spec_listing_every_difference(tmp_path):
     root = tmp_path / "ds"
     src = record(root, 1)
@@ -181,3 +195,26 @@ def test_batched_image_embedding_equals_lerobots_row_by_row_one():
     assert _embed_images_batched(ds).with_format("arrow")[:].equals(expected)
     no_images = datasets.Dataset.from_dict({"x": [1.0, 2.0]})
     assert _embed_images_batched(no_images) is no_images
+
+
+def test_sampled_video_stats_agree_with_every_frame_stats():
+    """The streaming encoder's video stats from strided frames and pixels vs LeRobot's every-frame ones."""
+    from lerobot.datasets.compute_stats import RunningQuantileStats
+
+    from mimic.data.recorder import VIDEO_STATS_FRAMES, _SampledFrameStats
+
+    rng = np.random.default_rng(0)
+    full, sampled = RunningQuantileStats(), _SampledFrameStats(RunningQuantileStats)
+    n, rows = 450, 128 * 128
+    for t in range(n):  # brightness drifts over the episode, texture is random
+        level = 60 + 120 * t / n
+        frame = np.clip(rng.normal(level, 30, (rows, 3)), 0, 255).astype(np.uint8)
+        full.update(frame)
+        sampled.update(frame)
+    assert VIDEO_STATS_FRAMES <= len(sampled._kept) <= 2 * VIDEO_STATS_FRAMES
+    want, got = full.get_statistics(), sampled.get_statistics()
+    assert got["count"] == want["count"] == n * rows
+    np.testing.assert_allclose(got["mean"], want["mean"], atol=1.0)  # of 0..255
+    np.testing.assert_allclose(got["std"], want["std"], rtol=0.02)
+    for q in ("q10", "q50", "q90"):
+        np.testing.assert_allclose(got[q], want[q], atol=3.0)

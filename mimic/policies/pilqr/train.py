@@ -27,7 +27,7 @@ from mimic.config import to_dict
 from mimic.policies import runtime
 from mimic.policies.pilqr.config import PilqrConfig
 
-DEFAULT_CONFIG = Path("policies/pilqr.toml")
+DEFAULT_CONFIG = "policies/pilqr.toml"  # shipped with mimic (mimic.resources)
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -137,7 +137,9 @@ def run(args: argparse.Namespace) -> int:
 
     config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
     t_start = time.perf_counter()
-    with runtime.train_log("pilqr", config, alg.seed) as log:
+    with runtime.train_log(
+        "pilqr", config, alg.seed, recipe=runtime.recipe_file(args.config, DEFAULT_CONFIG)
+    ) as log:
         collector, module = make_collector(factory, pol0, alg.samples, cfg.workers, alg.seed)
         try:
             samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)

@@ -26,7 +26,7 @@ from mimic.policies.tcn.embed import takes_alignment
 from mimic.policies.tcn.model import TCN, triplet_loss
 from mimic.policies.tcn.policy import TcnEmbedder
 
-DEFAULT_CONFIG = Path("policies/tcn.toml")
+DEFAULT_CONFIG = "policies/tcn.toml"  # shipped with mimic (mimic.resources)
 
 
 def train_tcn(
@@ -98,7 +98,9 @@ def run(args: argparse.Namespace) -> int:
     takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
-    with runtime.train_log("tcn", config, cfg.seed) as log:
+    with runtime.train_log(
+        "tcn", config, cfg.seed, recipe=runtime.recipe_file(args.config, DEFAULT_CONFIG)
+    ) as log:
 
         def on_step(step: int, loss: float, active: float) -> None:
             log.set_time(frame=step)
