@@ -90,13 +90,15 @@ def objective_t(
     l1: float = 0.0,
     fractions: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0),
     horizon: int | None = None,
+    ends: list[list[int]] | None = None,
 ) -> torch.Tensor:
-    """The objective of :func:`mimic.policies.goal_ioc.objective.evaluate` as a differentiable tensor."""
+    """The objective of :func:`mimic.policies.goal_ioc.objective.evaluate` (known-length protocol)
+    as a differentiable tensor."""
     M, M_f = matrices_t(theta, params.eps, params.eps_f)
     T_max = (horizon or data.max_len) - 1
     P, v = soft_riccati_t(M, M_f, dt, T_max)
     lengths = np.array([len(s) for s in data.states])
-    ends_all = prefix_ends(lengths, fractions)
+    ends_all = ends if ends is not None else prefix_ends(lengths, fractions)
     terms = []
     for i, (s, goals) in enumerate(zip(data.states, data.goals, strict=True)):
         ll = prefix_loglik_t(P, v, M, s, goals)
@@ -114,7 +116,7 @@ def objective_t(
 
 
 def value_and_grad(
-    params: CostParams, data: TrajectorySet, objective: Objective, **kw: float
+    params: CostParams, data: TrajectorySet, objective: Objective, **kw: object
 ) -> tuple[float, np.ndarray]:
     """``(J, ∂J/∂θ)`` by autograd."""
     theta = torch.tensor(params.theta, dtype=DT, requires_grad=True)

@@ -17,6 +17,10 @@ from mimic.policies.goal_ioc.lqr import states_from_positions
 from mimic.policies.goal_ioc.objective import TrajectorySet
 
 REQUIRED = ("observation.eef_pos", "goal_index", "goal_positions", "layout")
+# Fewest states of a usable trajectory: its 20 % and 40 % prefixes (Table V's first columns) then end
+# at different states (round(0.2·4) = 1 < round(0.4·4) = 2), and every prefix has an action.
+MIN_STATES = 5
+DUPLICATE_M = 1e-6  # two candidate goals closer than this are the same goal
 OPTIONAL = ("operator_id", "assist_mode", "goal_classes", "sub_activity", "n_goals")
 
 
@@ -65,8 +69,29 @@ def to_trajectories(episodes: list[dict], dt: float, layout: int | None = None) 
     eps = [e for e in episodes if layout is None or e["layout"] == layout]
     if not eps:
         raise DatasetError(f"no episodes with layout {layout} (0 = train, 1 = test)")
+    check_episodes(eps)
     states = [states_from_positions(e["eef_pos"], dt) for e in eps]
     return TrajectorySet(states, [e["goals"] for e in eps], np.array([e["goal"] for e in eps]), eps)
+
+
+def check_episodes(episodes: list[dict]) -> None:
+    """Every too-short trajectory and every duplicate goal, reported in one :class:`DatasetError`."""
+    problems = []
+    for e in episodes:
+        n = len(e["eef_pos"])
+        if n < MIN_STATES:
+            problems.append(f"episode {e['episode']} has {n} frames (at least {MIN_STATES} needed)")
+        g = np.asarray(e["goals"], float)
+        d = np.linalg.norm(g[:, None] - g[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        for a, b in zip(*np.nonzero(np.triu(d < DUPLICATE_M)), strict=True):
+            problems.append(
+                f"episode {e['episode']}: goals {a} and {b} are the same point {g[a].round(4).tolist()}"
+            )
+        if not 0 <= e["goal"] < len(g):
+            problems.append(f"episode {e['episode']}: goal_index {e['goal']} is outside its {len(g)} goals")
+    if problems:
+        raise DatasetError("goal dataset: " + "; ".join(problems))
 
 
 def load_trajectories(root: str | Path, layout: int | None = None) -> tuple[TrajectorySet, float]:

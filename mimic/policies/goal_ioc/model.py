@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
+from mimic.policies.goal_ioc.horizon import HorizonPrior, WhitenedSteps, hypothesis_loglik, marginal_loglik
 from mimic.policies.goal_ioc.lqr import (
     N_S,
     N_X,
@@ -34,6 +35,14 @@ class GoalIOCModel:
     beta: float  # 1/m, distance prior (eq. 3.17)
     objective: str  # "trajectory" or "goal": what it was trained for
     history: dict[str, Any] = field(default_factory=dict)  # training curves and timings
+    horizon: HorizonPrior | None = None  # prior over trajectory lengths (online protocol), from training
+    protocol: str = "known-length"  # the protocol its goal objective was trained under
+
+    def horizon_prior(self) -> HorizonPrior:
+        """The length prior; a checkpoint without one gets its median training length as the only node."""
+        if self.horizon is not None:
+            return self.horizon
+        return HorizonPrior.known(int(self.history.get("median_length", 110)))
 
     @property
     def M(self) -> np.ndarray:
@@ -48,20 +57,34 @@ class GoalIOCModel:
         M, M_f = self.params.matrices()
         return solve_goal_lqr(M, M_f, self.dt, horizon_states - 1)
 
-    def log_posteriors(self, data: TrajectorySet, pol: SoftPolicy | None = None) -> list[np.ndarray]:
-        """``log P(g | s_{0:t})`` (T_i, G_i) for every prefix of every trajectory (lengths known)."""
-        pol = pol or self.policy(data.max_len)
-        M = self.M
-        return [
-            goal_posterior(prefix_loglik(pol, M, s, g), log_distance_prior(s[:, POS], g, self.beta))
-            for s, g in zip(data.states, data.goals, strict=True)
-        ]
+    def log_posteriors(self, data: TrajectorySet, protocol: str = "known-length") -> list[np.ndarray]:
+        """``log P(g | s_{0:t})`` (T_i, G_i) for every prefix of every trajectory.
+
+        ``known-length``: each trajectory's true length fixes the time offset (the thesis's
+        protocol). ``online``: the length is marginalised with :meth:`horizon_prior`
+        (:mod:`mimic.policies.goal_ioc.horizon`); only the prefix is used.
+        """
+        if protocol == "known-length":
+            pol, M = self.policy(data.max_len), self.M
+            return [
+                goal_posterior(prefix_loglik(pol, M, s, g), log_distance_prior(s[:, POS], g, self.beta))
+                for s, g in zip(data.states, data.goals, strict=True)
+            ]
+        prior = self.horizon_prior()
+        pol = self.policy(prior.max_len)
+        steps, offsets = WhitenedSteps.of(pol), prior.offsets(pol.horizon)
+        out = []
+        for s, g in zip(data.states, data.goals, strict=True):
+            ll = marginal_loglik(hypothesis_loglik(steps, offsets, s, g), prior.log_weights(len(s)))
+            out.append(goal_posterior(ll, log_distance_prior(s[:, POS], g, self.beta)))
+        return out
 
     def save(self, out_dir: str | Path, config: dict[str, Any]) -> Path:
         M, M_f = self.params.matrices()
         tensors = {"theta": self.params.theta, "M": M, "M_f": M_f}
         extra = {"dt": self.dt, "beta": self.beta, "objective": self.objective, "eps": self.params.eps,
-                 "eps_f": self.params.eps_f, "history": self.history}  # fmt: skip
+                 "eps_f": self.params.eps_f, "history": self.history, "protocol": self.protocol,
+                 "horizon": None if self.horizon is None else self.horizon.to_json()}  # fmt: skip
         return save_checkpoint(out_dir, KIND, config, tensors, extra)
 
     @classmethod
@@ -70,4 +93,7 @@ class GoalIOCModel:
         doc, t = load_checkpoint(ckpt_dir, KIND, shapes)
         ex = doc["extra"]
         params = CostParams(t["theta"].astype(float), eps=float(ex["eps"]), eps_f=float(ex["eps_f"]))
-        return cls(params, float(ex["dt"]), float(ex["beta"]), str(ex["objective"]), ex.get("history", {}))
+        horizon = ex.get("horizon")
+        prior = None if horizon is None else HorizonPrior.from_json(horizon, f"{ckpt_dir}/config.json")
+        return cls(params, float(ex["dt"]), float(ex["beta"]), str(ex["objective"]), ex.get("history", {}),
+                   prior, str(ex.get("protocol", "known-length")))  # fmt: skip

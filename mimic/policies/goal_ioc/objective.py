@@ -20,6 +20,13 @@ marginals of the soft policy. Because those second moments propagate *linearly*
 the weighted sum over all samples and goals is *one* forward pass of an aggregated second-moment
 matrix into which each sample injects ``+w z_0 z_0ᵀ`` at ``τ(0)`` and ``−w z_t z_tᵀ`` at ``τ(t)``:
 O(T_max) matrix updates plus O(samples × goals) injections per gradient.
+
+Online protocol (``prior`` given, goal objective): the prefix likelihood is the mixture over
+hypothesised lengths of :mod:`mimic.policies.goal_ioc.horizon`,
+``log P(s_{0:t}|g) = log Σ_h w_h(t) P(s_{0:t}|g, T_h)``. Its gradient is the same Lemma 3.3.1
+term per hypothesis weighted by the responsibility ``r_h(g) = w_h P(s_{0:t}|g,T_h) / P(s_{0:t}|g)``,
+so each sample injects at every hypothesis's offset ``τ_h(0)`` and ``τ_h(t)`` with weight
+``r_h(g) (1[g = g_i] − P(g | s_{0:t}))``: still one forward pass.
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ from typing import Literal
 
 import numpy as np
 
+from mimic.errors import SolverError
+from mimic.policies.goal_ioc.horizon import HorizonPrior, WhitenedSteps, hypothesis_loglik
 from mimic.policies.goal_ioc.lqr import (
     N_A,
     N_X,
@@ -87,6 +96,14 @@ def prefix_ends(lengths: np.ndarray, fractions: tuple[float, ...]) -> list[list[
     return [sorted({max(1, round(f * (T - 1))) for f in fractions}) for T in lengths]
 
 
+def draw_prefix_ends(
+    lengths: np.ndarray, k: int, min_fraction: float, rng: np.random.Generator
+) -> list[list[int]]:
+    """Algorithm 1: ``k`` fractions ``f ~ U[min_fraction, 1]`` drawn *per trajectory* → prefix ends."""
+    f = rng.uniform(min_fraction, 1.0, (len(lengths), k))
+    return [sorted({max(1, round(x * (T - 1))) for x in row}) for row, T in zip(f, lengths, strict=True)]
+
+
 def sample_weights(
     objective: Objective, ll: np.ndarray, log_prior: np.ndarray, g_true: int, ends: list[int]
 ) -> tuple[float, np.ndarray]:
@@ -109,29 +126,109 @@ def evaluate(
     l1: float = 0.0,
     fractions: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0),
     horizon: int | None = None,
+    ends: list[list[int]] | None = None,
+    prior: HorizonPrior | None = None,
 ) -> ObjectiveValue:
-    """Objective and analytic gradient (Theorem 3.3.2 via eq. 3.9-3.11) on ``data``."""
+    """Objective and analytic gradient (Theorem 3.3.2 via eq. 3.9-3.11) on ``data``.
+
+    ``ends`` (per trajectory prefix end indices, Algorithm 1) overrides the shared ``fractions``.
+    ``prior`` switches the goal objective to the online protocol (module docstring).
+    """
     M, M_f = params.matrices()
-    T_max = (horizon or data.max_len) - 1
+    online = prior is not None and objective == "goal"
+    T_max = max(horizon or data.max_len, prior.max_len if online else 0) - 1  # type: ignore[union-attr]
     pol = solve_goal_lqr(M, M_f, dt, T_max)
     lengths = np.array([len(s) for s in data.states])
-    ends_all = [[T - 1] for T in lengths] if objective == "trajectory" else prefix_ends(lengths, fractions)
+    if objective == "trajectory":
+        ends_all = [[T - 1] for T in lengths]
+    else:
+        ends_all = ends if ends is not None else prefix_ends(lengths, fractions)
     norm = 1.0 / ((lengths - 1).sum() if objective == "trajectory" else sum(len(e) for e in ends_all))
     inj = np.zeros((T_max + 1, N_Z, N_Z))
     phi_obs = np.zeros((N_X, N_X))
+    steps = WhitenedSteps.of(pol) if online else None
     J = 0.0
     for i, (s, goals) in enumerate(zip(data.states, data.goals, strict=True)):
-        ends = ends_all[i]
-        ll = prefix_loglik(pol, M, s, goals)
         lp = log_distance_prior(s[:, POS], goals, beta)
-        J_i, w = sample_weights(objective, ll, lp, int(data.goal_index[i]), ends)
+        if online:
+            J += norm * _online_sample(inj, phi_obs, pol, steps, prior, s, goals, lp,  # type: ignore[arg-type]
+                                       int(data.goal_index[i]), ends_all[i], norm)  # fmt: skip
+            continue
+        if objective == "trajectory":
+            J += norm * _trajectory_sample(inj, phi_obs, pol, M, s, goals[int(data.goal_index[i])], norm)
+            continue
+        ll = prefix_loglik(pol, M, s, goals)
+        J_i, w = sample_weights(objective, ll, lp, int(data.goal_index[i]), ends_all[i])
         J += norm * J_i
-        _inject(inj, phi_obs, pol, s, goals, ends, norm * w)
+        _inject(inj, phi_obs, pol, s, goals, ends_all[i], norm * w)
     E_M, E_Mf = aggregated_feature_expectations(pol, inj, augmented_dynamics(dt))
     grad_m, grad_mf = E_M - phi_obs, E_Mf
     J -= l1 * (np.abs(M).sum() + np.abs(M_f).sum())
     grad = params.chain(grad_m - l1 * np.sign(M), grad_mf - l1 * np.sign(M_f))
     return ObjectiveValue(J, grad, grad_m, grad_mf)
+
+
+def _trajectory_sample(
+    inj: np.ndarray,
+    phi_obs: np.ndarray,
+    pol: SoftPolicy,
+    M: np.ndarray,
+    s: np.ndarray,
+    g: np.ndarray,
+    norm: float,
+) -> float:
+    """``log P(s_{0:T−1} | g)`` of one whole trajectory and its injections (only t = T−1 is needed)."""
+    off, T = pol.offset(len(s)), len(s)
+    z0, zT = np.concatenate([s[0], g]), np.concatenate([s[-1], g])
+    x = np.concatenate([s[1:, VEL], s[:-1]], axis=1)
+    phi = x.T @ x
+    ll = (
+        -np.sum(phi * M)
+        - (zT @ pol.P[off + T - 1] @ zT + pol.v[off + T - 1])
+        + z0 @ pol.P[off] @ z0
+        + pol.v[off]
+    )
+    inj[off] += norm * np.outer(z0, z0)
+    inj[off + T - 1] -= norm * np.outer(zT, zT)
+    phi_obs += norm * phi
+    return float(ll)
+
+
+def _online_sample(
+    inj: np.ndarray,
+    phi_obs: np.ndarray,
+    pol: SoftPolicy,
+    steps: WhitenedSteps,
+    prior: HorizonPrior,
+    s: np.ndarray,
+    goals: np.ndarray,
+    lp: np.ndarray,
+    g_true: int,
+    ends: list[int],
+    norm: float,
+) -> float:
+    """One trajectory's goal-likelihood samples under the length mixture; returns Σ_k log P(g_i|s_{0:t_k})."""
+    offsets = prior.offsets(pol.horizon)
+    ll_h = hypothesis_loglik(steps, offsets, s, goals)[:, ends]  # (H, k, G)
+    a = ll_h + prior.log_weights(len(s))[ends].T[:, :, None]
+    m = a.max(axis=0)
+    ll = m + np.log(np.exp(a - m).sum(axis=0))  # (k, G) marginal log-likelihood
+    r = np.exp(a - ll)  # (H, k, G) responsibilities of the hypotheses
+    logpost = goal_posterior(ll, lp[ends])
+    w = norm * r * (np.eye(len(goals))[g_true] - np.exp(logpost))[None]  # (H, k, G)
+    z = augment(s, goals)  # (T, G, 13)
+    x = np.concatenate([s[1:, VEL], s[:-1]], axis=1)
+    cum = np.concatenate([np.zeros((1, N_X, N_X)), np.cumsum(x[:, :, None] * x[:, None, :], axis=0)])
+    for k, t in enumerate(ends):
+        live = r[:, k].sum(1) > 0  # hypotheses no shorter than the prefix
+        if (offsets[live] + t > pol.horizon).any():
+            raise SolverError(f"prefix of {t + 1} states outlasts the horizon prior (max {prior.max_len})")
+        wk = w[live, k]  # (H', G)
+        # Σ_g w_hg z_g z_gᵀ for every hypothesis h; the offsets of distinct lengths are distinct
+        inj[offsets[live]] += np.matmul((wk[:, :, None] * z[0][None]).transpose(0, 2, 1), z[0])
+        inj[offsets[live] + t] -= np.matmul((wk[:, :, None] * z[t][None]).transpose(0, 2, 1), z[t])
+        phi_obs += wk.sum() * cum[t]
+    return float(logpost[:, g_true].sum())
 
 
 def _inject(

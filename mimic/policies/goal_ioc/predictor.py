@@ -1,16 +1,19 @@
-"""Online goal prediction: ``GoalPredictor.update(state) -> P(g | s_{0:t})`` in O(1) per step.
+"""Online goal prediction: ``GoalPredictor.update(state) -> P(g | s_{0:t})`` in O(H·G) per step.
 
-Per goal set and horizon the soft policy is solved once and stored per step τ as the goal-free
-state gain ``K_s,τ`` (3×10), the per-goal offsets ``k_τ(g) = K_τ[:, GOAL] g`` (G×3), the
-whitening ``L_τ⁻¹`` of ``Σ_τ`` and the log-normaliser. Each update then adds, for every goal,
+The remaining time is unknown online, so the prefix likelihood is marginalised over the
+hypothesised lengths ``T_h`` of the model's horizon prior (:mod:`mimic.policies.goal_ioc.horizon`,
+``H`` hypotheses; ``horizon_states`` instead gives one nominal length, the old behaviour)::
 
-    log π_τ(a_{t−1} | z_{t−1}) = −½ ‖L⁻¹ (a − K_s s − k(g))‖² − ½ log det(2π Σ_τ)
+    P(g | s_{0:t}) ∝ P(g | s_t) · Σ_h P(T_h | T ≥ t+1) Π_{t'<t} π_{τ_h(t')}(a_t' | z_t')
+    log π_τ(a | z) = −½ ‖A_τ [a; s] − B_τ g‖² + n_τ                     (whitened, eq. 3.12-3.14)
 
-with ``a_{t−1} = v_t`` (eq. 3.14), to a running sum, and returns the posterior with the distance
-prior of the current position (eq. 3.12, 3.17). The trajectory's length is unknown online: the
-predictor assumes a nominal horizon of ``horizon_states`` states (default: the median training
-length) and keeps using the last step's policy beyond it. With ``horizon_states`` equal to the
-trajectory's length it reproduces the offline posterior exactly (tested).
+Everything that does not depend on the observations is computed once per goal set: for every
+step ``t'`` the stacked maps ``A_{τ_h(t')}`` (H, 3, 13), the goal offsets ``B_{τ_h(t')} g`` (H, G, 3)
+and the log prior plus the accumulated log-normalisers ``log P(T_h | T ≥ t+1) + Σ n_τ`` (H,). An
+update is then one (H·3 × 13) mat-vec, one (H, G, 3) residual, a running sum of its squares and a
+log-sum-exp over hypotheses. :meth:`recompute` evaluates the same posterior from the whole prefix
+(the O(t) check and benchmark baseline); with one hypothesis equal to a trajectory's true length
+the posterior equals the offline known-length one.
 """
 
 from __future__ import annotations
@@ -18,8 +21,25 @@ from __future__ import annotations
 import numpy as np
 
 from mimic.errors import MimicError
-from mimic.policies.goal_ioc.lqr import ACC, GOAL, N_S, ONE, POS, VEL
+from mimic.policies.goal_ioc.horizon import HorizonPrior, WhitenedSteps, hypothesis_loglik, marginal_loglik
+from mimic.policies.goal_ioc.lqr import ACC, N_S, ONE, POS, VEL, states_from_positions
 from mimic.policies.goal_ioc.model import GoalIOCModel
+
+ONE_Y = 12  # the constant 1 in y = [p_t, p_{t−1}, p_{t−2}, p_{t−3}, 1]
+
+
+def _difference_map(dt: float) -> np.ndarray:
+    """``E`` (13, 13): ``[a_t; s_t] = E [p_{t+1}, p_t, p_{t−1}, p_{t−2}, 1]`` (the state of eq. 3.13
+    as finite differences of positions, :func:`~mimic.policies.goal_ioc.lqr.states_from_positions`)."""
+    E, eye = np.zeros((3 + N_S, 13)), np.eye(3)
+    blk = [slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)]  # p_{t+1}, p_t, p_{t−1}, p_{t−2}
+    E[0:3, blk[0]], E[0:3, blk[1]] = eye / dt, -eye / dt  # a_t = v_{t+1}
+    E[3 + POS.start : 3 + POS.stop, blk[1]] = eye  # p_t
+    E[3 + VEL.start : 3 + VEL.stop, blk[1]], E[3 + VEL.start : 3 + VEL.stop, blk[2]] = eye / dt, -eye / dt
+    acc = slice(3 + ACC.start, 3 + ACC.stop)
+    E[acc, blk[1]], E[acc, blk[2]], E[acc, blk[3]] = eye / dt**2, -2 * eye / dt**2, eye / dt**2
+    E[3 + ONE, ONE_Y] = 1.0
+    return E
 
 
 class GoalPredictor:
@@ -29,80 +49,79 @@ class GoalPredictor:
         goals = np.asarray(goals, dtype=float)
         if goals.ndim != 2 or goals.shape[1] != 3 or len(goals) < 1:
             raise MimicError(f"goals must be (G, 3) positions in metres, got shape {goals.shape}")
+        d = np.linalg.norm(goals[:, None] - goals[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        if (d < 1e-6).any():
+            a, b = np.argwhere(d < 1e-6)[0]
+            raise MimicError(
+                f"goals {a} and {b} are the same point {goals[a].round(4).tolist()}: goals must differ"
+            )
+        if horizon_states is not None and horizon_states < 2:
+            raise MimicError(f"horizon_states must be >= 2, got {horizon_states}")
         self.goals, self.beta, self.dt = goals, model.beta, model.dt
-        H = int(horizon_states or model.history.get("median_length", 110))
-        if H < 2:
-            raise MimicError(f"horizon_states must be >= 2, got {H}")
-        pol = model.policy(H)
-        self.T = pol.horizon
-        self.K_s = pol.K[:, :, :N_S].copy()  # (T, 3, 10)
-        self.k = np.einsum("tai,gi->tga", pol.K[:, :, GOAL], goals)  # (T, G, 3)
-        L = np.linalg.cholesky(pol.Sigma)
-        self.L_inv = np.linalg.inv(L)  # (T, 3, 3)
-        self.log_norm = -np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 1.5 * np.log(2 * np.pi)
-        # whitened residual w = L⁻¹(a − K_s s − k(g)) = [L⁻¹, −L⁻¹K_s] [a; s] − L⁻¹k(g): one matmul per step
-        self._AB = np.concatenate([self.L_inv, -self.L_inv @ self.K_s], axis=2)  # (T, 3, 13)
-        self._c = np.einsum("tab,tgb->tga", self.L_inv, self.k)  # (T, G, 3)
-        self._inv_dt = 1.0 / self.dt
-        self._log_norm_list = self.log_norm.tolist()
+        self.prior = HorizonPrior.known(horizon_states) if horizon_states else model.horizon_prior()
+        pol = model.policy(self.prior.max_len)
+        self.steps = WhitenedSteps.of(pol)
+        self.offsets = self.prior.offsets(pol.horizon)
+        n_act = self.prior.max_len  # beyond it every hypothesis sits on its last step: the maps repeat
+        tau = self.steps.taus(self.offsets, n_act).T  # (n_act, H)
+        H, G = len(self.offsets), len(goals)
+        # [a_t; s_t] = E y with y = [p_{t+1}, p_t, p_{t−1}, p_{t−2}, 1] (finite differences, eq. 3.13)
+        E = _difference_map(self.dt)
+        # R_k y = ([A_τ, −B_τ g] [E y; 1]) / √2 for every (h, g): ½ ‖w‖² = ‖R_k y‖² summed per (h, g)
+        A = np.einsum("thij,jk->thik", self.steps.A[tau], E)  # (n_act, H, 3, 13)
+        c = np.einsum("thij,gj->thgi", self.steps.B[tau], goals)  # (n_act, H, G, 3)
+        R = np.broadcast_to(A[:, :, None], (n_act, H, G, 3, 13)).copy()
+        R[..., ONE_Y] -= c
+        self._R = np.ascontiguousarray(R.reshape(n_act, H * G * 3, 13) / np.sqrt(2.0))
+        # log P(T_h | T ≥ t+1) + Σ_{t'<t} n_τh(t') for the prefix after t = 1 … n_act actions
+        base = self.prior.log_weights(n_act + 1)[1:] + np.cumsum(self.steps.n[tau], axis=0)
+        self._base = np.ascontiguousarray(base[:, :, None])  # (n_act, H, 1)
+        self._n_act, self._H, self._G = n_act, H, G
+        self._neg_beta = -self.beta
         self.reset()
 
     def reset(self) -> None:
         self.t = 0
-        self._as = np.zeros(3 + N_S)  # [a; s] of the last step: a = v_t, s = s_{t−1}
-        self.s = np.zeros(N_S)
-        self._q = np.zeros(len(self.goals))  # Σ_t ‖w_t(g)‖² (goal-dependent part of −2 log P)
-        self._const = 0.0  # Σ_t log-normaliser (the same for every goal)
-
-    @property
-    def loglik(self) -> np.ndarray:
-        """``log P(s_{0:t} | g)`` (G,) of the prefix seen so far."""
-        return self._const - 0.5 * self._q
+        self._y = np.zeros(13)  # [p_t, p_{t−1}, p_{t−2}, p_{t−3}, 1]
+        self._y[ONE_Y] = 1.0
+        self._q = np.zeros((self._H, self._G))  # ½ Σ_t ‖w_t(h, g)‖² per hypothesis and goal
 
     def update(self, state: np.ndarray) -> np.ndarray:
-        """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,).
-
-        The goal-independent log-normaliser cancels in the posterior and is kept aside.
-        """
-        p = state[:3] if isinstance(state, np.ndarray) else np.asarray(state, dtype=float)[:3]
-        s = self.s
-        if self.t == 0:
-            s[:] = 0.0
-            s[POS], s[ONE] = p, 1.0
+        """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,)."""
+        p = np.asarray(state, dtype=float)[:3]
+        y = self._y
+        if self.t == 0:  # at rest before the first sample: p_{−1} = p_{−2} = p_{−3} = p_0
+            y[0:3], y[3:6], y[6:9], y[9:12] = p, p, p, p
+            logit = np.zeros((1, self._G))
         else:
-            v = (p - s[POS]) * self._inv_dt
-            tau = self.t - 1 if self.t <= self.T else self.T - 1
-            a_s = self._as
-            a_s[:3], a_s[3:] = v, s
-            w = self._AB[tau] @ a_s - self._c[tau]  # (G, 3)
-            self._q += np.einsum("ij,ij->i", w, w)
-            self._const += self._log_norm_list[tau]
-            s[ACC] = (v - s[VEL]) * self._inv_dt
-            s[VEL], s[POS] = v, p
+            y[3:12] = y[0:9]
+            y[0:3] = p
+            k = self.t - 1
+            if k >= self._n_act:  # past every hypothesis: only the longest is left, its last step repeats
+                k = self._n_act - 1  # (its log-normaliser is the same for every goal: it cancels)
+            r = self._R[k] @ y
+            r *= r
+            self._q += r.reshape(self._H, self._G, 3).sum(2)
+            logit = self._base[k] - self._q
         self.t += 1
         d = self.goals - p
-        logit = np.sqrt(np.einsum("ij,ij->i", d, d))
-        logit *= -self.beta
-        logit -= 0.5 * self._q
+        logit += self._neg_beta * np.sqrt(np.einsum("ij,ij->i", d, d))
         logit -= logit.max()
         np.exp(logit, out=logit)
-        logit /= logit.sum()
-        return logit
+        post = logit.sum(0)
+        post /= post.sum()
+        return post
 
     def recompute(self, positions: np.ndarray) -> np.ndarray:
         """The posterior after ``positions`` (t+1, 3) from scratch, vectorised over the prefix.
 
-        The O(t) alternative to :meth:`update` (the baseline of ``mimic bench goal``); it does not
-        change the incremental state.
+        The O(t) alternative to :meth:`update` (the baseline of ``mimic bench --suite goal``); it
+        does not change the incremental state.
         """
-        from mimic.policies.goal_ioc.lqr import states_from_positions
-
         s = states_from_positions(np.asarray(positions, float), self.dt)
-        n = len(s) - 1
-        tau = np.minimum(np.arange(n), self.T - 1)
-        mean = np.einsum("tai,ti->ta", self.K_s[tau], s[:-1])[:, None, :] + self.k[tau]  # (n, G, 3)
-        w = np.einsum("tab,tgb->tga", self.L_inv[tau], s[1:, None, VEL] - mean)
-        loglik = (self.log_norm[tau, None] - 0.5 * (w * w).sum(-1)).sum(0)
-        logit = loglik - self.beta * np.linalg.norm(self.goals - s[-1, POS], axis=1)
+        ll_h = hypothesis_loglik(self.steps, self.offsets, s, self.goals)
+        ll = marginal_loglik(ll_h, self.prior.log_weights(len(s)))[-1]
+        logit = ll - self.beta * np.linalg.norm(self.goals - s[-1, POS], axis=1)
         p = np.exp(logit - logit.max())
         return p / p.sum()

@@ -4,7 +4,14 @@ Trains M and M_f of the inverse LQR on the training layout/split (``layout == 0`
 
 * ``--objective trajectory``: maximum trajectory likelihood (eq. 3.7/3.8) from a neutral start;
 * ``--objective goal``: maximum goal likelihood (Theorem 3.3.2, Algorithm 1) started from the
-  trajectory-likelihood optimum (``--init DIR`` of a trajectory checkpoint, or trained first here).
+  trajectory-likelihood optimum (``--init DIR`` of a trajectory checkpoint, or trained first here),
+  under ``--protocol online`` (the length of each prefix's trajectory marginalised with the
+  training-length prior) or ``known-length`` (the thesis's: the true length is used).
+
+Each objective runs until its stopping rule fires or its iteration cap is reached; the summary
+line, the checkpoint (``history``) and the run log say which, with the iterations used, the final
+objective and gradient norm. An existing checkpoint in ``--out`` is never overwritten without
+``--overwrite``.
 """
 
 from __future__ import annotations
@@ -16,9 +23,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mimic.errors import CheckpointError, ConfigError
 from mimic.policies.goal_ioc.config import GoalIOCConfig
+from mimic.policies.goal_ioc.horizon import HorizonPrior
 from mimic.policies.goal_ioc.model import GoalIOCModel
 from mimic.policies.goal_ioc.objective import TrajectorySet
 from mimic.policies.goal_ioc.params import initial_params
@@ -48,6 +57,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--gradient", choices=("analytic", "autodiff"), default=None, help="override gradient"
     )
+    parser.add_argument("--optimizer", choices=("lbfgs", "nadam"), default=None, help="override optimizer")
+    parser.add_argument(
+        "--protocol", choices=("online", "known-length"), default=None,
+        help="goal objective: marginalise the unknown length (online, default) or use the true one",
+    )  # fmt: skip
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing checkpoint in --out")
 
 
 def load_config(args: argparse.Namespace) -> GoalIOCConfig:
@@ -56,7 +71,7 @@ def load_config(args: argparse.Namespace) -> GoalIOCConfig:
     base = load_toml(GoalIOCConfig, args.config, table=TABLE) if args.config else GoalIOCConfig()
     over = {
         k: getattr(args, k)
-        for k in ("traj_iters", "goal_iters", "gradient")
+        for k in ("traj_iters", "goal_iters", "gradient", "optimizer", "protocol")
         if getattr(args, k, None) is not None
     }
     return from_dict(GoalIOCConfig, {**to_dict(base), **over}, source="goal-ioc options")
@@ -73,10 +88,12 @@ def train_model(
     """Train one model; ``goal`` starts from ``init`` or from a trajectory model trained first."""
     from tqdm import tqdm
 
-    history: dict[str, Any] = {"median_length": int(np.median([len(s) for s in data.states]))}
+    lengths = [len(s) for s in data.states]
+    history: dict[str, Any] = {"median_length": int(np.median(lengths))}
+    prior = HorizonPrior.from_lengths(lengths, cfg.horizon_nodes)
 
     def run(params: Any, obj: str, iters: int) -> Any:
-        bar = tqdm(total=iters, desc=f"goal-ioc {obj}", unit="it", dynamic_ncols=True)
+        bar = tqdm(total=iters, desc=f"goal-ioc {obj} ({cfg.optimizer})", unit="it", dynamic_ncols=True)
 
         def step(it: int, J: float) -> None:
             bar.update(1)
@@ -85,10 +102,12 @@ def train_model(
                 log.set_time(frame=it)
                 log.scalars(f"train/{obj}", J)
 
-        p, curve, secs = fit(params, data, obj, cfg, dt, iters, step)  # type: ignore[arg-type]
+        online = prior if obj == "goal" and cfg.protocol == "online" else None
+        res = fit(params, data, obj, cfg, dt, iters, step, online)  # type: ignore[arg-type]
         bar.close()
-        history[obj] = {"curve": curve, "seconds": secs, "iters": iters}
-        return p
+        history[obj] = {**res.summary(), "cap": iters, "optimizer": cfg.optimizer, "protocol": cfg.protocol}
+        print(res.line(f"goal-ioc {obj} likelihood ({cfg.optimizer}, {cfg.protocol})", iters))
+        return res.params
 
     if objective == "trajectory" or init is None:
         params = run(
@@ -101,10 +120,17 @@ def train_model(
         history["init"] = init.history
     if objective == "goal":
         params = run(params, "goal", cfg.goal_iters)
-    return GoalIOCModel(params, dt, cfg.beta, objective, history)
+    protocol = cfg.protocol if objective == "goal" else "complete trajectories"
+    return GoalIOCModel(params, dt, cfg.beta, objective, history, prior, protocol)
 
 
 def run(args: argparse.Namespace) -> int:
+    # the matrices are 13×13 to 480×130: BLAS threads only contend (20× slower on 2 busy cores)
+    with threadpool_limits(limits=1):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mimic.config import to_dict
     from mimic.policies.goal_ioc.data import load_trajectories
     from mimic.runlog import RunLog
@@ -112,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     if args.init is not None and args.objective != "goal":
         raise ConfigError("--init is only used with --objective goal")
+    if (args.out / "config.json").exists() and not args.overwrite:
+        raise CheckpointError(f"{args.out} already holds a checkpoint; pass --overwrite to replace it")
     if args.simulate:
         from mimic.policies.goal_ioc.data import simulated_trajectories
 
@@ -127,13 +155,13 @@ def run(args: argparse.Namespace) -> int:
             args.out, {**to_dict(cfg), "dataset": str(args.dataset or f"simulate:{args.simulate}")}
         )
         log.add_output(out, f"goal-ioc checkpoint ({args.objective} likelihood)")
-        final = (
-            model.history[args.objective]["curve"][-1]
-            if model.history.get(args.objective, {}).get("curve")
-            else None
-        )
+        h = model.history.get(args.objective, {})
+        final, conv, iters = h.get("final_objective"), h.get("converged"), h.get("iters")
         secs = time.perf_counter() - t0
-        log.summary(objective=args.objective, trajectories=len(data), final_J=final, seconds=secs)
-    print(f"trained goal-ioc ({args.objective} likelihood) on {len(data)} trajectories in {secs:.1f} s, "
-          f"final J={final if final is None else round(final, 4)} -> {out}; run log {log.dir}")  # fmt: skip
+        log.summary(objective=args.objective, trajectories=len(data), final_J=final, seconds=secs,
+                    iterations=iters, converged=conv, optimizer=cfg.optimizer, protocol=model.protocol)  # fmt: skip
+    state = "converged" if conv else f"NOT CONVERGED (cap {h.get('cap')})"
+    print(f"trained goal-ioc ({args.objective} likelihood, {cfg.optimizer}, {model.protocol}) on {len(data)} "
+          f"trajectories in {secs:.1f} s: {iters} iterations, final J={final if final is None else round(final, 5)}, "
+          f"{state} -> {out}; run log {log.dir}")  # fmt: skip
     return 0

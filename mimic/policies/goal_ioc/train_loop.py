@@ -1,26 +1,66 @@
-"""Accelerated stochastic gradient ascent with an adaptive learning rate (thesis §3.4.3, Algorithm 1).
+"""Optimisers of both objectives, each run to a stated stopping rule (thesis §3.4.3, Algorithm 1).
 
-The thesis uses accelerated SGD with an adaptive learning rate (its refs. 69, 70) and L1
-regularisation of M and M_f. Here: NAdam (Nesterov-accelerated Adam: momentum plus per-parameter
-adaptive steps) on θ, with an exponentially decreasing base rate. Each step draws a minibatch of
-trajectories and, for the goal objective, ``prefixes`` random prefix ends per trajectory (the
-``t_i`` of Algorithm 1), then follows the analytic gradient of Theorem 3.3.2 (or autograd).
+* ``lbfgs`` (default): full-batch L-BFGS (``scipy.optimize.minimize``, L-BFGS-B without bounds)
+  on ``−J``. For the goal objective the prefix ends of Algorithm 1 are drawn once, ``prefixes``
+  per trajectory (each trajectory its own fractions), which makes ``J`` a fixed sample-average
+  objective that L-BFGS can converge on.
+* ``nadam``: the thesis's accelerated stochastic gradient with an adaptive rate (its refs. 69,
+  70): NAdam on θ with an exponentially decreasing base rate; every step draws a minibatch of
+  trajectories and, for the goal objective, new prefix ends for each trajectory of it.
+
+Stopping rule (:class:`~mimic.policies.goal_ioc.config.GoalIOCConfig`): over the last ``window``
+iterations the relative change of ``J`` is at most ``rel_tol`` and ``‖∂J/∂θ‖₂ ≤ grad_tol``
+(NAdam: window means). :class:`FitResult` says whether it fired or the iteration cap ended the run.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.optimize import minimize
 
+from mimic.errors import ConfigError, SolverError
 from mimic.policies.goal_ioc import autodiff, objective
 from mimic.policies.goal_ioc.config import GoalIOCConfig
+from mimic.policies.goal_ioc.horizon import HorizonPrior
 from mimic.policies.goal_ioc.objective import Objective, TrajectorySet
 from mimic.policies.goal_ioc.params import CostParams
 
 Callback = Callable[[int, float], None]
+
+
+@dataclass
+class FitResult:
+    """The optimum and how the run ended."""
+
+    params: CostParams
+    curve: list[float]  # J after every iteration
+    grad_curve: list[float]  # ‖∂J/∂θ‖₂ after every iteration (NAdam: of the minibatch gradient)
+    seconds: float
+    iters: int  # iterations used
+    converged: bool  # True: the stopping rule fired; False: the cap (or nothing to do) ended the run
+    final_objective: float  # objective at the returned parameters (NAdam: mean over the last window)
+    grad_norm: float  # ‖∂J/∂θ‖₂ there (NAdam: norm of the window's mean gradient)
+
+    def summary(self) -> dict[str, object]:
+        return {"curve": self.curve, "grad_curve": self.grad_curve, "seconds": self.seconds, "iters": self.iters, "converged": self.converged,
+                "final_objective": self.final_objective, "grad_norm": self.grad_norm}  # fmt: skip
+
+    def line(self, name: str, cap: int) -> str:
+        how = "stopping rule fired" if self.converged else f"NOT CONVERGED: hit the cap of {cap} iterations"
+        return f"{name}: {self.iters} iterations, J={self.final_objective:.5f}, |grad|={self.grad_norm:.2e} ({how})"
+
+
+def stopped(curve: list[float], grad_norm: float, cfg: GoalIOCConfig) -> bool:
+    """The stopping rule on a curve of J values and the current gradient norm."""
+    if len(curve) <= cfg.window:
+        return False
+    J, J_w = curve[-1], curve[-1 - cfg.window]
+    return abs(J - J_w) <= cfg.rel_tol * max(1.0, abs(J)) and grad_norm <= cfg.grad_tol
 
 
 def value_and_grad(
@@ -29,12 +69,17 @@ def value_and_grad(
     obj: Objective,
     cfg: GoalIOCConfig,
     dt: float,
-    fractions: tuple[float, ...],
+    ends: list[list[int]] | None,
+    prior: HorizonPrior | None = None,
 ) -> tuple[float, np.ndarray]:
-    kw = {"dt": dt, "beta": cfg.beta, "l1": cfg.l1, "fractions": fractions}
+    kw = {"dt": dt, "beta": cfg.beta, "l1": cfg.l1, "ends": ends}
     if cfg.gradient == "autodiff":
-        return autodiff.value_and_grad(params, data, obj, **kw)  # type: ignore[arg-type]
-    v = objective.evaluate(params, data, obj, **kw)  # type: ignore[arg-type]
+        if prior is not None and obj == "goal":
+            raise ConfigError(
+                "gradient = 'autodiff' implements the known-length protocol only; use 'analytic'"
+            )
+        return autodiff.value_and_grad(params, data, obj, **kw)
+    v = objective.evaluate(params, data, obj, prior=prior, **kw)  # type: ignore[arg-type]
     return v.J, v.grad
 
 
@@ -46,27 +91,115 @@ def fit(
     dt: float,
     iters: int,
     on_step: Callback | None = None,
-) -> tuple[CostParams, list[float], float]:
-    """Maximise ``obj`` from ``params``; returns the final params, the per-step J, seconds."""
+    prior: HorizonPrior | None = None,
+) -> FitResult:
+    """Maximise ``obj`` from ``params`` (``prior``: online protocol of the goal objective)."""
+    run = _lbfgs if cfg.optimizer == "lbfgs" else _nadam
+    t0 = time.perf_counter()
+    res = run(params, data, obj, cfg, dt, iters, on_step, prior)
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def _lbfgs(
+    params: CostParams, data: TrajectorySet, obj: Objective, cfg: GoalIOCConfig, dt: float, iters: int,
+    on_step: Callback | None, prior: HorizonPrior | None,
+) -> FitResult:  # fmt: skip
+    rng = np.random.default_rng([cfg.seed, 1])
+    lengths = np.array([len(s) for s in data.states])
+    ends = objective.draw_prefix_ends(lengths, cfg.prefixes, cfg.min_fraction, rng) if obj == "goal" else None
+    curve: list[float] = []
+    gnorm: list[float] = []
+    last: dict[bytes, tuple[float, np.ndarray]] = {}
+    state = {"converged": False}
+
+    def f(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        try:
+            J, g = value_and_grad(
+                CostParams(theta.copy(), params.eps, params.eps_f), data, obj, cfg, dt, ends, prior
+            )
+        except SolverError as e:
+            raise SolverError(f"L-BFGS iteration {len(curve)} ({obj} likelihood): {e}") from None
+        if not (np.isfinite(J) and np.isfinite(g).all()):
+            raise SolverError(
+                f"L-BFGS iteration {len(curve)} ({obj} likelihood): objective {J} or its gradient is not "
+                f"finite (|θ|max {np.abs(theta).max():.3g}); check the data for NaN/inf or huge values"
+            )
+        last.clear()
+        last[theta.tobytes()] = (J, g)
+        return -J, -g
+
+    def callback(intermediate_result: object) -> None:
+        x = intermediate_result.x  # type: ignore[attr-defined]
+        if x.tobytes() not in last:
+            f(x)
+        J, g = last[x.tobytes()]
+        curve.append(J)
+        gnorm.append(float(np.linalg.norm(g)))
+        if on_step is not None:
+            on_step(len(curve) - 1, J)
+        if stopped(curve, gnorm[-1], cfg):
+            state["converged"] = True
+            raise StopIteration
+
+    if iters == 0:
+        J, g = value_and_grad(params, data, obj, cfg, dt, ends, prior)
+        return FitResult(params, [], [], 0.0, 0, False, J, float(np.linalg.norm(g)))
+    res = minimize(f, params.theta.copy(), jac=True, method="L-BFGS-B", callback=callback,
+                   options={"maxiter": iters, "maxfun": 20 * iters, "ftol": 1e-15, "gtol": 0.0, "maxls": 50})  # fmt: skip
+    theta = np.asarray(res.x, float)
+    J, g = value_and_grad(CostParams(theta, params.eps, params.eps_f), data, obj, cfg, dt, ends, prior)
+    converged = state["converged"] or stopped([*curve, J], float(np.linalg.norm(g)), cfg)
+    if not converged and res.status not in (0, 1, 99) and len(curve) < iters:  # 1: cap; 99: callback stop
+        raise SolverError(
+            f"L-BFGS ({obj} likelihood) stopped at iteration {len(curve)} without meeting the stopping rule: "
+            f"{res.message} (J={J:.6g}, |grad|={np.linalg.norm(g):.3g}); try --optimizer nadam or a larger l1"
+        )
+    return FitResult(CostParams(theta, params.eps, params.eps_f), curve, gnorm, 0.0, len(curve), converged, J,
+                     float(np.linalg.norm(g)))  # fmt: skip
+
+
+def _nadam(
+    params: CostParams, data: TrajectorySet, obj: Objective, cfg: GoalIOCConfig, dt: float, iters: int,
+    on_step: Callback | None, prior: HorizonPrior | None,
+) -> FitResult:  # fmt: skip
     rng = np.random.default_rng([cfg.seed, 0 if obj == "trajectory" else 1])
     theta = torch.tensor(params.theta, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.NAdam([theta], lr=cfg.lr)
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=cfg.lr_decay)
     curve: list[float] = []
-    t0 = time.perf_counter()
+    grads: list[np.ndarray] = []
+    means: list[float] = []
+    converged = False
     for it in range(iters):
         idx = rng.choice(len(data), size=min(cfg.batch_size, len(data)), replace=False)
-        fractions = tuple(rng.uniform(cfg.min_fraction, 1.0, cfg.prefixes))
+        batch = data.subset(idx)
+        lengths = np.array([len(s) for s in batch.states])
+        ends = (
+            objective.draw_prefix_ends(lengths, cfg.prefixes, cfg.min_fraction, rng)
+            if obj == "goal"
+            else None
+        )
         p = CostParams(theta.detach().numpy().copy(), params.eps, params.eps_f)
-        J, g = value_and_grad(p, data.subset(idx), obj, cfg, dt, fractions)
+        J, g = value_and_grad(p, batch, obj, cfg, dt, ends, prior)
+        if not (np.isfinite(J) and np.isfinite(g).all()):
+            raise SolverError(
+                f"NAdam iteration {it} ({obj} likelihood): objective {J} or its gradient is not finite"
+            )
         theta.grad = torch.as_tensor(-g)  # ascent on J
         opt.step()
         sched.step()
         curve.append(J)
+        grads.append(g)
         if on_step is not None:
             on_step(it, J)
-    return (
-        CostParams(theta.detach().numpy().copy(), params.eps, params.eps_f),
-        curve,
-        time.perf_counter() - t0,
-    )
+        if len(curve) >= cfg.window:
+            means.append(float(np.mean(curve[-cfg.window :])))
+            g_mean = float(np.linalg.norm(np.mean(grads[-cfg.window :], axis=0)))
+            if stopped(means, g_mean, cfg):  # window means now vs one window earlier
+                converged = True
+                break
+    final = CostParams(theta.detach().numpy().copy(), params.eps, params.eps_f)
+    w = grads[-cfg.window :] or [np.zeros_like(params.theta)]
+    return FitResult(final, curve, [float(np.linalg.norm(g)) for g in grads], 0.0, len(curve), converged, float(np.mean(curve[-cfg.window :] or [np.nan])),
+                     float(np.linalg.norm(np.mean(w, axis=0))))  # fmt: skip
