@@ -99,10 +99,7 @@ def interval_lines(ev: Any) -> list[str]:
              + (f" (second line: over the {ev.n_operators} operators)" if ev.operator_intervals else "") + ":",
              "", f"| Method | Measure | {fr} | ECE (%) |", "|" + "---|" * (3 + len(FRACTIONS))]  # fmt: skip
     for name, iv in ev.intervals.items():
-        acc, ll = (
-            ev.tables[name]["Accuracy"],
-            ev.log_loss_at.get(name) if hasattr(ev, "log_loss_at") else None,
-        )
+        acc, ll = iv["values"]["Accuracy"], iv["values"]["Log loss"]
         for k, (src, label) in enumerate(
             ((iv, "trajectories"), (ev.operator_intervals.get(name), "operators"))
         ):

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from mimic.cli import main
+from mimic.eval import goal_intervals as gi
 from mimic.eval import goal_metrics as gm
 
 
@@ -39,7 +40,7 @@ def test_expected_calibration_error_and_log_loss() -> None:
     assert gm.first_fraction(np.array([0.2, 0.6, 0.4, 0.7, 0.8]), np.arange(5) / 4, 0.5) == 0.75
 
 
-def test_record_train_eval_chain(tmp_path: Path) -> None:
+def test_record_train_eval_chain(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     torch.set_num_threads(1)
     root, pol = tmp_path / "pointing", tmp_path / "policies"
     # 1 operator, 2 balls reached: episodes 0-1 on the training layout, 2-7 on the test layout
@@ -60,10 +61,32 @@ def test_record_train_eval_chain(tmp_path: Path) -> None:
                  "--out", str(pol / "traj"), "--traj-iters", "4"]) == 0  # fmt: skip
     assert main(["train", "goal-ioc", "--dataset", str(root), "--objective", "goal", "--init", str(pol / "traj"),
                  "--out", str(pol / "goal"), "--goal-iters", "3"]) == 0  # fmt: skip
+    before = (pol / "goal" / "model.safetensors").read_bytes()
+    again = ["train", "goal-ioc", "--dataset", str(root), "--objective", "goal", "--init", str(pol / "traj"),
+             "--out", str(pol / "goal"), "--goal-iters", "1"]  # fmt: skip
+    assert main(again) == 2
+    assert "already holds a checkpoint; pass --overwrite" in capsys.readouterr().err
+    assert (pol / "goal" / "model.safetensors").read_bytes() == before  # nothing written over it
     out = tmp_path / "report"
     assert main(["eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "traj"), str(pol / "goal"),
                  "--out", str(out)]) == 0  # fmt: skip
     res = json.loads((out / "results.json").read_text())
+    assert res["protocol"] == "online" and "online protocol" in (out / "report.md").read_text()
+    assert res["training"]["Goal likelihood"]["note"] == ""  # trained and evaluated online
+    assert res["training"]["Goal likelihood"]["stages"]["goal"]["iters"] == 3
+    assert res["training"]["Goal likelihood"]["stages"]["goal"]["converged"] is False  # the cap of 3 ended it
+    assert len(res["paired"]["accuracy_verdict"]) == 5
+    for iv in res["intervals"].values():
+        for (lo, hi), v in zip(iv["Accuracy"], iv["values"]["Accuracy"], strict=True):
+            assert lo <= v <= hi
+    kl = tmp_path / "report-kl"
+    assert main(["eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "goal"), "--no-baselines",
+                 "--protocol", "known-length", "--out", str(kl)]) == 0  # fmt: skip
+    res_kl = json.loads((kl / "results.json").read_text())
+    assert res_kl["training"]["Goal likelihood"]["note"] == (
+        "goal objective trained under online, evaluated under known-length"
+    )
+    assert "known-length protocol (the thesis's)" in (kl / "report.md").read_text()
     assert res["n_train"] == 2 and res["n_test"] == 2
     assert set(res["tables"]) == {
         "Nearest goal",
@@ -74,5 +97,38 @@ def test_record_train_eval_chain(tmp_path: Path) -> None:
     for t in res["tables"].values():
         assert t["Accuracy"][-1] == 100.0  # at 100 % the hand is on the goal: every method finds it
     assert "Table V" in (out / "report.md").read_text() and (out / "figure10.png").stat().st_size > 10_000
+    assert (out / "online_posteriors_online.png").stat().st_size > 10_000
     cfg = json.loads((pol / "goal" / "config.json").read_text())
     assert cfg["extra"]["objective"] == "goal" and "trajectory" in cfg["extra"]["history"]["init"]
+
+
+def test_bootstrap_ece_equals_the_metric_and_intervals_cover_the_estimate() -> None:
+    rng = np.random.default_rng(0)
+    posts = [np.log(rng.dirichlet(np.ones(4), 12)) for _ in range(30)]
+    truth = rng.integers(0, 4, 30)
+    o = gi.Outcomes.of(posts, truth)
+    assert o.ece() == pytest.approx(gm.expected_calibration_error(posts, truth), abs=1e-12)
+    np.testing.assert_allclose(o.accuracy(), gm.table(posts, truth)["Accuracy"])
+    sets = gi.resamples(np.arange(30), rng, 200)
+    iv = gi.intervals(o, sets)
+    for (lo, hi), v in zip(iv["Log loss"], o.log_loss(), strict=True):
+        assert lo < v < hi
+    same = gi.paired(o, o, sets)  # a method against itself: zero difference, a tie everywhere
+    assert same["accuracy_verdict"] == ["tie"] * 5 and np.allclose(same["accuracy_ci"], 0)
+
+
+def test_paired_comparison_calls_a_clear_difference_a_win() -> None:
+    truth = np.zeros(40, int)
+    good = [np.log(np.array([[0.9, 0.1]] * 11)) for _ in range(40)]
+    bad = [np.log(np.array([[0.2, 0.8]] * 11)) for _ in range(40)]
+    a, b = gi.Outcomes.of(good, truth), gi.Outcomes.of(bad, truth)
+    p = gi.paired(a, b, gi.resamples(np.arange(40), np.random.default_rng(1), 100))
+    assert p["accuracy_verdict"] == ["win"] * 5 and p["log_loss_verdict"] == ["win"] * 5
+    assert p["accuracy_diff"] == [100.0] * 5
+
+
+def test_cluster_bootstrap_draws_whole_operators() -> None:
+    groups = np.array([0, 0, 0, 1, 1, 2])
+    for idx in gi.resamples(groups, np.random.default_rng(2), 50):
+        counts = np.bincount(groups[idx], minlength=3)
+        assert all(c % n == 0 for c, n in zip(counts, (3, 2, 1), strict=True))

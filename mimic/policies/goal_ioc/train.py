@@ -106,7 +106,8 @@ def train_model(
         res = fit(params, data, obj, cfg, dt, iters, step, online)  # type: ignore[arg-type]
         bar.close()
         history[obj] = {**res.summary(), "cap": iters, "optimizer": cfg.optimizer, "protocol": cfg.protocol}
-        print(res.line(f"goal-ioc {obj} likelihood ({cfg.optimizer}, {cfg.protocol})", iters))
+        proto = cfg.protocol if obj == "goal" else "complete trajectories"
+        print(res.line(f"goal-ioc {obj} likelihood ({cfg.optimizer}, {proto})", iters))
         return res.params
 
     if objective == "trajectory" or init is None:
