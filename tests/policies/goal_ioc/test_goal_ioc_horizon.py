@@ -1,0 +1,109 @@
+"""The online protocol: length hypotheses, their mixture, its analytic gradient, and bad goal data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mimic.errors import DatasetError
+from mimic.policies.goal_ioc import lqr, objective, params
+from mimic.policies.goal_ioc.data import MIN_STATES, to_trajectories
+from mimic.policies.goal_ioc.horizon import HorizonPrior, WhitenedSteps, hypothesis_loglik, marginal_loglik
+from mimic.policies.goal_ioc.model import GoalIOCModel
+
+DT = 1 / 30
+
+
+def _data(n: int = 6, seed: int = 5) -> objective.TrajectorySet:
+    rng = np.random.default_rng(seed)
+    pol = lqr.solve_goal_lqr(*params.initial_params(DT, action_std=0.03, goal_std=0.03).matrices(), DT, 30)
+    goals = rng.uniform(-0.3, 0.3, (4, 3))
+    s0 = np.zeros(10)
+    s0[lqr.ONE] = 1.0
+    states = [lqr.sample_trajectory(pol, s0, goals[i % 4], 22 + i % 8, DT, rng) for i in range(n)]
+    return objective.TrajectorySet(states, [goals] * n, np.arange(n) % 4)
+
+
+def test_a_hypothesis_at_the_true_length_is_the_telescoped_likelihood() -> None:
+    data = _data()
+    cp = params.initial_params(DT)
+    pol = lqr.solve_goal_lqr(*cp.matrices(), DT, 40)
+    steps = WhitenedSteps.of(pol)
+    for s, g in zip(data.states, data.goals, strict=True):
+        ll = hypothesis_loglik(steps, HorizonPrior.known(len(s)).offsets(pol.horizon), s, g)[0]
+        np.testing.assert_allclose(ll, lqr.prefix_loglik(pol, cp.matrices()[0], s, g), rtol=1e-10, atol=1e-9)
+
+
+def test_the_mixture_is_a_plain_sum_over_the_surviving_hypotheses() -> None:
+    data = _data()
+    s, g = data.states[0], data.goals[0]
+    prior = HorizonPrior(np.array([10, 20, 26, 35]), np.log(np.array([0.1, 0.2, 0.3, 0.4])))
+    pol = lqr.solve_goal_lqr(*params.initial_params(DT).matrices(), DT, prior.max_len - 1)
+    ll_h = hypothesis_loglik(WhitenedSteps.of(pol), prior.offsets(pol.horizon), s, g)
+    got = marginal_loglik(ll_h, prior.log_weights(len(s)))
+    for t in (3, 12, 21):  # prefixes of 4, 13, 22 states: hypotheses shorter than that are dropped
+        keep = prior.lengths >= t + 1
+        w = np.exp(prior.log_w[keep]) / np.exp(prior.log_w[keep]).sum()
+        want = np.log((w[:, None] * np.exp(ll_h[keep, t])).sum(0))
+        np.testing.assert_allclose(got[t], want, rtol=1e-12)
+
+
+def test_prefix_longer_than_every_hypothesis_keeps_the_longest() -> None:
+    prior = HorizonPrior(np.array([5, 8]), np.log(np.array([0.5, 0.5])))
+    lw = prior.log_weights(12)
+    assert np.isneginf(lw[6, 0]) and lw[6, 1] == 0.0  # 7 states: only the 8-state hypothesis is left
+    assert np.isneginf(lw[11, 0]) and lw[11, 1] == 0.0  # 12 states: past both, the longest is kept
+
+
+def test_length_prior_is_a_normalised_density_around_the_training_lengths() -> None:
+    prior = HorizonPrior.from_lengths([60, 70, 70, 80, 90], 16)
+    w = np.exp(prior.log_w)
+    assert w.sum() == pytest.approx(1.0) and prior.lengths[0] < 60 and prior.lengths[-1] > 90
+    assert abs(prior.lengths[w.argmax()] - 74) <= 6  # the mode sits near the bulk of the lengths
+    back = HorizonPrior.from_json(prior.to_json(), "test")
+    np.testing.assert_array_equal(back.lengths, prior.lengths)
+
+
+def test_online_goal_objective_gradient_matches_finite_differences() -> None:
+    data = _data()
+    prior = HorizonPrior.from_lengths([len(s) for s in data.states], 6)
+    rng = np.random.default_rng(3)
+    p0 = params.initial_params(DT)
+    p0 = params.CostParams(p0.theta + rng.normal(0, 0.3, p0.theta.shape), p0.eps)
+    ends = objective.draw_prefix_ends(np.array([len(s) for s in data.states]), 3, 0.2, rng)
+    kw = {"dt": DT, "beta": 2.0, "l1": 0.0, "ends": ends, "prior": prior}
+    v = objective.evaluate(p0, data, "goal", **kw)
+    h = 1e-5
+    for j in rng.choice(len(p0.theta), 24, replace=False):
+        e = np.zeros_like(p0.theta)
+        e[j] = h
+        Jp = objective.evaluate(params.CostParams(p0.theta + e, p0.eps), data, "goal", **kw).J
+        Jm = objective.evaluate(params.CostParams(p0.theta - e, p0.eps), data, "goal", **kw).J
+        assert v.grad[j] == pytest.approx((Jp - Jm) / (2 * h), rel=1e-5, abs=1e-8)
+
+
+def test_known_length_protocol_equals_the_online_mixture_of_one_true_hypothesis() -> None:
+    data = _data(n=3)
+    for i in range(3):
+        one = data.subset([i])
+        m = GoalIOCModel(
+            params.initial_params(DT), DT, 2.0, "goal", horizon=HorizonPrior.known(len(one.states[0]))
+        )
+        np.testing.assert_allclose(m.log_posteriors(one, "online")[0], m.log_posteriors(one, "known-length")[0],
+                                   rtol=1e-9, atol=1e-10)  # fmt: skip
+
+
+def _episode(k: int, n: int, goals: np.ndarray) -> dict:
+    return {"episode": k, "eef_pos": np.linspace(0, 0.3, n)[:, None] * np.ones(3), "goals": goals, "goal": 0,
+            "layout": 0}  # fmt: skip
+
+
+def test_short_trajectories_and_duplicate_goals_are_named_in_one_error() -> None:
+    goals = np.array([[0.3, 0.3, 0.3], [0.0, 0.5, 0.1], [0.0, 0.5, 0.1]])
+    eps = [_episode(0, 40, goals[:2]), _episode(4, MIN_STATES - 1, goals[:2]), _episode(7, 30, goals)]
+    with pytest.raises(DatasetError) as e:
+        to_trajectories(eps, DT)
+    msg = str(e.value)
+    assert f"episode 4 has {MIN_STATES - 1} frames (at least {MIN_STATES} needed)" in msg
+    assert "episode 7: goals 1 and 2 are the same point [0.0, 0.5, 0.1]" in msg
+    assert "episode 0" not in msg
