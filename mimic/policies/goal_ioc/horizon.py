@@ -117,13 +117,10 @@ def hypothesis_loglik(
     """``log P(s_{0:t} | g, T_h)`` (H, T, G) for every prefix of one trajectory (states (T, 10))."""
     x = np.concatenate([states[1:, VEL], states[:-1]], axis=1)  # (T−1, 13) = [a_t; s_t]
     tau = steps.taus(offsets, len(x))  # (H, T−1)
-    n_tau = len(steps.n)
-    u = (steps.A.reshape(n_tau * N_A, -1) @ x.T).reshape(n_tau, N_A, len(x))  # A_τ x_t for every τ, t
-    c = (steps.B.reshape(n_tau * N_A, -1) @ goals.T).reshape(n_tau, N_A, len(goals))  # B_τ g
-    # ‖u − c‖² = ‖u‖² − 2 uᵀc + ‖c‖² for every (τ, t, g), then each hypothesis's diagonal τ_h(t)
-    q = (u * u).sum(1)[:, :, None] - 2.0 * np.matmul(u.transpose(0, 2, 1), c) + (c * c).sum(1)[:, None, :]
-    lp = steps.n[:, None, None] - 0.5 * q  # (n_tau, T−1, G)
-    lp = lp[tau, np.arange(len(x))[None]]  # (H, T−1, G)
+    u = np.einsum("htij,tj->hti", steps.A[tau], x)  # (H, T−1, 3) A_τ [a_t; s_t]
+    Bg = steps.B @ goals.T  # (n_tau, 3, G) B_τ g
+    w = u[:, :, :, None] - Bg[tau]  # (H, T−1, 3, G)
+    lp = steps.n[tau][:, :, None] - 0.5 * np.einsum("htig,htig->htg", w, w)  # (H, T−1, G)
     ll = np.zeros((len(offsets), len(states), len(goals)))
     np.cumsum(lp, axis=1, out=ll[:, 1:])
     return ll

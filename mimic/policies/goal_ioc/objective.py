@@ -209,16 +209,16 @@ def _online_sample(
 ) -> float:
     """One trajectory's goal-likelihood samples under the length mixture; returns Σ_k log P(g_i|s_{0:t_k})."""
     offsets = prior.offsets(pol.horizon)
-    ll_h = hypothesis_loglik(steps, offsets, s, goals)[:, ends]  # (H, k, G)
-    a = ll_h + prior.log_weights(len(s))[ends].T[:, :, None]
+    n = max(ends) + 1  # only the prefix up to the last sampled end matters
+    ll_h = hypothesis_loglik(steps, offsets, s[:n], goals)[:, ends]  # (H, k, G)
+    a = ll_h + prior.log_weights(n)[ends].T[:, :, None]
     m = a.max(axis=0)
     ll = m + np.log(np.exp(a - m).sum(axis=0))  # (k, G) marginal log-likelihood
     r = np.exp(a - ll)  # (H, k, G) responsibilities of the hypotheses
     logpost = goal_posterior(ll, lp[ends])
     w = norm * r * (np.eye(len(goals))[g_true] - np.exp(logpost))[None]  # (H, k, G)
-    z = augment(s, goals)  # (T, G, 13)
-    x = np.concatenate([s[1:, VEL], s[:-1]], axis=1)
-    cum = np.concatenate([np.zeros((1, N_X, N_X)), np.cumsum(x[:, :, None] * x[:, None, :], axis=0)])
+    z = augment(s[[0, *ends]], goals)  # (1 + k, G, 13): z_0 and every z_t
+    x = np.concatenate([s[1:n, VEL], s[: n - 1]], axis=1)
     for k, t in enumerate(ends):
         live = r[:, k].sum(1) > 0  # hypotheses no shorter than the prefix
         if (offsets[live] + t > pol.horizon).any():
@@ -226,8 +226,8 @@ def _online_sample(
         wk = w[live, k]  # (H', G)
         # Σ_g w_hg z_g z_gᵀ for every hypothesis h; the offsets of distinct lengths are distinct
         inj[offsets[live]] += np.matmul((wk[:, :, None] * z[0][None]).transpose(0, 2, 1), z[0])
-        inj[offsets[live] + t] -= np.matmul((wk[:, :, None] * z[t][None]).transpose(0, 2, 1), z[t])
-        phi_obs += wk.sum() * cum[t]
+        inj[offsets[live] + t] -= np.matmul((wk[:, :, None] * z[1 + k][None]).transpose(0, 2, 1), z[1 + k])
+        phi_obs += wk.sum() * (x[:t].T @ x[:t])
     return float(logpost[:, g_true].sum())
 
 
