@@ -14,6 +14,7 @@ trained later: it is the path-length ("legibility") predictor of Dragan & Sriniv
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,6 +121,7 @@ def simulate_episode(
     assist: AssistConfig | None = None,
     smoothing: float = 0.25,
     predictor: Any = None,
+    hand: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> EpisodeArrays:
     """Simulate one reach of ``goals[goal]``; ends when the hand stays within ``reach_tol_m`` 3 frames.
 
@@ -128,7 +130,11 @@ def simulate_episode(
     ``skeleton`` is the raw, noisy one. ``predictor`` (``update(p_m) -> posterior``, fresh for
     this episode) replaces the built-in path-length predictor, e.g. a trained
     :class:`~mimic.policies.goal_ioc.predictor.GoalPredictor` in ``mimic teleop pointing``.
+    ``hand`` maps the achieved arm joints (7, rad) to the hand position (3, m, robot base frame);
+    default: pinocchio's forward kinematics (:func:`fk_hand`); ``mimic teleop pointing`` passes
+    the Baxter robot adapter's.
     """
+    hand = hand or fk_hand
     assist = assist or AssistConfig()
     dt = 1.0 / fps
     origin = np.array([0.0, 0.0, 2.2]) + rng.normal(0, [0.05, 0.02, 0.1])
@@ -145,7 +151,7 @@ def simulate_episode(
     if predictor is None:
         predictor = PathLengthPredictor(goals, assist.predictor_beta)
     out: dict[str, list] = {k: [] for k in ("skeleton", "eef", "q_cmd", "q", "alpha")}
-    p = fk_hand(tracker.q)
+    p = hand(tracker.q)
     inside = corrections = 0
     react = round(op.reaction_s * fps)
     for k in range(int(max_s * fps)):
@@ -161,7 +167,7 @@ def simulate_episode(
         alpha = assist_alpha(mode, float(post.max()), assist)
         q_cmd = (1 - alpha) * q_user + alpha * q_goals[int(np.argmax(post))]
         q = tracker.step(q_cmd)
-        p = fk_hand(q)
+        p = hand(q)
         for key, val in (("skeleton", sk), ("eef", p), ("q_cmd", q_cmd), ("q", q), ("alpha", alpha)):
             out[key].append(val)
         inside = inside + 1 if np.linalg.norm(p - goals[goal]) < reach_tol_m else 0

@@ -1,12 +1,19 @@
 """`mimic teleop pointing --assist step|sigmoid|none --predictor DIR`: goal-predictive assisted teleop.
 
 The thesis's stated future work (§3.6): the simulated Kinect operator of ``mimic record pointing``
-teleoperates the (kinematic) Baxter arm through the linear-regression correspondence, while a
-trained inverse-LQR :class:`~mimic.policies.goal_ioc.predictor.GoalPredictor` updates the goal
-posterior every frame and the assistance blends the joint command toward the predicted goal
-(Schultz et al.). Each operator × goal reach is run with the chosen assistance and without it
-(same operator, same random seed), and the mean reach time and hand path length are reported.
-The arm is Baxter's pinocchio kinematics with its joint position controller (first-order lag).
+teleoperates Baxter through the linear-regression correspondence, while a trained inverse-LQR
+:class:`~mimic.policies.goal_ioc.predictor.GoalPredictor` updates the goal posterior every frame
+(online: the remaining time is marginalised) and the assistance blends the joint command toward
+the predicted goal (Schultz et al.). Each operator × goal reach is run with the chosen assistance
+and without it (same operator, same random seed).
+
+The robot is the Baxter robot adapter (:class:`~mimic.robots.baxter.BaxterAdapter`, robosuite's
+MJCF in MuJoCo) on its kinematic path: Baxter's joint position controller is modelled as a
+first-order lag (as in ``mimic record pointing``), the adapter is set to the achieved joints every
+frame and the hand position is MuJoCo's, mapped from the world into the robot base frame.
+
+Reported with percentile-bootstrap 95 % intervals over reaches: mean reach time, path length and
+the share of reaches that reached the ball, and the paired difference assisted − unassisted.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mimic.errors import ConfigError
 
@@ -44,6 +52,27 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
 
 
+class BaxterHand:
+    """Hand position (3, m, robot base frame) of the right arm at joints ``q_arm`` (7, rad), by the adapter."""
+
+    def __init__(self) -> None:
+        from scipy.spatial.transform import Rotation
+
+        from mimic.robots.baxter import BaxterAdapter
+
+        self.robot = BaxterAdapter("empty")
+        self.robot.reset()
+        self.q = self.robot.joint_positions()  # (14,) right arm first (baxter_model.ARMS)
+        t, quat = self.robot.base_transform()
+        self.t_world_base, self.R_world_base = t, Rotation.from_quat(quat).as_matrix()
+
+    def __call__(self, q_arm: np.ndarray) -> np.ndarray:
+        self.q[:7] = q_arm
+        self.robot.set_joint_positions(self.q)
+        p_world = self.robot.eef_pose("right")[0]
+        return self.R_world_base.T @ (p_world - self.t_world_base)
+
+
 def run_reaches(
     model: object,
     mode: str,
@@ -53,6 +82,7 @@ def run_reaches(
     horizon: int | None,
     log: object = None,
     threshold: float | None = None,
+    hand: BaxterHand | None = None,
 ) -> list[dict]:
     """One reach per operator × goal with assistance ``mode``; per-reach results."""
     from tqdm import tqdm
@@ -77,7 +107,7 @@ def run_reaches(
         ep = simulate_episode(
             src.operator(op), src.correspondence, goals, g, q_goals, mode, np.random.default_rng([seed, k]),
             fps=cfg.fps, reach_tol_m=cfg.reach_tol_m, max_s=cfg.max_s, assist=assist, smoothing=cfg.smoothing,
-            predictor=pred,
+            predictor=pred, hand=hand,
         )  # fmt: skip
         path = float(np.linalg.norm(np.diff(ep.eef_pos, axis=0), axis=1).sum())
         results.append({"operator": op, "goal": g, "reached": ep.reached, "time_s": len(ep.eef_pos) / cfg.fps,
@@ -89,16 +119,45 @@ def run_reaches(
     return results
 
 
-def summarise(results: list[dict]) -> dict[str, float]:
-    return {
-        "reach_time_s": float(np.mean([r["time_s"] for r in results])),
-        "path_length_m": float(np.mean([r["path_m"] for r in results])),
-        "success": float(np.mean([r["reached"] for r in results])),
-        "corrections": float(np.mean([r["corrections"] for r in results])),
-    }
+KEYS = {
+    "reach_time_s": "time_s",
+    "path_length_m": "path_m",
+    "success": "reached",
+    "corrections": "corrections",
+}
+
+
+def summarise(results: list[dict], seed: int = 0, n_boot: int = 2000) -> dict[str, float | list[float]]:
+    """Means over reaches and their bootstrap 95 % intervals (``<key>_ci``)."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(results), (n_boot, len(results)))
+    out: dict[str, float | list[float]] = {}
+    for key, field in KEYS.items():
+        v = np.array([float(r[field]) for r in results])
+        out[key] = float(v.mean())
+        out[f"{key}_ci"] = np.percentile(v[idx].mean(1), [2.5, 97.5]).tolist()
+    return out
+
+
+def paired_difference(
+    a: list[dict], b: list[dict], seed: int = 0, n_boot: int = 2000
+) -> dict[str, list[float]]:
+    """``a − b`` per reach (same operator, goal and seed): mean and 95 % interval of time and reach rate."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(a), (n_boot, len(a)))
+    out = {}
+    for key, field in (("reach_time_s", "time_s"), ("success", "reached")):
+        d = np.array([float(x[field]) - float(y[field]) for x, y in zip(a, b, strict=True)])
+        out[key] = [float(d.mean()), *np.percentile(d[idx].mean(1), [2.5, 97.5]).tolist()]
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
+    with threadpool_limits(limits=1):  # small matrices: BLAS threads only contend
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from mimic.policies.goal_ioc.model import GoalIOCModel
     from mimic.runlog import RunLog
     from mimic.sources.pointing import PointingConfig, PointingSource
@@ -121,23 +180,27 @@ def run(args: argparse.Namespace) -> int:
             args.layout
         ]
         log.points("world/goals", goals, radii=np.full(len(goals), 0.04))
-        stats = {
-            m: summarise(
-                run_reaches(
-                    model, m, args.operators, args.layout, args.seed, args.horizon, log, args.threshold
-                )
-            )
+        hand = BaxterHand()
+        runs = {
+            m: run_reaches(model, m, args.operators, args.layout, args.seed, args.horizon, log, args.threshold, hand)
             for m in modes
-        }
-        log.summary(**{f"{m}_{k}": v for m, s in stats.items() for k, v in s.items()})
+        }  # fmt: skip
+        stats = {m: summarise(r, args.seed) for m, r in runs.items()}
+        diff = paired_difference(runs[modes[0]], runs["none"], args.seed) if len(modes) > 1 else None
+        log.summary(**{f"{m}_{k}": v for m, s in stats.items() for k, v in s.items()}, robot="baxter adapter",
+                    paired=diff)  # fmt: skip
     print("| assistance | reach time (s) | path length (m) | reached | corrections |")
     print("|---|---|---|---|---|")
     for m, s in stats.items():
-        print(
-            f"| {m} | {s['reach_time_s']:.2f} | {s['path_length_m']:.3f} | {100 * s['success']:.0f} % | {s['corrections']:.2f} |"
-        )
-    a, b = stats[modes[0]], stats["none"]
-    print(f"teleop pointing: {args.operators * len(goals)} reaches per mode; {modes[0]}: {a['reach_time_s']:.2f} s, "
-          f"{a['path_length_m']:.3f} m vs none: {b['reach_time_s']:.2f} s, {b['path_length_m']:.3f} m "
+        ci = {k: s[f"{k}_ci"] for k in KEYS}
+        print(f"| {m} | {s['reach_time_s']:.2f} [{ci['reach_time_s'][0]:.2f}, {ci['reach_time_s'][1]:.2f}] | "
+              f"{s['path_length_m']:.3f} [{ci['path_length_m'][0]:.3f}, {ci['path_length_m'][1]:.3f}] | "
+              f"{100 * s['success']:.0f} % [{100 * ci['success'][0]:.0f}, {100 * ci['success'][1]:.0f}] | "
+              f"{s['corrections']:.2f} |")  # fmt: skip
+    if diff is not None:
+        t, r = diff["reach_time_s"], diff["success"]
+        print(f"paired {modes[0]} − none: reach time {t[0]:+.2f} s [{t[1]:+.2f}, {t[2]:+.2f}], "
+              f"reached {100 * r[0]:+.0f} points [{100 * r[1]:+.0f}, {100 * r[2]:+.0f}] (95 % bootstrap over reaches)")  # fmt: skip
+    print(f"teleop pointing (Baxter robot adapter, kinematic path): {args.operators * len(goals)} reaches per mode "
           f"({time.perf_counter() - t0:.1f} s); run log {log.dir}")  # fmt: skip
     return 0
