@@ -1,7 +1,9 @@
 """`mimic bench --suite goal`: online goal-posterior update and goal-ioc training cost.
 
-* Online ``GoalPredictor.update`` for 10 goals, p50 / p99 over a pointing-length trajectory,
-  against recomputing the posterior from the whole prefix at t = 100 (vectorised, O(t)).
+* Online ``GoalPredictor.update`` for 10 goals, p50 / p99 over pointing-length trajectories,
+  with the horizon marginalised over the 16 lengths of a training-length prior (the default) and
+  with one nominal length, against recomputing the posterior from the whole prefix at t = 100
+  (vectorised, O(t)); the update is exact against that recomputation (tests).
 * One goal-likelihood gradient over 1,080 trajectories (5 prefixes each): the analytic
   Theorem 3.3.2 gradient (one aggregated second-moment pass) against torch autograd.
 * Training time of both objectives (the default ``GoalIOCConfig`` iterations) on 1,080 trajectories.
@@ -24,9 +26,11 @@ DT = 1 / 30
 
 def _data(n: int, rng: np.random.Generator):
     from mimic.policies.goal_ioc import lqr, objective, params
+    from mimic.policies.goal_ioc.horizon import HorizonPrior
     from mimic.policies.goal_ioc.model import GoalIOCModel
 
-    model = GoalIOCModel(params.initial_params(DT), DT, beta=4.0, objective="trajectory")
+    prior = HorizonPrior.from_lengths(rng.integers(90, 131, 40), 16)
+    model = GoalIOCModel(params.initial_params(DT), DT, beta=4.0, objective="trajectory", horizon=prior)
     pol = model.policy(140)
     goals = rng.uniform([0.6, -1.0, 0.0], [0.9, 0.0, 0.5], (10, 3))
     s0 = np.zeros(10)
@@ -41,16 +45,21 @@ def _online_rows(quick: bool) -> list[BenchRow]:
     from mimic.policies.goal_ioc.predictor import GoalPredictor
 
     data, model = _data(4, np.random.default_rng(0))
-    pred = GoalPredictor(model, data.goals[0], horizon_states=110)
-    times = []
-    for rep in range(3 if quick else 20):
-        for s in data.states[rep % 4 : rep % 4 + 1]:
-            pred.reset()
+    pred = GoalPredictor(model, data.goals[0])
+    nominal = GoalPredictor(model, data.goals[0], horizon_states=110)
+
+    def updates(p: GoalPredictor) -> np.ndarray:
+        times = []
+        for rep in range(3 if quick else 20):
+            s = data.states[rep % 4]
+            p.reset()
             for x in s[:, :3]:
                 t0 = time.perf_counter_ns()
-                pred.update(x)
+                p.update(x)
                 times.append(time.perf_counter_ns() - t0)
-    us = np.array(times) / 1e3
+        return np.array(times) / 1e3
+
+    us, us_nom = updates(pred), updates(nominal)
     prefix = data.states[0][:101, :3]
     rec = []
     for _ in range(20 if quick else 200):
@@ -61,10 +70,13 @@ def _online_rows(quick: bool) -> list[BenchRow]:
     p50, p99 = float(np.percentile(us, 50)), float(np.percentile(us, 99))
     load = os.getloadavg()[0]
     return [
-        BenchRow(SUITE, "online update p50 (10 goals)", p50, "µs", "recompute from prefix at t=100", rec_us,
-                 "<= 20 µs", p50 <= 20, f"{len(us)} updates; 1-min load average {load:.1f} on {os.cpu_count()} cores"),
-        BenchRow(SUITE, "online update p99 (10 goals)", p99, "µs", "recompute from prefix at t=100", rec_us,
-                 "<= 100 µs", p99 <= 100),
+        BenchRow(SUITE, "online update p50 (10 goals, 16 horizons)", p50, "µs", "recompute from prefix at t=100",
+                 rec_us, "<= 20 µs", p50 <= 20,
+                 f"{len(us)} updates; 1-min load average {load:.1f} on {os.cpu_count()} cores"),
+        BenchRow(SUITE, "online update p99 (10 goals, 16 horizons)", p99, "µs", "recompute from prefix at t=100",
+                 rec_us, "<= 50 µs", p99 <= 50),
+        BenchRow(SUITE, "online update p50 (10 goals, 1 nominal horizon)", float(np.percentile(us_nom, 50)), "µs",
+                 "16 horizons", p50, note="the old single-length predictor's work"),
     ]  # fmt: skip
 
 
@@ -86,18 +98,21 @@ def _training_rows(quick: bool) -> list[BenchRow]:
     autodiff.value_and_grad(model.params, data, "goal", **kw)
     t_ad = time.perf_counter() - t0
     cfg = GoalIOCConfig()
-    iters = (20, 10) if quick else (cfg.traj_iters, cfg.goal_iters)
+    iters = (20, 10) if quick else (100, 50)
     t0 = time.perf_counter()
-    p, _, _ = fit(model.params, data, "trajectory", cfg, DT, iters[0])
-    fit(p, data, "goal", cfg, DT, iters[1])
+    r = fit(model.params, data, "trajectory", cfg, DT, iters[0])
+    fit(r.params, data, "goal", cfg, DT, iters[1], prior=model.horizon)
     t_train = time.perf_counter() - t0
     return [
         BenchRow(SUITE, f"goal-likelihood gradient, {n} trajectories", t_an, "s", "torch autograd", t_ad,
                  note="analytic Theorem 3.3.2, 5 prefixes per trajectory"),
         BenchRow(SUITE, f"training {iters[0]}+{iters[1]} iterations, {n} trajectories", t_train, "s",
-                 note=f"batch {cfg.batch_size}, trajectory then goal likelihood"),
+                 note=f"{cfg.optimizer}, trajectory then goal likelihood (online protocol)"),
     ]  # fmt: skip
 
 
 def run(quick: bool) -> list[BenchRow]:
-    return _online_rows(quick) + _training_rows(quick)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):  # small matrices: BLAS threads only contend
+        return _online_rows(quick) + _training_rows(quick)
