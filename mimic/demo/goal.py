@@ -3,8 +3,10 @@
 Runs the real commands in child processes, as a user would type them:
 ``mimic record pointing`` (quick: 1 operator, 5 balls reached: 5 training-layout + 15 test-layout
 reaches; otherwise the small scale), ``mimic train goal-ioc`` with the trajectory objective, then
-with the goal objective started from it, and ``mimic eval goal-ioc``, whose report (Table V,
-calibration, Figure 10) becomes the section.
+with the goal objective started from it (each to its stopping rule or the demo's iteration cap,
+which the report states), and ``mimic eval goal-ioc`` under the online protocol, whose report
+(Table V with bootstrap intervals, the paired comparison, calibration, Figure 10 and the online
+posteriors) becomes the section.
 """
 
 from __future__ import annotations
@@ -30,12 +32,14 @@ def run(ctx: DemoContext) -> DemoSection:
         "record", "pointing", "--root", str(root), "--episodes", str(episodes), "--seed", str(ctx.seed), *size
     )
     common = ["train", "goal-ioc", "--dataset", str(root)]
-    run_mimic(*common, "--objective", "trajectory", "--out", str(pol / "goal-traj"), "--traj-iters", iters[0])
+    run_mimic(*common, "--objective", "trajectory", "--out", str(pol / "goal-traj"), "--traj-iters", iters[0],
+              "--overwrite")  # fmt: skip
     run_mimic(*common, "--objective", "goal", "--init", str(pol / "goal-traj"), "--out", str(pol / "goal-goal"),
-           "--goal-iters", iters[1])  # fmt: skip
+           "--goal-iters", iters[1], "--overwrite")  # fmt: skip
     out = run_mimic("eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "goal-traj"),
                  str(pol / "goal-goal"), "--out", str(report))  # fmt: skip
     md = (report / "report.md").read_text().replace("](figure10.png)", f"]({report.name}/figure10.png)")
+    md = md.replace("](online_posteriors_online.png)", f"]({report.name}/online_posteriors_online.png)")
     rec_line = next((ln for ln in rec.splitlines() if ln.startswith("recorded")), "")
     found = re.search(r"accuracy at 60 %: (.*?);", out)
     summary = f"goal-ioc accuracy at 60 %: {found.group(1) if found else '?'}"
@@ -44,4 +48,5 @@ def run(ctx: DemoContext) -> DemoSection:
         "trajectory likelihood, then by goal likelihood from that optimum; evaluated on the re-hung "
         "(test) ball layout.\n\n" + md
     )
-    return DemoSection("Goal prediction (thesis ch. 3)", text, [Path(report.name) / "figure10.png"], summary)
+    figures = [Path(report.name) / "figure10.png", Path(report.name) / "online_posteriors_online.png"]
+    return DemoSection("Goal prediction (thesis ch. 3)", text, figures, summary)

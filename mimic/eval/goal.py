@@ -89,6 +89,8 @@ def method_posteriors(
         ]
     for m in models:
         name = LABELS.get(m.objective, m.objective)
+        if m.objective == "goal" and m.protocol != protocol:  # e.g. trained known-length, evaluated online
+            name += f" (trained {m.protocol})"
         while name in out:
             name += "'"
         out[name] = m.log_posteriors(test, protocol)

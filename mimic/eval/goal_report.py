@@ -14,7 +14,8 @@ import numpy as np
 from mimic.eval.goal_metrics import FRACTIONS
 
 COLORS = {"Trajectory likelihood": "black", "Goal likelihood": "tab:green", "Nearest goal": "tab:gray",
-          "Logistic regression": "tab:blue"}  # fmt: skip
+          "Logistic regression": "tab:blue", "Goal likelihood (trained known-length)": "tab:olive",
+          "Goal likelihood (trained online)": "tab:olive"}  # fmt: skip
 
 
 def markdown_table(

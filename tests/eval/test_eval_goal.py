@@ -83,7 +83,7 @@ def test_record_train_eval_chain(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(["eval", "goal-ioc", "--dataset", str(root), "--policies", str(pol / "goal"), "--no-baselines",
                  "--protocol", "known-length", "--out", str(kl)]) == 0  # fmt: skip
     res_kl = json.loads((kl / "results.json").read_text())
-    assert res_kl["training"]["Goal likelihood"]["note"] == (
+    assert res_kl["training"]["Goal likelihood (trained online)"]["note"] == (
         "goal objective trained under online, evaluated under known-length"
     )
     assert "known-length protocol (the thesis's)" in (kl / "report.md").read_text()
