@@ -9,6 +9,12 @@ Inference, all measured in this run on the same simulated Vive data:
   far inside one 90 Hz Vive frame (11 ms);
 * batch throughput (samples/s, batches of 1024) of both.
 
+Teleoperation loop (:func:`teleop_loop_rows`): one 100 Hz frame of ``mimic teleop pick-place``
+without the physics — the operator's step (perception delay, phase logic, visual servo, Vive state
+with sway and noise), the MLP (fast single-sample path; with ``--calibrated`` inputs also the body
+normalisation) and the One Euro filter — p50/p99 against the MLP alone in the same run; target
+p99 ≤ 1 ms (a tenth of the frame).
+
 Training: wall time of the MLP (5 × 64, Adam) on ``--scale paper``-sized right-arm data (44,941
 frames, simulated in memory; the simulation is not counted), one torch thread, with the recipe's
 hyper-parameters (``policies/correspondence-mlp.toml``: early stopping on the validation split) and
@@ -169,10 +175,63 @@ def training_rows(quick: bool) -> list[BenchRow]:
     return rows
 
 
+def teleop_loop_rows(mlp: Any, n: int) -> list[BenchRow]:
+    """p50/p99 of one teleop frame (operator step + model + filter), raw and calibrated inputs."""
+    from mimic.sources.vive_calibration import normalise_state
+    from mimic.teleop.one_euro import OneEuroConfig, OneEuroFilter
+    from mimic.teleop.operator import Operator, Seen
+    from mimic.teleop.pick_place import VIVE_HZ, _advance, _goal, operator_bodies
+
+    dt = 1.0 / VIVE_HZ
+    fast = mlp.predict_one_fast()
+    B, up = np.array([0.0, -0.1, 0.82]), np.array([0.0, 0.0, 1.0])
+
+    def make_frame(calibrated: bool) -> Callable[[np.ndarray], np.ndarray]:
+        op = Operator(operator_bodies(1, 0)[0], dt, np.random.default_rng(0))
+        filt = OneEuroFilter(OneEuroConfig(), dt)
+        rng = np.random.default_rng(1)
+
+        def frame(x: np.ndarray) -> np.ndarray:
+            grip = np.array([0.0, -0.4, 0.95]) + 0.01 * rng.standard_normal(3)
+            seen = op.see(Seen(grip, np.eye(3), np.array([0.0, -0.4, 0.82])))
+            goal = _goal(op, seen, B, B + 0.1 * up)
+            _advance(op, seen, float(np.linalg.norm(goal - seen.grip_m)), 0.1, dt)
+            op.servo(goal, np.eye(3), seen)
+            state = op.vive_state()
+            return filt(fast(normalise_state(state, op.calibration) if calibrated else state))
+
+        return frame
+
+    out = {
+        label: _latencies_us(make_frame(cal), np.zeros((1, 14)), n)
+        for label, cal in (("raw", False), ("calibrated", True))
+    }
+    base = _latencies_us(fast, np.zeros((1, 14)) + 0.1, n)
+    rows = []
+    for label, lat in out.items():
+        for pct in (50, 99):
+            v = float(np.percentile(lat, pct))
+            rows.append(
+                BenchRow(
+                    SUITE,
+                    f"teleop loop p{pct} (operator + MLP + One Euro, {label} inputs)",
+                    v,
+                    "µs",
+                    f"MLP 1-sample p{pct} alone",
+                    float(np.percentile(base, pct)),
+                    "<= 1000 µs" if pct == 99 else "",
+                    v <= 1000.0 if pct == 99 else None,
+                    "no physics: the operator, the model and the filter of one 100 Hz frame",
+                )
+            )
+    return rows
+
+
 def run(quick: bool) -> list[BenchRow]:
     """The suite's rows (see module docstring)."""
     X, Y, E = simulated_arrays([1000] * 4 if quick else [1000] * 5, seed=0)
     mlp, svr = _models(X, Y, E)
     rows = inference_rows(mlp, svr, X, 2000 if quick else 20000)
+    rows += teleop_loop_rows(mlp, 2000 if quick else 20000)
     rows += training_rows(quick)
     return rows

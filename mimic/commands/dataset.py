@@ -124,7 +124,18 @@ def info_text(root: Path) -> str:
         if limits
         else "  joint limits: none stored"
     )
+    lines += _kind_lines(spec.kind if spec else None, root)
     return "\n".join(lines)
+
+
+def _kind_lines(kind: str | None, root: Path) -> list[str]:
+    """Lines a dataset kind adds to ``info`` (its module's optional ``info_lines(root)``)."""
+    from mimic.plugins import RECORD_KINDS
+
+    if kind is None or kind not in RECORD_KINDS:
+        return []
+    hook = getattr(RECORD_KINDS.load(kind), "info_lines", None)
+    return list(hook(root)) if hook is not None else []
 
 
 def info(args: argparse.Namespace) -> int:

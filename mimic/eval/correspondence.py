@@ -37,15 +37,18 @@ from mimic.sources.vive import fk_eef
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
 
 
-def model_config(model: str, arm: str, seed: int, config_dir: Path | None) -> CorrespondenceConfig:
-    """``config_dir/correspondence-<model>.toml`` if it exists, else defaults; model/arm/seed set."""
+def model_config(
+    model: str, arm: str, seed: int, config_dir: Path | None, variant: dict[str, bool] | None = None
+) -> CorrespondenceConfig:
+    """``config_dir/correspondence-<model>.toml`` if it exists, else defaults; model/arm/seed (and the
+    ``calibrated`` / ``align_lag`` options in ``variant``) set."""
     from mimic.config import from_dict, load_toml, to_dict
 
     path = config_dir / f"correspondence-{model}.toml" if config_dir else None
     base = load_toml(CorrespondenceConfig, path) if path and path.is_file() else CorrespondenceConfig()
     return from_dict(
         CorrespondenceConfig,
-        {**to_dict(base), "model": model, "arm": arm, "seed": seed},
+        {**to_dict(base), "model": model, "arm": arm, "seed": seed, **(variant or {})},
         source=str(path or model),
     )
 
@@ -72,6 +75,7 @@ def cross_validate(
     config_dir: Path | None,
     max_folds: int | None,
     bar: Any,
+    variant: dict[str, bool] | None = None,
 ) -> dict[str, list[float]]:
     """Leave-one-demonstrator-out test RMSE of each model on ``rest`` (the withheld one excluded)."""
     from mimic.policies.correspondence.train import fit_model
@@ -84,7 +88,7 @@ def cross_validate(
             raise AssertionError("LOOCV fold leaks a demonstrator")  # unreachable by construction
         for m in models:
             bar.set_description(f"{arm} fold test={test_id} {m}")
-            model = fit_model(train, model_config(m, arm, seed, config_dir), progress=False)
+            model = fit_model(train, model_config(m, arm, seed, config_dir, variant), progress=False)
             out[m].append(rmse(model.predict(test.X), test.Y))
             bar.update(1)
     return out
@@ -99,11 +103,20 @@ def run_protocol(
     max_folds: int | None,
     frames: int,
     log: Any = None,
+    variant: dict[str, bool] | None = None,
 ) -> dict[str, Any]:
-    """The whole protocol; returns the numbers behind Tables I–III and the Figure-7 trajectories."""
+    """The whole protocol; returns the numbers behind Tables I–III and the Figure-7 trajectories.
+
+    ``variant`` (``calibrated`` / ``align_lag``) applies to every model alike, baselines included;
+    the pairs are prepared once per arm (:func:`~mimic.policies.correspondence.data.prepare`), so
+    test demonstrators are scored on pairs prepared the same way as the training ones.
+    """
     from tqdm import tqdm
 
+    from mimic.policies.correspondence.data import prepare
     from mimic.policies.correspondence.train import fit_model
+
+    variant = variant or {}
 
     res: dict[str, Any] = {
         "t1": {m: {} for m in models},
@@ -113,18 +126,21 @@ def run_protocol(
         "info": {},
     }
     for arm in arms:
-        d = data.for_arm(arm)
+        d, lags = prepare(data.for_arm(arm), CorrespondenceConfig(arm=arm, **variant), "--cv")
+        if lags:
+            res.setdefault("lags", {})[arm] = lags
         held = withheld_demonstrator(d.demonstrators(), seed)
         rest = [i for i in d.demonstrators() if i != held]
         folds = len(list(loocv_folds(rest, max_folds)))
         with tqdm(total=folds * len(models) + len(models), unit="fit", desc=arm) as bar:
-            for m, vals in cross_validate(d, arm, models, rest, seed, config_dir, max_folds, bar).items():
+            cv = cross_validate(d, arm, models, rest, seed, config_dir, max_folds, bar, variant)
+            for m, vals in cv.items():
                 res["t1"][m][arm] = vals
             train, test = d.select(d.demonstrator != held), d.select(d.demonstrator == held)
             for m in models:
                 bar.set_description(f"{arm} withheld={held} {m}")
                 t0 = time.perf_counter()
-                model = fit_model(train, model_config(m, arm, seed, config_dir), progress=False)
+                model = fit_model(train, model_config(m, arm, seed, config_dir, variant), progress=False)
                 r = offline_metrics(model, test, arm, frames)
                 r["train_s"] = time.perf_counter() - t0
                 res["offline"].setdefault(m, {})[arm] = r
@@ -147,11 +163,20 @@ def evaluate_policies(
     data: CorrespondenceData, dirs: Sequence[Path], test_demo: int | None, frames: int
 ) -> dict[str, Any]:
     """Test saved checkpoints on the demonstrator their training withheld (or ``test_demo``)."""
+    from mimic.config import from_dict
+    from mimic.policies.correspondence.data import prepare, require_columns
     from mimic.policies.correspondence.model import checkpoint_info, load_model
 
     res: dict[str, Any] = {"t1": {}, "offline": {}, "withheld": {}, "info": {}}
+    docs = {ckpt: checkpoint_info(ckpt) for ckpt in dirs}
+    cfgs = {
+        c: from_dict(CorrespondenceConfig, d["config"]["train"], source=f"{c}/config.json")
+        for c, d in docs.items()
+    }
+    for ckpt, cfg in cfgs.items():  # every checkpoint checked before anything is computed or written
+        require_columns(data, cfg, f"checkpoint {ckpt}")
     for ckpt in dirs:
-        doc = checkpoint_info(ckpt)
+        doc = docs[ckpt]
         name, arm = doc["config"]["model"], doc["extra"].get("arm", doc["config"]["train"]["arm"])
         held = test_demo if test_demo is not None else doc["extra"].get("withheld_demonstrator")
         if held is None:
@@ -159,7 +184,7 @@ def evaluate_policies(
                 f"{ckpt}: trained on every demonstrator (--withhold none); pass --test-demonstrator ID"
             )
         d = data.for_arm(arm)
-        test = d.select(d.demonstrator == held)
+        test, _ = prepare(d.select(d.demonstrator == held), cfgs[ckpt], f"checkpoint {ckpt}")
         if len(test.X) == 0:
             raise ConfigError(f"{ckpt}: demonstrator {held} has no {arm}-arm frames in {data.root}")
         r = offline_metrics(load_model(ckpt), test, arm, frames)
@@ -174,6 +199,16 @@ def write_outputs(res: dict[str, Any], out: Path, how: str) -> tuple[Path, list[
     """report.md, results.json and one Figure-7 PNG per arm."""
     off = res["offline"]
     sections = [("Table I: joint RMSE", rep.table1(res["t1"], how))]
+    arms_t1 = sorted({a for by in res["t1"].values() for a, v in by.items() if len(v) > 1})
+    paired = {arm: rep.paired_differences(res["t1"], arm) for arm in arms_t1}
+    for arm, rows in paired.items():
+        sections.append(
+            (
+                f"Table I, paired differences per fold ({arm} arm)",
+                "Per-fold RMSE differences (same test demonstrators), mean and Student-t 95 % interval; "
+                "'within noise' when the interval contains 0.\n\n" + rep.paired_table(rows),
+            )
+        )
     t23 = [m for m in off if m in OFFLINE_MODELS] or list(off)
     sections.append(
         (
@@ -201,6 +236,8 @@ def write_outputs(res: dict[str, Any], out: Path, how: str) -> tuple[Path, list[
     report = write_report(out, "Vive → Baxter correspondence (thesis ch. 2, simulated)", sections)
     doc = {
         "t1": res["t1"],
+        "t1_paired": paired,
+        "lags": res.get("lags", {}),
         "offline": {
             m: {a: {k: v for k, v in r.items() if k != "eef_pred"} for a, r in by.items()}
             for m, by in off.items()
@@ -255,6 +292,9 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--frames", type=int, default=2500, help="frames of the withheld trajectory for Tables II-III, Fig. 7"
     )
     parser.add_argument("--out", type=Path, default=None, help="report folder (default: the run-log folder)")
+    from mimic.policies.correspondence.train import add_variant_arguments
+
+    add_variant_arguments(parser)  # --cv: for every model alike
 
 
 def run(args: argparse.Namespace) -> int:
@@ -265,13 +305,23 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     torch.set_num_threads(max(1, args.threads))
+    from mimic.policies.correspondence.data import require_columns
+    from mimic.policies.correspondence.train import variant_overrides
+
     data = load_correspondence(args.dataset)
+    variant = variant_overrides(args)
+    if variant and not args.cv:
+        raise ConfigError(
+            "--calibrated / --align-lag apply to --cv; a checkpoint (--policies) carries its own options"
+        )
+    require_columns(data, CorrespondenceConfig(**variant), "--cv")  # before anything is written
     cfg = {
         "dataset": str(args.dataset),
         "cv": args.cv,
         "models": args.models,
         "max_folds": args.max_folds,
         "seed": args.seed,
+        **variant,
     }
     with RunLog("eval-correspondence", config=cfg, seed=args.seed) as log:
         if args.cv:
@@ -284,8 +334,11 @@ def run(args: argparse.Namespace) -> int:
                 args.max_folds,
                 args.frames,
                 log,
+                variant,
             )
-            how = "leave-one-demonstrator-out CV, mean ± sd over folds"
+            how = "leave-one-demonstrator-out CV, mean ± sd over folds" + "".join(
+                f", {k.replace('_', '-')}" for k, v in variant.items() if v
+            )
         else:
             res = evaluate_policies(data, args.policies, args.test_demonstrator, args.frames)
             how = "withheld demonstrator"

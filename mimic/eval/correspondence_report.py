@@ -62,6 +62,53 @@ def table1(rmse: dict[str, dict[str, list[float]]], how: str) -> str:
     return f"Test RMSE of the joint angles ({how}).\n\n" + markdown_table(head, rows)
 
 
+def paired_differences(rmse: dict[str, dict[str, list[float]]], arm: str) -> list[dict[str, Any]]:
+    """Per-fold paired differences of Table I's RMSE for every pair of models on ``arm``.
+
+    The folds are the same test demonstrators for every model, so ``d_k = RMSE_A,k − RMSE_B,k`` is
+    paired; its mean with the Student-t 95 % interval ``d̄ ± t_{0.975, K−1} · s_d / √K`` over the K
+    folds says whether A and B differ beyond the fold-to-fold noise (the interval contains 0: within
+    noise). Pairs with fewer than two folds get no interval.
+    """
+    from scipy.stats import t as student_t
+
+    models = [m for m in rmse if len(rmse[m].get(arm, [])) > 0]
+    out = []
+    for i, a in enumerate(models):
+        for b in models[i + 1 :]:
+            d = np.asarray(rmse[a][arm]) - np.asarray(rmse[b][arm])
+            k = len(d)
+            if k != len(rmse[b][arm]):
+                continue
+            mean = float(d.mean())
+            half = float(student_t.ppf(0.975, k - 1) * d.std(ddof=1) / np.sqrt(k)) if k > 1 else float("nan")
+            lo, hi = mean - half, mean + half
+            verdict = (
+                "n/a (1 fold)"
+                if k < 2
+                else "within noise"
+                if lo <= 0.0 <= hi
+                else f"{a if mean < 0 else b} lower"
+            )
+            out.append({"a": a, "b": b, "folds": k, "mean": mean, "lo": lo, "hi": hi, "verdict": verdict})
+    return out
+
+
+def paired_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown of :func:`paired_differences`."""
+    body = [
+        [
+            f"{LABELS.get(r['a'], r['a'])} − {LABELS.get(r['b'], r['b'])}",
+            r["folds"],
+            f"{r['mean']:+.4f}",
+            f"[{r['lo']:+.4f}, {r['hi']:+.4f}]" if np.isfinite(r["lo"]) else "n/a",
+            r["verdict"],
+        ]
+        for r in rows
+    ]
+    return markdown_table(["A − B", "folds", "mean (rad)", "95 % CI (t)", "verdict"], body)
+
+
 def table2(dist: dict[str, dict[str, float]]) -> str:
     """``dist[model][arm]`` (m) → markdown."""
     rows = [

@@ -20,14 +20,23 @@ Features (every dimension named, poses ``x y z qx qy qz qw``, metres, unit quate
   subtracted from each position (orientations unchanged) — the model input of the thesis (§2.4.3);
 * ``action`` (7): the arm's joint angles ``s0 s1 e0 e1 w0 w1 w2`` (rad);
 * ``observation.eef`` (7): FK pose of ``action``;
+* ``observation.calibration`` (5): the session's calibration measured from the Vive alone
+  (:mod:`mimic.sources.vive_calibration`: shoulder centre relative to the headset, half shoulder
+  width, reach, facing), the same on every frame of an episode — the input of ``--calibrated`` models;
 * ``demonstrator`` (1, int64): the demonstrator id (also in the episode metadata with the body).
+
+The population and the trainer are recipe tables (``[vive-baxter.population]``,
+``[vive-baxter.trainer]``: :class:`~mimic.sources.vive_body.Population`,
+:class:`~mimic.sources.vive_trainer.TrainerParams`); the episode metadata records the generator's
+truth (mean reaction lag, the follower's group delay, the true body) for reporting estimators'
+errors only — nothing that trains or runs a model reads it.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +46,9 @@ from mimic.config import require
 from mimic.data.spec import DatasetSpec, pose_names, scalar, vector
 from mimic.errors import MimicError
 from mimic.robots.baxter_model import ARM_JOINTS, baxter_kinematics, hand_frame, joint_names, neutral_q
+from mimic.sources.vive_body import Population
+from mimic.sources.vive_calibration import CALIBRATION_NAMES, true_calibration
+from mimic.sources.vive_trainer import TrainerParams
 
 KIND = "vive-baxter"
 FPS = 40
@@ -54,6 +66,8 @@ class ViveBaxterConfig:
     demonstrators: int = 5  # number of demonstrators (scale "small"; "paper" uses 11)
     session_s: float = 40.0  # seconds per arm per demonstrator (scale "small")
     body_seed: int = 0  # seed of the demonstrator population (bodies are shared by both arms)
+    population: Population = field(default_factory=Population)  # bodies and the Vive (vive_body.py)
+    trainer: TrainerParams = field(default_factory=TrainerParams)  # the trainer's lag, smoothing, error
 
     def __post_init__(self) -> None:
         require(self.scale in SCALES, f"scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
@@ -87,6 +101,7 @@ def features() -> dict[str, dict[str, Any]]:
         "observation.state": vector(list(STATE_NAMES)),
         "action": vector(list(ARM_JOINTS)),
         "observation.eef": vector(pose_names("hand.")),
+        "observation.calibration": vector(list(CALIBRATION_NAMES)),
         "demonstrator": scalar("demonstrator_id"),
     }
 
@@ -123,13 +138,25 @@ class Session:
     eef: np.ndarray  # (n, 7)
     lag_s: np.ndarray  # (n,)
     glitches: int
+    calibration: np.ndarray  # (5,) measured from the calibration holds (CALIBRATION_NAMES)
 
 
-def simulate_session(body: Any, arm: str, n: int, rng: np.random.Generator) -> Session:
-    """One demonstrator × arm session of ``n`` frames at 40 Hz."""
+def simulate_session(
+    body: Any,
+    arm: str,
+    n: int,
+    rng: np.random.Generator,
+    population: Population | None = None,
+    trainer: TrainerParams | None = None,
+) -> Session:
+    """One demonstrator × arm session of ``n`` frames at 40 Hz (calibration holds first)."""
     from mimic.sources import vive_body as vb
     from mimic.sources import vive_trainer as vt
+    from mimic.sources.vive_calibration import measure_calibration, simulate_calibration
 
+    # the calibration draws from a spawned stream (no draw from `rng`): the session is unchanged by it
+    cal_rng = rng.spawn(1)[0]
+    calibration = measure_calibration(simulate_calibration(body, cal_rng, population, FPS))
     dt = 1.0 / FPS
     other = "left" if arm == "right" else "right"
     hand_p, hand_r = vb.controlling_hand_motion(body, arm, vt.human_start_b(body, arm), n, dt, rng)
@@ -142,11 +169,12 @@ def simulate_session(body: Any, arm: str, n: int, rng: np.random.Generator) -> S
     }
     vive, glitches = {}, 0
     for key in ("headset", "left", "right"):
-        vive[key], g = vb.vive_measure(true_w[key], dt, rng)
+        vive[key], g = vb.vive_measure(true_w[key], dt, rng, population)
         glitches += g
-    targets = vt.trainer_targets(vt.WorkspaceMap(body, arm), hand_p, hand_r, dt, rng)
+    targets = vt.trainer_targets(vt.WorkspaceMap(body, arm), hand_p, hand_r, dt, rng, trainer)
     q_arm = vt.solve_arm(arm, targets)
-    return Session(arm, body, vive, q_arm, fk_eef(arm, q_arm.astype(np.float32)), targets.lag_s, glitches)
+    eef = fk_eef(arm, q_arm.astype(np.float32))
+    return Session(arm, body, vive, q_arm, eef, targets.lag_s, glitches, calibration)
 
 
 class ViveBaxterSource:
@@ -172,7 +200,8 @@ class ViveBaxterSource:
     def body(self, demonstrator: int) -> Any:
         from mimic.sources.vive_body import sample_body
 
-        return sample_body(demonstrator, np.random.default_rng([self.config.body_seed, demonstrator]))
+        rng = np.random.default_rng([self.config.body_seed, demonstrator])
+        return sample_body(demonstrator, rng, self.config.population)
 
     def episode(self, index: int, rng: np.random.Generator) -> Iterator[dict[str, Any]]:
         if not 0 <= index < self.default_episodes:
@@ -183,7 +212,10 @@ class ViveBaxterSource:
         demo, arm = index // 2, ARM_ORDER[index % 2]
         body = self.body(demo)
         seed = int(rng.integers(2**31))
-        s = simulate_session(body, arm, int(self.frames[arm][demo]), np.random.default_rng(seed))
+        cfg = self.config
+        s = simulate_session(
+            body, arm, int(self.frames[arm][demo]), np.random.default_rng(seed), cfg.population, cfg.trainer
+        )
         state = relative_state(s.vive["left"], s.vive["right"], s.vive["headset"])
         self._meta = {
             "seed": seed,
@@ -192,9 +224,14 @@ class ViveBaxterSource:
             "body": body.to_json(),
             "n_frames": len(state),
             "mean_lag_s": float(s.lag_s.mean()),
+            # the generator's truth, for reporting estimators' errors only (never read by training)
+            "smoothing_delay_s": cfg.trainer.smoothing_delay_s,
+            "calibration": dict(zip(CALIBRATION_NAMES, s.calibration.tolist(), strict=True)),
+            "true_calibration": dict(zip(CALIBRATION_NAMES, true_calibration(body).tolist(), strict=True)),
             "glitches": s.glitches,
         }
         f32 = np.float32
+        calib = s.calibration.astype(f32)
         for i in range(len(state)):
             yield {
                 "observation.vive.headset": s.vive["headset"][i].astype(f32),
@@ -203,6 +240,7 @@ class ViveBaxterSource:
                 "observation.state": state[i].astype(f32),
                 "action": s.q_arm[i].astype(f32),
                 "observation.eef": s.eef[i].astype(f32),
+                "observation.calibration": calib,
                 "demonstrator": np.array([demo], dtype=np.int64),
                 "task": arm,
             }
@@ -215,6 +253,30 @@ class ViveBaxterSource:
 
 
 # -- plug-in interface of `mimic record vive-baxter` -------------------------------------------
+
+
+def info_lines(root: str | Path) -> list[str]:
+    """``mimic dataset info`` lines: the trainer lag estimated per session from the data alone."""
+    from mimic.sources.vive_lag import session_lags
+
+    rows = session_lags(root)
+    lines = [
+        "  trainer lag per session (estimated from the data alone; generator truth beside, for its error):"
+    ]
+    for r in rows:
+        truth = (
+            f"generator {r['true_s']:.3f} s (reaction + follower), error {1000 * float(r['error_s']):+.0f} ms"
+            if r["true_s"] is not None
+            else "no generator truth recorded"
+        )
+        lines.append(f"    episode {r['episode']:>3} ({r['arm']:<5}) {float(r['estimate_s']):.3f} s; {truth}")
+    errs = [float(r["error_s"]) for r in rows if r["error_s"] is not None]
+    if errs:
+        lines.append(
+            f"    estimate error over {len(errs)} sessions: mean {1000 * np.mean(errs):+.0f} ms, "
+            f"RMS {1000 * np.sqrt(np.mean(np.square(errs))):.0f} ms"
+        )
+    return lines
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:

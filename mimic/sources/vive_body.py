@@ -43,6 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mimic.config import require
+
 # Drillis & Contini fractions of stature H (see module docstring).
 SHOULDER_HEIGHT_H = 0.818
 CHIN_HEIGHT_H = 0.870
@@ -57,6 +59,50 @@ HEADSET_FORWARD_M = 0.09
 VIVE_POS_NOISE_M = 1e-3
 VIVE_ROT_NOISE_RAD = np.deg2rad(0.5)
 GLITCH_RATE_HZ = 1.0 / 60.0
+
+
+@dataclass(frozen=True)
+class Population:
+    """The demonstrator population and the Vive (``[vive-baxter.population]`` of a recipe).
+
+    The defaults are the module docstring's values and reasons; ranges admit any plausible adult
+    population and tracking setup, so another population can be studied without patching code.
+    """
+
+    stature_mean_m: float = STATURE_MEAN_M  # mean stature (pooled adults 1.70 m); 1.2..2.1
+    stature_sd_m: float = STATURE_SD_M  # stature SD (pooled adults 0.09 m); 0..0.3
+    stature_min_m: float = STATURE_RANGE_M[0]  # truncation of the stature draw
+    stature_max_m: float = STATURE_RANGE_M[1]
+    proportion_sd: float = PROPORTION_SD  # individual factor SD of each segment fraction; 0..0.15
+    vive_pos_noise_m: float = VIVE_POS_NOISE_M  # white tracking noise per axis; 0..0.02 m
+    vive_rot_noise_deg: float = 0.5  # white tracking noise (rotation); 0..5 degrees
+    glitch_rate_hz: float = GLITCH_RATE_HZ  # tracking glitches per device per second; 0..1
+
+    def __post_init__(self) -> None:
+        problems = [
+            f"{k} must be in [{lo}, {hi}], got {getattr(self, k)}"
+            for k, lo, hi in (
+                ("stature_mean_m", 1.2, 2.1),
+                ("stature_sd_m", 0.0, 0.3),
+                ("stature_min_m", 1.0, 2.3),
+                ("stature_max_m", 1.0, 2.3),
+                ("proportion_sd", 0.0, 0.15),
+                ("vive_pos_noise_m", 0.0, 0.02),
+                ("vive_rot_noise_deg", 0.0, 5.0),
+                ("glitch_rate_hz", 0.0, 1.0),
+            )
+            if not lo <= getattr(self, k) <= hi
+        ]
+        if not self.stature_min_m <= self.stature_mean_m <= self.stature_max_m:
+            problems.append(
+                f"stature_mean_m {self.stature_mean_m} must lie in [stature_min_m, stature_max_m] = "
+                f"[{self.stature_min_m}, {self.stature_max_m}]"
+            )
+        require(not problems, "population: " + "; ".join(problems))
+
+    @property
+    def vive_rot_noise_rad(self) -> float:
+        return float(np.deg2rad(self.vive_rot_noise_deg))
 
 
 def side_sign(arm: str) -> float:
@@ -103,11 +149,13 @@ class OperatorBody:
         return d
 
 
-def sample_body(demonstrator_id: int, rng: np.random.Generator) -> OperatorBody:
+def sample_body(
+    demonstrator_id: int, rng: np.random.Generator, population: Population | None = None
+) -> OperatorBody:
     """Draw one demonstrator from the adult population model (module docstring)."""
-    lo, hi = STATURE_RANGE_M
-    H = float(np.clip(rng.normal(STATURE_MEAN_M, STATURE_SD_M), lo, hi))
-    f = 1.0 + PROPORTION_SD * rng.standard_normal(6)
+    pop = population or Population()
+    H = float(np.clip(rng.normal(pop.stature_mean_m, pop.stature_sd_m), pop.stature_min_m, pop.stature_max_m))
+    f = 1.0 + pop.proportion_sd * rng.standard_normal(6)
     return OperatorBody(
         demonstrator_id=demonstrator_id,
         stature_m=H,
@@ -242,14 +290,17 @@ def body_to_world(body: OperatorBody, pos_b: np.ndarray, rotvec_b: np.ndarray) -
     return np.concatenate([pos_w, quat], axis=1)
 
 
-def vive_measure(pose_w: np.ndarray, dt_s: float, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+def vive_measure(
+    pose_w: np.ndarray, dt_s: float, rng: np.random.Generator, population: Population | None = None
+) -> tuple[np.ndarray, int]:
     """What the Vive reports for a true pose track ``(n, 7)``: noise + rare glitches; also the glitch count."""
+    pop = population or Population()
     n = len(pose_w)
     out = pose_w.copy()
-    out[:, :3] += VIVE_POS_NOISE_M * rng.standard_normal((n, 3))
-    noise = Rotation.from_rotvec(VIVE_ROT_NOISE_RAD * rng.standard_normal((n, 3)) / np.sqrt(3.0))
+    out[:, :3] += pop.vive_pos_noise_m * rng.standard_normal((n, 3))
+    noise = Rotation.from_rotvec(pop.vive_rot_noise_rad * rng.standard_normal((n, 3)) / np.sqrt(3.0))
     out[:, 3:] = (noise * Rotation.from_quat(pose_w[:, 3:])).as_quat()
-    n_glitch = rng.poisson(GLITCH_RATE_HZ * n * dt_s)
+    n_glitch = rng.poisson(pop.glitch_rate_hz * n * dt_s)
     for _ in range(n_glitch):
         i = int(rng.integers(1, max(n - 1, 2)))
         if rng.random() < 0.5:  # freeze: the last pose is held

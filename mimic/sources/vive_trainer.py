@@ -45,6 +45,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
+from mimic.config import require
 from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
 from mimic.robots.kinematics import IKResult
 from mimic.sources.vive_body import OperatorBody, neutral_controller_rotation, ou_process, side_sign
@@ -62,6 +63,42 @@ IK_MAX_ITERS = 150
 IK_SETTLE_RAD = 1e-4  # a step smaller than this ends the solve: the posture has settled
 # Baxter's joint speed limits (rad/s, s0 s1 e0 e1 w0 w1 w2; Rethink hardware specification).
 JOINT_SPEED_RAD_S = np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0])
+
+
+@dataclass(frozen=True)
+class TrainerParams:
+    """The trainer's imperfections (``[vive-baxter.trainer]`` of a recipe); defaults and reasons above."""
+
+    lag_min_s: float = 0.10  # per-session reaction lag tau_0 ~ U(lag_min_s, lag_max_s); 0..1 s
+    lag_max_s: float = 0.40
+    lag_jitter_s: float = 0.03  # OU jitter of the lag within a session (tau_c = 2 s); 0..0.2 s
+    smoothing_hz: float = (
+        2.5  # natural frequency of the heavy-arm follower (group delay 1/(pi f)); 0.5..20 Hz
+    )
+    by_eye_pos_m: float = 0.02  # by-eye matching error per axis (OU, tau_c = 1.5 s); 0..0.2 m
+    by_eye_rot_deg: float = 3.0  # by-eye matching error, rotation; 0..30 degrees
+
+    def __post_init__(self) -> None:
+        problems = [
+            f"{k} must be in [{lo}, {hi}], got {getattr(self, k)}"
+            for k, lo, hi in (
+                ("lag_min_s", 0.0, 1.0),
+                ("lag_max_s", 0.0, 1.0),
+                ("lag_jitter_s", 0.0, 0.2),
+                ("smoothing_hz", 0.5, 20.0),
+                ("by_eye_pos_m", 0.0, 0.2),
+                ("by_eye_rot_deg", 0.0, 30.0),
+            )
+            if not lo <= getattr(self, k) <= hi
+        ]
+        if self.lag_min_s > self.lag_max_s:
+            problems.append(f"lag_min_s {self.lag_min_s} must be <= lag_max_s {self.lag_max_s}")
+        require(not problems, "trainer: " + "; ".join(problems))
+
+    @property
+    def smoothing_delay_s(self) -> float:
+        """Group delay at low frequency of the critically damped follower: ``2 / omega_n``."""
+        return 2.0 / (2.0 * np.pi * self.smoothing_hz)
 
 
 @dataclass(frozen=True)
@@ -150,16 +187,19 @@ def trainer_targets(
     hand_rotvec_b: np.ndarray,
     dt_s: float,
     rng: np.random.Generator,
+    params: TrainerParams | None = None,
 ) -> TrainerSession:
     """Steps 1–4 of the module docstring: lag, map, smoothing, tracking error."""
+    tp = params or TrainerParams()
     n = len(hand_pos_b)
-    lag = np.clip(rng.uniform(0.10, 0.40) + ou_process(rng, n, 1, 0.03, 2.0, dt_s)[:, 0], 0.10, 0.40)
+    lo, hi = tp.lag_min_s, tp.lag_max_s
+    lag = np.clip(rng.uniform(lo, hi) + ou_process(rng, n, 1, tp.lag_jitter_s, 2.0, dt_s)[:, 0], lo, hi)
     p = delayed(hand_pos_b, lag, dt_s)
     w = delayed(hand_rotvec_b, lag, dt_s)
-    omega = 2 * np.pi * 2.5
-    p_b = critically_damped(wmap.position(p), omega, dt_s) + ou_process(rng, n, 3, 0.02, 1.5, dt_s)
+    omega = 2 * np.pi * tp.smoothing_hz
+    p_b = critically_damped(wmap.position(p), omega, dt_s) + ou_process(rng, n, 3, tp.by_eye_pos_m, 1.5, dt_s)
     rv_b = critically_damped(wmap.rotation(w).as_rotvec(), omega, dt_s)
-    err = Rotation.from_rotvec(ou_process(rng, n, 3, np.deg2rad(3.0), 1.5, dt_s))
+    err = Rotation.from_rotvec(ou_process(rng, n, 3, np.deg2rad(tp.by_eye_rot_deg), 1.5, dt_s))
     quat = (err * Rotation.from_rotvec(rv_b)).as_quat()
     return TrainerSession(lag, dt_s, p_b, quat)
 

@@ -8,11 +8,20 @@ and carries it to B; a trial succeeds when that happens within one minute. Here 
 steps) the controller poses go through the model (``predict(state) -> 7 joints``) and the right arm
 tracks them with the adapter's joint-position control, at most at Baxter's joint speed limits. Success: the box rests within
 ``TOLERANCE_M`` (4 cm, horizontal) of B, released, before ``max_seconds`` (60 s).
+
+Every policy, the true-IK oracle included, gets exactly the same input: the Vive state the operator's
+controllers produce (sway, tracking noise, the 200 ms visual delay of the operator's loop), and its
+joint output goes through the same One Euro filter (:mod:`mimic.teleop.one_euro`, default on,
+``--no-filter`` off). Before the clock starts the operator calibrates (arms out / arms down), takes
+the ready pose, and the arm is engaged at the policy's (filtered) output for that pose and left to
+settle for :data:`ENGAGE_S`, so a trial starts from where the model puts the arm, not from Baxter's
+neutral posture.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -23,7 +32,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mimic.robots import baxter_pick_place as scene
-from mimic.teleop.operator import Operator, Seen
+from mimic.teleop.one_euro import OneEuroConfig, OneEuroFilter
+from mimic.teleop.operator import DWELL_S, GRASP_TOL_M, RETRY_S, STEADY_M, HandRange, Operator, Seen
 
 VIVE_HZ = 100.0
 TOLERANCE_M = 0.04
@@ -31,6 +41,7 @@ PRE_GRASP_M, CARRY_M = 0.10, 0.12
 # Baxter's joint speed limits (rad/s, s0 s1 e0 e1 w0 w1 w2; Rethink hardware specification): its
 # position controller never moves a joint faster, whatever the command.
 JOINT_SPEED_RAD_S = np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0])
+ENGAGE_S = 0.5  # the arm settles at the policy's output for the ready pose before the clock starts
 Policy = Callable[[np.ndarray, Operator], np.ndarray]  # (state (14,), operator) -> right-arm joints (7,)
 
 
@@ -41,13 +52,22 @@ class TrialResult:
     trial: int
     success: bool
     time_s: float  # completion time (or the time limit)
-    phase: str  # last phase reached
+    phase: str  # last phase reached (for a failure: the phase it failed in)
     box_error_m: float  # final horizontal distance box → B
+    retries: int = 0  # lift-and-retry attempts
 
 
 def true_ik_policy() -> Policy:
-    """The oracle: the generator's own map + IK of the operator's true hand pose (no lag, noise, model)."""
+    """The oracle: the generator's own map + IK of the hand pose *the Vive reports* (same input as a model).
+
+    The controlling controller's pose in ``state`` is relative to the measured headset; the oracle
+    puts it back in the operator's body frame with the headset where it sits in a still, upright
+    head (it knows the body: that is what makes it the oracle), so head and torso sway, Vive noise
+    and the operator's delay reach it exactly as they reach a learned model; only the learned map's
+    error is missing.
+    """
     from mimic.robots.baxter_model import baxter_kinematics, joint_names
+    from mimic.sources import vive_body as vb
     from mimic.sources.vive_trainer import WorkspaceMap, rest_q, true_ik
 
     kin = baxter_kinematics()
@@ -55,15 +75,25 @@ def true_ik_policy() -> Policy:
     q = {"q": rest_q("right")}
 
     def policy(state: np.ndarray, op: Operator) -> np.ndarray:
-        p, rv = op.truth()
-        q["q"] = true_ik("right", WorkspaceMap(op.body, "right"), p, rv, q["q"])
+        b = op.body
+        head_b = b.neck_b() + np.array([vb.HEADSET_FORWARD_M, 0.0, b.eye_above_chin_m])
+        _, R0 = b.T_world_body()
+        p_b = head_b + R0.inv().apply(np.asarray(state[7:10]))  # right_w − headset_w, headset still
+        rv_b = (R0.inv() * Rotation.from_quat(state[10:14])).as_rotvec()
+        q["q"] = true_ik("right", WorkspaceMap(b, "right"), p_b, rv_b, q["q"])
         return q["q"][idx]
 
     return policy
 
 
-def model_policy(model: Any) -> Policy:
-    return lambda state, op: model.predict(state)
+def model_policy(model: Any, calibrated: bool = False) -> Policy:
+    """A correspondence model as a policy; ``calibrated`` models get the operator's calibration."""
+    from mimic.sources.vive_calibration import normalise_state
+
+    fast = model.predict_one_fast() if hasattr(model, "predict_one_fast") else model.predict
+    if calibrated:
+        return lambda state, op: fast(normalise_state(state, op.calibration))
+    return lambda state, op: fast(state)
 
 
 def _goal(op: Operator, seen: Seen, B: np.ndarray, grasp_box: np.ndarray) -> np.ndarray:
@@ -84,18 +114,26 @@ def _goal(op: Operator, seen: Seen, B: np.ndarray, grasp_box: np.ndarray) -> np.
 
 
 def _advance(op: Operator, seen: Seen, err_m: float, rot_err: float, dt: float) -> str | None:
-    """The operator's phase logic on what it sees; returns a gripper command ("close"/"open") or None."""
+    """The operator's phase logic on what it sees; returns a gripper command ("close"/"open") or None.
+
+    The behaviours and their reasons are in :mod:`mimic.teleop.operator` (dwell, lift-and-retry).
+    """
     op.phase_t += dt
+    op.note_seen(seen.grip_m)
     nxt, cmd = None, None
     holding = np.linalg.norm(seen.box_m - seen.grip_m) < 0.05
     if op.phase == "reach" and err_m < 0.025 and rot_err < 0.35:
         nxt = "descend"
-    elif op.phase == "descend" and (err_m < 0.012 or (op.phase_t > 5.0 and err_m < 0.02)):
+    elif op.phase == "descend" and op.steady_on(seen.box_m, GRASP_TOL_M, STEADY_M, DWELL_S):
         nxt, cmd = "grasp", "close"
+    elif op.phase == "descend" and op.phase_t > RETRY_S:
+        nxt = "reach"  # could not settle the gripper on the box: lift and try again
+        op.retries += 1
     elif op.phase == "grasp" and op.phase_t > 0.8:
         nxt = "lift"
     elif op.phase in ("lift", "carry", "lower") and not holding:
-        nxt, cmd = "reach", "open"  # dropped it: go back for it
+        nxt, cmd = "reach", "open"  # the box did not come up, or dropped: open, go back up, retry
+        op.retries += 1
     elif op.phase == "lift" and err_m < 0.03:
         nxt = "carry"
     elif op.phase == "carry" and err_m < 0.025:
@@ -119,8 +157,14 @@ def run_trial(
     name: str = "policy",
     operator_id: int = 0,
     trial: int = 0,
+    hand_range: HandRange | None = None,
+    output_filter: OneEuroConfig | None = None,
 ) -> TrialResult:
-    """One randomised pick-and-place trial; logs joints/poses (10 Hz) and the camera to ``log`` if given."""
+    """One randomised pick-and-place trial; logs joints/poses (10 Hz) and the camera to ``log`` if given.
+
+    ``hand_range``: the demonstrators' range the operator keeps to (None: the reach only);
+    ``output_filter``: the One Euro filter on the policy's joints (None: the default, on).
+    """
     from mimic.robots.render_env import setup_rendering
 
     setup_rendering()  # before robosuite/mujoco are imported (the scene's objects import them)
@@ -146,10 +190,17 @@ def run_trial(
             neutral_q()[7:]
         )
         dt = 1.0 / VIVE_HZ
-        op = Operator(body, dt, rng)
+        op = Operator(body, dt, rng, hand_range=hand_range)
+        filt = OneEuroFilter(output_filter or OneEuroConfig(), dt)
+        # engage: the arm at the policy's output for the ready pose, settled, before the clock starts
+        q_cmd[right] = np.clip(policy(op.vive_state(), op), lo[right], hi[right])
+        filt.reset(q_cmd[right])
+        adapter.set_joint_positions(q_cmd)
+        for _ in range(int(ENGAGE_S * VIVE_HZ)):
+            adapter.apply_joint_targets(q_cmd)
         _, R0 = scene.grip_site(adapter)
         R_goal = Rotation.align_vectors([[0.0, 0.0, -1.0]], [R0[:, 2]])[0].as_matrix() @ R0
-        grasp_box = layout.A_m.copy()
+        grasp_box = scene.box_position(adapter)
         t, success = 0.0, False
         for k in range(int(max_seconds * VIVE_HZ)):
             grip, R_grip = scene.grip_site(adapter)
@@ -164,7 +215,7 @@ def run_trial(
             if op.phase == "grasp" and phase_before != "grasp":
                 grasp_box = seen.box_m.copy()
             op.servo(_goal(op, seen, layout.B_m, grasp_box), R_goal, seen)
-            q_want = np.clip(policy(op.vive_state(), op), lo[right], hi[right])
+            q_want = np.clip(filt(policy(op.vive_state(), op)), lo[right], hi[right])
             q_cmd[right] += np.clip(q_want - q_cmd[right], -JOINT_SPEED_RAD_S * dt, JOINT_SPEED_RAD_S * dt)
             adapter.apply_joint_targets(q_cmd)
             t = (k + 1) * dt
@@ -176,10 +227,45 @@ def run_trial(
                 break
         box = scene.box_position(adapter)
         return TrialResult(
-            name, operator_id, trial, success, t, op.phase, float(np.linalg.norm((box - layout.B_m)[:2]))
+            name,
+            operator_id,
+            trial,
+            success,
+            t,
+            op.phase,
+            float(np.linalg.norm((box - layout.B_m)[:2])),
+            op.retries,
         )
     finally:
         adapter.close()
+
+
+def hold_still_jitter(
+    policy: Policy, body: Any, seed: int, output_filter: OneEuroConfig, seconds: float = 5.0
+) -> dict[str, float]:
+    """Gripper jitter with the hand held still: RMS distance (m) of the FK hand from its mean.
+
+    The operator holds the ready pose (head, torso and resting hand sway; the Vive adds noise) for
+    ``seconds`` at 100 Hz; the same states go through the policy, and its joints are measured raw and
+    through the filter (after a 1 s warm-up of the filter). Kinematic: no physics, no speed limits.
+    """
+    from mimic.sources.vive import fk_eef
+
+    dt = 1.0 / VIVE_HZ
+    op = Operator(body, dt, np.random.default_rng(seed))
+    filt = OneEuroFilter(dataclasses.replace(output_filter, enabled=True), dt)
+    raw, smooth = [], []
+    for _ in range(int((seconds + 1.0) * VIVE_HZ)):
+        q = np.asarray(policy(op.vive_state(), op), dtype=float)
+        raw.append(q)
+        smooth.append(filt(q))
+    warm = int(VIVE_HZ)
+
+    def rms(Q: list[np.ndarray]) -> float:
+        p = fk_eef("right", np.asarray(Q[warm:]))[:, :3]
+        return float(np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, axis=1))))
+
+    return {"raw_m": rms(raw), "filtered_m": rms(smooth)}
 
 
 def _placed(box: np.ndarray, B: np.ndarray, adapter: Any) -> bool:
@@ -206,26 +292,81 @@ def _log_step(
 # -- Table IV and the plug-in interface of `mimic teleop pick-place` ---------------------------
 
 
-def table4(results: list[TrialResult]) -> str:
-    """Success rate and mean completion time (successful trials) per policy, thesis beside."""
-    from mimic.eval.report import markdown_table
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n`` (95 % for the default ``z``)."""
+    if n <= 0:
+        raise ValueError(f"wilson_interval needs n >= 1 trials, got {n}")
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
 
-    thesis = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}
+
+def table4_rows(results: list[TrialResult]) -> list[dict[str, Any]]:
+    """Per policy: successes, trials, rate, Wilson 95 % interval, times, failing phases, retries."""
     rows = []
     for name in dict.fromkeys(r.policy for r in results):
         rs = [r for r in results if r.policy == name]
         ok = [r.time_s for r in rs if r.success]
-        th = thesis.get(name)
+        lo, hi = wilson_interval(len(ok), len(rs))
+        failed: dict[str, int] = {}
+        for r in rs:
+            if not r.success:
+                failed[r.phase] = failed.get(r.phase, 0) + 1
+        rows.append(
+            {
+                "policy": name,
+                "successes": len(ok),
+                "trials": len(rs),
+                "rate": len(ok) / len(rs),
+                "wilson95": [lo, hi],
+                "mean_time_s": float(np.mean(ok)) if ok else None,
+                "sd_time_s": float(np.std(ok)) if len(ok) > 1 else None,
+                "failed_in": failed,
+                "retries": int(sum(r.retries for r in rs)),
+            }
+        )
+    return rows
+
+
+def table4(results: list[TrialResult]) -> str:
+    """Success rate (Wilson 95 % interval), mean completion time (successful trials), failing phases."""
+    from mimic.eval.report import markdown_table
+
+    thesis = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}
+    rows = []
+    for r in table4_rows(results):
+        th = thesis.get(r["policy"])
+        lo, hi = r["wilson95"]
+        time = "n/a"
+        if r["mean_time_s"] is not None:
+            time = f"{r['mean_time_s']:.1f}" + (
+                f" ± {r['sd_time_s']:.1f}" if r["sd_time_s"] is not None else ""
+            )
         rows.append(
             [
-                name,
-                f"{100.0 * len(ok) / len(rs):.0f} ({len(ok)}/{len(rs)})",
-                f"{np.mean(ok):.1f}" if ok else "n/a",
+                r["policy"],
+                f"{100.0 * r['rate']:.0f} ({r['successes']}/{r['trials']})",
+                f"{100 * lo:.0f}–{100 * hi:.0f}",
+                time,
+                ", ".join(f"{k} {v}" for k, v in r["failed_in"].items()) or "—",
+                r["retries"],
                 f"{th[0]}" if th else "",
                 f"{th[1]}" if th else "",
             ]
         )
-    return markdown_table(["Policy", "Success rate (%)", "Mean time (s)", "thesis (%)", "thesis (s)"], rows)
+    head = [
+        "Policy",
+        "Success rate (%)",
+        "Wilson 95 % (%)",
+        "Mean time (s)",
+        "failed in phase",
+        "retries",
+        "thesis (%)",
+        "thesis (s)",
+    ]
+    return markdown_table(head, rows)
 
 
 def operator_bodies(n: int, seed: int) -> list[Any]:
@@ -237,10 +378,23 @@ def operator_bodies(n: int, seed: int) -> list[Any]:
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
-        "--policy", type=Path, nargs="*", default=[], help="correspondence checkpoint folder(s)"
+        "--policy",
+        type=Path,
+        nargs="*",
+        default=[],
+        help="correspondence checkpoint folder(s); --calibrated checkpoints get the operator's calibration",
     )
     parser.add_argument(
-        "--true-ik", action="store_true", help="also run the oracle (the generator's map + IK)"
+        "--true-ik",
+        action="store_true",
+        help="also run the oracle (the generator's map + IK of the Vive pose)",
+    )
+    parser.add_argument(
+        "--dataset",
+        type=Path,
+        default=None,
+        help="dataset whose demonstrators' hand range the operator keeps to (default: each checkpoint's "
+        "training dataset; the oracle uses this or the first checkpoint's)",
     )
     parser.add_argument(
         "--operators", type=int, default=2, help="teleoperators (different bodies; default 2)"
@@ -253,6 +407,46 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--camera-hz", type=float, default=2.0, help="camera frames per second in the run log (0: none)"
     )
+    parser.add_argument(
+        "--no-filter", action="store_true", help="no One Euro filter on the joint output (default: on)"
+    )
+    d = OneEuroConfig()
+    parser.add_argument(
+        "--filter-min-cutoff", type=float, default=d.min_cutoff_hz, help="One Euro min cutoff (Hz)"
+    )
+    parser.add_argument("--filter-beta", type=float, default=d.beta, help="One Euro beta (Hz per rad/s)")
+    parser.add_argument(
+        "--jitter-seconds",
+        type=float,
+        default=5.0,
+        help="hand-still jitter measurement per policy and operator, with and without the filter (0: skip)",
+    )
+
+
+def _policies(args: argparse.Namespace) -> list[tuple[str, Any, bool, Path | None]]:
+    """``(name, model or None for the oracle, calibrated, training dataset)``; bad checkpoints named first."""
+    from mimic.errors import ConfigError
+    from mimic.policies.correspondence.model import checkpoint_info, load_model
+
+    out: list[tuple[str, Any, bool, Path | None]] = []
+    for p in args.policy:
+        doc = checkpoint_info(p)
+        if doc["extra"].get("arm", "right") != "right":
+            raise ConfigError(
+                f"{p}: the pick-and-place task uses the right arm; this model is for the {doc['extra']['arm']} arm"
+            )
+        train = doc["config"].get("train", {})
+        cal = bool(train.get("calibrated", False))
+        name = doc["config"]["model"] + ("-cal" if cal else "") + ("-lag" if train.get("align_lag") else "")
+        ds = doc["extra"].get("dataset")
+        out.append((name, load_model(p), cal, Path(ds) if ds else None))
+    names = [n for n, *_ in out]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--policy: two checkpoints of the same model and options ({', '.join(names)})")
+    if args.true_ik:
+        first = args.dataset or next((d for *_, d in out if d is not None), None)
+        out.insert(0, ("true-ik", None, False, first))
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -262,35 +456,48 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from mimic.errors import ConfigError
-    from mimic.policies.correspondence.model import checkpoint_info, load_model
     from mimic.runlog import RunLog
+    from mimic.teleop.operator import hand_range_from_dataset
 
     if not args.policy and not args.true_ik:
         raise ConfigError("give --policy DIR... and/or --true-ik")
-    if args.operators < 1 or args.trials < 1 or args.max_seconds <= 0:
-        raise ConfigError("--operators and --trials must be >= 1 and --max-seconds > 0")
-    policies: list[tuple[str, Any]] = [("true-ik", None)] if args.true_ik else []
-    for p in args.policy:
-        doc = checkpoint_info(p)
-        if doc["extra"].get("arm", "right") != "right":
+    if args.operators < 1 or args.trials < 1 or args.max_seconds <= 0 or args.jitter_seconds < 0:
+        raise ConfigError(
+            "--operators and --trials must be >= 1, --max-seconds > 0 and --jitter-seconds >= 0"
+        )
+    filt = OneEuroConfig(not args.no_filter, args.filter_min_cutoff, args.filter_beta)
+    policies = _policies(args)
+    ranges: dict[Path, HandRange] = {}
+    for name, _, _, ds in policies:
+        src = args.dataset or ds
+        if src is None:
             raise ConfigError(
-                f"{p}: the pick-and-place task uses the right arm; this model is for the {doc['extra']['arm']} arm"
+                f"{name}: no training dataset recorded; give --dataset (the demonstrators' range)"
             )
-        policies.append((doc["config"]["model"], load_model(p)))
+        if src not in ranges:
+            ranges[src] = hand_range_from_dataset(src)  # every dataset read before anything runs
     bodies = operator_bodies(args.operators, args.seed)
     results: list[TrialResult] = []
+    jitter: dict[str, list[dict[str, float]]] = {}
     cfg = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
     with RunLog(
         "teleop-pick-place", config=cfg | {"policy": [str(p) for p in args.policy]}, seed=args.seed
     ) as log:
         bar = tqdm(total=len(policies) * len(bodies) * args.trials, unit="trial", desc="pick-place")
-        for name, model in policies:
+        for name, model, cal, ds in policies:
+            hr = ranges[args.dataset or ds]
+
+            def make() -> Policy:
+                return true_ik_policy() if model is None else model_policy(model, cal)  # noqa: B023
+
             for o, body in enumerate(bodies):
+                if args.jitter_seconds > 0:
+                    j = hold_still_jitter(make(), body, 10_000 + o, filt, args.jitter_seconds)
+                    jitter.setdefault(name, []).append(j)
                 for t in range(args.trials):
-                    pol = true_ik_policy() if model is None else model_policy(model)
                     log.text("teleop", f"trial: {name}, operator {o}, trial {t}")
                     r = run_trial(
-                        pol,
+                        make(),
                         body,
                         seed=1000 * args.seed + 10 * o + t,
                         max_seconds=args.max_seconds,
@@ -299,6 +506,8 @@ def run(args: argparse.Namespace) -> int:
                         name=name,
                         operator_id=o,
                         trial=t,
+                        hand_range=hr,
+                        output_filter=filt,
                     )
                     results.append(r)
                     log.text("teleop", f"result: {asdict(r)}")
@@ -306,11 +515,24 @@ def run(args: argparse.Namespace) -> int:
                     bar.set_postfix_str(f"{name}: {sum(x.success for x in results if x.policy == name)} ok")
         bar.close()
         table = table4(results)
+        if jitter:
+            table += "\n\n" + jitter_table(jitter)
         md = log.dir / "table4.md"
         md.write_text(table + "\n")
+        doc = {
+            "table4": table4_rows(results),
+            "jitter": jitter,
+            "filter": asdict(filt),
+            "hand_range": {
+                str(k): {"u_lo": v.u_lo.tolist(), "u_hi": v.u_hi.tolist(), "wrist_max_rad": v.wrist_max_rad}
+                for k, v in ranges.items()
+            },
+            "trials": [asdict(r) for r in results],
+        }
+        (log.dir / "results.json").write_text(json.dumps(doc, indent=2))
         (log.dir / "trials.json").write_text(json.dumps([asdict(r) for r in results], indent=2))
         log.add_output(md, "Table IV")
-        rates = {n: float(np.mean([r.success for r in results if r.policy == n])) for n, _ in policies}
+        rates = {n: float(np.mean([r.success for r in results if r.policy == n])) for n, *_ in policies}
         log.summary(**{f"{n}_success": v for n, v in rates.items()})
     print(table)
     print(
@@ -319,3 +541,21 @@ def run(args: argparse.Namespace) -> int:
         + f"; run log {log.dir}"
     )
     return 0
+
+
+def jitter_table(jitter: dict[str, list[dict[str, float]]]) -> str:
+    """Hand held still: RMS gripper jitter (cm) raw and through the One Euro filter, mean over operators."""
+    from mimic.eval.report import markdown_table
+
+    rows = [
+        [
+            name,
+            f"{100 * np.mean([j['raw_m'] for j in js]):.2f}",
+            f"{100 * np.mean([j['filtered_m'] for j in js]):.2f}",
+            len(js),
+        ]
+        for name, js in jitter.items()
+    ]
+    return "Hand held still (RMS distance of the FK hand from its mean):\n\n" + markdown_table(
+        ["Policy", "raw (cm)", "One Euro (cm)", "operators"], rows
+    )

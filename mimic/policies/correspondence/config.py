@@ -101,6 +101,9 @@ class CorrespondenceConfig:
     model: str = "mlp"  # one of MODELS (the rows of Table I)
     arm: str = "right"  # which arm's episodes to train on
     seed: int = 0  # subsampling, initialisation, minibatch order
+    # beyond the thesis (both default off, the thesis's protocol):
+    calibrated: bool = False  # inputs body-normalised by the session's observation.calibration
+    align_lag: bool = False  # train on pairs re-aligned by each session's lag estimated from the data
     kernel: KernelConfig = field(default_factory=KernelConfig)
     svr: SVRConfig = field(default_factory=SVRConfig)
     mlp: MLPConfig = field(default_factory=MLPConfig)

@@ -2,13 +2,17 @@
 
 ``load_correspondence(root)`` reads the LeRobot dataset once (through ``lerobot``) into numpy:
 ``X`` = ``observation.state`` (n, 14), ``Y`` = ``action`` (n, 7), ``eef`` (n, 7), the demonstrator
-id, the arm (the episode task) and the episode index of every frame. Splits are by demonstrator
+id, the arm (the episode task) and the episode index of every frame, and where the dataset has them
+the calibration (``observation.calibration``) and the controlling controller's position
+(``observation.vive.<arm>``). :func:`prepare` turns that into a model's training/test pairs for its
+config: body-normalised inputs (``calibrated``) and lag-aligned pairs (``align_lag``). Splits are by demonstrator
 (thesis §2.4.3): one is withheld for the offline experiment, leave-one-demonstrator-out
 cross-validation runs on the rest; :func:`loocv_folds` never puts a demonstrator on both sides.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,8 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from mimic.errors import DatasetError, UnknownNameError
+from mimic.policies.correspondence.config import CorrespondenceConfig
+from mimic.sources.vive_calibration import normalise_state
+from mimic.sources.vive_lag import align_pairs, estimate_lag, read_columns
 
 REQUIRED = ("observation.state", "action", "observation.eef", "demonstrator")
+CALIBRATION = "observation.calibration"
+HANDS = ("observation.vive.left", "observation.vive.right")
 
 
 @dataclass(frozen=True)
@@ -31,8 +40,14 @@ class CorrespondenceData:
     arm: np.ndarray  # (n,) str, "right" / "left"
     episode: np.ndarray  # (n,) int
     root: Path
+    calibration: np.ndarray | None = None  # (n, 5) observation.calibration, if recorded
+    hand_pos: np.ndarray | None = None  # (n, 3) the frame's controlling controller (room frame), if recorded
+    fps: float = 40.0
 
     def select(self, mask: np.ndarray) -> CorrespondenceData:
+        def sub(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[mask]
+
         return CorrespondenceData(
             self.X[mask],
             self.Y[mask],
@@ -41,6 +56,9 @@ class CorrespondenceData:
             self.arm[mask],
             self.episode[mask],
             self.root,
+            sub(self.calibration),
+            sub(self.hand_pos),
+            self.fps,
         )
 
     def for_arm(self, arm: str) -> CorrespondenceData:
@@ -54,33 +72,84 @@ class CorrespondenceData:
 
 def load_correspondence(root: str | Path) -> CorrespondenceData:
     """Read a ``vive-baxter`` dataset (LeRobot v3) into arrays; clear errors for anything else."""
-    from mimic.data.io import _to_numpy, load_dataset
+    from mimic.data.io import load_dataset, read_info
 
     root = Path(root)
-    ds = load_dataset(root)
-    cols = set(ds.hf_dataset.column_names)
+    cols = set(load_dataset(root).hf_dataset.column_names)
     missing = [k for k in REQUIRED if k not in cols]
     if missing:
         raise DatasetError(f"{root}: not a vive-baxter dataset, features missing: {', '.join(missing)}")
-    # straight from the Arrow table: 100x faster than numpy-formatted columns (which go row by row)
-    table = ds.hf_dataset.data.table if hasattr(ds.hf_dataset.data, "table") else ds.hf_dataset.data
-    feats = ds.meta.features
-
-    def col(key: str) -> np.ndarray:
-        ft = feats.get(key, {"dtype": "int64", "shape": [1]})
-        return _to_numpy(table.column(key).combine_chunks(), ft)
-
-    tasks = {int(i): str(t) for t, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)}
-    arm = np.array([tasks[int(i)] for i in col("task_index").reshape(-1)])
+    optional = tuple(k for k in (CALIBRATION, *HANDS) if k in cols)
+    c = read_columns(root, (*REQUIRED, *optional))
+    arm = c["task"]
+    hand = None
+    if all(k in cols for k in HANDS):
+        hand = np.where((arm == "left")[:, None], c[HANDS[0]][:, :3], c[HANDS[1]][:, :3]).astype(np.float64)
     return CorrespondenceData(
-        X=col("observation.state").astype(np.float64),
-        Y=col("action").astype(np.float64),
-        eef=col("observation.eef").astype(np.float64),
-        demonstrator=col("demonstrator").reshape(-1).astype(int),
+        X=c["observation.state"].astype(np.float64),
+        Y=c["action"].astype(np.float64),
+        eef=c["observation.eef"].astype(np.float64),
+        demonstrator=c["demonstrator"].reshape(-1).astype(int),
         arm=arm,
-        episode=col("episode_index").reshape(-1).astype(int),
+        episode=c["episode_index"],
         root=root,
+        calibration=c[CALIBRATION].astype(np.float64) if CALIBRATION in c else None,
+        hand_pos=hand,
+        fps=float(read_info(root)["fps"]),
     )
+
+
+def require_columns(data: CorrespondenceData, cfg: CorrespondenceConfig, what: str) -> None:
+    """A clear error when ``data`` lacks what ``cfg``'s options need (``what`` names the model or option)."""
+    problems = []
+    if cfg.calibrated and data.calibration is None:
+        problems.append(f"{what} uses calibrated inputs (--calibrated), which need the column {CALIBRATION}")
+    if cfg.align_lag and data.hand_pos is None:
+        problems.append(
+            f"{what} aligns pairs by the trainer lag (--align-lag), which needs the columns {', '.join(HANDS)}"
+        )
+    if problems:
+        raise DatasetError(
+            f"{data.root}: " + "; ".join(problems) + " (absent: the dataset was recorded without them; "
+            "record it again with this mimic)"
+        )
+
+
+def prepare(
+    data: CorrespondenceData, cfg: CorrespondenceConfig, what: str = "this model"
+) -> tuple[CorrespondenceData, dict[int, float]]:
+    """The pairs a model with ``cfg`` trains and is tested on, and the lag estimated per episode (s).
+
+    ``align_lag``: per episode, ``Y`` and ``eef`` at ``t + τ̂`` (``τ̂`` from
+    :func:`~mimic.sources.vive_lag.estimate_lag` on the episode's controller and end-effector tracks;
+    the episode's last ``τ̂`` seconds are dropped). ``calibrated``: ``X`` body-normalised
+    (:func:`~mimic.sources.vive_calibration.normalise_state`).
+    """
+    require_columns(data, cfg, what)
+    lags: dict[int, float] = {}
+    if cfg.align_lag:
+        hand = np.asarray(data.hand_pos)  # present: require_columns checked it
+        keep = np.zeros(len(data.X), dtype=bool)
+        Y, eef = data.Y.copy(), data.eef.copy()
+        for e in np.unique(data.episode):
+            idx = np.flatnonzero(data.episode == e)
+            lags[int(e)] = tau = estimate_lag(hand[idx], data.eef[idx, :3], data.fps)
+            Ya, m = align_pairs(np.concatenate([data.Y[idx], data.eef[idx]], axis=1), tau, data.fps)
+            Y[idx[:m]], eef[idx[:m]] = Ya[:, :7], Ya[:, 7:]
+            keep[idx[:m]] = True
+        data = dataclasses.replace(data, Y=Y, eef=eef).select(keep)
+    if cfg.calibrated:
+        data = dataclasses.replace(data, X=model_inputs(cfg, data.X, data.calibration))
+    return data, lags
+
+
+def model_inputs(cfg: CorrespondenceConfig, state: np.ndarray, calibration: np.ndarray | None) -> np.ndarray:
+    """What a model with ``cfg`` takes: ``observation.state`` as is, or body-normalised when ``calibrated``."""
+    if not cfg.calibrated:
+        return state
+    if calibration is None:
+        raise DatasetError(f"a --calibrated model needs {CALIBRATION} with every state; none was given")
+    return normalise_state(state, calibration)
 
 
 def withheld_demonstrator(demonstrators: list[int], seed: int) -> int:

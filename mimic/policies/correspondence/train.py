@@ -18,7 +18,12 @@ import numpy as np
 from mimic.config import from_dict, load_toml, to_dict
 from mimic.errors import ConfigError
 from mimic.policies.correspondence.config import MODELS, CorrespondenceConfig
-from mimic.policies.correspondence.data import CorrespondenceData, load_correspondence, withheld_demonstrator
+from mimic.policies.correspondence.data import (
+    CorrespondenceData,
+    load_correspondence,
+    prepare,
+    withheld_demonstrator,
+)
 from mimic.policies.correspondence.kernels import fit_sklearn
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, save_model
 
@@ -152,11 +157,40 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         action="store_true",
         help="MLP: search depth (1-20) and width (x16) by validation loss first",
     )
+    add_variant_arguments(parser)
+
+
+def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--calibrated`` and ``--align-lag`` (train, eval --cv): beyond-the-thesis input options."""
+    parser.add_argument(
+        "--calibrated",
+        action="store_true",
+        default=None,
+        help="body-normalised inputs from the session's calibration (observation.calibration)",
+    )
+    parser.add_argument(
+        "--align-lag",
+        action="store_true",
+        default=None,
+        help="train on pairs re-aligned by each session's trainer lag, estimated from the data",
+    )
+
+
+def variant_overrides(args: argparse.Namespace) -> dict[str, bool]:
+    """The config keys ``--calibrated`` / ``--align-lag`` set (only those given)."""
+    pairs = (
+        ("calibrated", getattr(args, "calibrated", None)),
+        ("align_lag", getattr(args, "align_lag", None)),
+    )
+    return {k: bool(v) for k, v in pairs if v is not None}
 
 
 def load_config(args: argparse.Namespace) -> CorrespondenceConfig:
     base = load_toml(CorrespondenceConfig, args.config) if args.config else CorrespondenceConfig()
-    over = {k: v for k, v in (("model", args.model), ("arm", args.arm), ("seed", args.seed)) if v is not None}
+    over: dict[str, Any] = {
+        k: v for k, v in (("model", args.model), ("arm", args.arm), ("seed", args.seed)) if v is not None
+    }
+    over |= variant_overrides(args)
     return from_dict(CorrespondenceConfig, {**to_dict(base), **over}, source=str(args.config or "options"))
 
 
@@ -167,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(max(1, args.threads))
     cfg = load_config(args)
-    data = load_correspondence(args.dataset).for_arm(cfg.arm)
+    data, lags = prepare(load_correspondence(args.dataset).for_arm(cfg.arm), cfg, f"--model {cfg.model}")
     train, held = training_split(data, args.withhold, cfg.seed)
     with RunLog("train-correspondence", config=to_dict(cfg), seed=cfg.seed) as log:
         t0 = time.perf_counter()
@@ -182,6 +216,7 @@ def run(args: argparse.Namespace) -> int:
             "n_train": len(train.X),
             "train_s": dt,
             "train_rmse_rad": rmse,
+            "estimated_lag_s": {str(e): v for e, v in lags.items()},  # per episode, --align-lag only
         }
         out = save_model(model, args.out, to_dict(cfg), extra)
         log.add_output(out, f"{cfg.model} correspondence checkpoint ({cfg.arm} arm)")
