@@ -511,6 +511,8 @@ def run(args: argparse.Namespace) -> int:
                     )
                     results.append(r)
                     log.text("teleop", f"result: {asdict(r)}")
+                    # after every trial, so an interrupted run keeps what it measured
+                    (log.dir / "trials.json").write_text(json.dumps([asdict(x) for x in results], indent=2))
                     bar.update(1)
                     bar.set_postfix_str(f"{name}: {sum(x.success for x in results if x.policy == name)} ok")
         bar.close()

@@ -153,3 +153,121 @@ def test_arrays_equal_lerobots_own_rows(tiny_dataset):
             np.ravel(row["demonstrator"])[0]
         )
         assert d.arm[i] == ds.meta.tasks.index[int(row["task_index"])]
+
+
+def test_paired_differences_equal_scipys_paired_t_interval():
+    from scipy.stats import ttest_rel
+
+    from mimic.eval.correspondence_report import paired_differences
+
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0.3, 0.5, 6)
+    t1 = {"linear": {"right": list(a)}, "mlp": {"right": list(a - 0.05 + 0.01 * rng.standard_normal(6))}}
+    t1["svr-rbf"] = {"right": list(a + 0.02 * rng.standard_normal(6))}
+    rows = {(r["a"], r["b"]): r for r in paired_differences(t1, "right")}
+    ci = ttest_rel(t1["linear"]["right"], t1["mlp"]["right"]).confidence_interval(0.95)
+    r = rows[("linear", "mlp")]
+    assert (r["lo"], r["hi"]) == pytest.approx((ci.low, ci.high))
+    assert r["verdict"] == "mlp lower"
+    assert rows[("linear", "svr-rbf")]["verdict"] in ("within noise", "linear lower", "svr-rbf lower")
+
+
+def test_calibrated_and_lag_aligned_models_through_the_cli(tiny_dataset, tmp_path):
+    from mimic.policies.correspondence.config import CorrespondenceConfig
+    from mimic.policies.correspondence.data import load_correspondence, prepare
+    from mimic.policies.correspondence.model import checkpoint_info, load_model
+
+    out = tmp_path / "lin-cal-lag"
+    argv = ["train", "correspondence", "--dataset", str(tiny_dataset), "--model", "linear"]
+    assert main([*argv, "--calibrated", "--align-lag", "--out", str(out)]) == 0
+    doc = checkpoint_info(out)
+    assert doc["config"]["train"]["calibrated"] and doc["config"]["train"]["align_lag"]
+    assert len(doc["extra"]["estimated_lag_s"]) == 4  # the right-arm sessions
+    rep = tmp_path / "rep"
+    assert (
+        main(
+            [
+                "eval",
+                "correspondence",
+                "--dataset",
+                str(tiny_dataset),
+                "--policies",
+                str(out),
+                "--out",
+                str(rep),
+            ]
+        )
+        == 0
+    )
+    res = json.loads((rep / "results.json").read_text())
+    cfg = CorrespondenceConfig(model="linear", calibrated=True, align_lag=True)
+    data, _ = prepare(load_correspondence(tiny_dataset).for_arm("right"), cfg)
+    held = doc["extra"]["withheld_demonstrator"]
+    test = data.select(data.demonstrator == held)
+    assert res["t1"]["linear"]["right"][0] == pytest.approx(rmse(load_model(out).predict(test.X), test.Y))
+    assert (
+        len(test.X) < int((load_correspondence(tiny_dataset).demonstrator == held).sum()) / 2
+    )  # tails dropped
+
+
+def test_missing_calibration_or_vive_columns_are_clear_errors_and_nothing_is_written(
+    tiny_dataset, tmp_path, monkeypatch
+):
+    import dataclasses
+
+    import mimic.eval.correspondence as ev
+    import mimic.policies.correspondence.train as tr
+    from mimic.policies.correspondence.data import load_correspondence
+
+    old = dataclasses.replace(load_correspondence(tiny_dataset), calibration=None, hand_pos=None)
+    monkeypatch.setattr(tr, "load_correspondence", lambda root: old)
+    out = tmp_path / "never"
+    argv = ["train", "correspondence", "--dataset", str(tiny_dataset), "--model", "linear", "--out", str(out)]
+    from mimic.errors import DatasetError
+    from mimic.policies.correspondence.config import CorrespondenceConfig
+    from mimic.policies.correspondence.data import prepare
+
+    assert main([*argv, "--calibrated"]) != 0 and not out.exists()
+    assert main([*argv, "--align-lag"]) != 0 and not out.exists()
+    with pytest.raises(DatasetError, match=r"--calibrated.*observation\.calibration.*record it again"):
+        prepare(old, CorrespondenceConfig(calibrated=True))
+    with pytest.raises(DatasetError, match=r"--align-lag.*observation\.vive\.left, observation\.vive\.right"):
+        prepare(old, CorrespondenceConfig(align_lag=True))
+    # a checkpoint trained --calibrated, evaluated on a dataset without the columns
+    ckpt = tmp_path / "cal"
+    monkeypatch.undo()
+    assert (
+        main(
+            [
+                "train",
+                "correspondence",
+                "--dataset",
+                str(tiny_dataset),
+                "--model",
+                "linear",
+                "--calibrated",
+                "--out",
+                str(ckpt),
+            ]
+        )
+        == 0
+    )
+    monkeypatch.setattr("mimic.policies.correspondence.data.load_correspondence", lambda root: old)
+    monkeypatch.setattr(ev, "load_correspondence", lambda root: old)
+    rep = tmp_path / "rep"
+    assert (
+        main(
+            [
+                "eval",
+                "correspondence",
+                "--dataset",
+                str(tiny_dataset),
+                "--policies",
+                str(ckpt),
+                "--out",
+                str(rep),
+            ]
+        )
+        != 0
+    )
+    assert not rep.exists()

@@ -3,9 +3,18 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from mimic.teleop.operator import Operator, Seen
-from mimic.teleop.pick_place import TrialResult, operator_bodies, run_trial, table4, true_ik_policy
+from mimic.teleop.operator import DWELL_S, HandRange, Operator, Seen
+from mimic.teleop.pick_place import (
+    TrialResult,
+    operator_bodies,
+    run_trial,
+    table4,
+    table4_rows,
+    true_ik_policy,
+    wilson_interval,
+)
 
 
 def test_operator_sees_the_scene_200_ms_late():
@@ -26,10 +35,67 @@ def test_operator_servo_moves_the_hand_toward_the_goal():
     assert step[0] > 0 and abs(step[1]) < 1e-9 and abs(step[2]) < 1e-9
 
 
-def test_table4_counts_successes_and_times():
-    rs = [TrialResult("mlp", 0, t, t < 4, 40.0 + t, "retreat", 0.01) for t in range(5)]
+def test_table4_counts_successes_times_wilson_intervals_and_failing_phases():
+    rs = [
+        TrialResult("mlp", 0, t, t < 4, 40.0 + t, "retreat" if t < 4 else "descend", 0.01, t)
+        for t in range(5)
+    ]
     md = table4(rs)
-    assert "| mlp | 80 (4/5) | 41.5 | 80 | 41 |" in md
+    assert "| mlp | 80 (4/5) | 38–96 | 41.5 ± 1.1 | descend 1 | 10 | 80 | 41 |" in md
+    row = table4_rows(rs)[0]
+    assert row["failed_in"] == {"descend": 1} and row["wilson95"][0] == pytest.approx(0.3755, abs=1e-3)
+
+
+def test_wilson_interval_matches_the_closed_form_at_the_extremes():
+    z = 1.959964
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(z * z / (10 + z * z))
+    lo, hi = wilson_interval(10, 10)
+    assert hi == pytest.approx(1.0) and lo == pytest.approx(10 / (10 + z * z))
+
+
+def test_operator_keeps_hand_and_wrist_inside_the_demonstrators_range():
+    body = operator_bodies(1, 0)[0]
+    hr = HandRange(np.array([0.2, -0.3, -0.4]), np.array([0.6, 0.1, 0.2]), 0.5)
+    op = Operator(body, 0.01, np.random.default_rng(0), hand_range=hr)
+    far = np.array([0.0, 2.0, 3.0])  # up and across the body midline: never covered
+    R_far = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])  # 180° about z
+    for _ in range(400):
+        op.servo(far, R_far, Seen(np.zeros(3), np.eye(3), np.zeros(3)))
+    u = (op.hand_b - body.shoulder_b("right")) / body.reach_m
+    assert np.all(u >= hr.u_lo - 1e-9) and np.all(u <= hr.u_hi + 1e-9)
+    assert u[1] == pytest.approx(hr.u_hi[1]) and u[2] == pytest.approx(hr.u_hi[2])
+    from mimic.sources.vive_body import neutral_controller_rotation
+
+    turned = (neutral_controller_rotation("right").inv() * op.R_hand).magnitude()
+    assert turned == pytest.approx(0.5, abs=1e-6)
+
+
+def test_operator_closes_only_on_a_steady_gripper_after_the_dwell():
+    op = Operator(operator_bodies(1, 0)[0], 0.01, np.random.default_rng(0))
+    box = np.array([0.0, -0.4, 0.82])
+    n = round(DWELL_S / 0.01)
+    off = np.array([0.005, 0.0, 0.0])
+    for _ in range(n - 1):
+        op.note_seen(box + off)
+        assert not op.steady_on(box, 0.015, 0.01, DWELL_S)
+    op.note_seen(box + off)
+    assert op.steady_on(box, 0.015, 0.01, DWELL_S)
+    rng = np.random.default_rng(1)
+    for _ in range(n):  # on target on average but jittering by more than 1 cm: keep waiting
+        op.note_seen(box + 0.012 * rng.uniform(-1, 1, 3) * [1, 1, 0])
+    assert not op.steady_on(box, 0.015, 0.01, DWELL_S)
+
+
+def test_oracle_reads_the_vive_state_not_the_true_hand():
+    op = Operator(operator_bodies(1, 0)[0], 0.01, np.random.default_rng(0))
+    pol = true_ik_policy()
+    s = op.vive_state()
+    q = pol(s, op)
+    moved = s.copy()
+    moved[7:10] += [0.0, 0.0, 0.05]  # what the Vive reports 5 cm higher
+    assert np.abs(pol(moved, op) - q).max() > 0.01
+    assert np.abs(pol(s, op) - q).max() < 1e-3  # same input, same output
 
 
 def test_true_ik_trial_succeeds():
