@@ -4,11 +4,21 @@ Given N samples of the current controller ``p⁽ⁱ⁻¹⁾`` (states X (N,T,dX)
 standard-normal exploration noise ξ (N,T,dU) that produced them):
 
 1. fit linear-Gaussian dynamics with the GMM prior (:mod:`.dynamics`);
-2. fit the quadratic cost approximation ĉ from the samples and the residual ``c̃ = c − ĉ`` (:mod:`.cost`);
-3. adapt the step size from the predicted vs the actual improvement of the previous step
-   (Levine & Abbeel 2014): ``mult ← clip(mult · pred / (2 · max(1e-4, pred − actual)))``;
-4. LQR-FLM under ``KL(p̂ || p⁽ⁱ⁻¹⁾) ≤ ε = base_kl_step · mult · T`` (:mod:`.lqr`);
-5. PI² on the residual cost-to-go with the stored noise (:mod:`.pi2`) → ``p⁽ⁱ⁾``.
+2. fit the quadratic cost approximation ĉ from the samples (:mod:`.cost`) and the residual
+   ``c̃_i,t = c_i,t − ĉ_t(x̂_i,t, û_i,t)``, where ``(x̂_i, û_i)`` re-simulates sample i's noise ξ_i
+   through the *fitted* dynamics from ``x̂_0 = μ_x0`` under ``p⁽ⁱ⁻¹⁾`` (:func:`simulated_cost`):
+   c̃ holds what the LQR model misses, the model's error included (§4.1 of the paper; the GPS
+   code's ``approximated_cost``);
+3. adapt the KL step from the residual fraction (§4.2): per step t, if the residual cost-to-go
+   ``Σ_{j≥t}|c̃_j|`` is more than ``residual_dec`` of ``Σ_{j≥t}|c_j|`` halve ε_t, below
+   ``residual_inc`` double it (within [min_step_mult, max_step_mult]); ``ε_t = base_kl_step · mult_t``;
+4. LQR-FLM under one bound per step ``E[KL_t(p̂ || p⁽ⁱ⁻¹⁾)] ≤ ε_t`` with a dual η_t each (default), or
+   under the trajectory-wide ``Σ_t KL_t ≤ Σ_t ε_t`` with one η (:mod:`.lqr`);
+5. PI² on the residual cost-to-go with the stored noise, its temperatures η_t set by the KL dual on
+   the total cost-to-go (:mod:`.pi2`) → ``p⁽ⁱ⁾``.
+
+``use_pi2 = false`` stops after 4 (LQR-FLM); ``use_lqr = false`` skips 1-4 and runs PI² alone on
+the total cost with the current controller's samples (model-free).
 """
 
 from __future__ import annotations
@@ -26,18 +36,22 @@ from mimic.policies.pilqr.lqr import (
     LinearGaussianDynamics,
     QuadraticCost,
     expected_cost,
+    forward_pass,
+    kl_per_step,
     lqr_flm,
+    lqr_flm_per_step,
 )
-from mimic.policies.pilqr.pi2 import pi2_update
+from mimic.policies.pilqr.pi2 import cost_to_go, pi2_update
 
 
 @dataclass(frozen=True)
 class Samples:
-    """N rollouts of one controller: X (N,T,dX), U (N,T,dU), noise ξ (N,T,dU)."""
+    """N rollouts of one controller: X (N,T,dX), U (N,T,dU), noise ξ (N,T,dU); ``failures``: dropped rollouts."""
 
     X: np.ndarray
     U: np.ndarray
     noise: np.ndarray
+    failures: tuple[str, ...] = ()  # "env seed S, rollout E, step t" of each rollout a simulator error ended
 
 
 @dataclass
@@ -46,73 +60,136 @@ class IterationStats:
 
     cost_mean: float  # mean total cost of the samples the iteration started from
     cost_std: float  # their standard deviation
-    epsilon: float  # the KL bound ε of the LQR-FLM step
-    eta: float  # the LQR-FLM dual variable η at the solution
-    kl: float  # KL(p̂ || p_old) achieved by LQR-FLM (fitted dynamics)
-    step_mult: float  # the step multiplier after adaptation
-    residual_fraction: float  # Σ|c̃| / Σ|c|: how much of the cost LQR does not model
+    epsilon: float  # Σ_t ε_t: the KL budget of the LQR-FLM step (nats)
+    eta: float  # mean LQR-FLM dual η_t at the solution
+    kl: float  # Σ_t KL_t(p̂ || p_old) achieved by LQR-FLM (fitted dynamics)
+    kl_ratio_max: float  # max_t KL_t / ε_t (per-step bound) or Σ KL / Σ ε (trajectory bound)
+    step_mult: float  # mean step multiplier after adaptation
+    residual_fraction: float  # Σ|c̃| / Σ|c|: how much of the cost the LQR model does not explain
     pi2_eta_mean: float  # mean PI² temperature over t
     seconds: dict[str, float] = field(default_factory=dict)  # time split: dynamics, lqr_flm, pi2
 
 
-@dataclass
-class _Previous:
-    controller: LinearGaussianController
-    dynamics: LinearGaussianDynamics
-    cost: QuadraticCost
+@dataclass(frozen=True)
+class StepRecord:
+    """The last update's controllers: the sampling one, LQR-FLM's, the returned one, and ε_t (T,)."""
+
+    old: LinearGaussianController
+    lqr: LinearGaussianController
+    new: LinearGaussianController
+    epsilon: np.ndarray
+    dynamics: LinearGaussianDynamics | None
+
+
+def simulated_cost(
+    s: Samples, pol: LinearGaussianController, dyn: LinearGaussianDynamics, qcost: QuadraticCost
+) -> np.ndarray:
+    """``ĉ_t`` along each sample's noise re-simulated through the fitted dynamics, (N, T).
+
+    ``x̂_0 = μ_x0``, ``û_t = K_t x̂_t + k_t + L_t ξ_i,t``, ``x̂_{t+1} = Fm_t [x̂_t; û_t] + fv_t`` (the mean
+    model, no process noise): the LQR model's prediction of sample i's cost.
+    """
+    N, T, dU = s.noise.shape
+    dX = pol.dX
+    L = pol.chol()
+    x = np.tile(np.asarray(dyn.x0mu, float), (N, 1))
+    XU = np.zeros((N, T, dX + dU))
+    for t in range(T):
+        u = x @ pol.K[t].T + pol.k[t] + s.noise[:, t] @ L[t].T
+        XU[:, t] = np.concatenate([x, u], axis=1)
+        if t < T - 1:
+            x = XU[:, t] @ dyn.Fm[t].T + dyn.fv[t]
+    return evaluate_quadratic(qcost, XU[..., :dX], XU[..., dX:])
+
+
+def residual_step_factor(
+    residual: np.ndarray, costs: np.ndarray, dec: float, inc: float, per_step: bool
+) -> np.ndarray:
+    """The residual-fraction rule's factor per step (T,): 0.5 above ``dec``, 2 below ``inc``, else 1."""
+    R, C = cost_to_go(np.abs(residual)).mean(axis=0), cost_to_go(np.abs(costs)).mean(axis=0)
+    frac = R / np.maximum(C, 1e-300) if per_step else np.full(len(R), R[0] / max(C[0], 1e-300))
+    return np.where(frac > dec, 0.5, np.where(frac < inc, 2.0, 1.0))
 
 
 class Pilqr:
-    """The PILQR optimiser state: the controller, the dynamics prior, the step multiplier and η."""
+    """The PILQR optimiser state: the controller, the dynamics prior, the step multipliers and η."""
 
     def __init__(self, cfg: AlgorithmConfig, cost: Cost, controller: LinearGaussianController) -> None:
         self.cfg, self.cost, self.controller = cfg, cost, controller
         self.prior = GMMPrior(cfg.gmm_clusters, cfg.gmm_max_samples, cfg.prior_strength, cfg.seed)
-        self.step_mult, self.eta = 1.0, 1.0
-        self._prev: _Previous | None = None
+        self.step_mult = np.ones(controller.T)
+        self.eta: np.ndarray | float = np.ones(controller.T) if cfg.kl_constraint == "per_step" else 1.0
+        self._prev: tuple[LinearGaussianController, LinearGaussianDynamics, QuadraticCost] | None = None
         self.history: list[IterationStats] = []
+        self.last_step: StepRecord | None = None
 
-    def _adapt_step(self, dyn: LinearGaussianDynamics, qcost: QuadraticCost) -> None:
-        prev = self._prev
-        if prev is None:
+    def _adapt_step(
+        self, residual: np.ndarray, costs: np.ndarray, dyn: LinearGaussianDynamics, qcost: QuadraticCost
+    ) -> None:
+        cfg = self.cfg
+        if self._prev is None or cfg.step_rule == "constant":
             return
-        before = expected_cost(prev.controller, prev.dynamics, prev.cost).sum()
-        predicted = expected_cost(self.controller, prev.dynamics, prev.cost).sum()
-        actual = expected_cost(self.controller, dyn, qcost).sum()
-        pred_impr, actual_impr = before - predicted, before - actual
-        mult = pred_impr / (2.0 * max(1e-4, pred_impr - actual_impr))
-        mult = float(np.clip(mult, 0.1, 5.0))
-        self.step_mult = float(np.clip(mult * self.step_mult, self.cfg.min_step_mult, self.cfg.max_step_mult))
+        if cfg.step_rule == "residual":
+            factor = residual_step_factor(
+                residual, costs, cfg.residual_dec, cfg.residual_inc, cfg.kl_constraint == "per_step"
+            )
+        else:  # "improvement": predicted vs actual improvement of the last step (Levine & Abbeel 2014)
+            pol, pdyn, pcost = self._prev
+            before = expected_cost(pol, pdyn, pcost).sum()
+            pred = before - expected_cost(self.controller, pdyn, pcost).sum()
+            actual = before - expected_cost(self.controller, dyn, qcost).sum()
+            factor = np.full(self.controller.T, np.clip(pred / (2.0 * max(1e-4, pred - actual)), 0.1, 5.0))
+        self.step_mult = np.clip(factor * self.step_mult, cfg.min_step_mult, cfg.max_step_mult)
+
+    def _lqr_step(
+        self, qcost: QuadraticCost, dyn: LinearGaussianDynamics, eps: np.ndarray
+    ) -> tuple[LinearGaussianController, np.ndarray, float]:
+        """LQR-FLM under the configured bound; returns (controller, KL_t (T,), worst KL/ε ratio)."""
+        if self.cfg.kl_constraint == "per_step":
+            res = lqr_flm_per_step(qcost, dyn, self.controller, eps, self.eta)
+            self.eta = res.eta
+            return res.controller, res.kl, float(np.max(res.kl / eps))
+        tres = lqr_flm(qcost, dyn, self.controller, float(eps.sum()), float(np.mean(self.eta)))
+        self.eta = tres.eta
+        mu, sigma = forward_pass(tres.controller, dyn)
+        kl = kl_per_step(tres.controller, self.controller, mu, sigma)
+        return tres.controller, kl, float(kl.sum() / eps.sum())
 
     def iteration(self, s: Samples) -> IterationStats:
         """Update :attr:`controller` from samples of it; returns the iteration's statistics."""
-        T = self.controller.T
-        sec: dict[str, float] = {}
-        t0 = time.perf_counter()
-        dyn = fit_dynamics(s.X, s.U, self.prior)
-        sec["dynamics"] = time.perf_counter() - t0
+        cfg, old, T = self.cfg, self.controller, self.controller.T
+        sec = {"dynamics": 0.0, "lqr_flm": 0.0, "pi2": 0.0}
         d = self.cost(s.X, s.U)
-        qcost = quadratic_approximation(s.X, s.U, d)
-        residual = d.l - evaluate_quadratic(qcost, s.X, s.U)
-        self._adapt_step(dyn, qcost)
-        epsilon = self.cfg.base_kl_step * self.step_mult * T
-        t0 = time.perf_counter()
-        res = lqr_flm(qcost, dyn, self.controller, epsilon, self.eta)
-        sec["lqr_flm"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        new, etas = res.controller, np.zeros(T)
-        if self.cfg.use_pi2:
+        residual, dyn, lqr = d.l, None, old
+        kl, ratio, eps = np.zeros(T), 0.0, cfg.base_kl_step * self.step_mult
+        if cfg.use_lqr:
+            t0 = time.perf_counter()
+            dyn = fit_dynamics(s.X, s.U, self.prior)
+            sec["dynamics"] = time.perf_counter() - t0
+            qcost = quadratic_approximation(s.X, s.U, d)
+            residual = d.l - simulated_cost(s, old, dyn, qcost)
+            self._adapt_step(residual, d.l, dyn, qcost)
+            eps = cfg.base_kl_step * self.step_mult
+            t0 = time.perf_counter()
+            lqr, kl, ratio = self._lqr_step(qcost, dyn, eps)
+            sec["lqr_flm"] = time.perf_counter() - t0
+            self._prev = (old, dyn, qcost)
+        new, etas = lqr, np.zeros(T)
+        if cfg.use_pi2:
+            t0 = time.perf_counter()
             new, etas = pi2_update(
-                res.controller, s.noise, residual, d.l, self.cfg.pi2_kl, self.cfg.covariance_damping,
-                self.cfg.pi2_min_temperature, self.cfg.min_variance,
+                lqr, s.noise, residual, d.l, cfg.pi2_kl, cfg.covariance_damping, cfg.pi2_min_temperature,
+                cfg.min_variance,
             )  # fmt: skip
-        sec["pi2"] = time.perf_counter() - t0
+            sec["pi2"] = time.perf_counter() - t0
         totals = d.l.sum(axis=1)
         stats = IterationStats(
-            float(totals.mean()), float(totals.std()), epsilon, res.eta, res.kl, self.step_mult,
-            float(np.abs(residual).sum() / max(np.abs(d.l).sum(), 1e-12)), float(etas.mean()), sec,
+            float(totals.mean()), float(totals.std()), float(eps.sum()), float(np.mean(self.eta)),
+            float(kl.sum()), ratio, float(self.step_mult.mean()),
+            float(np.abs(residual).sum() / max(np.abs(d.l).sum(), 1e-12)) if cfg.use_lqr else 1.0,
+            float(etas.mean()), sec,
         )  # fmt: skip
-        self._prev = _Previous(self.controller, dyn, qcost)
-        self.controller, self.eta = new, res.eta
+        self.last_step = StepRecord(old, lqr, new, eps, dyn)
+        self.controller = new
         self.history.append(stats)
         return stats

@@ -6,40 +6,67 @@ from dataclasses import dataclass, field
 
 from mimic.config import require
 
+KL_CONSTRAINTS = ("per_step", "trajectory")
+BACKENDS = ("process", "ray")
+STEP_RULES = ("residual", "improvement", "constant")
+
 
 @dataclass(frozen=True)
 class AlgorithmConfig:
-    """The PILQR algorithm itself (Chebotar et al. 2017), independent of the task."""
+    """The PILQR algorithm itself (Chebotar et al. 2017), independent of the task.
+
+    Modes: ``use_lqr`` and ``use_pi2`` both true is PILQR; ``use_pi2 = false`` is LQR-FLM alone
+    (model-based); ``use_lqr = false`` is PI² alone (model-free, on the total cost).
+    """
 
     iterations: int = 15  # PILQR iterations after the initial samples (thesis: 15)
     samples: int = 10  # rollouts per iteration (thesis: 10 initial random samples)
-    base_kl_step: float = 0.2  # ε per time step before step adaptation (KL bound ε = base · mult · T)
+    base_kl_step: float = 0.2  # ε per time step before step adaptation (nats; ε_t = base · mult_t)
+    kl_constraint: str = "per_step"  # one KL bound and dual η_t per step (reference default) or "trajectory"
+    step_rule: str = "residual"  # residual fraction (PILQR paper), "improvement" (LQR-FLM's) or "constant"
+    residual_dec: float = (
+        0.2  # residual rule: halve ε_t where |c̃| is more than this share of |c| (cost-to-go)
+    )
+    residual_inc: float = 0.05  # residual rule: double ε_t where it is less than this share
     min_step_mult: float = 0.1  # lower clamp of the step multiplier
     max_step_mult: float = 10.0  # upper clamp of the step multiplier
-    init_variance: float = 0.01  # initial exploration variance Sigma_0 = var · I (rad² for joint targets)
+    init_variance: float = (
+        0.01  # initial exploration variance Sigma_0 = var · I (action units², rad² for joints)
+    )
     gmm_clusters: int = 8  # mixture components of the dynamics prior
     gmm_max_samples: int = 20  # trajectories kept for the prior (most recent)
     prior_strength: float = 1.0  # pseudo-counts m = n0 of the normal-inverse-Wishart prior
-    pi2_kl: float = 1.0  # KL bound of the PI² temperature dual per time step
+    pi2_kl: float = 1.0  # KL bound of the PI² temperature dual per time step (nats)
     pi2_min_temperature: float = 1e-3  # lower bound of the PI² temperature η_t
     covariance_damping: float = 2.0  # PI² covariance multiplier exponent 1/d (0: plain weighted ML)
-    min_variance: float = 1e-5  # floor of the controller's covariance eigenvalues (rad²; ~0.003 rad std)
-    use_pi2: bool = True  # PILQR (True) or LQR-FLM alone (False)
+    min_variance: float = 1e-5  # floor of the controller's covariance eigenvalues (action units²)
+    use_lqr: bool = True  # the model-based LQR-FLM step (False: PI² alone)
+    use_pi2: bool = True  # the model-free PI² step on the residual (False: LQR-FLM alone)
     seed: int = 0  # noise and mixture seed
 
     def __post_init__(self) -> None:
-        require(self.iterations >= 1, f"iterations must be >= 1, got {self.iterations}")
-        require(self.samples >= 2, f"samples must be >= 2, got {self.samples}")
-        require(self.base_kl_step > 0, f"base_kl_step must be > 0, got {self.base_kl_step}")
-        require(0 < self.min_step_mult <= self.max_step_mult, "need 0 < min_step_mult <= max_step_mult")
-        require(self.init_variance > 0, f"init_variance must be > 0, got {self.init_variance}")
-        require(self.gmm_clusters >= 1, f"gmm_clusters must be >= 1, got {self.gmm_clusters}")
-        require(self.gmm_max_samples >= self.samples, "gmm_max_samples must be >= samples")
-        require(self.prior_strength >= 0, f"prior_strength must be >= 0, got {self.prior_strength}")
-        require(self.pi2_kl > 0, f"pi2_kl must be > 0, got {self.pi2_kl}")
-        require(
-            self.covariance_damping >= 0, f"covariance_damping must be >= 0, got {self.covariance_damping}"
-        )
+        problems = [
+            msg
+            for ok, msg in (
+                (self.iterations >= 1, f"iterations must be >= 1, got {self.iterations}"),
+                (self.samples >= 2, f"samples must be >= 2, got {self.samples}"),
+                (self.base_kl_step > 0, f"base_kl_step must be > 0 (a KL bound in nats per step), got {self.base_kl_step}"),
+                (self.kl_constraint in KL_CONSTRAINTS, f"kl_constraint must be one of {KL_CONSTRAINTS}, got {self.kl_constraint!r}"),
+                (self.step_rule in STEP_RULES, f"step_rule must be one of {STEP_RULES}, got {self.step_rule!r}"),
+                (0 <= self.residual_inc <= self.residual_dec, f"need 0 <= residual_inc <= residual_dec, got {self.residual_inc}, {self.residual_dec}"),
+                (0 < self.min_step_mult <= self.max_step_mult, f"need 0 < min_step_mult <= max_step_mult, got {self.min_step_mult}, {self.max_step_mult}"),
+                (self.init_variance > 0, f"init_variance must be > 0, got {self.init_variance}"),
+                (self.gmm_clusters >= 1, f"gmm_clusters must be >= 1, got {self.gmm_clusters}"),
+                (self.gmm_max_samples >= self.samples, f"gmm_max_samples must be >= samples, got {self.gmm_max_samples} < {self.samples}"),
+                (self.prior_strength >= 0, f"prior_strength must be >= 0, got {self.prior_strength}"),
+                (self.pi2_kl > 0, f"pi2_kl must be > 0 (nats), got {self.pi2_kl}"),
+                (self.covariance_damping >= 0, f"covariance_damping must be >= 0, got {self.covariance_damping}"),
+                (self.min_variance >= 0, f"min_variance must be >= 0, got {self.min_variance}"),
+                (self.use_lqr or self.use_pi2, "use_lqr and use_pi2 are both false: nothing would update the controller"),
+            )
+            if not ok
+        ]  # fmt: skip
+        require(not problems, "; ".join(problems))
 
 
 @dataclass(frozen=True)
@@ -70,7 +97,9 @@ class PilqrConfig:
     horizon: int = 40  # control steps per rollout (the human video is resampled to this length)
     control_hz: float = 10.0  # control rate of the rollouts (joint targets per second)
     image_size: int = 64  # first-person render size fed to the TCN (square, pixels)
-    workers: int = 1  # torchrl collector worker processes (1: SyncDataCollector)
+    workers: int = 1  # rollout workers (torchrl collectors; 1 with "process": in this process)
+    backend: str = "process"  # "process" (torchrl MultiSyncCollector) or "ray" (torchrl RayCollector)
+    ray_address: str = "local"  # "local": start a Ray instance with `workers` CPUs; else a cluster address
     log_frames_every: int = 5  # log one rollout's frames every this many iterations
 
     def __post_init__(self) -> None:
@@ -78,4 +107,9 @@ class PilqrConfig:
         require(self.control_hz > 0, f"control_hz must be > 0, got {self.control_hz}")
         require(16 <= self.image_size <= 299, f"image_size must be in 16..299, got {self.image_size}")
         require(self.workers >= 1, f"workers must be >= 1, got {self.workers}")
+        require(self.backend in BACKENDS, f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        require(
+            self.algorithm.samples % self.workers == 0,
+            f"algorithm.samples ({self.algorithm.samples}) must be a multiple of workers ({self.workers})",
+        )
         require(self.log_frames_every >= 1, "log_frames_every must be >= 1")

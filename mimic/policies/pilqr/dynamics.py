@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from mimic.errors import SolverError
 from mimic.policies.pilqr.lqr import LinearGaussianDynamics
@@ -45,10 +46,17 @@ class GMMPrior:
         self._U = U if self._U is None else np.concatenate([self._U, U])[-self.max_samples :]
         pts = transition_tuples(self._X, self._U).reshape(-1, 2 * X.shape[2] + U.shape[2])
         k = max(1, min(self.n_clusters, len(pts) // 20))
-        self.gmm = GaussianMixture(
-            k, covariance_type="full", reg_covar=1e-6, random_state=self.seed, max_iter=100
-        )
-        self.gmm.fit(pts)
+        if self.gmm is None or self.gmm.n_components != k:  # else EM starts from the last fit (warm start)
+            self.gmm = GaussianMixture(
+                k,
+                covariance_type="full",
+                reg_covar=1e-6,
+                random_state=self.seed,
+                max_iter=100,
+                warm_start=True,
+            )
+        with threadpool_limits(1):  # tiny matrices: threaded BLAS only adds contention
+            self.gmm.fit(pts)
 
     def moments(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(μ0, Φ0)``: the mixture's mean and total covariance under the mean responsibility of ``pts``."""

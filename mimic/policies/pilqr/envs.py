@@ -2,20 +2,30 @@
 
 Every env emits, besides ``observation`` (the PILQR state x_t, float64) and ``t`` (the step index),
 the standard-normal exploration noise ``noise`` ξ_t (dU) for the *next* action, drawn from the env's
-own seeded generator (so that each collector worker explores differently and reproducibly). The
-controller module computes ``action = K_t x_t + k_t + L_t ξ_t`` from those keys; the collected
-tensordict therefore holds every sample's stored noise, which PI² needs.
+own seeded generator (worker i's env is seeded ``seed + i``, so that each worker explores
+differently and reproducibly), and ``env_seed``, ``episode`` and ``failed``. The controller module
+computes ``action = K_t x_t + k_t + L_t ξ_t`` from those keys; the collected tensordict therefore
+holds every sample's stored noise, which PI² needs.
 
-:func:`make_collector` builds a torchrl ``Collector`` (1 worker, in-process) or a
-``MultiSyncCollector`` (several worker processes); :func:`collect_samples` turns one batch into
+A simulator error inside a rollout (:class:`~mimic.errors.SimulationError`, a numerical or MuJoCo
+error) ends that rollout with ``failed = True``; the worker goes on with its next rollout, and
+:func:`batch_to_samples` drops the rollout and reports it by env seed, rollout and step. A worker
+process that dies stops the run with an error that names the worker and its env seed.
+
+:func:`make_collector` builds a torchrl ``Collector`` (1 worker, in-process), a
+``MultiSyncCollector`` (``backend="process"``: worker processes) or a ``RayCollector``
+(``backend="ray"``: one Ray actor per worker, on a local Ray instance it starts or on a cluster at
+``ray_address``); :func:`collect_samples` turns one batch into
 :class:`~mimic.policies.pilqr.algorithm.Samples` (N, T, ·). More workers change only the wall time.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, Self
 
 import numpy as np
 
@@ -30,12 +40,15 @@ from torch import nn  # noqa: E402
 from torchrl.data import Composite, Unbounded  # noqa: E402
 from torchrl.envs import EnvBase  # noqa: E402
 
-from mimic.errors import SimulationError  # noqa: E402
+from mimic.errors import ConfigError, MimicError, SimulationError  # noqa: E402
 from mimic.policies.pilqr.algorithm import Samples  # noqa: E402
+from mimic.policies.pilqr.config import BACKENDS  # noqa: E402
 from mimic.policies.pilqr.linear import LinearSystem  # noqa: E402
 from mimic.policies.pilqr.lqr import LinearGaussianController  # noqa: E402
 
 DTYPE = torch.float64
+# errors of a simulator step that end one rollout (not the run); anything else propagates
+ROLLOUT_ERRORS: tuple[type[BaseException], ...] = (MimicError, ArithmeticError, ValueError, RuntimeError)
 
 
 class LinearGaussianModule(nn.Module):
@@ -74,7 +87,8 @@ def controller_module(pol: LinearGaussianController) -> TensorDictModule:
 class StepEnv(EnvBase):
     """A finite-horizon env over a ``simulate`` object with ``reset(rng) -> x`` and ``step(u, rng) -> x``.
 
-    Episodes last exactly ``horizon`` steps (``done`` at the last one). ``reward`` is ``−cost(x_t, u_t)``
+    Episodes last exactly ``horizon`` steps (``done`` at the last one) unless the simulator raises one
+    of :data:`ROLLOUT_ERRORS`, which ends the episode with ``failed``. ``reward`` is ``−cost(x_t, u_t)``
     when a per-step ``cost(x, u, t)`` is given, else 0 (PILQR recomputes costs from the states).
     """
 
@@ -87,34 +101,50 @@ class StepEnv(EnvBase):
             observation=Unbounded(shape=(dX,), dtype=DTYPE),
             t=Unbounded(shape=(1,), dtype=torch.int64),
             noise=Unbounded(shape=(dU,), dtype=DTYPE),
+            env_seed=Unbounded(shape=(1,), dtype=torch.int64),
+            episode=Unbounded(shape=(1,), dtype=torch.int64),
+            failed=Unbounded(shape=(1,), dtype=torch.bool),
         )
         self.action_spec = Unbounded(shape=(dU,), dtype=DTYPE)
         self.reward_spec = Unbounded(shape=(1,), dtype=DTYPE)
-        self._rng = np.random.default_rng(seed)
-        self._t, self._x = 0, np.zeros(dX)
+        self._seed, self._rng = seed, np.random.default_rng(seed)
+        self._t, self._x, self._episode = 0, np.zeros(dX), -1
 
-    def _obs(self) -> dict[str, torch.Tensor]:
+    def _obs(self, failed: bool = False) -> dict[str, torch.Tensor]:
         return {
             "observation": torch.from_numpy(np.asarray(self._x, float).copy()),
             "t": torch.tensor([self._t]),
             "noise": torch.from_numpy(self._rng.standard_normal(self.dU)),
+            "env_seed": torch.tensor([self._seed]),
+            "episode": torch.tensor([self._episode]),
+            "failed": torch.tensor([failed]),
         }
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
-        self._t, self._x = 0, np.asarray(self.sim.reset(self._rng), float)
+        self._t, self._episode = 0, self._episode + 1
+        self._x = np.asarray(self.sim.reset(self._rng), float)
         done = torch.zeros(1, dtype=torch.bool)
         return TensorDict({**self._obs(), "done": done, "terminated": done.clone()}, batch_size=[])
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         u = tensordict["action"].detach().cpu().numpy().astype(float)
         r = -float(self.cost(self._x, u, self._t)) if self.cost is not None else 0.0
-        self._x = np.asarray(self.sim.step(u, self._rng), float)
-        if not np.all(np.isfinite(self._x)):
-            raise SimulationError(f"env state became non-finite at step {self._t}")
+        failed = False
+        try:
+            x = np.asarray(self.sim.step(u, self._rng), float)
+            if not np.all(np.isfinite(x)):
+                raise SimulationError(f"env state became non-finite at step {self._t}")
+            self._x = x
+        except ROLLOUT_ERRORS as e:
+            failed = True
+            print(
+                f"rollout failed: env seed {self._seed}, rollout {self._episode}, step {self._t}: {e}",
+                file=sys.stderr,
+            )
         self._t += 1
-        done = torch.tensor([self._t >= self.horizon])
+        done = torch.tensor([failed or self._t >= self.horizon])
         out = {
-            **self._obs(),
+            **self._obs(failed),
             "reward": torch.tensor([r], dtype=DTYPE),
             "done": done,
             "terminated": done.clone(),
@@ -122,6 +152,7 @@ class StepEnv(EnvBase):
         return TensorDict(out, batch_size=[])
 
     def _set_seed(self, seed: int | None) -> None:
+        self._seed = int(seed or 0)
         self._rng = np.random.default_rng(seed)
 
     def close(self, *args: Any, **kwargs: Any) -> None:
@@ -130,28 +161,61 @@ class StepEnv(EnvBase):
         super().close(*args, **kwargs)
 
 
+class EnvFactory(Protocol):
+    """A picklable env constructor with a ``seed`` (one per collector worker)."""
+
+    seed: int
+
+    def __call__(self) -> EnvBase: ...
+
+    def with_seed(self, seed: int) -> Self: ...
+
+
 class _LinearSim:
-    def __init__(self, system: LinearSystem) -> None:
-        self.system, self._x = system, system.x0
+    def __init__(
+        self, system: LinearSystem, fail_at: tuple[int, int] | None = None, crash: bool = False
+    ) -> None:
+        self.system, self._x, self.fail_at, self.crash = system, system.x0, fail_at, crash
+        self._episode, self._t = -1, 0
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
-        self._x = self.system.reset(rng)
+        self._x, self._episode, self._t = self.system.reset(rng), self._episode + 1, 0
         return self._x
 
     def step(self, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        self._x = self.system.step(self._x, u, rng)
+        if self.fail_at is not None and self._episode >= self.fail_at[0] and self._t == self.fail_at[1]:
+            self.fail_at = None  # once
+            if self.crash:
+                import os
+
+                os._exit(3)  # a worker process dying (as a segfault in a simulator would)
+            raise SimulationError(f"injected failure at rollout {self._episode}, step {self._t}")
+        self._x, self._t = self.system.step(self._x, u, rng), self._t + 1
         return self._x
 
 
 @dataclass(frozen=True)
 class LinearEnvFactory:
-    """A picklable constructor of the linear test env (for multi-process collectors)."""
+    """A picklable constructor of the linear test env (for multi-process collectors).
+
+    ``fail_at = (seed, rollout, step)`` injects one simulator error into the env of that seed, at
+    that step of its first rollout numbered ``rollout`` or later (``crash``: the worker process
+    exits instead), to test how the collectors handle failures.
+    """
 
     system: LinearSystem
     horizon: int
+    seed: int = 0
+    fail_at: tuple[int, int, int] | None = None
+    crash: bool = False
+
+    def with_seed(self, seed: int) -> LinearEnvFactory:
+        return dataclasses.replace(self, seed=seed)
 
     def __call__(self) -> StepEnv:
-        return StepEnv(_LinearSim(self.system), self.system.dX, self.system.dU, self.horizon)
+        fail = self.fail_at[1:] if self.fail_at is not None and self.fail_at[0] == self.seed else None
+        sim = _LinearSim(self.system, fail, self.crash)
+        return StepEnv(sim, self.system.dX, self.system.dU, self.horizon, seed=self.seed)
 
 
 def _require_spawn() -> None:
@@ -164,51 +228,134 @@ def _require_spawn() -> None:
         mp.set_start_method("spawn", force=True)
 
 
-def make_collector(env_factory: Callable[[], EnvBase], pol: LinearGaussianController, n_samples: int,
-                   workers: int = 1, seed: int = 0) -> tuple[Any, TensorDictModule]:  # fmt: skip
-    """A collector yielding ``n_samples`` whole rollouts per batch; returns (collector, policy module)."""
+def _ray_init_config(workers: int, address: str) -> dict[str, Any]:
+    local = address == "local"
+    return {"address": None if local else address, "num_cpus": workers if local else None,
+            "include_dashboard": False, "ignore_reinit_error": True, "log_to_driver": True}  # fmt: skip
+
+
+def make_collector(
+    env_factory: EnvFactory,
+    pol: LinearGaussianController,
+    n_samples: int,
+    workers: int = 1,
+    seed: int = 0,
+    backend: str = "process",
+    ray_address: str = "local",
+) -> tuple[Rollouts, TensorDictModule]:
+    """A collector yielding ``n_samples`` whole rollouts per batch; returns (collector, policy module).
+
+    Worker i's env is ``env_factory.with_seed(seed + i)``. ``backend``: ``"process"`` (1 worker: in
+    this process; more: spawned processes) or ``"ray"`` (Ray actors; ``ray_address = "local"`` starts
+    a local Ray instance with ``workers`` CPUs, else the address of a running cluster). Raises
+    :class:`ConfigError` for a bad backend or worker count, :class:`SimulationError` when Ray cannot start.
+    """
     from torchrl.collectors import Collector, MultiSyncCollector
 
-    if n_samples % workers:
-        raise SimulationError(f"samples ({n_samples}) must be a multiple of workers ({workers})")
+    if backend not in BACKENDS:
+        raise ConfigError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if workers < 1 or n_samples % workers:
+        raise ConfigError(f"samples ({n_samples}) must be a positive multiple of workers ({workers})")
     policy = controller_module(pol)
-    T = pol.T
-    kw: dict[str, Any] = {"frames_per_batch": n_samples * T, "total_frames": -1, "reset_at_each_iter": True}
+    envs = [env_factory.with_seed(seed + i) for i in range(workers)]
+    kw: dict[str, Any] = {
+        "frames_per_batch": n_samples * pol.T,
+        "total_frames": -1,
+        "reset_at_each_iter": True,
+    }
+    if backend == "ray":  # RayCollector reads total_frames = -1 as "none": ask for an unbounded count
+        kw = {**kw, "total_frames": 2**62, "collector_kwargs": {"auto_register_policy_transforms": False}}
+        return _ray_collector(envs, policy, kw, ray_address), policy
     if workers == 1:
-        collector = Collector(env_factory, policy, auto_register_policy_transforms=False, **kw)
+        collector = Collector(envs[0], policy, auto_register_policy_transforms=False, **kw)
     else:
         _require_spawn()
-        collector = MultiSyncCollector([env_factory] * workers, policy, cat_results="stack", **kw)
-    collector.set_seed(seed)
-    return collector, policy
+        collector = MultiSyncCollector(envs, policy, cat_results="stack", **kw)
+    return Rollouts(collector, [e.seed for e in envs], (RuntimeError,)), policy
+
+
+@dataclass
+class Rollouts:
+    """A torchrl collector with what is needed to report its workers: their env seeds and death errors."""
+
+    collector: Any
+    worker_seeds: list[int]
+    worker_errors: tuple[type[BaseException], ...]
+
+    def next(self) -> TensorDictBase:
+        try:
+            return self.collector.next()
+        except (
+            self.worker_errors
+        ) as e:  # torchrl: "At least one process failed: worker i (...)"; Ray: RayActorError
+            names = ", ".join(f"worker {i}: env seed {s}" for i, s in enumerate(self.worker_seeds))
+            raise SimulationError(f"a rollout worker died ({names}): {e}") from e
+
+    def update_policy_weights_(self, weights: TensorDictBase) -> None:
+        self.collector.update_policy_weights_(weights)
+
+    def shutdown(self) -> None:
+        self.collector.shutdown()
+
+
+def _ray_collector(
+    envs: list[EnvFactory], policy: TensorDictModule, kw: dict[str, Any], address: str
+) -> Rollouts:
+    """A synchronous ``RayCollector`` with one single-env collector actor per worker."""
+    try:
+        import ray  # only this backend needs it
+        from torchrl.collectors import Collector
+        from torchrl.collectors.distributed import RayCollector
+    except ImportError as e:
+        raise SimulationError(f"backend 'ray' needs the ray package, which is not importable: {e}") from e
+    try:
+        collector = RayCollector(
+            envs, policy, collector_class=Collector, sync=True, ray_init_config=_ray_init_config(len(envs), address),
+            remote_configs={"num_cpus": 1, "memory": 1024**3}, **kw,
+        )  # fmt: skip
+    except (ConnectionError, RuntimeError, ValueError, TimeoutError) as e:
+        raise SimulationError(
+            f"backend 'ray': Ray could not start or be reached at ray_address {address!r}: {e}"
+        ) from e
+    return Rollouts(collector, [e.seed for e in envs], (RuntimeError, ray.exceptions.RayError))
 
 
 def batch_to_samples(batch: TensorDictBase, T: int) -> Samples:
-    """Regroup a collected batch (any worker layout) into whole rollouts sorted by step."""
+    """Regroup a collected batch (any worker layout) into whole rollouts sorted by step.
+
+    Rollouts marked ``failed`` are dropped and listed in ``Samples.failures``; so is a rollout cut
+    short by the end of the batch after a failure in its worker.
+    """
     flat = batch.reshape(-1)
-    traj = flat["collector", "traj_ids"].reshape(-1)
-    worker = (
-        flat["collector", "worker_id"].reshape(-1)
-        if ("collector", "worker_id") in flat.keys(True)
-        else 0 * traj
-    )
-    key = (worker.long() << 32) + traj.long()
-    X, U, N = [], [], []
+    key = (flat["env_seed"].reshape(-1).long() << 32) + flat["episode"].reshape(-1).long()
+    X, U, N, failures = [], [], [], []
     for k in torch.unique(key):
         rows = flat[key == k]
-        order = torch.argsort(rows["t"].reshape(-1))
-        rows = rows[order]
+        rows = rows[torch.argsort(rows["t"].reshape(-1))]
+        seed, episode = int(rows["env_seed"][0]), int(rows["episode"][0])
+        failed = rows["next", "failed"].reshape(-1)
+        if bool(failed.any()):
+            step = int(rows["t"].reshape(-1)[failed][0])
+            failures.append(f"env seed {seed}, rollout {episode}, step {step}")
+            continue
         if len(rows) != T or not torch.equal(rows["t"].reshape(-1), torch.arange(T)):
-            raise SimulationError(f"collector returned a partial rollout of {len(rows)} steps (horizon {T})")
+            failures.append(f"env seed {seed}, rollout {episode}: cut at {len(rows)} of {T} steps")
+            continue
         X.append(rows["observation"].numpy())
         U.append(rows["action"].numpy())
         N.append(rows["noise"].numpy())
-    return Samples(np.stack(X), np.stack(U), np.stack(N))
+    if len(X) < 2:
+        raise SimulationError(
+            f"only {len(X)} whole rollouts in the batch (need 2); failed: {'; '.join(failures)}"
+        )
+    return Samples(np.stack(X), np.stack(U), np.stack(N), tuple(failures))
 
 
-def collect_samples(collector: Any, policy: TensorDictModule, pol: LinearGaussianController) -> Samples:
-    """Push ``pol`` to every worker, collect one batch, return it as :class:`Samples`."""
+def collect_samples(collector: Rollouts, policy: TensorDictModule, pol: LinearGaussianController) -> Samples:
+    """Push ``pol`` to every worker, collect one batch, return it as :class:`Samples`.
+
+    A worker that dies raises :class:`SimulationError` naming it and its env seed (the run stops).
+    """
     policy.module.set(pol)
     collector.update_policy_weights_(TensorDict.from_module(policy))
-    batch = collector.next()
-    return batch_to_samples(batch, pol.T)
+    return batch_to_samples(collector.next(), pol.T)

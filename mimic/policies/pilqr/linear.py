@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimic.policies.pilqr.algorithm import Samples
-from mimic.policies.pilqr.lqr import LinearGaussianController
+from mimic.policies.pilqr.lqr import LinearGaussianController, LinearGaussianDynamics, forward_pass
 
 
 @dataclass(frozen=True)
@@ -84,3 +84,63 @@ def riccati_optimal_cost(sys: LinearSystem, Q: np.ndarray, R: np.ndarray, T: int
         P = Q + Kt.T @ R @ Kt + Acl.T @ P @ Acl
     x0 = sys.x0
     return float(x0 @ P @ x0 + 2 * p @ x0 + r)
+
+
+def riccati_controller(sys: LinearSystem, Q: np.ndarray, R: np.ndarray, T: int) -> LinearGaussianController:
+    """The optimal affine feedback ``u_t = K*_t x_t + k*_t`` of ``E[Σ_{t<T} xᵀQx + uᵀRu]`` (Σ = 0).
+
+    With additive Gaussian noise the optimal gains are the noise-free ones (certainty equivalence), so
+    this controller minimises the expected cost for every ``x0_std`` and ``noise_std``.
+    """
+    A, B, c = sys.A, sys.B, sys.c
+    P, p = np.zeros_like(A), np.zeros(sys.dX)
+    K, k = np.zeros((T, sys.dU, sys.dX)), np.zeros((T, sys.dU))
+    for t in range(T - 1, -1, -1):
+        H = R + B.T @ P @ B
+        K[t] = -np.linalg.solve(H, B.T @ P @ A)
+        k[t] = -np.linalg.solve(H, B.T @ (P @ c + p))
+        Acl, ccl = A + B @ K[t], B @ k[t] + c
+        p = K[t].T @ R @ k[t] + Acl.T @ (P @ ccl + p)
+        P = Q + K[t].T @ R @ K[t] + Acl.T @ P @ Acl
+    return LinearGaussianController(K, k, np.zeros((T, sys.dU, sys.dU)))
+
+
+def true_dynamics(sys: LinearSystem, T: int) -> LinearGaussianDynamics:
+    """The system as :class:`LinearGaussianDynamics` (exact, for marginals and KL under the truth)."""
+    Fm = np.tile(np.hstack([sys.A, sys.B]), (T, 1, 1))
+    cov = np.tile(sys.noise_std**2 * np.eye(sys.dX), (T, 1, 1))
+    return LinearGaussianDynamics(
+        Fm, np.tile(sys.c, (T, 1)), cov, sys.x0.astype(float), sys.x0_std**2 * np.eye(sys.dX)
+    )
+
+
+def expected_mean_cost(
+    sys: LinearSystem, pol: LinearGaussianController, Q: np.ndarray, R: np.ndarray
+) -> float:
+    """Exact ``E[Σ_t xᵀQx + uᵀRu]`` of the mean controller ``u = K x + k`` under the true noisy system."""
+    mean = LinearGaussianController(pol.K, pol.k, np.zeros_like(pol.Sigma))
+    mu, sigma = forward_pass(mean, true_dynamics(sys, pol.T))
+    C = np.block([[Q, np.zeros((sys.dX, sys.dU))], [np.zeros((sys.dU, sys.dX)), R]])
+    return float(np.einsum("ti,ij,tj->", mu, C, mu) + np.einsum("ij,tji->", C, sigma))
+
+
+def random_lq_problem(
+    seed: int, dX: int = 4, dU: int = 2, noise_std: float = 0.02, x0_std: float = 0.01, b_scale: float = 0.5
+) -> tuple[LinearSystem, np.ndarray, np.ndarray]:
+    """A random controllable LQ problem: (system, Q, R), made from ``seed``.
+
+    ``A = I + 0.1·G`` with ``G`` standard normal, rescaled to a spectral radius in [0.95, 1.05]
+    (from mildly stable to mildly unstable), ``B`` with entries ~N(0, b_scale²), ``c`` ~N(0, 0.01²),
+    ``x0`` on the unit sphere, process noise ``noise_std`` (2 % of the unit state scale);
+    ``Q = diag(U[0.5, 2])``, ``R = diag(U[0.01, 0.1])``. ``b_scale = 0.5``: an action moves the state
+    by about as much as one step of the free dynamics does, as joint targets move a position-
+    controlled arm's joints (the mop task's actions).
+    """
+    rng = np.random.default_rng(seed)
+    A = np.eye(dX) + 0.1 * rng.standard_normal((dX, dX))
+    A *= rng.uniform(0.95, 1.05) / max(abs(np.linalg.eigvals(A)))
+    B = b_scale * rng.standard_normal((dX, dU))
+    c = 0.01 * rng.standard_normal(dX)
+    x0 = rng.standard_normal(dX)
+    sys = LinearSystem(A, B, c, x0 / np.linalg.norm(x0), x0_std, noise_std)
+    return sys, np.diag(rng.uniform(0.5, 2.0, dX)), np.diag(rng.uniform(0.01, 0.1, dU))

@@ -24,6 +24,14 @@ import numpy as np
 from mimic.errors import SolverError
 
 
+class NotPositiveDefiniteError(SolverError):
+    """The backward pass met a non-PD ``M_uu`` at step :attr:`step` (its η_t is too small)."""
+
+    def __init__(self, message: str, step: int) -> None:
+        super().__init__(message)
+        self.step = step
+
+
 @dataclass(frozen=True)
 class LinearGaussianController:
     """``u_t ~ N(K_t x_t + k_t, Sigma_t)``; K (T, dU, dX), k (T, dU), Sigma (T, dU, dU)."""
@@ -146,52 +154,62 @@ def trajectory_kl(
     return float(kl_per_step(new, old, mu, sigma).sum())
 
 
-def _kl_augmented_cost(
-    cost: QuadraticCost, old: LinearGaussianController, eta: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Cost ``ĉ/η − log p_old(u|x)`` (up to a constant) as (Cm, cv) over xu."""
-    Cm, cv = cost.Cm / eta, cost.cv / eta
+def _kl_terms(old: LinearGaussianController) -> tuple[np.ndarray, np.ndarray]:
+    """``−log p_old(u|x)`` up to a constant as (T, dXU, dXU) and (T, dXU) quadratic/linear terms over xu."""
     P = np.linalg.inv(old.Sigma)  # (T, dU, dU)
     K, k = old.K, old.k
     KtP = np.einsum("tui,tuv->tiv", K, P)  # K_tᵀ P_t, (T, dX, dU)
     PKLm = np.block([[KtP @ K, -KtP], [-(P @ K), P]])
     PKLv = np.concatenate([np.einsum("tiv,tv->ti", KtP, k), -np.einsum("tuv,tv->tu", P, k)], axis=1)
-    return Cm + PKLm, cv + PKLv
+    return PKLm, PKLv
 
 
 def backward_pass(
-    cost: QuadraticCost, dyn: LinearGaussianDynamics, old: LinearGaussianController, eta: float
+    cost: QuadraticCost,
+    dyn: LinearGaussianDynamics,
+    old: LinearGaussianController,
+    eta: float | np.ndarray,
 ) -> LinearGaussianController:
-    """Max-entropy LQR on ``ĉ/η − log p_old``: ``K_t = −Q_uu⁻¹Q_ux``, ``k_t = −Q_uu⁻¹q_u``, ``Sigma_t = Q_uu⁻¹``.
+    """Max-entropy LQR of the KL Lagrangian ``E[Σ_t ĉ_t] + Σ_t η_t (E[KL_t] − ε_t)``.
 
-    Raises :class:`SolverError` when ``Q_uu`` is not positive definite (η too small).
+    ``eta`` is one dual η for the trajectory-wide bound or one η_t per step (T,). With the raw
+    Q-function ``Q_t = ĉ_t + E[V_{t+1}(x')]`` the step-t problem is ``min_p E_p[Q_t/η_t − log p_old] − H(p)``:
+    ``M_t = Q_t/η_t − log p_old`` (quadratic over xu), ``K_t = −M_uu⁻¹M_ux``, ``k_t = −M_uu⁻¹m_u``,
+    ``Sigma_t = M_uu⁻¹``, and the value passed back is ``V_t = η_t (M_xx + M_xu K_t)`` (Schur
+    complement, in cost units). With one η this is LQR on ``ĉ/η − log p_old`` (Levine & Abbeel 2014).
+
+    Raises :class:`SolverError` when ``M_uu`` is not positive definite (η_t too small).
     """
     T, dX, dU = old.T, old.dX, old.dU
-    fCm, fcv = _kl_augmented_cost(cost, old, eta)
+    etas = np.broadcast_to(np.asarray(eta, float), (T,))
+    PKLm, PKLv = _kl_terms(old)
     K, k, Sigma = np.zeros((T, dU, dX)), np.zeros((T, dU)), np.zeros((T, dU, dU))
     Vxx, Vx = np.zeros((dX, dX)), np.zeros(dX)
     ix, iu = slice(0, dX), slice(dX, dX + dU)
     for t in range(T - 1, -1, -1):
-        Qtt, Qt = fCm[t].copy(), fcv[t].copy()
+        Qtt, Qt = cost.Cm[t].copy(), cost.cv[t].copy()
         if t < T - 1:
             F, f = dyn.Fm[t], dyn.fv[t]
             Qtt += F.T @ Vxx @ F
             Qt += F.T @ (Vx + Vxx @ f)
-        Qtt = 0.5 * (Qtt + Qtt.T)
+        M = Qtt / etas[t] + PKLm[t]
+        M = 0.5 * (M + M.T)
+        m = Qt / etas[t] + PKLv[t]
         try:
-            L = np.linalg.cholesky(Qtt[iu, iu])
+            L = np.linalg.cholesky(M[iu, iu])
         except np.linalg.LinAlgError as e:
-            eig = np.linalg.eigvalsh(Qtt[iu, iu]).min()
-            raise SolverError(
-                f"LQR-FLM: Q_uu at t={t} is not positive definite (min eigenvalue {eig:.3g}, η={eta:.3g})"
+            eig = np.linalg.eigvalsh(M[iu, iu]).min()
+            raise NotPositiveDefiniteError(
+                f"LQR-FLM: M_uu at t={t} is not positive definite (min eigenvalue {eig:.3g}, η={etas[t]:.3g})",
+                t,
             ) from e
         Linv = np.linalg.inv(L)
         Sigma[t] = Linv.T @ Linv
-        K[t] = -Sigma[t] @ Qtt[iu, ix]
-        k[t] = -Sigma[t] @ Qt[iu]
-        Vxx = Qtt[ix, ix] + Qtt[ix, iu] @ K[t]
+        K[t] = -Sigma[t] @ M[iu, ix]
+        k[t] = -Sigma[t] @ m[iu]
+        Vxx = etas[t] * (M[ix, ix] + M[ix, iu] @ K[t])
         Vxx = 0.5 * (Vxx + Vxx.T)
-        Vx = Qt[ix] + Qtt[ix, iu] @ k[t]
+        Vx = etas[t] * (m[ix] + M[ix, iu] @ k[t])
     return LinearGaussianController(K, k, Sigma)
 
 
@@ -256,5 +274,73 @@ def lqr_flm(
             f"LQR-FLM: no η in [{eta_min:g}, {eta_max:g}] met KL ≤ ε={epsilon:.3g} after {max_iter} iterations "
             f"(last η={eta:.3g}, bracket [{lo:.3g}, {hi:.3g}]; Σ_old eigenvalues in "
             f"[{np.linalg.eigvalsh(old.Sigma).min():.3g}, {np.linalg.eigvalsh(old.Sigma).max():.3g}])"
+        )
+    return replace(best, iterations=max_iter)
+
+
+@dataclass(frozen=True)
+class PerStepResult:
+    """The per-step LQR-FLM outcome: controller, duals η_t, achieved KL_t and bounds ε_t, all (T,)."""
+
+    controller: LinearGaussianController
+    eta: np.ndarray  # η_t at the solution
+    kl: np.ndarray  # E_{x_t ~ p_new}[KL(p_new(u_t|x_t) || p_old(u_t|x_t))] under the fitted dynamics
+    epsilon: np.ndarray  # the bounds ε_t it was solved for
+    iterations: int  # dual iterations used
+    converged: bool  # every step within [lo·ε_t, hi·ε_t] (or below with η_t at its floor)
+
+
+def lqr_flm_per_step(
+    cost: QuadraticCost,
+    dyn: LinearGaussianDynamics,
+    old: LinearGaussianController,
+    epsilon: np.ndarray,
+    eta0: np.ndarray | float = 1.0,
+    *,
+    band: tuple[float, float] = (0.8, 1.02),
+    eta_min: float = 1e-8,
+    eta_max: float = 1e16,
+    max_iter: int = 200,
+) -> PerStepResult:
+    """One KL bound per step: find η_t with ``band[0]·ε_t ≤ KL_t(η) ≤ band[1]·ε_t`` for every t.
+
+    The dual's gradient in η_t is ``KL_t − ε_t``. When the mean shift dominates, ``KL_t ∝ η_t⁻²``,
+    so each iteration moves ``log η_t`` by ``½ (log KL_t − log ε_t)`` (clipped to a factor 10):
+    Newton's step in log space for that power law, for all steps at once. A non-PD ``M_uu`` at step t
+    multiplies η_t by 10. If the band is never met for every step, the iterate with the smallest
+    worst ratio ``max_t KL_t/ε_t`` among those within ``band[1]`` is returned (``converged`` False);
+    if none is within it, :class:`SolverError` names the steps over their bound.
+    """
+    T = old.T
+    eps = np.broadcast_to(np.asarray(epsilon, float), (T,)).copy()
+    eta = np.clip(np.broadcast_to(np.asarray(eta0, float), (T,)).copy(), eta_min, eta_max)
+    best: PerStepResult | None = None
+    kl = np.full(T, np.inf)
+    for it in range(1, max_iter + 1):
+        try:
+            pol = backward_pass(cost, dyn, old, eta)
+        except NotPositiveDefiniteError as e:
+            eta[e.step] = min(eta[e.step] * 10.0, eta_max)
+            continue
+        mu, sigma = forward_pass(pol, dyn)
+        kl = kl_per_step(pol, old, mu, sigma)
+        if not np.all(np.isfinite(kl)):  # ill-conditioned Σ_old: treat as "step too large" everywhere
+            eta = np.minimum(eta * 10.0, eta_max)
+            continue
+        at_floor = eta <= eta_min * (1 + 1e-9)
+        under = kl <= band[1] * eps
+        if np.all(under):
+            res = PerStepResult(pol, eta.copy(), kl, eps, it, False)
+            if best is None or np.max(kl / eps) > np.max(best.kl / best.epsilon):
+                best = res  # feasible and closest to the bound
+            if np.all((kl >= band[0] * eps) | at_floor):
+                return replace(res, converged=True)
+        ratio = np.maximum(kl, 1e-300) / eps
+        eta = np.clip(eta * np.clip(np.sqrt(ratio), 0.1, 10.0), eta_min, eta_max)
+    if best is None:
+        over = np.flatnonzero(kl > band[1] * eps)
+        raise SolverError(
+            f"LQR-FLM (per-step KL): after {max_iter} iterations steps {over.tolist()} still exceed their bound "
+            f"(KL/ε up to {np.max(kl / eps):.3g}; η in [{eta.min():.3g}, {eta.max():.3g}])"
         )
     return replace(best, iterations=max_iter)

@@ -11,6 +11,7 @@ control rate (:func:`human_embeddings`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,12 +82,16 @@ class MopEnvFactory:
     horizon: int
     control_hz: float
     image_size: int
+    seed: int = 0  # the env's exploration-noise seed (worker i gets seed + i)
+
+    def with_seed(self, seed: int) -> MopEnvFactory:
+        return dataclasses.replace(self, seed=seed)
 
     def __call__(self):  # -> StepEnv
         from mimic.policies.pilqr.envs import StepEnv
 
         sim = MopSim(self.tcn_dir, self.control_hz, self.image_size)
-        return StepEnv(sim, LAYOUT.dim, LAYOUT.n_joints, self.horizon)
+        return StepEnv(sim, LAYOUT.dim, LAYOUT.n_joints, self.horizon, seed=self.seed)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,11 @@ where η_t minimises the REPS-style dual ``g(η) = η ε + η log(1/N Σ_i exp(�
 covariance are updated: ``k_t = Σ_i P_i,t ũ_i,t`` and ``Sigma_t ∝ Sigma_old`` (covariance damping)
 with the weighted ML covariance of the feed-forward controls ``ũ_i,t = k_t^LQR + L_t^LQR ξ_i,t``
 rebuilt from each sample's stored noise ξ (``use_lqr_actions`` of the PILQR paper).
+
+One deviation from the reference code: the weighted covariance is divided by ``1 − Σ_i P_i²``
+(unbiased for reliability weights). Without it, weights uncorrelated with the noise (a residual
+that is only process noise) shrink Σ by that factor every iteration and exploration collapses
+within ~20 iterations, after which the dynamics cannot be fitted any more.
 """
 
 from __future__ import annotations
@@ -79,7 +84,9 @@ def pi2_update(
         P = pi2_weights(S_res[:, t], etas[t])
         k[t] = P @ ffw[:, t]
         d = ffw[:, t] - k[t]
-        S_hat = np.einsum("n,ni,nj->ij", P, d, d)
+        # weighted covariance with the reliability-weights correction 1/(1 − Σ P²): the plain weighted
+        # ML estimate shrinks Σ by (1 − Σ P²) on average even when the weights carry no information
+        S_hat = np.einsum("n,ni,nj->ij", P, d, d) / max(1.0 - float(P @ P), 1e-12)
         if covariance_damping > 0:
             mult = np.trace(np.linalg.solve(lqr.Sigma[t], S_hat)) / lqr.dU
             Sigma[t] = max(mult, 1e-12) ** (1.0 / covariance_damping) * lqr.Sigma[t]

@@ -41,7 +41,16 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     parser.add_argument("--iterations", type=int, default=None, help="PILQR iterations (default 15)")
     parser.add_argument("--samples", type=int, default=None, help="rollouts per iteration (default 10)")
-    parser.add_argument("--workers", type=int, default=None, help="torchrl collector processes (default 1)")
+    parser.add_argument("--workers", type=int, default=None, help="rollout workers (default 1)")
+    parser.add_argument(
+        "--backend", choices=("process", "ray"), default=None,
+        help="where the workers run: torchrl worker processes or Ray actors (default process)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help='Ray cluster address for --backend ray (default "local": start one)',
+    )
     parser.add_argument("--horizon", type=int, default=None, help="control steps per rollout")
     parser.add_argument(
         "--episode", type=int, default=None, help="human reference episode (default: a held-out one)"
@@ -58,7 +67,11 @@ def load_config(args: argparse.Namespace) -> PilqrConfig:
     alg = {
         k: getattr(args, k) for k in ("iterations", "samples", "seed") if getattr(args, k, None) is not None
     }
-    top = {k: getattr(args, k) for k in ("workers", "horizon") if getattr(args, k, None) is not None}
+    top = {
+        k: getattr(args, k)
+        for k in ("workers", "horizon", "backend", "ray_address")
+        if getattr(args, k, None) is not None
+    }
     if alg:
         top["algorithm"] = dataclasses.replace(cfg.algorithm, **alg)
     return dataclasses.replace(cfg, **top) if top else cfg
@@ -72,6 +85,7 @@ def _log_iteration(log: Any, i: int, stats: Any, terms: dict[str, np.ndarray], r
     for key in ("epsilon", "eta", "kl", "step_mult", "residual_fraction", "pi2_eta_mean"):
         log.scalars(f"train/{key}", float(getattr(stats, key)))
     log.scalars("train/seconds", {"rollouts": rollout_s, **stats.seconds})
+    log.scalars("train/kl_ratio_max", float(stats.kl_ratio_max))
 
 
 def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
@@ -86,23 +100,32 @@ def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
     return out
 
 
+def _collect(collector: Any, module: Any, controller: Any, i: int) -> Any:
+    """One batch of rollouts; rollouts that a simulator error ended are reported and left out."""
+    from mimic.policies.pilqr.envs import collect_samples
+
+    samples = collect_samples(collector, module, controller)
+    for f in samples.failures:
+        print(f"pilqr: iteration {i}: rollout dropped ({f}); going on with {len(samples.X)} rollouts")
+    return samples
+
+
 def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any, cfg: PilqrConfig) -> tuple:
     """Initial samples, then ``iterations`` × (PILQR update + new samples); returns (samples, history)."""
     from tqdm import tqdm
 
-    from mimic.policies.pilqr.envs import collect_samples
-
     t0 = time.perf_counter()
-    samples = collect_samples(collector, module, pilqr.controller)
+    samples = _collect(collector, module, pilqr.controller, 0)
     rollout_s = time.perf_counter() - t0
     history = []
     for i in tqdm(range(1, cfg.algorithm.iterations + 1), desc="pilqr", unit="iter"):
         terms = pilqr.cost.terms(samples.X)
         stats = pilqr.iteration(samples)
         _log_iteration(log, i, stats, terms, rollout_s)
-        history.append({"iteration": i, **dataclasses.asdict(stats), "rollout_seconds": rollout_s})
+        history.append({"iteration": i, **dataclasses.asdict(stats), "rollout_seconds": rollout_s,
+                        "failed_rollouts": list(samples.failures)})  # fmt: skip
         t0 = time.perf_counter()
-        samples = collect_samples(collector, module, pilqr.controller)
+        samples = _collect(collector, module, pilqr.controller, i)
         rollout_s = time.perf_counter() - t0
         if i % cfg.log_frames_every == 0 or i == cfg.algorithm.iterations:
             _log_rollout(log, make_policy({}), i)
@@ -145,7 +168,9 @@ def run(args: argparse.Namespace) -> int:
     config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
     t_start = time.perf_counter()
     with RunLog("train-pilqr", config=config, seed=alg.seed) as log:
-        collector, module = make_collector(factory, pol0, alg.samples, cfg.workers, alg.seed)
+        collector, module = make_collector(
+            factory, pol0, alg.samples, cfg.workers, alg.seed, cfg.backend, cfg.ray_address
+        )
         try:
             samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)
         finally:
@@ -158,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         log.summary(**summary)
     print(
         f"pilqr: {args.motion} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
-        f"with {cfg.workers} worker(s); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f} "
+        f"with {cfg.workers} worker(s) ({cfg.backend}); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f} "
         f"→ {args.out}"
     )
     return 0
