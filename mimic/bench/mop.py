@@ -7,6 +7,7 @@
 | PILQR iteration: rollouts / rendering / dynamics fit / LQR-FLM / PI² | s, one iteration's parts | the whole iteration, s (ratio = share) |
 | rollout throughput, 2 workers | control steps/s through a torchrl ``MultiSyncCollector`` | the same with 1 worker (``Collector``) |
 | collector start-up, 2 workers | s until the workers are ready | (none) |
+| PILQR run, 4 Ray workers | s for a short PILQR run (rollouts through a torchrl ``RayCollector`` on a local Ray instance) | the same run with 1 worker in this process |
 
 The TCN is untrained (same architecture and cost as a trained one); the scene is the real
 UR10e + mop simulator. ``quick`` shrinks horizons and sample counts.
@@ -76,7 +77,8 @@ def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = 
     from mimic.policies.pilqr.rollout import make_cost
 
     N, T = sizes or ((4, 10) if quick else (10, 40))
-    cfg = PilqrConfig(horizon=T, algorithm=AlgorithmConfig(samples=N, gmm_max_samples=max(20, N)))
+    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(20, N), init_variance=0.01)  # as policies/pilqr.toml
+    cfg = PilqrConfig(horizon=T, algorithm=alg)
     sim = MopSim(tcn_dir, cfg.control_hz, cfg.image_size)
     rng = np.random.default_rng(0)
     pol = LinearGaussianController.constant(T, LAYOUT.dim, sim.q_home, cfg.algorithm.init_variance)
@@ -135,6 +137,49 @@ def bench_workers(tcn_dir: Path, quick: bool) -> list[BenchRow]:
     ]  # fmt: skip
 
 
+def _pilqr_run(
+    tcn_dir: Path, N: int, T: int, iterations: int, workers: int, backend: str
+) -> tuple[float, float]:
+    """(start-up s, run s) of ``iterations`` PILQR updates with ``N`` rollouts each on the mop."""
+    from mimic.policies.pilqr.algorithm import Pilqr
+    from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
+    from mimic.policies.pilqr.envs import collect_samples, make_collector
+    from mimic.policies.pilqr.lqr import LinearGaussianController
+    from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory
+    from mimic.policies.pilqr.rollout import make_cost
+    from mimic.robots.ur10e_scene import HOME_Q_RAD
+
+    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(20, N), init_variance=0.01)
+    cfg = PilqrConfig(horizon=T, algorithm=alg, workers=workers, backend=backend)
+    pol = LinearGaussianController.constant(T, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
+    pilqr = Pilqr(alg, make_cost(cfg, np.tile(np.eye(LAYOUT.embed_dim)[0], (T, 1))), pol)
+    t0 = time.perf_counter()
+    collector, module = make_collector(MopEnvFactory(str(tcn_dir), T, 10.0, 64), pol, N, workers, 0, backend)
+    try:
+        samples = collect_samples(collector, module, pilqr.controller)
+        startup = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for _ in range(iterations):
+            pilqr.iteration(samples)
+            samples = collect_samples(collector, module, pilqr.controller)
+        return startup, time.perf_counter() - t0
+    finally:
+        collector.shutdown()
+
+
+def bench_ray(tcn_dir: Path, quick: bool) -> list[BenchRow]:
+    """A short PILQR run with 4 Ray workers against the same run with 1 in-process worker."""
+    N, T, its = (4, 10, 1) if quick else (8, 40, 2)
+    start1, run1 = _pilqr_run(tcn_dir, N, T, its, 1, "process")
+    start4, run4 = _pilqr_run(tcn_dir, N, T, its, 4, "ray")
+    ratio = run1 / run4
+    return [
+        BenchRow(SUITE, f"PILQR run, 4 Ray workers ({its} it. x {N} rollouts x {T} steps)", run4, "s",
+                 "1 worker, in-process", run1, note=f"speed-up {ratio:.2f}x; needs 4 free cores for ~4x"),
+        BenchRow(SUITE, "Ray start-up + first batch, 4 workers", start4, "s", "1 worker, in-process", start1),
+    ]  # fmt: skip
+
+
 def run(quick: bool) -> list[BenchRow]:
     setup_rendering()
     import torch
@@ -142,4 +187,5 @@ def run(quick: bool) -> list[BenchRow]:
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory(prefix="mimic-bench-mop-") as tmp:
         tcn_dir = _tcn(Path(tmp), 64)
-        return bench_tcn(tcn_dir, quick) + bench_iteration(tcn_dir, quick) + bench_workers(tcn_dir, quick)
+        rows = bench_tcn(tcn_dir, quick) + bench_iteration(tcn_dir, quick) + bench_workers(tcn_dir, quick)
+        return rows + bench_ray(tcn_dir, quick)

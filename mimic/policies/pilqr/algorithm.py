@@ -15,7 +15,8 @@ standard-normal exploration noise ξ (N,T,dU) that produced them):
 4. LQR-FLM under one bound per step ``E[KL_t(p̂ || p⁽ⁱ⁻¹⁾)] ≤ ε_t`` with a dual η_t each (default), or
    under the trajectory-wide ``Σ_t KL_t ≤ Σ_t ε_t`` with one η (:mod:`.lqr`);
 5. PI² on the residual cost-to-go with the stored noise, its temperatures η_t set by the KL dual on
-   the total cost-to-go (:mod:`.pi2`) → ``p⁽ⁱ⁾``.
+   the total cost-to-go (:mod:`.pi2`) → ``p⁽ⁱ⁾``;
+6. (ours, not in the paper) keep enough exploration to fit the next model: :func:`exploration_floor`.
 
 ``use_pi2 = false`` stops after 4 (LQR-FLM); ``use_lqr = false`` skips 1-4 and runs PI² alone on
 the total cost with the current controller's samples (model-free).
@@ -102,6 +103,27 @@ def simulated_cost(
     return evaluate_quadratic(qcost, XU[..., :dX], XU[..., dX:])
 
 
+def exploration_floor(
+    pol: LinearGaussianController, dyn: LinearGaussianDynamics, snr: float, cap: float
+) -> LinearGaussianController:
+    """Raise ``Sigma_t``'s eigenvalues to ``min(cap, snr · tr(Σ_dyn,t) / tr(B̂_t B̂_tᵀ))``.
+
+    ``B̂_t`` is the fitted action matrix (the u-columns of ``Fm_t``): below that level the exploration
+    moves the next state less than the fitted noise does, and the next dynamics fit cannot tell
+    ``B̂_t`` from noise (the covariance of LQR-FLM and PI² shrinks every iteration, so without a
+    floor the model decays once the controller is near a local optimum).
+    """
+    dX = pol.dX
+    B = dyn.Fm[:, :, dX:]
+    floor = (
+        snr * np.trace(dyn.dyn_covar, axis1=1, axis2=2) / np.maximum(np.einsum("tij,tij->t", B, B), 1e-300)
+    )
+    floor = np.minimum(floor, cap)
+    lam, V = np.linalg.eigh(pol.Sigma)
+    Sigma = np.einsum("tij,tj,tkj->tik", V, np.maximum(lam, floor[:, None]), V)
+    return LinearGaussianController(pol.K, pol.k, Sigma)
+
+
 def residual_step_factor(
     residual: np.ndarray, costs: np.ndarray, dec: float, inc: float, per_step: bool
 ) -> np.ndarray:
@@ -182,6 +204,8 @@ class Pilqr:
                 cfg.min_variance,
             )  # fmt: skip
             sec["pi2"] = time.perf_counter() - t0
+        if dyn is not None and cfg.exploration_snr > 0:
+            new = exploration_floor(new, dyn, cfg.exploration_snr, cfg.init_variance)
         totals = d.l.sum(axis=1)
         stats = IterationStats(
             float(totals.mean()), float(totals.std()), float(eps.sum()), float(np.mean(self.eta)),

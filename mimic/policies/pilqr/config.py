@@ -30,8 +30,9 @@ class AlgorithmConfig:
     residual_inc: float = 0.05  # residual rule: double ε_t where it is less than this share
     min_step_mult: float = 0.1  # lower clamp of the step multiplier
     max_step_mult: float = 10.0  # upper clamp of the step multiplier
-    init_variance: float = (
-        0.01  # initial exploration variance Sigma_0 = var · I (action units², rad² for joints)
+    init_variance: float = 1.0  # initial exploration Sigma_0 = var · I (action units²; GPS's init_var)
+    exploration_snr: float = (
+        1.0  # floor Σ_t so that tr(B̂ Σ_t B̂ᵀ) ≥ snr · tr(Σ_dyn,t) (capped at init_variance; 0: off)
     )
     gmm_clusters: int = 8  # mixture components of the dynamics prior
     gmm_max_samples: int = 20  # trajectories kept for the prior (most recent)
@@ -62,6 +63,7 @@ class AlgorithmConfig:
                 (self.pi2_kl > 0, f"pi2_kl must be > 0 (nats), got {self.pi2_kl}"),
                 (self.covariance_damping >= 0, f"covariance_damping must be >= 0, got {self.covariance_damping}"),
                 (self.min_variance >= 0, f"min_variance must be >= 0, got {self.min_variance}"),
+                (self.exploration_snr >= 0, f"exploration_snr must be >= 0, got {self.exploration_snr}"),
                 (self.use_lqr or self.use_pi2, "use_lqr and use_pi2 are both false: nothing would update the controller"),
             )
             if not ok

@@ -22,6 +22,7 @@ process that dies stops the run with an error that names the worker and its env 
 from __future__ import annotations
 
 import dataclasses
+import socket
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -228,6 +229,21 @@ def _require_spawn() -> None:
         mp.set_start_method("spawn", force=True)
 
 
+def _check_ray_address(address: str) -> None:
+    """A cluster address must be ``host:port`` with something listening there (ray.init would retry forever)."""
+    if address == "local":
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ConfigError(f"ray_address must be 'local' or 'host:port', got {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=5.0).close()
+    except OSError as e:
+        raise SimulationError(
+            f"backend 'ray': no Ray cluster answers at ray_address {address!r} ({e}); 'local' starts one here"
+        ) from e
+
+
 def _ray_init_config(workers: int, address: str) -> dict[str, Any]:
     local = address == "local"
     return {"address": None if local else address, "num_cpus": workers if local else None,
@@ -302,6 +318,7 @@ def _ray_collector(
     envs: list[EnvFactory], policy: TensorDictModule, kw: dict[str, Any], address: str
 ) -> Rollouts:
     """A synchronous ``RayCollector`` with one single-env collector actor per worker."""
+    _check_ray_address(address)
     try:
         import ray  # only this backend needs it
         from torchrl.collectors import Collector
