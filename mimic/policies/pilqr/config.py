@@ -31,9 +31,7 @@ class AlgorithmConfig:
     min_step_mult: float = 0.1  # lower clamp of the step multiplier
     max_step_mult: float = 10.0  # upper clamp of the step multiplier
     init_variance: float = 1.0  # initial exploration Sigma_0 = var · I (action units²; GPS's init_var)
-    exploration_snr: float = (
-        1.0  # floor Σ_t so that tr(B̂ Σ_t B̂ᵀ) ≥ snr · tr(Σ_dyn,t) (capped at init_variance; 0: off)
-    )
+    exploration_snr: float = 0.0  # > 0: floor Σ_t at snr · tr(Σ_dyn,t)/tr(B̂ B̂ᵀ) (≤ init_variance); 0: off
     gmm_clusters: int = 8  # mixture components of the dynamics prior
     gmm_max_samples: int = 20  # trajectories kept for the prior (most recent)
     prior_strength: float = 1.0  # pseudo-counts m = n0 of the normal-inverse-Wishart prior

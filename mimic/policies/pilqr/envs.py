@@ -287,7 +287,9 @@ def make_collector(
     else:
         _require_spawn()
         collector = MultiSyncCollector(envs, policy, cat_results="stack", **kw)
-    return Rollouts(collector, [e.seed for e in envs], (RuntimeError,)), policy
+    # a dead worker: torchrl raises RuntimeError("At least one process failed: worker i ..."), or a
+    # ValueError from closing the other workers while they still run (torchrl 0.14)
+    return Rollouts(collector, [e.seed for e in envs], (RuntimeError, ValueError)), policy
 
 
 @dataclass
