@@ -36,6 +36,7 @@ from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, V
 CAMERAS = {"third_person": "third_person", "first_person": "gripper0_head_cam", "mast": "robot0_mast"}
 KP = np.array([4000.0, 4000.0, 2000.0, 500.0, 500.0, 300.0])  # N m / rad
 KD = np.array([200.0, 200.0, 100.0, 25.0, 25.0, 12.0])  # N m s / rad
+HEAD_JOINTS = ("gripper0_head_pitch", "gripper0_head_roll")  # qpos order: pitch, roll
 ARM_LIMIT_RAD = 2 * np.pi  # datasheet joint range ±2π (IK callers restrict to ±π themselves)
 
 
@@ -63,6 +64,9 @@ class UR10eMopAdapter:
         self._joint_site = self.model.site("gripper0_mop_joint").id
         self._flange_site = self.model.site("robot0_flange").id
         self._pad_geom = self.model.geom("gripper0_head_pad").id
+        self._eef_body = self.model.body("gripper0_eef").id
+        self._head_qpos = np.array([self.model.joint(j).qposadr[0] for j in HEAD_JOINTS])
+        self._head_dof = np.array([self.model.joint(j).dofadr[0] for j in HEAD_JOINTS])
         self._bodies = [self.model.body(i).name for i in range(self.model.nbody)]
         self._bodies = [b for b in self._bodies if b.startswith(("robot0_", "gripper0_"))]
         self._q_cmd = HOME_Q_RAD.copy()
@@ -79,11 +83,13 @@ class UR10eMopAdapter:
         return lo.copy(), hi.copy()
 
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
-        """Home posture (mop joint 0.10 m above the box centre, pad 6 cm up), at rest."""
+        """Home posture (mop joint 0.10 m above the box centre, pad 6 cm up), at rest: the head
+        hangs level (:meth:`_level_head`), as it does after a while under gravity."""
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[self._arm_qpos] = HOME_Q_RAD
         self._q_cmd = HOME_Q_RAD.copy()
         self._mj.mj_forward(self.model, self.data)
+        self._level_head()
         self._ready = True
         return self.observe()
 
@@ -206,6 +212,22 @@ class UR10eMopAdapter:
         self._ready = False
 
     # -- helpers ----------------------------------------------------------------------------
+
+    def _level_head(self) -> None:
+        """Set the passive head joints to where the head hangs at rest: its z axis (handle → pad)
+        straight down, pad flat. With the head at 0 (aligned with the 40° handle) it takes
+        seconds to swing level (damping 0.05 N m s/rad against a gravity torque of 0.03 N m/rad),
+        so a reset robot put its pad down tilted ~30°, where the pad wedges under the stiff arm
+        and jams (docs/mop.md, "The mop-pad jam").
+
+        Head z in the eef frame is ``R_y(pitch) R_x(roll) e_z = (cos r sin p, −sin r, cos r cos p)``;
+        equal to ``d = R_eef^T (0, 0, −1)``: ``roll = asin(−d_y)``, ``pitch = atan2(d_x, d_z)``.
+        """
+        R_world_eef = self.data.xmat[self._eef_body].reshape(3, 3)
+        d = R_world_eef.T @ np.array([0.0, 0.0, -1.0])
+        self.data.qpos[self._head_qpos] = [np.arctan2(d[0], d[2]), np.arcsin(np.clip(-d[1], -1.0, 1.0))]
+        self.data.qvel[self._head_dof] = 0.0
+        self._mj.mj_forward(self.model, self.data)
 
     def _check_ready(self) -> None:
         if not self._ready:

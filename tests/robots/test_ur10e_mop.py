@@ -124,6 +124,41 @@ def test_mop_head_rests_flat_on_the_floor_under_position_control(adapter) -> Non
     assert kin.nq == 8
 
 
+def _pad_tilt_deg(adapter) -> float:
+    """Angle of the pad's normal from vertical (0 = lying flat)."""
+    n = adapter.data.body("gripper0_pad_bottom").xmat.reshape(3, 3)[:, 2]
+    return float(np.degrees(np.arccos(min(1.0, abs(n[2])))))
+
+
+def test_reset_hangs_the_head_level(adapter) -> None:
+    adapter.reset()
+    assert _pad_tilt_deg(adapter) < 0.1  # at rest the head hangs level under the 40° handle
+    np.testing.assert_allclose(adapter.observe()["mop_q_rad"], [0.0, MOP_TILT_RAD], atol=2e-3)
+
+
+def test_a_reset_robot_drags_the_pad_back_without_jamming(adapter) -> None:
+    """The jam: from home, down to the box (u, v) = (0.60, 0) as method 1's lead-in does (2 s),
+    then dragged 0.26 m back toward the robot in 1.5 s. The pad used to land tilted ~28°, wedge
+    under the arm (pin-to-edge line inside the friction cone) and stay tilted 37-70°, 3-6 cm up."""
+    from mimic.policies.mop_tracking.ik import solve_waypoints
+    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
+
+    s = np.linspace(0.0, 1.0, 45)
+    x = BOX_NEAR_X_M + 0.60 - 0.26 * (10 * s**3 - 15 * s**4 + 6 * s**5)  # min-jerk, 1.5 s at 30 Hz
+    q = solve_waypoints(np.stack([x, np.zeros_like(x)], 1), HOME_Q_RAD).q_rad
+    adapter.reset()
+    tilts, heights = [], []
+    for q_t in [q[0]] * 60 + list(q) + [q[-1]] * 15:
+        obs = adapter.apply_joint_targets(q_t)
+        tilts.append(_pad_tilt_deg(adapter))
+        heights.append(obs["mop_height_m"][0])
+    after_touchdown = slice(20, None)
+    assert max(tilts[after_touchdown]) < 5.0, f"pad tilted up to {max(tilts[after_touchdown]):.1f}°"
+    assert max(heights[after_touchdown]) < 0.01, f"pad up to {max(heights[after_touchdown]):.3f} m"
+    assert obs["mop_contact_force_n"][0] > 0.5
+    np.testing.assert_allclose(obs["mop_head_pos"][0], x[-1], atol=0.03)  # it followed the drag
+
+
 def test_state_round_trip_and_errors(adapter) -> None:
     adapter.reset()
     for _ in range(3):
