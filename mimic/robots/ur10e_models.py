@@ -9,7 +9,8 @@ an ``Arena``. :func:`scene_xml` composes them exactly as robosuite composes a ta
 MJCF that both MuJoCo (:mod:`mimic.robots.ur10e_mop`) and pinocchio
 (:func:`scene_mjcf_path`) load: one kinematic source of truth.
 
-Source files: ``robots/ur10e/robot.xml``, ``robots/mop/mop.xml``, ``robots/scene/mop_arena.xml``.
+Source files: ``robots/ur10e/robot.xml``, ``robots/mop/mop.xml``, ``robots/scene/mop_arena.xml``
+(the pedestal) in ``robots/scene/mop_room.xml`` (the room shared with the human footage).
 Names in the assembled scene carry robosuite's prefixes: ``robot0_`` (arm), ``gripper0_`` (mop).
 """
 
@@ -22,6 +23,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+
+from mimic.robots.ur10e_room import room_parts
+from mimic.robots.ur10e_scene import BOX_NEAR_X_M
 
 ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
 UR10E_XML = ROBOTS_DIR / "ur10e" / "robot.xml"
@@ -130,10 +134,18 @@ def model_classes() -> dict[str, type]:
             }
 
     class MopArena(Arena):
-        """Floor with the yellow 3 ft x 4 ft outline, the pedestal, lights, the third-person camera."""
+        """The robot's pedestal in the shared mopping room (robots/scene/mop_room.xml: floor, the
+        yellow 3 ft x 4 ft outline, wall, light, third-person camera), placed with the box's near
+        edge at ``BOX_NEAR_X_M``."""
 
         def __init__(self) -> None:
             super().__init__(str(ARENA_XML))
+            room = room_parts(BOX_NEAR_X_M)
+            for e in room.assets:
+                self.asset.append(e)
+            for e in room.bodies:
+                self.worldbody.append(e)
+            self.floor = self.worldbody.find("./geom[@name='floor']")
 
     return {"UR10e": UR10e, "MopGripper": MopGripper, "MopArena": MopArena}
 
@@ -180,7 +192,7 @@ def _fast_render_options(root: Any) -> None:
         visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "quality", {"shadowsize": "0", "offsamples": "0"})
     ET.SubElement(visual, "global", {"offwidth": "640", "offheight": "480"})
-    ET.SubElement(visual, "headlight", {"ambient": "0.35 0.35 0.35", "diffuse": "0.4 0.4 0.4"})
+    ET.SubElement(visual, "headlight", room_parts(0.0).headlight)  # the shared room's
 
 
 def scene_hash() -> str:

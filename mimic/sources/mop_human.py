@@ -1,4 +1,4 @@
-"""The simulated demonstrator: a low-poly articulated human mopping in a room with a yellow box.
+"""The simulated demonstrator: a low-poly articulated human mopping in the lab room with the yellow box.
 
 The body is a set of capsules (pelvis, torso, head, upper arms, forearms, thighs, shins, feet) posed
 kinematically every frame (MuJoCo mocap bodies; nothing is simulated, the cameras only look).
@@ -24,6 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from mimic.robots.ur10e_room import room_parts
 
 # Capsule segments: name -> (radius as a fraction of H, colour role).
 SEGMENTS = {
@@ -67,8 +69,10 @@ def segment_xml(name: str, radius: float, rgba: str) -> str:
     )
 
 
-def scene_xml(person: Demonstrator, floor_rgb: tuple[float, float, float]) -> str:
-    """MJCF of the demonstration room: floor, yellow tape, the person, the mop, the sheet, 2 cameras."""
+def scene_xml(person: Demonstrator) -> str:
+    """MJCF of the demonstration room: the shared mopping room (floor, yellow tape, wall, light,
+    third-person camera: ``robots/scene/mop_room.xml``, the same file the robot scene loads) with
+    the person, the mop, the sheet and the head-strap camera (box frame = this scene's world)."""
     H = person.height_m
     colours = {
         "shirt": person.shirt_rgb,
@@ -81,31 +85,18 @@ def scene_xml(person: Demonstrator, floor_rgb: tuple[float, float, float]) -> st
     segs = "\n".join(
         segment_xml(n, (r * H if n != "handle" else 0.012), rgba[role]) for n, (r, role) in SEGMENTS.items()
     )
-    d, w = 0.9144, 1.2192
-    fr, fg, fb = floor_rgb
-    tape = "".join(
-        f'<geom type="box" pos="{x:.4f} {y:.4f} 0.001" size="{sx:.4f} {sy:.4f} 0.001" rgba="0.95 0.85 0.05 1" contype="0" conaffinity="0"/>'
-        for x, y, sx, sy in [
-            (-0.025, 0, 0.025, w / 2 + 0.05),
-            (d + 0.025, 0, 0.025, w / 2 + 0.05),
-            (d / 2, w / 2 + 0.025, d / 2, 0.025),
-            (d / 2, -w / 2 - 0.025, d / 2, 0.025),
-        ]
-    )
+    room = room_parts(0.0)
+    room_assets, room_bodies = room.xml()
+    headlight = " ".join(f'{k}="{v}"' for k, v in room.headlight.items())
     sx, sy = SHEET_SIZE_M
     return f"""<mujoco model="mop_demo_room">
   <visual><quality shadowsize="0" offsamples="0"/><global offwidth="640" offheight="480"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45"/></visual>
+    <headlight {headlight}/></visual>
   <asset>
-    <texture name="floor_tex" type="2d" builtin="checker" rgb1="{fr:.3f} {fg:.3f} {fb:.3f}"
-             rgb2="{fr * 0.92:.3f} {fg * 0.92:.3f} {fb * 0.92:.3f}" width="64" height="64"/>
-    <material name="floor_mat" texture="floor_tex" texrepeat="10 10"/>
+    {room_assets}
   </asset>
   <worldbody>
-    <light pos="0.5 -1 3" dir="0 0.3 -1" directional="true" castshadow="false" diffuse="0.6 0.6 0.6"/>
-    <geom name="floor" type="plane" size="6 6 0.1" material="floor_mat" contype="0" conaffinity="0"/>
-    <geom name="wall" type="box" pos="3.2 0 1.2" size="0.05 6 1.2" rgba="0.80 0.78 0.72 1" contype="0" conaffinity="0"/>
-    {tape}
+    {room_bodies}
     {segs}
     <body name="head" mocap="true"><geom type="sphere" size="{0.058 * H:.4f}" rgba="{rgba["skin"]}" contype="0" conaffinity="0"/>
       <geom type="sphere" pos="-0.01 0 0.02" size="{0.056 * H:.4f}" rgba="0.15 0.10 0.07 1" contype="0" conaffinity="0"/></body>
@@ -117,7 +108,6 @@ def scene_xml(person: Demonstrator, floor_rgb: tuple[float, float, float]) -> st
     <body name="sheet" mocap="true" pos="0 5 0.5"><geom type="box" size="{sx / 2:.4f} {sy / 2:.4f} 0.002"
       rgba="0.05 0.25 0.85 1" contype="0" conaffinity="0"/></body>
     <body name="fp_cam" mocap="true"><camera name="first_person" fovy="75"/></body>
-    <camera name="third_person" mode="fixed" pos="0.3 -1.45 1.45" xyaxes="1 0 0 0 0.66 0.751" fovy="62"/>
   </worldbody>
 </mujoco>"""
 

@@ -58,7 +58,6 @@ TROUSERS = [
     (0.55, 0.50, 0.40),
 ]
 SKIN = [(0.95, 0.80, 0.68), (0.85, 0.65, 0.50), (0.65, 0.45, 0.32), (0.45, 0.30, 0.20)]
-FLOORS = [(0.72, 0.70, 0.66), (0.62, 0.58, 0.52), (0.78, 0.76, 0.74)]
 
 
 @dataclass(frozen=True)
@@ -139,8 +138,7 @@ def record_take(
     t_rev = cfg.max_start_offset_s + 0.3 + half_s  # every camera is running before the sheet comes in
     t_start = t_rev + half_s + float(rng.uniform(0.3, 0.7))
     t_end = t_start + path.duration_s + 0.5
-    floor = FLOORS[person.ident % len(FLOORS)]
-    model = mujoco.MjModel.from_xml_string(scene_xml(person, floor))
+    model = mujoco.MjModel.from_xml_string(scene_xml(person))  # the one lab room (robots/scene/mop_room.xml)
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, height=cfg.height, width=cfg.width)
     out.mkdir(parents=True, exist_ok=True)
