@@ -148,9 +148,15 @@ def world_to_uv(xy_world_m: np.ndarray) -> np.ndarray:
 
 
 def execute(
-    q_traj_rad: np.ndarray, *, size: int = 128, lead_in_steps: int = 60, robot: object | None = None
+    q_traj_rad: np.ndarray,
+    *,
+    size: int = 128,
+    lead_in_steps: int = 60,
+    robot: object | None = None,
+    camera: str = "third_person",
 ) -> RobotRun:
-    """Run the UR10e through ``q_traj_rad`` (T, 6) at 30 Hz; record its third-person video."""
+    """Run the UR10e through ``q_traj_rad`` (T, 6) at 30 Hz; record its ``camera`` video (default:
+    the third-person one Table VII scores; ``first_person`` for the TCN's robot view)."""
     from mimic.robots.ur10e_mop import UR10eMopAdapter
 
     own = robot is None
@@ -162,7 +168,7 @@ def execute(
         frames, heads, qs, forces = [], [], [], []
         for q in q_traj_rad:
             obs = r.apply_joint_targets(q)
-            frames.append(r.render("third_person", size, size))
+            frames.append(r.render(camera, size, size))
             heads.append(obs["mop_head_pos"])
             qs.append(obs["q_rad"])
             forces.append(obs["mop_contact_force_n"][0])

@@ -39,7 +39,7 @@ class MopSim:
 
         torch.set_num_threads(1)
         self.robot = UR10eMopAdapter(control_freq_hz=control_hz)
-        self.tcn = load_tcn(tcn_dir)
+        self.tcn = load_tcn(tcn_dir, image_size=image_size)  # the TCN must embed frames of this size
         self.image_size = image_size
         self.timing = {"physics": 0.0, "render": 0.0}
         self.steps = 0
@@ -81,6 +81,11 @@ class MopEnvFactory:
     horizon: int
     control_hz: float
     image_size: int
+
+    def __post_init__(self) -> None:
+        from mimic.policies.tcn.embed import tcn_config
+
+        tcn_config(self.tcn_dir, image_size=self.image_size)  # refuse a mismatch here, not in a worker
 
     def __call__(self):  # -> StepEnv
         from mimic.policies.pilqr.envs import StepEnv

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from mimic.config import require
@@ -28,6 +28,11 @@ class TcnConfig:
     align_k: int = 3  # alignment tolerance ±k (kept) frames
     freeze_backbone: bool = True  # keep pretrained InceptionV3 weights fixed (train the head only)
     seed: int = 0  # data split, sampling and initialisation seed
+    # Views the triplets are drawn from: views[0] is the anchor view (the human's third-person video),
+    # positives and negatives come from the others (one drawn per triplet). "first_person" is the
+    # human's head camera; "robot_first_person" the robot's tool camera during method 1's execution
+    # of the same take (time-aligned with the human's video; docs/mop_rl.md, "A third view").
+    views: list[str] = field(default_factory=lambda: ["third_person", "first_person"])
 
     def __post_init__(self) -> None:
         require(
@@ -48,3 +53,13 @@ class TcnConfig:
         require(self.frame_stride >= 1, f"frame_stride must be >= 1, got {self.frame_stride}")
         require(0 < self.val_fraction < 1, f"val_fraction must be in (0, 1), got {self.val_fraction}")
         require(self.align_k >= 0, f"align_k must be >= 0, got {self.align_k}")
+        views = list(self.views)
+        require(
+            len(views) >= 2 and views[0] == "third_person" and len(set(views)) == len(views)
+            and all(v in VIEWS for v in views),
+            f"views must be 'third_person' followed by one or more distinct views of {list(VIEWS[1:])}, "
+            f"got {views}",
+        )  # fmt: skip
+
+
+VIEWS = ("third_person", "first_person", "robot_first_person")  # the views a TCN can be trained on

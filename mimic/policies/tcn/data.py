@@ -21,7 +21,11 @@ FIRST = "observation.images.first_person"
 
 @dataclass(frozen=True)
 class Take:
-    """One synchronised two-view take: third/first (T, S, S, 3) uint8; ``fps`` after striding."""
+    """One synchronised take: third/first (T, S, S, 3) uint8; ``fps`` after striding.
+
+    ``robot_first`` (T, S, S, 3), optional: the robot's first-person camera while method 1 executes
+    this take, frame t at the human's frame t (a third view, :mod:`mimic.policies.tcn.robot_views`).
+    """
 
     third: np.ndarray
     first: np.ndarray
@@ -29,6 +33,17 @@ class Take:
     demonstrator: str
     task: str
     episode: int
+    robot_first: np.ndarray | None = None
+
+    def positive_views(self, names: list[str]) -> list[np.ndarray]:
+        """The take's frames of the non-anchor views ``names`` (of ``first_person``, ``robot_first_person``)."""
+        frames = {"first_person": self.first, "robot_first_person": self.robot_first}
+        missing = [n for n in names if frames.get(n) is None]
+        if missing:
+            raise DatasetError(
+                f"episode {self.episode} ({self.demonstrator}, {self.task}) has no {missing} frames"
+            )
+        return [frames[n] for n in names]
 
 
 def resize_frames(frames: np.ndarray, size: int) -> np.ndarray:
@@ -94,12 +109,18 @@ def split_by_demonstrator(takes: list[Take], val_fraction: float, seed: int) -> 
 
 
 class TripletSampler:
-    """Draws (anchor, positive, negative) frame batches from takes (uniform over frames)."""
+    """Draws (anchor, positive, negative) frame batches from takes (uniform over frames).
 
-    def __init__(self, takes: list[Take], gap_s: float, seed: int) -> None:
+    The anchor is a third-person frame at t; one of the take's ``views`` (default: the human's
+    first-person camera) is drawn per triplet, and the positive (at t) and the negative (≥ gap away)
+    both come from it, as in the multi-view TCN (Sermanet et al. 2018, §3.1).
+    """
+
+    def __init__(self, takes: list[Take], gap_s: float, seed: int, views: list[str] | None = None) -> None:
         self.takes = [t for t in takes if len(t.third) > 2 * max(1, round(gap_s * t.fps))]
         if not self.takes:
             raise DatasetError(f"every take is shorter than twice the negative gap of {gap_s} s")
+        self.views = [t.positive_views(views or ["first_person"]) for t in self.takes]
         self.gaps = [max(1, round(gap_s * t.fps)) for t in self.takes]
         lengths = np.array([len(t.third) for t in self.takes], float)
         self.p = lengths / lengths.sum()
@@ -114,7 +135,9 @@ class TripletSampler:
             t = int(self.rng.integers(T))
             far = np.concatenate([np.arange(0, max(0, t - gap + 1)), np.arange(min(T, t + gap), T)])
             t_neg = int(self.rng.choice(far))
+            views = self.views[j]
+            view = views[int(self.rng.integers(len(views)))] if len(views) > 1 else views[0]
             a.append(take.third[t])
-            p.append(take.first[t])
-            n.append(take.first[t_neg])
+            p.append(view[t])
+            n.append(view[t_neg])
         return np.stack(a), np.stack(p), np.stack(n)

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from mimic.config import from_dict, to_dict
+from mimic.errors import CheckpointError
 from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, resize_frames, to_tensor
@@ -28,16 +29,34 @@ def save_tcn(out: str | Path, model: TCN, extra: dict[str, Any]) -> Path:
     return save_checkpoint(out, KIND, to_dict(model.cfg), tensors, extra)
 
 
-def load_tcn(ckpt_dir: str | Path) -> TCN:
-    """The TCN of a ``mimic train tcn`` checkpoint folder, in eval mode (every tensor shape checked)."""
-    from mimic.policies.checkpoint import read_config
+def load_tcn(ckpt_dir: str | Path, *, image_size: int | None = None) -> TCN:
+    """The TCN of a ``mimic train tcn`` checkpoint folder, in eval mode (every tensor shape checked).
 
-    cfg = from_dict(TcnConfig, read_config(ckpt_dir)["config"], source=f"{ckpt_dir}/config.json")
+    ``image_size``: the size of the frames the caller renders for it (the PILQR reward renders the
+    robot's first-person camera at its ``image_size``); a TCN trained at another size is refused,
+    since its embedding of frames scaled up or down is not the one it learned.
+    A checkpoint whose ``views`` are not a view set the TCN knows is refused by its config.
+    """
+    cfg = tcn_config(ckpt_dir, image_size=image_size)
     model = TCN(cfg)
     expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
     _, tensors = load_checkpoint(ckpt_dir, KIND, expected)
     model.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in tensors.items()})
     return model.eval()
+
+
+def tcn_config(ckpt_dir: str | Path, *, image_size: int | None = None) -> TcnConfig:
+    """The checkpoint's :class:`TcnConfig` (validated), refusing another ``image_size`` (see :func:`load_tcn`)."""
+    from mimic.policies.checkpoint import read_config
+
+    cfg = from_dict(TcnConfig, read_config(ckpt_dir)["config"], source=f"{ckpt_dir}/config.json")
+    if image_size is not None and image_size != cfg.image_size:
+        raise CheckpointError(
+            f"{ckpt_dir}/config.json: the TCN was trained on {cfg.image_size}x{cfg.image_size} frames "
+            f"(image_size = {cfg.image_size}), but its input here is rendered at {image_size}x{image_size}; "
+            f"train the TCN with image_size = {image_size} or render at {cfg.image_size}"
+        )
+    return cfg
 
 
 @torch.no_grad()

@@ -18,11 +18,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from mimic.config import load_toml, to_dict
+from mimic.config import from_dict, load_toml, to_dict
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, load_takes, split_by_demonstrator, to_tensor
 from mimic.policies.tcn.embed import save_tcn, takes_alignment
 from mimic.policies.tcn.model import TCN, triplet_loss
+from mimic.policies.tcn.robot_views import robot_views, with_robot_views
 
 DEFAULT_CONFIG = Path("policies/tcn.toml")
 
@@ -39,7 +40,7 @@ def train_tcn(
     model = TCN(cfg, backbone_weights)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed)
+    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed, list(cfg.views[1:]))
     losses: list[float] = []
     model.train()
     bar = tqdm(range(cfg.steps), desc="tcn", unit="step", disable=not progress)
@@ -79,6 +80,19 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
     parser.add_argument(
+        "--views",
+        default=None,
+        help="comma-separated views, anchor first (default: the config's; third_person,first_person). "
+        "Add robot_first_person for the robot's tool camera along method 1's execution of each training take",
+    )
+    parser.add_argument(
+        "--robot-views-cache",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="keep the robot_first_person frames here (one safetensors file per episode) and reuse them",
+    )
+    parser.add_argument(
         "--threads",
         type=int,
         default=1,
@@ -87,8 +101,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def _config(args: argparse.Namespace) -> TcnConfig:
-    import dataclasses
-
     path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
     cfg = load_toml(TcnConfig, path) if path else TcnConfig()
     changes: dict = {}
@@ -96,10 +108,14 @@ def _config(args: argparse.Namespace) -> TcnConfig:
         changes["steps"] = args.steps
     if args.seed is not None:
         changes["seed"] = args.seed
+    if getattr(args, "views", None):
+        changes["views"] = [v.strip() for v in args.views.split(",") if v.strip()]
     if args.backbone_weights is not None:
         changes["backbone"] = "inception"
         changes["image_size"] = max(cfg.image_size, 75)
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    if not changes:
+        return cfg
+    return from_dict(TcnConfig, {**to_dict(cfg), **changes}, source="mimic train tcn options")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,6 +125,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = _config(args)
     takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
+    if "robot_first_person" in cfg.views:  # method 1's robot runs of the training takes only
+        robot = robot_views(args.dataset, [t.episode for t in train], cfg.image_size, args.robot_views_cache)
+        train = with_robot_views(train, robot, cfg.frame_stride)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
     with RunLog("train-tcn", config=config, seed=cfg.seed) as log:
 

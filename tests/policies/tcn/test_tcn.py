@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from mimic.errors import DatasetError
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, split_by_demonstrator
 from mimic.policies.tcn.embed import alignment, embed_frames, load_tcn, save_tcn, takes_alignment
@@ -136,3 +137,36 @@ def test_inception_backbone_loads_a_local_safetensors_weights_file(tmp_path):
     (tmp_path / "bad.safetensors").write_bytes(b"not safetensors")
     with pytest.raises(CheckpointError, match=r"bad\.safetensors"):
         TCN(cfg, backbone_weights=tmp_path / "bad.safetensors")
+
+
+def test_triplets_draw_positive_and_negative_from_one_view_of_several():
+    T = 40
+    stamp = np.arange(T, dtype=np.uint8)[:, None, None, None] * np.ones((1, 4, 4, 3), np.uint8)
+    take = Take(stamp, stamp + 100, 10.0, "p0", "scrub", 0, robot_first=stamp + 200)
+    a, p, n = TripletSampler([take], 1.0, 0, ["first_person", "robot_first_person"]).sample(400)
+    ta, tp, tn = (x[:, 0, 0, 0].astype(int) for x in (a, p, n))
+    assert np.all(tp % 100 == ta)  # the positive shows the anchor's instant
+    assert np.all(tp // 100 == tn // 100)  # the negative comes from the positive's view
+    assert 0.4 < np.mean(tp // 100 == 2) < 0.6  # both views are drawn, about equally
+    with pytest.raises(DatasetError, match="robot_first_person"):
+        TripletSampler([Take(stamp, stamp, 10.0, "p1", "scrub", 1)], 1.0, 0, ["robot_first_person"])
+
+
+def test_a_tcn_checkpoint_of_another_image_size_or_view_set_is_refused(tmp_path):
+    import json
+
+    from mimic.errors import CheckpointError, ConfigError
+    from mimic.policies.pilqr.mop import MopEnvFactory
+
+    save_tcn(tmp_path / "tcn", TCN(TcnConfig(image_size=SIZE)), {})
+    with pytest.raises(CheckpointError, match=r"image_size = 32.*rendered at 48x48"):
+        load_tcn(tmp_path / "tcn", image_size=48)
+    with pytest.raises(CheckpointError, match="image_size = 32"):
+        MopEnvFactory(str(tmp_path / "tcn"), horizon=4, control_hz=10.0, image_size=48)
+    assert load_tcn(tmp_path / "tcn", image_size=SIZE).cfg.image_size == SIZE
+    cfg_file = tmp_path / "tcn" / "config.json"
+    doc = json.loads(cfg_file.read_text())
+    doc["config"]["views"] = ["third_person", "mast"]
+    cfg_file.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match=r"config\.json.*views.*'mast'"):
+        load_tcn(tmp_path / "tcn")

@@ -1,0 +1,78 @@
+"""A third view for the TCN: the robot's first-person camera while method 1 executes each take.
+
+Method 1 (tracking + IK, :mod:`mimic.policies.mop_tracking`) turns a human take into a robot run
+frame by frame (one waypoint per video frame, 30 Hz), so its robot video is time-aligned with the
+human's: robot frame t shows the mop where the human's tracked mop was at frame t (up to the MIL
+tracker's error, ~0.1 m, and the arm's 2-3 frame lag). Rendering the robot's tool camera
+(``first_person``, the camera the PILQR reward embeds) along that run gives the TCN triplets whose
+positive is a *robot* view of the same instant as the human anchor: the embedding learns to place
+the robot's view of a mop position next to the human's third-person view of it, the gap the reward
+otherwise has to bridge unseen. No ground truth is used: the tracking baseline bootstraps the learner.
+
+Frames are rendered at the TCN's ``image_size`` as the reward does (``MopSim``), and can be cached
+as one safetensors file per episode (``frames`` uint8 (T, S, S, 3); metadata: dataset, episode, size).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from safetensors import safe_open
+from safetensors.numpy import load_file, save_file
+from tqdm import tqdm
+
+from mimic.errors import CheckpointError
+from mimic.policies.mop_tracking.ik import solve_waypoints
+from mimic.policies.mop_tracking.pipeline import execute, track_human, waypoints_world
+from mimic.policies.tcn.data import Take
+from mimic.robots.ur10e_scene import HOME_Q_RAD
+
+
+def method1_first_person(root: str | Path, episode: int, size: int) -> np.ndarray:
+    """The robot's first-person frames (T, size, size, 3) uint8 while method 1 executes ``episode``."""
+    track = track_human(Path(root), episode)
+    ik = solve_waypoints(waypoints_world(track.uv_m), HOME_Q_RAD)
+    return execute(ik.q_rad, size=size, camera="first_person").frames
+
+
+def robot_views(
+    root: str | Path, episodes: list[int], size: int, cache: str | Path | None = None
+) -> dict[int, np.ndarray]:
+    """:func:`method1_first_person` of every episode, read from / written to ``cache`` if given."""
+    out = {}
+    for k in tqdm(episodes, desc="method 1 robot views", unit="take"):
+        path = Path(cache) / f"episode_{k:06d}_{size}px.safetensors" if cache else None
+        if path is not None and path.is_file():
+            out[k] = _read(path, root, k, size)
+            continue
+        out[k] = method1_first_person(root, k, size)
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp")
+            save_file({"frames": out[k]}, str(tmp), metadata={"dataset": str(Path(root).resolve()),
+                                                             "episode": str(k), "size": str(size)})  # fmt: skip
+            tmp.replace(path)
+    return out
+
+
+def _read(path: Path, root: str | Path, episode: int, size: int) -> np.ndarray:
+    with safe_open(str(path), "np") as f:
+        meta = f.metadata() or {}
+    if meta.get("dataset") != str(Path(root).resolve()) or meta.get("size") != str(size):
+        raise CheckpointError(
+            f"{path}: cached robot views of dataset {meta.get('dataset')!r} at {meta.get('size')} px, "
+            f"expected {str(Path(root).resolve())!r} at {size} px (use another --robot-views-cache)"
+        )
+    return load_file(str(path))["frames"]
+
+
+def with_robot_views(takes: list[Take], frames: dict[int, np.ndarray], stride: int) -> list[Take]:
+    """Each take with ``robot_first`` = its episode's robot frames, strided and cut to the take's length."""
+    out = []
+    for t in takes:
+        f = frames[t.episode][::stride][: len(t.third)]
+        n = min(len(t.third), len(f))
+        out.append(dataclasses.replace(t, third=t.third[:n], first=t.first[:n], robot_first=f[:n]))
+    return out
