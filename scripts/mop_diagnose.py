@@ -9,6 +9,10 @@
 .venv/bin/python scripts/mop_diagnose.py reward PILQR_CKPT...
     the eq. 4.2 TCN term of the trained controller, of the home posture held, and of the IK of
     the human's true path (an imitation), on PILQR's own simulator and cost.
+.venv/bin/python scripts/mop_diagnose.py specificity --dataset D --tcn T [--episodes K,...] [--out F.json]
+    reward specificity (mimic.eval.mop_reward): per held-out take the TCN cost of an imitation of
+    the human's true path vs 20 controllers displaced by 0.05-0.4 m; ROC AUC per take, its mean
+    over takes with a bootstrap interval, and the relative cost by displacement.
 """
 
 from __future__ import annotations
@@ -117,6 +121,44 @@ def reward(ckpts: list[Path]) -> None:
         print(json.dumps(row))
 
 
+def specificity(dataset: Path, tcn: Path, episodes: str | None, n: int, out: Path | None) -> None:
+    from mimic.config import load_toml
+    from mimic.data.spec import read_episode_meta
+    from mimic.eval.mop_reward import summarize, take_specificity
+    from mimic.policies.checkpoint import read_config
+    from mimic.policies.pilqr.config import PilqrConfig
+    from mimic.policies.pilqr.mop import MopSim
+
+    pilqr_toml = Path("policies/pilqr.toml")
+    cfg = load_toml(PilqrConfig, pilqr_toml) if pilqr_toml.is_file() else PilqrConfig()
+    held_out = {str(d) for d in read_config(tcn).get("extra", {}).get("val_demonstrators", [])}
+    metas = read_episode_meta(dataset)
+    eps = (
+        [int(k) for k in episodes.split(",")]
+        if episodes
+        else [i for i, m in enumerate(metas) if str(m.get("demonstrator")) in held_out]
+    )
+    sim = MopSim(tcn, cfg.control_hz, cfg.image_size)
+    rows = []
+    for k in eps:
+        r = take_specificity(dataset, k, sim, cfg, n=n)
+        rows.append(r)
+        print(json.dumps({
+            "episode": k, "task": r.task, "demonstrator": r.demonstrator, "auc": round(r.auc, 3),
+            "imitation_tcn_cost": round(r.imitation_cost, 2), "imitation_distance_m": round(r.imitation_distance_m, 3),
+            "displaced_tcn_cost_min_median_max": [round(float(f(r.displaced_cost)), 2) for f in (np.min, np.median, np.max)],
+        }), flush=True)  # fmt: skip
+    sim.close()
+    summary = {"tcn": str(tcn), "dataset": str(dataset), "displaced_per_take": n, **summarize(rows)}
+    print(json.dumps(summary))
+    if out is not None:
+        out.write_text(json.dumps({**summary, "per_take": [
+            {"episode": r.episode, "task": r.task, "demonstrator": r.demonstrator, "auc": r.auc,
+             "imitation_cost": r.imitation_cost, "imitation_distance_m": r.imitation_distance_m,
+             "displaced_cost": r.displaced_cost.tolist(), "displacement_m": r.displacement_m.tolist()}
+            for r in rows]}, indent=1))  # fmt: skip
+
+
 def sync(raw: Path, search_s: float = 8.0) -> None:
     from mimic.vision import sync as sy
     from mimic.vision.video import read_frames, video_info
@@ -155,6 +197,12 @@ def main() -> None:
     sub.add_parser("perfect-tracker").add_argument("ckpts", nargs="+", type=Path)
     sub.add_parser("reward").add_argument("ckpts", nargs="+", type=Path)
     sub.add_parser("sync").add_argument("raw", type=Path)
+    sp = sub.add_parser("specificity")
+    sp.add_argument("--dataset", type=Path, required=True)
+    sp.add_argument("--tcn", type=Path, required=True)
+    sp.add_argument("--episodes", default=None, help="comma-separated (default: the TCN's held-out people)")
+    sp.add_argument("--n", type=int, default=20, help="displaced controllers per take")
+    sp.add_argument("--out", type=Path, default=None, help="write the per-take numbers as JSON")
     a = ap.parse_args()
     if a.what == "reach":
         reach([float(v) for v in a.near_x.split(",")])
@@ -162,6 +210,8 @@ def main() -> None:
         perfect_tracker(a.ckpts)
     elif a.what == "sync":
         sync(a.raw)
+    elif a.what == "specificity":
+        specificity(a.dataset, a.tcn, a.episodes, a.n, a.out)
     else:
         reward(a.ckpts)
 

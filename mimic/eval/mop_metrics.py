@@ -2,7 +2,8 @@
 
 Both videos are first warped to the orthographic view of their own yellow box (the thesis crops
 everything outside the box), so that flow directions are compared in the same box frame
-(u right, v up) although the two rooms and cameras differ.
+(u right, v up) even where the two cameras differ (the robot scene and the footage share one room
+and third-person camera placement, ``robots/scene/mop_room.xml``; real footage has its own).
 
 * cosine: :func:`mimic.vision.flow.cosine_similarity` of the per-frame mean Farneback flow vectors,
   averaged over frames where both move;
@@ -15,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import bootstrap
 
 
 @dataclass(frozen=True)
@@ -45,3 +47,17 @@ def score(
     if human_truth_uv_m is not None and np.isfinite(human_truth_uv_m[:n]).all():
         dt = float(np.mean(np.linalg.norm(human_truth_uv_m[:n] - np.asarray(robot_uv_m)[:n], axis=1)))
     return MopScores(cos, int(np.isfinite(per).sum()), float(d.mean()), dt, per, d)
+
+
+def mean_interval(values: object, level: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """``(mean, lo, hi)``: the mean of ``values`` with a percentile-bootstrap interval over them
+    (scipy.stats.bootstrap, 2000 resamples); the interval is NaN for fewer than two finite values."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if len(v) < 2:
+        return (float(v.mean()) if len(v) else float("nan"), float("nan"), float("nan"))
+    if np.all(v == v[0]):
+        return float(v[0]), float(v[0]), float(v[0])
+    r = bootstrap((v,), np.mean, confidence_level=level, n_resamples=2000, method="percentile",
+                  random_state=np.random.default_rng(seed))  # fmt: skip
+    return float(v.mean()), float(r.confidence_interval.low), float(r.confidence_interval.high)
