@@ -19,6 +19,7 @@ The curve: ``(c_i − c*) / c*`` against the realised displacement.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -118,7 +119,7 @@ def summarize(takes: list[TakeSpecificity], bins_m: tuple[float, ...] = (0.0, 0.
     rel = np.concatenate([(t.displaced_cost - t.imitation_cost) / t.imitation_cost for t in takes])
     dist = np.concatenate([t.displacement_m for t in takes])
     curve = []
-    for lo, hi in zip(bins_m[:-1], bins_m[1:], strict=True):
+    for lo, hi in itertools.pairwise(bins_m):
         sel = (dist >= lo) & (dist < hi)
         if sel.any():
             m, a, b = mean_interval(rel[sel])
