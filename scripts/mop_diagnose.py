@@ -159,6 +159,22 @@ def specificity(dataset: Path, tcn: Path, episodes: str | None, n: int, out: Pat
             for r in rows]}, indent=1))  # fmt: skip
 
 
+def table7(reports: list[Path]) -> None:
+    from mimic.eval.mop_metrics import mean_interval
+
+    docs = [json.loads((r / "results.json").read_text()) for r in reports]
+    for d, r in zip(docs, reports, strict=True):
+        print(json.dumps({"report": str(r), "episode": d["episode"], "task": d["task"], **{
+            m: {k: round(v, 4) for k, v in s.items() if k in ("cosine", "distance_m", "distance_truth_m")}
+            for m, s in d["methods"].items()}}))  # fmt: skip
+    for m in ("tracking", "tcn-pilqr", "tracking-window"):
+        rows = [d["methods"][m] for d in docs if m in d["methods"]]
+        if rows:
+            summary = {k: [round(x, 4) for x in mean_interval([r[k] for r in rows])]
+                       for k in ("cosine", "distance_m", "distance_truth_m")}  # fmt: skip
+            print(json.dumps({"method": m, "takes": len(rows), **summary}))
+
+
 def sync(raw: Path, search_s: float = 8.0) -> None:
     from mimic.vision import sync as sy
     from mimic.vision.video import read_frames, video_info
@@ -197,6 +213,7 @@ def main() -> None:
     sub.add_parser("perfect-tracker").add_argument("ckpts", nargs="+", type=Path)
     sub.add_parser("reward").add_argument("ckpts", nargs="+", type=Path)
     sub.add_parser("sync").add_argument("raw", type=Path)
+    sub.add_parser("table7").add_argument("reports", nargs="+", type=Path)
     sp = sub.add_parser("specificity")
     sp.add_argument("--dataset", type=Path, required=True)
     sp.add_argument("--tcn", type=Path, required=True)
@@ -210,6 +227,8 @@ def main() -> None:
         perfect_tracker(a.ckpts)
     elif a.what == "sync":
         sync(a.raw)
+    elif a.what == "table7":
+        table7(a.reports)
     elif a.what == "specificity":
         specificity(a.dataset, a.tcn, a.episodes, a.n, a.out)
     else:

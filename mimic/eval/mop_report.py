@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -104,6 +105,20 @@ def write_mop_report(out: Path, results: dict[str, Any], ctx: dict[str, Any], ta
             force_s = f"; mean pad contact force {force:.1f} N" if np.isfinite(force) else ""
             lines.append(f"- {m}: cosine over {s.cosine_frames} moving frames{force_s}.")
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figs]]
+    scores = {
+        m: {"cosine": r["scores"].cosine, "distance_m": r["scores"].distance_m,
+            "distance_truth_m": r["scores"].distance_truth_m, "cosine_frames": r["scores"].cosine_frames,
+            "human_episode": int(r["human_episode"])}
+        for m, r in results.items() if r
+    }  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "episode": int(ctx["episode"]),
+        "task": ctx["task"],
+        "dataset": str(ctx["dataset"]),
+        "methods": scores,
+    }
+    (out / "results.json").write_text(json.dumps(doc, indent=1))
     return write_report(
         out, "Table VII: robot mopping vs the human demonstration", [("Results", "\n".join(lines))]
     )
