@@ -170,3 +170,22 @@ def test_a_tcn_checkpoint_of_another_image_size_or_view_set_is_refused(tmp_path)
     cfg_file.write_text(json.dumps(doc))
     with pytest.raises(ConfigError, match=r"config\.json.*views.*'mast'"):
         load_tcn(tmp_path / "tcn")
+
+
+def test_robot_views_are_strided_cut_to_the_take_and_cached_per_dataset(tmp_path):
+    from safetensors.numpy import save_file
+
+    from mimic.errors import CheckpointError
+    from mimic.policies.tcn.robot_views import _read, with_robot_views
+
+    stamp = np.arange(50, dtype=np.uint8)[:, None, None, None] * np.ones((1, 4, 4, 3), np.uint8)
+    take = Take(stamp[::2][:20], stamp[::2][:20], 15.0, "p0", "scrub", 7)  # 20 kept frames of 50
+    (got,) = with_robot_views([take], {7: stamp + 100}, stride=2)
+    np.testing.assert_array_equal(got.robot_first[:, 0, 0, 0], np.arange(0, 40, 2) + 100)  # frame t ↔ t
+    path = tmp_path / "episode_000007_4px.safetensors"
+    save_file(
+        {"frames": stamp}, str(path), metadata={"dataset": str((tmp_path / "a").resolve()), "size": "4"}
+    )
+    np.testing.assert_array_equal(_read(path, tmp_path / "a", 7, 4), stamp)
+    with pytest.raises(CheckpointError, match="cached robot views of dataset"):
+        _read(path, tmp_path / "b", 7, 4)
