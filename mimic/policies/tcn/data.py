@@ -36,14 +36,15 @@ class Take:
     robot_first: np.ndarray | None = None
 
     def positive_views(self, names: list[str]) -> list[np.ndarray]:
-        """The take's frames of the non-anchor views ``names`` (of ``first_person``, ``robot_first_person``)."""
+        """The take's frames of those non-anchor views ``names`` (of ``first_person``,
+        ``robot_first_person``) it has; a take with none of them is an error."""
         frames = {"first_person": self.first, "robot_first_person": self.robot_first}
-        missing = [n for n in names if frames.get(n) is None]
-        if missing:
+        have = [frames[n] for n in names if frames.get(n) is not None]
+        if not have:
             raise DatasetError(
-                f"episode {self.episode} ({self.demonstrator}, {self.task}) has no {missing} frames"
+                f"episode {self.episode} ({self.demonstrator}, {self.task}) has no {names} frames"
             )
-        return [frames[n] for n in names]
+        return have
 
 
 def resize_frames(frames: np.ndarray, size: int) -> np.ndarray:

@@ -69,9 +69,13 @@ def _read(path: Path, root: str | Path, episode: int, size: int) -> np.ndarray:
 
 
 def with_robot_views(takes: list[Take], frames: dict[int, np.ndarray], stride: int) -> list[Take]:
-    """Each take with ``robot_first`` = its episode's robot frames, strided and cut to the take's length."""
+    """Each take with ``robot_first`` = its episode's robot frames, strided and cut to the take's
+    length; takes whose episode has no frames in ``frames`` stay as they are."""
     out = []
     for t in takes:
+        if t.episode not in frames:
+            out.append(t)
+            continue
         f = frames[t.episode][::stride][: len(t.third)]
         n = min(len(t.third), len(f))
         out.append(dataclasses.replace(t, third=t.third[:n], first=t.first[:n], robot_first=f[:n]))

@@ -19,6 +19,7 @@ import torch
 from tqdm import tqdm
 
 from mimic.config import from_dict, load_toml, to_dict
+from mimic.errors import ConfigError
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, load_takes, split_by_demonstrator, to_tensor
 from mimic.policies.tcn.embed import save_tcn, takes_alignment
@@ -93,6 +94,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         help="keep the robot_first_person frames here (one safetensors file per episode) and reuse them",
     )
     parser.add_argument(
+        "--robot-views-episodes",
+        default=None,
+        metavar="K,...",
+        help="give robot_first_person views only to these training episodes (default: every training take)",
+    )
+    parser.add_argument(
         "--threads",
         type=int,
         default=1,
@@ -126,7 +133,15 @@ def run(args: argparse.Namespace) -> int:
     takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
     if "robot_first_person" in cfg.views:  # method 1's robot runs of the training takes only
-        robot = robot_views(args.dataset, [t.episode for t in train], cfg.image_size, args.robot_views_cache)
+        episodes = [t.episode for t in train]
+        if args.robot_views_episodes:
+            wanted = {int(k) for k in args.robot_views_episodes.split(",")}
+            episodes = [k for k in episodes if k in wanted]
+            if not episodes:
+                raise ConfigError(
+                    f"--robot-views-episodes {args.robot_views_episodes}: none is a training take"
+                )
+        robot = robot_views(args.dataset, episodes, cfg.image_size, args.robot_views_cache)
         train = with_robot_views(train, robot, cfg.frame_stride)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
     with RunLog("train-tcn", config=config, seed=cfg.seed) as log:

@@ -150,6 +150,10 @@ def test_triplets_draw_positive_and_negative_from_one_view_of_several():
     assert 0.4 < np.mean(tp // 100 == 2) < 0.6  # both views are drawn, about equally
     with pytest.raises(DatasetError, match="robot_first_person"):
         TripletSampler([Take(stamp, stamp, 10.0, "p1", "scrub", 1)], 1.0, 0, ["robot_first_person"])
+    # a take without robot frames draws from the views it has
+    plain = Take(stamp, stamp + 100, 10.0, "p1", "scrub", 1)
+    _, p2, _ = TripletSampler([plain], 1.0, 0, ["first_person", "robot_first_person"]).sample(50)
+    assert np.all(p2[:, 0, 0, 0] // 100 == 1)
 
 
 def test_a_tcn_checkpoint_of_another_image_size_or_view_set_is_refused(tmp_path):
