@@ -13,18 +13,21 @@ import argparse
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
 from mimic.config import to_dict
+from mimic.errors import ConfigError
 from mimic.policies import runtime
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, load_takes, split_by_demonstrator, to_tensor
 from mimic.policies.tcn.embed import takes_alignment
 from mimic.policies.tcn.model import TCN, triplet_loss
 from mimic.policies.tcn.policy import TcnEmbedder
+from mimic.policies.tcn.robot_views import robot_views, with_robot_views
 
 DEFAULT_CONFIG = "policies/tcn.toml"  # shipped with mimic (mimic.resources)
 
@@ -41,7 +44,7 @@ def train_tcn(
     model = TCN(cfg, backbone_weights)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed)
+    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed, list(cfg.views[1:]))
     losses: list[float] = []
     model.train()
     bar = tqdm(range(cfg.steps), desc="tcn", unit="step", disable=not progress)
@@ -78,13 +81,33 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         help="InceptionV3 ImageNet weights (safetensors) → inception backbone",
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    parser.add_argument(
+        "--views",
+        default=None,
+        help="comma-separated views, anchor first (default: the config's; third_person,first_person). "
+        "Add robot_first_person for the robot's tool camera along method 1's execution of each training take",
+    )
+    parser.add_argument(
+        "--robot-views-cache",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="keep the robot_first_person frames here (one safetensors file per episode) and reuse them",
+    )
+    parser.add_argument(
+        "--robot-views-episodes",
+        default=None,
+        metavar="K,...",
+        help="give robot_first_person views only to these training episodes (default: every training take)",
+    )
     runtime.add_threads_argument(parser)
 
 
 def _config(args: argparse.Namespace) -> TcnConfig:
-    cfg = runtime.load_recipe(
-        TcnConfig, args.config, {"steps": args.steps, "seed": args.seed}, default=DEFAULT_CONFIG
-    )
+    over: dict[str, Any] = {"steps": args.steps, "seed": args.seed}
+    if getattr(args, "views", None):
+        over["views"] = [v.strip() for v in args.views.split(",") if v.strip()]
+    cfg = runtime.load_recipe(TcnConfig, args.config, over, default=DEFAULT_CONFIG)
     if args.backbone_weights is None:
         return cfg
     return runtime.load_recipe(
@@ -97,6 +120,17 @@ def run(args: argparse.Namespace) -> int:
     cfg = _config(args)
     takes = load_takes(args.dataset, cfg.image_size, cfg.frame_stride, args.task)
     train, val = split_by_demonstrator(takes, cfg.val_fraction, cfg.seed)
+    if "robot_first_person" in cfg.views:  # method 1's robot runs of the training takes only
+        episodes = [t.episode for t in train]
+        if args.robot_views_episodes:
+            wanted = {int(k) for k in args.robot_views_episodes.split(",")}
+            episodes = [k for k in episodes if k in wanted]
+            if not episodes:
+                raise ConfigError(
+                    f"--robot-views-episodes {args.robot_views_episodes}: none is a training take"
+                )
+        robot = robot_views(args.dataset, episodes, cfg.image_size, args.robot_views_cache)
+        train = with_robot_views(train, robot, cfg.frame_stride)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
     with runtime.train_log(
         "tcn", config, cfg.seed, recipe=runtime.recipe_file(args.config, DEFAULT_CONFIG)
