@@ -26,12 +26,18 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from mimic.errors import DatasetError, MimicError, UnknownNameError
+from mimic.data.io import episode_frames, episode_video_frames, read_info
+from mimic.data.spec import DatasetSpec, read_episode_meta, read_spec
+from mimic.errors import DatasetError, EpisodeIndexError, UnknownNameError
 from mimic.plugins import ROBOTS
+from mimic.robots.adapter import RobotAdapter
+from mimic.robots.baxter_scene import ROBOT_PREFIX
+from mimic.robots.replay import StepHook, divergence, replay_dynamic, replay_kinematic
+from mimic.robots.rerun_geometry import log_collision_geometry
+from mimic.runlog import RunLog
+from mimic.runlog.blueprints import replay_blueprint
 
-SUPPORTED_ROBOTS = ("baxter",)
 LIMIT_TOL_RAD = 1e-6  # slack of the joint-limit check (float32 storage of on-limit targets)
-ARMS = ("right", "left")
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -69,32 +75,40 @@ class Episode:
     meta: dict[str, Any]  # the dataset spec's meta (adapter serialize() + recipe)
 
 
-def _names_problem(spec: Any, key: str, expected: list[str]) -> str | None:
+def _names_problem(spec: DatasetSpec, key: str, expected: list[str]) -> str | None:
     got = spec.names(key)
     if got != expected:
         return f"feature {key!r} has names {got[:3]}...; this robot needs {expected[:3]}... ({len(expected)} values)"
     return None
 
 
-def load_episode(root: Path, k: int, mode: str, joint_names: Sequence[str]) -> Episode:
-    """Read and check episode ``k`` of ``root``: every missing feature or metadata in one error."""
-    from mimic.data.io import episode_frames, read_info
-    from mimic.data.spec import read_episode_meta, read_spec
-
-    read_info(root)
+def read_replay_spec(root: Path, k: int) -> DatasetSpec:
+    """The spec of ``root`` if episode ``k`` of it can be replayed on a registered robot."""
+    info = read_info(root)
     spec = read_spec(root)
     if spec is None:
         raise DatasetError(
-            f"{root}: meta/mimic.json is missing; replay needs the robot and simulator metadata mimic stores"
+            f"{root}: meta/mimic.json is missing; replay needs the robot and simulator metadata mimic "
+            f"stores (`mimic dataset repair {root}` rebuilds it after a stock LeRobot edit)"
+        )
+    if spec.robot is None:
+        raise DatasetError(
+            f"{root} is a {spec.kind!r} dataset recorded without a simulated robot, so there is nothing "
+            f"to replay it on; mimic replay replays datasets recorded on: {', '.join(ROBOTS.names())}"
         )
     if spec.robot not in ROBOTS:
         raise UnknownNameError("robot", str(spec.robot), ROBOTS.names())
-    if spec.robot not in SUPPORTED_ROBOTS:
-        known = sorted(set(SUPPORTED_ROBOTS))
-        raise MimicError(
-            f"{root} was recorded for robot {spec.robot!r}; mimic replay replays: {', '.join(known)}"
-        )
-    needed = ["observation.state", *[f"observation.eef.{a}" for a in ARMS]] + (
+    n = int(info.get("total_episodes", 0))
+    if not 0 <= k < n:
+        raise EpisodeIndexError(k, n, root)
+    return spec
+
+
+def load_episode(root: Path, k: int, mode: str, adapter: RobotAdapter) -> Episode:
+    """Read and check episode ``k`` of ``root``: every missing feature or metadata in one error."""
+    spec = read_replay_spec(root, k)
+    joint_names, effectors = list(adapter.joint_names), adapter.end_effectors
+    needed = ["observation.state", *[f"observation.eef.{a}" for a in effectors]] + (
         ["action"] if mode == "dynamic" else []
     )
     problems = [f"feature {key!r} is missing" for key in needed if key not in spec.features]
@@ -104,7 +118,7 @@ def load_episode(root: Path, k: int, mode: str, joint_names: Sequence[str]) -> E
             f"feature 'observation.state' does not start with the joint positions {q_names[0]}..{q_names[-1]}"
         )
     if "action" in spec.features and mode == "dynamic":
-        problems.append(_names_problem(spec, "action", list(joint_names)) or "")
+        problems.append(_names_problem(spec, "action", joint_names) or "")
     metas = {m.get("episode_index"): m for m in read_episode_meta(root)}
     init = metas.get(k, {}).get("initial_state")
     if mode == "dynamic" and init is None:
@@ -119,7 +133,7 @@ def load_episode(root: Path, k: int, mode: str, joint_names: Sequence[str]) -> E
     return Episode(
         q_rad=cols["observation.state"][:, :n].astype(float),
         actions=cols["action"].astype(float) if "action" in cols else None,
-        eef={a: cols[f"observation.eef.{a}"].astype(float) for a in ARMS},
+        eef={a: cols[f"observation.eef.{a}"].astype(float) for a in effectors},
         initial_state=None if init is None else np.asarray(init, dtype=float),
         fps=spec.fps,
         meta=spec.meta,
@@ -147,23 +161,32 @@ def check_actions(
     return np.clip(actions, lower, upper), int(bad.sum())
 
 
-def make_adapter(meta: dict[str, Any], camera: str | None, allow_mismatch: bool, where: str) -> Any:
-    """The Baxter adapter matching the dataset's metadata (scene, control rate)."""
-    cls = ROBOTS.load("baxter")
-    adapter = cls(scene=meta.get("scene", "empty"), control_freq_hz=float(meta.get("control_freq_hz", 20.0)))
+MODEL_HASH_KEYS = ("model_xml_sha256", "model_sha256_16")  # what serialize() calls the model's hash
+
+
+def make_adapter(spec: DatasetSpec, camera: str | None, allow_mismatch: bool, where: str) -> RobotAdapter:
+    """The adapter of the dataset's robot, built from its stored ``serialize()`` metadata."""
+    cls = ROBOTS.load(str(spec.robot))
+    adapter: RobotAdapter = cls.from_serialized(spec.meta)
     if camera is not None and camera not in adapter.cameras():
+        adapter.close()
         raise UnknownNameError("camera", camera, adapter.cameras())
-    recorded, ours = meta.get("model_xml_sha256"), adapter.serialize()["model_xml_sha256"]
-    if recorded and recorded != ours and not allow_mismatch:
-        raise DatasetError(
-            f"{where} was recorded with another Baxter model (model_xml_sha256 {recorded[:12]}..., this model "
-            f"{ours[:12]}...; robosuite {meta.get('robosuite_version')} vs {adapter.serialize()['robosuite_version']}); "
-            "pass --allow-model-mismatch to replay anyway"
-        )
+    ours = adapter.serialize()
+    for key in MODEL_HASH_KEYS:
+        recorded = spec.meta.get(key)
+        if recorded and key in ours and recorded != ours[key] and not allow_mismatch:
+            adapter.close()
+            raise DatasetError(
+                f"{where} was recorded with another {spec.robot} model ({key} {recorded[:12]}..., this model "
+                f"{ours[key][:12]}...; robosuite {spec.meta.get('robosuite_version', spec.meta.get('robosuite'))} "
+                f"vs {ours.get('robosuite_version', ours.get('robosuite'))}); pass --allow-model-mismatch to replay anyway"
+            )
     return adapter
 
 
-def _logger(log: Any, adapter: Any, ep: Episode, camera: str | None, recorded: np.ndarray | None) -> Any:
+def _logger(
+    log: RunLog, adapter: RobotAdapter, ep: Episode, camera: str | None, recorded: np.ndarray | None
+) -> StepHook:
     """The per-frame logging hook: link poses, joints commanded vs achieved, error, camera images."""
     names = list(adapter.joint_names)
 
@@ -183,9 +206,6 @@ def _logger(log: Any, adapter: Any, ep: Episode, camera: str | None, recorded: n
 
 def _recorded_video(root: Path, k: int, camera: str | None) -> np.ndarray | None:
     """The episode's recorded frames of ``camera`` (T, H, W, 3) when the dataset has that camera."""
-    from mimic.data.io import episode_video_frames
-    from mimic.data.spec import read_spec
-
     key = f"observation.images.{camera}"
     spec = read_spec(root)
     if camera is None or spec is None or key not in spec.features:
@@ -193,17 +213,21 @@ def _recorded_video(root: Path, k: int, camera: str | None) -> np.ndarray | None
     return episode_video_frames(root, k, key)
 
 
-def replay(args: argparse.Namespace, log: Any) -> dict[str, float]:
+def replay(args: argparse.Namespace, log: RunLog) -> dict[str, float]:
     """Run the replay described by ``args`` into ``log``; return the divergence summary."""
-    from mimic.robots.baxter_model import joint_names as arm_joints
-    from mimic.robots.render_env import setup_rendering
-    from mimic.robots.replay import divergence, replay_dynamic, replay_kinematic
-
-    setup_rendering()
     root: Path = args.dir
-    names = [n for arm in ARMS for n in arm_joints(arm)]
-    ep = load_episode(root, args.episode, args.mode, names)
-    adapter = make_adapter(ep.meta, args.camera, args.allow_model_mismatch, str(root))
+    spec = read_replay_spec(root, args.episode)
+    adapter = make_adapter(spec, args.camera, args.allow_model_mismatch, str(root))
+    try:
+        return _replay(args, log, adapter)
+    finally:
+        adapter.close()
+
+
+def _replay(args: argparse.Namespace, log: RunLog, adapter: RobotAdapter) -> dict[str, float]:
+    root: Path = args.dir
+    names = list(adapter.joint_names)
+    ep = load_episode(root, args.episode, args.mode, adapter)
     clipped = 0
     if ep.actions is not None:
         lo, hi = adapter.joint_limits()
@@ -219,33 +243,31 @@ def replay(args: argparse.Namespace, log: Any) -> dict[str, float]:
         inner(t, q, q_cmd)
         bar.update()
 
+    effectors = tuple(ep.eef)
     if args.mode == "kinematic":
-        eef = replay_kinematic(adapter, ep.q_rad, ARMS, hook)
+        eef = replay_kinematic(adapter, ep.q_rad, effectors, hook)
         q = ep.q_rad
     else:
-        q, eef = replay_dynamic(adapter, ep.initial_state, ep.actions, ARMS, hook)
+        if ep.initial_state is None or ep.actions is None:  # load_episode refuses this for dynamic
+            raise DatasetError(f"{root} episode {args.episode}: no initial_state or action to replay")
+        q, eef = replay_dynamic(adapter, ep.initial_state, ep.actions, effectors, hook)
     bar.close()
     div = divergence(q, ep.q_rad, eef, ep.eef)
     for t in range(len(q)):
         log.set_time(frame=t, sim_time=t / ep.fps)
         log.scalars("replay/divergence", {"joint_rms_rad": div.joint_rms_rad[t], "eef_mm": div.eef_mm[t]})
-    adapter.close()
     return {**div.summary(), "frames": len(q), "clamped_values": clipped}
 
 
-def _log_static(log: Any, adapter: Any, camera: str | None) -> None:
-    from mimic.robots.baxter_scene import ROBOT_PREFIX
-    from mimic.robots.rerun_geometry import log_collision_geometry
-    from mimic.runlog.blueprints import replay_blueprint
-
-    log_collision_geometry(log.rec, adapter.model, "world/robot", ROBOT_PREFIX)
+def _log_static(log: RunLog, adapter: RobotAdapter, camera: str | None) -> None:
+    links = set(adapter.link_poses())
+    prefix = "" if any(n.startswith(ROBOT_PREFIX) for n in links) else ROBOT_PREFIX
+    log_collision_geometry(log.rec, adapter.model, "world/robot", prefix, bodies=links)
     cams = [f"camera/{camera}", f"camera/{camera}_recorded"] if camera else []
     log.send_blueprint(replay_blueprint(cameras=cams, joint_groups=["robot/joints", "replay/divergence"]))
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
-
     config = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
     with RunLog("replay", config=config) as log:
         s = replay(args, log)

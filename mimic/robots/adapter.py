@@ -11,7 +11,11 @@ Contract (after robomimic's ``EnvBase``):
   :meth:`apply_joint_targets` is one control step (``1 / control_freq_hz`` seconds of physics with
   joint-position control toward the targets);
 * :meth:`serialize` returns the metadata stored with a dataset so replay can refuse a mismatch
-  (robot name, model XML hash, robosuite/mujoco versions, control rate);
+  (robot name, model XML hash, robosuite/mujoco versions, control rate); the adapter class's
+  ``from_serialized(meta)`` builds the adapter that metadata describes (scene, control rate), the
+  way replay and the gymnasium environments make one;
+* :attr:`end_effectors` names the poses :meth:`eef_pose` answers and :meth:`observe` reports as
+  ``eef.<name>``; a dataset stores them as ``observation.eef.<name>``, which replay compares;
 * calling :meth:`observe`, :meth:`render` or a step before :meth:`reset` raises
   :class:`~mimic.errors.SimulationError`; unstable physics (NaN state) raises it too.
 """
@@ -28,7 +32,9 @@ Pose = tuple[np.ndarray, np.ndarray]
 class RobotAdapter(Protocol):
     name: str  # registry name, e.g. "baxter"
     joint_names: tuple[str, ...]  # controlled joints, order of every q vector
+    end_effectors: tuple[str, ...]  # names of eef_pose / observe()["eef.<name>"], e.g. ("right", "left")
     control_freq_hz: float  # rate of apply_joint_targets
+    model: Any  # the compiled mujoco.MjModel (the viewer logs its collision geometry)
 
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lower_rad, upper_rad)`` of the controlled joints."""
@@ -46,6 +52,10 @@ class RobotAdapter(Protocol):
         """The full simulator state, flat float64."""
         ...
 
+    def state_size(self) -> int:
+        """Length of :meth:`get_state` (what :meth:`reset_to` accepts)."""
+        ...
+
     def set_joint_positions(self, q_rad: np.ndarray) -> None:
         """Kinematic update: set the joints and recompute poses (no physics)."""
         ...
@@ -56,6 +66,10 @@ class RobotAdapter(Protocol):
 
     def observe(self) -> dict[str, np.ndarray]:
         """At least ``q_rad``, ``qd_rad_s`` and one ``eef.<name>`` pose (7,) per end effector."""
+        ...
+
+    def eef_pose(self, name: str) -> Pose:
+        """World pose of end effector ``name`` (one of :attr:`end_effectors`) now."""
         ...
 
     def link_poses(self) -> dict[str, Pose]:

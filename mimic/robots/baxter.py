@@ -55,6 +55,7 @@ class BaxterAdapter:
     """
 
     name = "baxter"
+    end_effectors: tuple[str, ...] = ARMS
 
     def __init__(
         self,
@@ -90,6 +91,14 @@ class BaxterAdapter:
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._ready = False
         self._rng = np.random.default_rng(0)
+
+    @classmethod
+    def from_serialized(cls, meta: dict[str, Any]) -> BaxterAdapter:
+        """The adapter :meth:`serialize` described: its scene (by name) and control rate."""
+        from mimic.robots.baxter_pick_place import named_scene
+
+        scene = named_scene(str(meta.get("scene_name") or meta.get("scene") or "empty"))
+        return cls(scene=scene, control_freq_hz=float(meta.get("control_freq_hz", 20.0)))
 
     # -- model indexing --------------------------------------------------------------------
 
@@ -318,6 +327,7 @@ class BaxterAdapter:
         return {
             "robot": self.name,
             "scene": self.scene.arena,
+            "scene_name": self.scene.name or self.scene.arena,
             "grippers": self.scene.grippers,
             "model_xml_sha256": self.compiled.xml_sha256,
             "robosuite_version": robosuite.__version__,

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mimic.robots.baxter_scene import CameraSpec, SceneSpec
+from mimic.errors import UnknownNameError
+from mimic.robots.baxter_scene import ARENAS, CameraSpec, SceneSpec
 
 BOX_HALF_M = 0.02
 TABLE_TOP_Z_M = 0.8
@@ -21,6 +22,7 @@ BOX_JOINT = "box_joint0"
 VIEW_CAMERA = "teleop_view"
 VIEW_POS_M = (1.0, -0.3, 1.5)  # in front of the robot, above the table (the operator's VR viewpoint)
 VIEW_TARGET_M = (-0.1, -0.3, 0.85)
+SCENE_NAME = "pick-place"
 
 
 @dataclass(frozen=True)
@@ -53,12 +55,26 @@ def pick_place_scene(layout: PickPlaceLayout) -> SceneSpec:
 
     return SceneSpec(
         arena="table",
+        name=SCENE_NAME,
         table_full_size=(0.8, 1.2, 0.05),
         grippers=True,
         objects=(box,),
         object_poses={BOX_JOINT: (tuple(layout.A_m), (1.0, 0.0, 0.0, 0.0))},
         cameras=(CameraSpec(VIEW_CAMERA, VIEW_POS_M, look_at_wxyz(VIEW_POS_M, VIEW_TARGET_M), 55.0),),
     )
+
+
+def named_scene(name: str) -> SceneSpec:
+    """The scene a dataset's ``scene_name`` names: an arena (``"empty"``, ``"table"``) or ``"pick-place"``.
+
+    The pick-and-place model does not depend on the layout (the box is placed at reset and its pose
+    is part of the simulator state), so a recorded episode's ``initial_state`` restores its layout.
+    """
+    if name == SCENE_NAME:
+        return pick_place_scene(sample_layout(np.random.default_rng(0)))
+    if name not in ARENAS:
+        raise UnknownNameError("Baxter scene", name, (*ARENAS, SCENE_NAME))
+    return SceneSpec(arena=name)
 
 
 def look_at_wxyz(

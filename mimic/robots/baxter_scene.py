@@ -51,6 +51,7 @@ class SceneSpec:
     """What goes into the Baxter world besides the robot."""
 
     arena: str = "empty"  # "empty" (floor) or "table" (robosuite TableArena)
+    name: str = ""  # a named task scene (e.g. "pick-place") that replay can rebuild; "" = the arena
     table_full_size: tuple[float, float, float] = (0.8, 0.8, 0.05)  # table L W H (m), arena "table"
     table_offset: tuple[float, float, float] = (0.0, 0.0, 0.8)  # table top centre (m), arena "table"
     grippers: bool = False  # mount robosuite's RethinkGripper on both hands

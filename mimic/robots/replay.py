@@ -12,20 +12,20 @@ Two modes (robomimic's ``playback_dataset`` contract):
 Per-step divergence (arrays of length ``T``):
 
     e_q[t]   = sqrt(mean_j (q̂_t,j − q_t,j)²)                     joint RMS (rad)
-    e_eef[t] = max_arm ‖p̂_t,arm − p_t,arm‖ · 1000                 end-effector position (mm)
+    e_eef[t] = max_e ‖p̂_t,e − p_t,e‖ · 1000                 end-effector position (mm)
 
-Arrays are ``(T, n_joints)`` for joints and ``(T, 7)`` poses ``[x y z qx qy qz qw]`` per arm.
+Arrays are ``(T, n_joints)`` for joints and ``(T, 7)`` poses ``[x y z qx qy qz qw]`` per end effector (``RobotAdapter.end_effectors``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from mimic.errors import SimulationError
+from mimic.robots.adapter import RobotAdapter
 
 StepHook = Callable[[int, np.ndarray, np.ndarray | None], None]  # (t, q_achieved, q_commanded)
 
@@ -63,9 +63,10 @@ def divergence(
 
 
 def replay_kinematic(
-    adapter: Any, q_rad: np.ndarray, arms: tuple[str, ...], hook: StepHook | None = None
+    adapter: RobotAdapter, q_rad: np.ndarray, arms: tuple[str, ...], hook: StepHook | None = None
 ) -> dict[str, np.ndarray]:
-    """Set each recorded ``q_rad[t]`` (T, n) and return the end-effector poses ``{arm: (T, 7)}``."""
+    """Set each recorded ``q_rad[t]`` (T, n) and return the poses ``{effector: (T, 7)}`` of ``arms``
+    (names from :attr:`RobotAdapter.end_effectors`)."""
     q_rad = np.asarray(q_rad, dtype=float)
     eef = {arm: np.empty((len(q_rad), 7)) for arm in arms}
     for t, q in enumerate(q_rad):
@@ -79,7 +80,7 @@ def replay_kinematic(
 
 
 def replay_dynamic(
-    adapter: Any,
+    adapter: RobotAdapter,
     initial_state: np.ndarray,
     actions: np.ndarray,
     arms: tuple[str, ...],

@@ -11,6 +11,7 @@ from :meth:`mimic.runlog.RunLog.transforms`, so the viewer shows the robot movin
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from typing import Any
 
 import numpy as np
@@ -51,14 +52,21 @@ def _shape(model: Any, g: int) -> Any:
     return None  # planes, height fields, ellipsoids: not part of a robot's collision model here
 
 
-def log_collision_geometry(rec: Any, model: Any, root: str, prefix: str, group: int = 0) -> int:
-    """Log every group-``group`` geom of bodies named ``prefix*`` statically; return how many."""
+def log_collision_geometry(
+    rec: Any, model: Any, root: str, prefix: str, group: int = 0, bodies: Collection[str] | None = None
+) -> int:
+    """Log every group-``group`` geom of bodies named ``prefix*`` statically; return how many.
+
+    ``bodies`` (optional) restricts it further to those link names (``prefix`` removed).
+    """
     import rerun as rr
 
     count = 0
     for g in range(model.ngeom):
         body = model.body(int(model.geom_bodyid[g])).name
         if not body.startswith(prefix) or int(model.geom_group[g]) != group:
+            continue
+        if bodies is not None and body.removeprefix(prefix) not in bodies:
             continue
         shape = _shape(model, g)
         if shape is None:

@@ -44,6 +44,7 @@ class UR10eMopAdapter:
 
     name = "ur10e-mop"
     joint_names: tuple[str, ...] = ARM_JOINTS
+    end_effectors: tuple[str, ...] = ("mop_head",)  # the pad's bottom centre (site gripper0_mop_head)
 
     def __init__(self, control_freq_hz: float = 30.0) -> None:
         setup_rendering()
@@ -72,6 +73,11 @@ class UR10eMopAdapter:
         self._ready = False
 
     # -- protocol ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_serialized(cls, meta: dict[str, Any]) -> UR10eMopAdapter:
+        """The adapter :meth:`serialize` described (its control rate)."""
+        return cls(control_freq_hz=float(meta.get("control_freq_hz", 30.0)))
 
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
         lo = self.model.jnt_range[[self.model.joint("robot0_" + j).id for j in ARM_JOINTS], 0]
@@ -161,6 +167,13 @@ class UR10eMopAdapter:
             "mop_height_m": head[2:3].copy(),
             "mop_contact_force_n": np.array([self._pad_force()]),
         }
+
+    def eef_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World ``(pos_m, quat_xyzw)`` of end effector ``name`` (:attr:`end_effectors`)."""
+        if name not in self.end_effectors:
+            raise UnknownNameError("end effector", name, self.end_effectors)
+        pose = self._site_pose(self._head_site)
+        return pose[:3], pose[3:]
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         self._check_ready()

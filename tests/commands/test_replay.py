@@ -69,11 +69,29 @@ def _copy(dataset, tmp_path, edit_spec=None, edit_episodes=None):
     return root
 
 
-def test_refuses_a_dataset_of_another_robot(dataset, tmp_path, capsys):
+def test_refuses_a_dataset_whose_features_do_not_fit_its_robot(dataset, tmp_path, capsys):
     root = _copy(dataset, tmp_path, edit_spec=lambda s: s.update(robot="ur10e-mop"))
     assert main(["replay", str(root), "--episode", "0"]) == 2
     err = capsys.readouterr().err
-    assert "recorded for robot 'ur10e-mop'" in err and "baxter" in err
+    assert "feature 'observation.eef.mop_head' is missing" in err
+    assert "this robot needs ['shoulder_pan_joint'" in err
+
+
+@pytest.mark.parametrize("episode", ["2", "99", "-1"])
+def test_an_episode_outside_the_dataset_names_the_valid_range(dataset, episode, capsys):
+    """D5: before, --episode 99 said "has no initial_state" and -1 replayed the last episode."""
+    assert main(["replay", str(dataset), "--episode", episode]) == 2
+    err = capsys.readouterr().err
+    assert f"episode {episode} is out of range for {dataset}: valid episodes are 0..1" in err
+
+
+def test_a_dataset_without_a_robot_says_so(dataset, tmp_path, capsys):
+    """D6: before, a robot-less dataset (e.g. mop-video footage) said "unknown robot 'None'"."""
+    root = _copy(dataset, tmp_path, edit_spec=lambda s: s.update(robot=None, kind="mop-video"))
+    assert main(["replay", str(root), "--episode", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "'mop-video' dataset recorded without a simulated robot" in err
+    assert "None" not in err and "baxter, ur10e-mop" in err
 
 
 def test_an_unknown_robot_lists_the_known_ones(dataset, tmp_path, capsys):
@@ -95,10 +113,11 @@ def test_refuses_missing_initial_state_and_a_model_mismatch(dataset, tmp_path, c
         edit_spec=lambda s: s["meta"].update(model_xml_sha256="0" * 64),
         edit_episodes=lambda e: {k: v for k, v in e.items() if k != "initial_state"},
     )
-    assert main(["replay", str(root), "--episode", "0", "--mode", "dynamic"]) == 2
+    args = ["replay", str(root), "--episode", "0", "--mode", "dynamic", "--allow-model-mismatch"]
+    assert main(args) == 2
     assert "episode 0 has no initial_state" in capsys.readouterr().err
     assert main(["replay", str(root), "--episode", "0", "--mode", "kinematic"]) == 2
-    assert "another Baxter model" in capsys.readouterr().err
+    assert "another baxter model (model_xml_sha256 000000000000" in capsys.readouterr().err
     assert main(["replay", str(root), "--episode", "5", "--mode", "kinematic"]) == 2
     assert "valid episodes are 0..1" in capsys.readouterr().err
 
