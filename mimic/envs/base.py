@@ -1,0 +1,82 @@
+"""What every mimic gymnasium environment shares: the observation layout, the reward hand-in, frames.
+
+Observations follow the convention of LeRobot's own simulation environments (gym-aloha, gym-pusht),
+which ``lerobot-eval`` maps to dataset feature keys (``lerobot.envs.utils.preprocess_observation``):
+
+=====================  ===================================  =========================================
+gymnasium key          LeRobot feature key                  content
+=====================  ===================================  =========================================
+``agent_pos``          ``observation.state``                float32 vector, names in ``state_names``
+``pixels/<camera>``    ``observation.images.<camera>``      uint8 ``(H, W, 3)`` image
+``eef.<name>``         ``observation.eef.<name>``           float32 ``[x y z qx qy qz qw]`` (world, m)
+=====================  ===================================  =========================================
+
+:func:`to_features` gives the same observation as one LeRobot frame (dataset keys, numpy), which
+is what the recorder stores, so a dataset recorded in an environment and the environment itself
+agree on every key, shape and name.
+
+Rewards are *handed in* (``reward_fn(observation, info) -> float``): a task defines success and its
+measurements in ``info``; what a learner is paid is the caller's choice (a TCN embedding distance,
+a sparse success bonus, ...), never imported from ``mimic.policies``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from mimic.data.spec import image, pose_names, vector
+
+RewardFn = Callable[[dict[str, Any], dict[str, Any]], float]  # (observation, info) -> reward
+
+
+def success_reward(observation: dict[str, Any], info: dict[str, Any]) -> float:
+    """1 on the step the task succeeds, else 0 (the default hand-in: a sparse task reward)."""
+    return float(bool(info.get("is_success", False)))
+
+
+def observation_space(
+    n_state: int, cameras: tuple[str, ...], size: int, effectors: tuple[str, ...]
+) -> gym.spaces.Dict:
+    """The gymnasium space of :func:`to_features`' layout (see the module table)."""
+    spaces: dict[str, gym.spaces.Space[Any]] = {
+        "agent_pos": gym.spaces.Box(-np.inf, np.inf, (n_state,), np.float32),
+        **{f"eef.{e}": gym.spaces.Box(-np.inf, np.inf, (7,), np.float32) for e in effectors},
+    }
+    if cameras:
+        spaces["pixels"] = gym.spaces.Dict(
+            {c: gym.spaces.Box(0, 255, (size, size, 3), np.uint8) for c in cameras}
+        )
+    return gym.spaces.Dict(spaces)
+
+
+def dataset_features(
+    state_names: list[str],
+    action_names: list[str],
+    cameras: tuple[str, ...],
+    size: int,
+    effectors: tuple[str, ...],
+) -> dict[str, dict[str, Any]]:
+    """The LeRobot features of a dataset recorded in an environment (every dimension named)."""
+    feats = {
+        "observation.state": vector(state_names),
+        "action": vector(action_names),
+        **{f"observation.eef.{e}": vector(pose_names(f"{e}.")) for e in effectors},
+    }
+    for cam in cameras:
+        feats[f"observation.images.{cam}"] = image(size, size)
+    return feats
+
+
+def to_features(observation: dict[str, Any]) -> dict[str, np.ndarray]:
+    """One environment observation under the LeRobot dataset keys (the module table)."""
+    out: dict[str, np.ndarray] = {"observation.state": np.asarray(observation["agent_pos"], np.float32)}
+    for key, value in observation.items():
+        if key.startswith("eef."):
+            out[f"observation.{key}"] = np.asarray(value, np.float32)
+    for cam, img in observation.get("pixels", {}).items():
+        out[f"observation.images.{cam}"] = np.asarray(img, np.uint8)
+    return out

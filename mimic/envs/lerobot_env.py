@@ -1,0 +1,106 @@
+"""mimic's environments as LeRobot env types: ``lerobot-eval --env.type=mimic_pick_place|mimic_mop``.
+
+Each config is an ``EnvConfig`` registered by name (``@EnvConfig.register_subclass``) over a
+gymnasium id of :mod:`mimic.envs`; ``features`` / ``features_map`` declare the observation and
+action under the dataset feature keys a policy trained on a mimic dataset expects
+(``observation.state``, ``observation.images.<camera>``, ``action``). Stock CLIs find them with
+``--env.discover_packages_path=mimic.envs``::
+
+    lerobot-eval --policy.path=outputs/train/act/checkpoints/last/pretrained_model \\
+        --env.discover_packages_path=mimic.envs --env.type=mimic_pick_place \\
+        --eval.n_episodes=10 --eval.batch_size=1 --policy.device=cpu
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+
+from mimic.envs import MOP_ID, MOP_MAX_STEPS, PICK_PLACE_ID, PICK_PLACE_MAX_STEPS
+
+PICK_PLACE_STATE, PICK_PLACE_ACTION = 17, 8  # mimic.envs.pick_place: 14 joints, gripper, B; 7 + gripper
+MOP_STATE, MOP_ACTION = 12, 6  # mimic.envs.mop: 6 joints pos + vel; 6 joint targets
+
+
+def _features(
+    n_state: int, n_action: int, cameras: tuple[str, ...], size: int
+) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
+    feats = {
+        "action": PolicyFeature(type=FeatureType.ACTION, shape=(n_action,)),
+        "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(n_state,)),
+    }
+    fmap = {"action": "action", "agent_pos": "observation.state"}
+    for cam in cameras:
+        feats[f"pixels/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(size, size, 3))
+        fmap[f"pixels/{cam}"] = f"observation.images.{cam}"
+    return feats, fmap
+
+
+@dataclass
+class _MimicEnv(EnvConfig):
+    """What both mimic env types share: cameras, image size, episode length, the gymnasium id."""
+
+    cameras: tuple[str, ...] = ()
+    image_size: int = 96
+    episode_length: int = 0
+    n_state: int = 0
+    n_action: int = 0
+    gym_id_: str = ""
+
+    def __post_init__(self) -> None:
+        self.features, self.features_map = _features(
+            self.n_state, self.n_action, self.cameras, self.image_size
+        )
+
+    @property
+    def package_name(self) -> str:
+        return "mimic.envs"
+
+    @property
+    def gym_id(self) -> str:
+        return self.gym_id_
+
+    @property
+    def gym_kwargs(self) -> dict[str, Any]:
+        return {
+            "fps": self.fps,
+            "cameras": tuple(self.cameras),
+            "image_size": self.image_size,
+            "max_episode_steps": self.episode_length,
+        }
+
+
+@EnvConfig.register_subclass("mimic_pick_place")
+@dataclass
+class PickPlaceEnvConfig(_MimicEnv):
+    task: str | None = "BaxterPickPlace-v0"
+    fps: int = 20
+    cameras: tuple[str, ...] = ("teleop_view",)
+    episode_length: int = PICK_PLACE_MAX_STEPS
+    n_state: int = PICK_PLACE_STATE
+    n_action: int = PICK_PLACE_ACTION
+    gym_id_: str = PICK_PLACE_ID
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+
+@EnvConfig.register_subclass("mimic_mop")
+@dataclass
+class MopEnvConfig(_MimicEnv):
+    task: str | None = "UR10eMop-v0"
+    fps: int = 30
+    cameras: tuple[str, ...] = ("third_person",)
+    episode_length: int = MOP_MAX_STEPS
+    n_state: int = MOP_STATE
+    n_action: int = MOP_ACTION
+    gym_id_: str = MOP_ID
+    motion: str | None = None  # one of mimic.sources.mop_motions.MOTIONS, or drawn per episode
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def gym_kwargs(self) -> dict[str, Any]:
+        return {**super().gym_kwargs, "motion": self.motion}

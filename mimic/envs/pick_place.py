@@ -1,0 +1,160 @@
+"""``mimic/BaxterPickPlace-v0``: the chapter-2 pick-and-place (thesis §2.4.6.2) as a gymnasium environment.
+
+The scene is :mod:`mimic.robots.baxter_pick_place` (Baxter with grippers, a table, a 4 cm white box
+at A, a target B 0.2-0.35 m to its left), reached through the Baxter
+:class:`~mimic.robots.adapter.RobotAdapter`. ``reset(seed=s)`` draws the layout from
+``np.random.default_rng(s)`` exactly as ``mimic teleop pick-place`` does for trial seed ``s``.
+
+* **action** (8,): right-arm joint targets ``right_s0 .. right_w2`` (rad) and ``right_gripper``
+  in ``[-1 (open), 1 (closed)]`` (robosuite's convention); the left arm holds its neutral pose. One
+  step lasts ``1 / fps`` s of physics (the adapter's computed-torque ramp toward the targets).
+* **observation**: ``agent_pos`` (17,) = the 14 joint positions (rad), the right gripper's
+  opening (``l − r`` finger joint, m) and the target B's ``(x, y)`` (world, m: the scene has no
+  marker at B, so the goal is given as the operator is told it); ``eef.right`` / ``eef.left`` hand
+  poses; ``pixels/<camera>`` (default ``teleop_view``, the operator's viewpoint; the box is seen,
+  not given). See :mod:`mimic.envs.base` for the keys.
+* **success** (``info["is_success"]``, ends the episode): the box rests on the table within
+  ``TOLERANCE_M`` = 4 cm (horizontal) of B and the gripper has let go of it (grip site > 3 cm from
+  the box centre) — the thesis' criterion, as ``mimic teleop pick-place`` scores Table IV.
+  ``info["box_error_m"]`` is the horizontal distance box → B.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from mimic.envs.base import RewardFn, dataset_features, observation_space, success_reward
+from mimic.errors import ConfigError
+from mimic.robots import baxter_pick_place as scene
+from mimic.robots.baxter import BaxterAdapter
+from mimic.robots.baxter_model import joint_names, neutral_q
+from mimic.robots.render_env import setup_rendering
+
+ENV_ID = "mimic/BaxterPickPlace-v0"
+TASK = "pick up the white box and place it on the target"
+TOLERANCE_M = 0.04  # thesis §2.4.6.2: the box must end within 4 cm of B
+RELEASED_M = 0.03  # grip site at least this far from the box centre: the gripper has let go
+RESTING_M = 0.01  # box centre at most this far above its resting height: it is on the table
+RIGHT = tuple(joint_names("right"))
+ACTION_NAMES = [*RIGHT, "right_gripper"]
+FINGERS = ("gripper0_right_l_finger_joint", "gripper0_right_r_finger_joint")
+
+
+class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
+    """Baxter's right arm moves a box from A to B (module docstring)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        fps: int = 20,
+        cameras: tuple[str, ...] = (scene.VIEW_CAMERA,),
+        image_size: int = 96,
+        reward_fn: RewardFn | None = None,
+        render_mode: str | None = "rgb_array",
+    ) -> None:
+        if not 16 <= image_size <= 512:
+            raise ConfigError(f"image_size must be in 16..512, got {image_size}")
+        setup_rendering()
+        self.fps, self.cameras, self.image_size = int(fps), tuple(cameras), int(image_size)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self.fps}
+        self.reward_fn = reward_fn or success_reward
+        self.layout = scene.sample_layout(np.random.default_rng(0))
+        spec = replace(scene.pick_place_scene(self.layout), on_reset=self._place_box)
+        self.adapter = BaxterAdapter(scene=spec, control_freq_hz=float(self.fps))
+        for cam in self.cameras:
+            if cam not in self.adapter.cameras():
+                raise ConfigError(f"unknown camera {cam!r}; known: {', '.join(self.adapter.cameras())}")
+        names = self.adapter.joint_names
+        self._right = np.array([names.index(n) for n in RIGHT])
+        self._fingers = [self.adapter.model.joint(j).qposadr[0] for j in FINGERS]
+        lo, hi = self.adapter.joint_limits()
+        self._q_hold = neutral_q().astype(float)
+        self.action_space = gym.spaces.Box(
+            np.append(lo[self._right], -1.0).astype(np.float32),
+            np.append(hi[self._right], 1.0).astype(np.float32),
+        )
+        self.observation_space = observation_space(
+            len(self.state_names()), self.cameras, self.image_size, self.adapter.end_effectors
+        )
+        self.task = self.task_description = TASK
+
+    # -- the task's layout ------------------------------------------------------------------
+
+    def _place_box(self, model: Any, data: Any, rng: np.random.Generator) -> None:
+        """``SceneSpec.on_reset``: draw this episode's A and B and put the box at A."""
+        self.layout = scene.sample_layout(rng)
+        adr = model.jnt_qposadr[model.joint(scene.BOX_JOINT).id]
+        data.qpos[adr : adr + 7] = [*self.layout.A_m, 1.0, 0.0, 0.0, 0.0]
+
+    def state_names(self) -> list[str]:
+        return [f"{n}.pos" for n in self.adapter.joint_names] + ["right_gripper.pos", "target.x", "target.y"]
+
+    def features(self) -> dict[str, dict[str, Any]]:
+        """LeRobot features of a dataset recorded in this environment."""
+        return dataset_features(
+            self.state_names(), ACTION_NAMES, self.cameras, self.image_size, self.adapter.end_effectors
+        )
+
+    # -- gymnasium --------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is None:
+            seed = int(self.np_random.integers(2**31))
+        self.adapter.reset(seed)  # calls _place_box with default_rng(seed)
+        self.adapter.set_gripper("right", -1.0)
+        self._q_hold = self.adapter.joint_positions()
+        obs = self._observe()
+        return obs, self._info()
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (len(ACTION_NAMES),) or not np.all(np.isfinite(a)):
+            raise ConfigError(
+                f"{ENV_ID} action must be {len(ACTION_NAMES)} finite values {ACTION_NAMES}, got {a}"
+            )
+        a = np.clip(a, self.action_space.low, self.action_space.high)
+        q = self._q_hold.copy()
+        q[self._right] = a[:7]
+        self.adapter.set_gripper("right", float(a[7]))
+        self.adapter.apply_joint_targets(q)
+        obs, info = self._observe(), self._info()
+        return obs, self.reward_fn(obs, info), bool(info["is_success"]), False, info
+
+    def render(self) -> np.ndarray:
+        return self.adapter.render(scene.VIEW_CAMERA, 256, 256)
+
+    def close(self) -> None:
+        self.adapter.close()
+
+    # -- observation and success ------------------------------------------------------------
+
+    def _observe(self) -> dict[str, Any]:
+        o = self.adapter.observe()
+        d = self.adapter.data
+        opening = d.qpos[self._fingers[0]] - d.qpos[self._fingers[1]]
+        obs: dict[str, Any] = {
+            "agent_pos": np.concatenate([o["q_rad"], [opening], self.layout.B_m[:2]]).astype(np.float32),
+            **{f"eef.{e}": o[f"eef.{e}"].astype(np.float32) for e in self.adapter.end_effectors},
+        }
+        if self.cameras:
+            obs["pixels"] = {
+                c: self.adapter.render(c, self.image_size, self.image_size) for c in self.cameras
+            }
+        return obs
+
+    def _info(self) -> dict[str, Any]:
+        box = scene.box_position(self.adapter)
+        grip, _ = scene.grip_site(self.adapter)
+        error = float(np.linalg.norm((box - self.layout.B_m)[:2]))
+        resting = box[2] < scene.TABLE_TOP_Z_M + scene.BOX_HALF_M + RESTING_M
+        released = float(np.linalg.norm(grip - box)) > RELEASED_M
+        return {"is_success": bool(resting and released and error < TOLERANCE_M), "box_error_m": error}
