@@ -23,6 +23,10 @@ RECORD_KINDS = Registry(
             "mimic.sources.pointing", "simulated Kinect goal-pointing teleoperation (thesis ch. 3)"
         ),
         "mop-video": Entry("mimic.sources.mop_video", "raw two-camera human mopping footage (thesis ch. 4)"),
+        "pick-place": Entry(
+            "mimic.teleop.pick_place_record",
+            "the oracle VR operator doing Baxter pick-and-place in mimic/BaxterPickPlace-v0 (ch. 2)",
+        ),
     },
 )
 
