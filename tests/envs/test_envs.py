@@ -1,0 +1,119 @@
+"""The gymnasium environments: spaces, LeRobot keys, success, Table VII distance, rewards handed in."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import mimic.envs  # noqa: F401  (registers the gymnasium ids)
+from mimic.envs.base import to_features
+from mimic.envs.mop import MopEnv, world_to_box_uv
+from mimic.envs.pick_place import ACTION_NAMES, PickPlaceEnv
+from mimic.errors import ConfigError
+from mimic.robots import baxter_pick_place as scene
+
+
+@pytest.fixture(scope="module")
+def pick_place():
+    env = PickPlaceEnv(image_size=32)
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def mop():
+    env = MopEnv(image_size=32, motion="scrub")
+    yield env
+    env.close()
+
+
+def test_pick_place_layout_follows_the_teleop_trial_seed(pick_place):
+    obs, info = pick_place.reset(seed=7)
+    expected = scene.sample_layout(np.random.default_rng(7))
+    np.testing.assert_allclose(pick_place.layout.B_m, expected.B_m)
+    np.testing.assert_allclose(scene.box_position(pick_place.adapter), expected.A_m, atol=1e-9)
+    assert pick_place.observation_space.contains(obs)
+    np.testing.assert_allclose(obs["agent_pos"][-2:], expected.B_m[:2], atol=1e-6)
+    assert info == {
+        "is_success": False,
+        "box_error_m": pytest.approx(np.linalg.norm((expected.A_m - expected.B_m)[:2])),
+    }
+    frame = to_features(obs)
+    assert set(frame) == set(pick_place.features()) - {"action"}
+    assert frame["observation.images.teleop_view"].shape == (32, 32, 3)
+
+
+def test_pick_place_success_needs_the_box_at_B_and_released(pick_place):
+    pick_place.reset(seed=3)
+    d, m = pick_place.adapter.data, pick_place.adapter.model
+    adr = m.jnt_qposadr[m.joint(scene.BOX_JOINT).id]
+
+    def info_with_box_at(xy: np.ndarray, lift_m: float = 0.0) -> dict:
+        d.qpos[adr : adr + 3] = [*xy, scene.TABLE_TOP_Z_M + scene.BOX_HALF_M + lift_m]
+        mujoco.mj_forward(m, d)
+        return pick_place._info()
+
+    B = pick_place.layout.B_m[:2]
+    assert info_with_box_at(B + np.array([0.03, 0.0]))["is_success"]  # 3 cm off, gripper far away
+    assert not info_with_box_at(B + np.array([0.05, 0.0]))["is_success"]  # 5 cm: outside the 4 cm tolerance
+    assert not info_with_box_at(B, lift_m=0.05)["is_success"]  # above B, not resting on the table
+    grip, _ = scene.grip_site(pick_place.adapter)
+    held = info_with_box_at(grip[:2], lift_m=grip[2] - scene.TABLE_TOP_Z_M - scene.BOX_HALF_M)
+    assert not held["is_success"]  # in the gripper (and not at B)
+
+
+def test_pick_place_step_tracks_the_joint_targets_and_hands_in_the_reward(pick_place):
+    obs, _ = pick_place.reset(seed=1)
+    pick_place.reward_fn = lambda o, i: -i["box_error_m"]
+    q = obs["agent_pos"][pick_place._right].astype(float)
+    target = q.copy()
+    target[0] += 0.05  # pan the shoulder (clear of the table)
+    for _ in range(20):
+        obs, r, term, trunc, info = pick_place.step(np.append(target, -1.0))
+    assert r == -info["box_error_m"] and not term and not trunc
+    np.testing.assert_allclose(obs["agent_pos"][pick_place._right], target, atol=0.002)
+    with pytest.raises(ConfigError, match=r"action must be 8 finite values \['right_s0'"):
+        pick_place.step(np.zeros(7))
+    assert len(ACTION_NAMES) == 8
+
+
+def test_mop_distance_is_the_mean_over_frames_of_the_box_frame_distance(mop):
+    ref = np.stack([np.linspace(0.2, 0.4, 6), np.zeros(6)], axis=1)
+    obs, info = mop.reset(seed=0, options={"reference_uv_m": ref})
+    assert mop.observation_space.contains(obs)
+    q_hold = obs["agent_pos"][:6].astype(float)
+    heads, dists = [], [info["frame_distance_m"]]
+    heads.append(world_to_box_uv(mop.adapter.observe()["mop_head_pos"][:2]))
+    done = False
+    while not done:
+        obs, r, done, _, info = mop.step(q_hold)
+        heads.append(world_to_box_uv(mop.adapter.observe()["mop_head_pos"][:2]))
+        dists.append(info["frame_distance_m"])
+        assert r == -info["frame_distance_m"]  # the default hand-in
+    expected = np.linalg.norm(np.array(heads) - ref, axis=1)
+    np.testing.assert_allclose(dists, expected, rtol=1e-9)
+    assert info["distance_m"] == pytest.approx(expected.mean())
+    assert info["is_success"] == (expected.mean() <= mop.success_distance_m)
+    assert len(dists) == len(ref)
+
+
+def test_mop_reference_is_drawn_from_the_seed_and_checked(mop):
+    mop.reset(seed=5)
+    a = mop.reference_uv_m.copy()
+    mop.reset(seed=5)
+    np.testing.assert_array_equal(a, mop.reference_uv_m)
+    assert a.shape[1] == 2 and np.all((a[:, 0] > 0) & (a[:, 0] < 0.9144))  # inside the box depth
+    with pytest.raises(ConfigError, match="reference_uv_m must be a finite"):
+        mop.reset(seed=0, options={"reference_uv_m": np.zeros((5, 3))})
+
+
+def test_gymnasium_makes_both_by_id():
+    env = gym.make("mimic/UR10eMop-v0", cameras=(), motion="sawtooth")
+    assert env.spec is not None and env.spec.max_episode_steps == 1800
+    obs, _ = env.reset(seed=1)
+    assert "pixels" not in obs and obs["agent_pos"].shape == (12,)
+    env.close()
+    with pytest.raises(ConfigError, match="unknown mop motion 'wax'"):
+        MopEnv(motion="wax")
