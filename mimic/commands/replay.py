@@ -234,6 +234,7 @@ def _replay(args: argparse.Namespace, log: RunLog, adapter: RobotAdapter) -> dic
         ep.actions, clipped = check_actions(
             ep.actions, lo, hi, names, args.clamp, f"{root} episode {args.episode}"
         )
+    adapter.reset()  # a defined state before anything reads it (replay then sets or restores its own)
     _log_static(log, adapter, args.camera)
     recorded = _recorded_video(root, args.episode, args.camera)
     bar = tqdm(total=len(ep.q_rad), desc=f"replay {args.mode}", unit="frame", leave=False)

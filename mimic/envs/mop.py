@@ -10,7 +10,7 @@ path (e.g. one tracked in real footage). The episode lasts as many steps as the 
 
 * **action** (6,): UR10e joint targets (rad); one step = ``1 / fps`` s (the adapter's PD loop).
 * **observation**: ``agent_pos`` (12,) = joint positions (rad) and velocities (rad/s);
-  ``eef.mop_head`` (the pad's bottom centre, world); ``pixels/<camera>`` (default ``third_person``).
+  ``eef.mop_joint`` (the handle's joint centre, world); ``pixels/<camera>`` (default ``third_person``).
 * **info**: ``distance_m`` = Table VII's distance so far, the mean over frames of
   ``‖p_reference(t) − p_robot(t)‖`` (box frame, floor plane; :mod:`mimic.eval.mop_metrics`),
   ``frame_distance_m`` (this frame's), ``contact_force_n`` (pad on floor), and at the last step
@@ -156,7 +156,7 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         o = self.adapter.observe()
         obs: dict[str, Any] = {
             "agent_pos": np.concatenate([o["q_rad"], o["qd_rad_s"]]).astype(np.float32),
-            "eef.mop_head": o["eef.mop_head"].astype(np.float32),
+            "eef.mop_joint": o["eef.mop_joint"].astype(np.float32),
         }
         if self.cameras:
             obs["pixels"] = {

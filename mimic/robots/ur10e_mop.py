@@ -44,7 +44,9 @@ class UR10eMopAdapter:
 
     name = "ur10e-mop"
     joint_names: tuple[str, ...] = ARM_JOINTS
-    end_effectors: tuple[str, ...] = ("mop_head",)  # the pad's bottom centre (site gripper0_mop_head)
+    # the handle's joint centre (site gripper0_mop_joint): rigid on the flange, so a function of q;
+    # the pad below it hangs on the passive head joint (eef.mop_head in observe(), not an end effector)
+    end_effectors: tuple[str, ...] = ("mop_joint",)
 
     def __init__(self, control_freq_hz: float = 30.0) -> None:
         setup_rendering()
@@ -139,6 +141,11 @@ class UR10eMopAdapter:
             tau = KP * (self._q_cmd - q) - KD * qd + d.qfrc_bias[self._arm_dof]
             d.ctrl[:] = np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
             self._mj.mj_step2(self.model, d)
+        # mj_step2 leaves body/site/camera poses one substep old: recompute them for the new qpos
+        # (kinematics only, so the integration state and the next step are unchanged)
+        self._mj.mj_kinematics(self.model, d)
+        self._mj.mj_comPos(self.model, d)
+        self._mj.mj_camlight(self.model, d)
         # MuJoCo resets the state itself on a bad position/velocity/acceleration (then it is finite): count it
         unstable = instability_count(self._mj, d) != resets
         if unstable or not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
@@ -172,7 +179,7 @@ class UR10eMopAdapter:
         """World ``(pos_m, quat_xyzw)`` of end effector ``name`` (:attr:`end_effectors`)."""
         if name not in self.end_effectors:
             raise UnknownNameError("end effector", name, self.end_effectors)
-        pose = self._site_pose(self._head_site)
+        pose = self._site_pose(self._joint_site)
         return pose[:3], pose[3:]
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:

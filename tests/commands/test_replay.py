@@ -73,7 +73,7 @@ def test_refuses_a_dataset_whose_features_do_not_fit_its_robot(dataset, tmp_path
     root = _copy(dataset, tmp_path, edit_spec=lambda s: s.update(robot="ur10e-mop"))
     assert main(["replay", str(root), "--episode", "0"]) == 2
     err = capsys.readouterr().err
-    assert "feature 'observation.eef.mop_head' is missing" in err
+    assert "feature 'observation.eef.mop_joint' is missing" in err
     assert "this robot needs ['shoulder_pan_joint'" in err
 
 
@@ -135,3 +135,39 @@ def test_actions_outside_the_limits_are_refused_or_clamped(capsys):
     on_limit = np.full((1, 3), past)
     assert past > 1.0
     assert check_actions(on_limit, lo, hi, ["a", "b", "c"], clamp=False, where="ds")[0].max() == 1.0
+
+
+@pytest.fixture(scope="module")
+def ur10e_dataset(tmp_path_factory):
+    """One 1 s UR10e episode recorded in the mopping env (sinusoidal joint targets about home)."""
+    from mimic.data.recorder import Recorder
+    from mimic.data.spec import DatasetSpec
+    from mimic.envs.base import to_features
+    from mimic.envs.mop import MopEnv
+
+    root = tmp_path_factory.mktemp("replay") / "ur10e"
+    env = MopEnv(cameras=(), motion="scrub")
+    obs, _ = env.reset(seed=0)
+    spec = DatasetSpec("ur10e-motion", env.fps, env.features(), env.adapter.name, env.adapter.serialize())
+    q0 = obs["agent_pos"][:6].astype(float)
+    with Recorder(root, spec) as rec:
+        initial = env.adapter.get_state().tolist()
+        for t in range(30):
+            a = (q0 + 0.15 * np.sin(2 * np.pi * t / 30 + np.arange(6))).astype(np.float32)
+            rec.add_frame({**to_features(obs), "action": a, "task": "joint motion"})
+            obs, *_ = env.step(a.astype(float))
+        rec.save_episode({"initial_state": initial})
+    env.close()
+    return root
+
+
+@pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
+def test_a_ur10e_dataset_replays(ur10e_dataset, mode, capsys):
+    """Before, replay refused every robot but Baxter ("mimic replay replays: baxter")."""
+    assert (
+        main(["replay", str(ur10e_dataset), "--episode", "0", "--mode", mode, "--camera", "third_person"])
+        == 0
+    )
+    s = _summary(capsys)
+    assert s["frames"] == 30 and s["passed"] is True
+    assert s["joint_rms_rad_max"] < 1e-6 and s["eef_mm_max"] < 1e-2  # float32 storage only
