@@ -36,6 +36,16 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     p = sub.add_parser("repair", help="restore the saved episodes after a crash (moves the rest aside)")
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("--dry-run", action="store_true", help="only say what would be done")
+    p.add_argument(
+        "--source",
+        type=Path,
+        action="append",
+        default=None,
+        metavar="SRC",
+        help="mimic dataset(s) DIR was made from by lerobot-edit-dataset (delete/split/merge): "
+        "rebuild meta/mimic.json and meta/mimic_episodes.jsonl from them (default: DIR_old if DIR "
+        "has no meta/mimic.json)",
+    )
     words = [a for a in argv if not a.startswith("-")]
     wants_hub = any(w in ("push", "pull") for w in words[1:3])
     p = sub.add_parser("push", help="upload DIR to a Hub repo id or an fsspec URL (s3://, file://)")
@@ -180,6 +190,7 @@ def repair(args: argparse.Namespace) -> int:
     from mimic.data.validate import check_dataset
     from mimic.runlog import RunLog
 
+    _rebuild_mimic_meta(args)
     with RunLog("dataset-repair", config={"dir": str(args.dir), "dry_run": args.dry_run}) as log:
         plan = repair_dataset(args.dir, dry_run=args.dry_run)
         for a in plan.actions:
@@ -214,6 +225,26 @@ def repair(args: argparse.Namespace) -> int:
         f"rewrote {len(plan.actions) - moved} file(s); it validates"
     )
     return 0
+
+
+def _rebuild_mimic_meta(args: argparse.Namespace) -> None:
+    """After a stock LeRobot edit: mimic's metadata from the source dataset(s) (mimic.data.rebuild)."""
+    from mimic.data.rebuild import default_sources, rebuild
+    from mimic.data.spec import MIMIC_META
+
+    sources = getattr(args, "source", None) or []
+    if not sources and ((args.dir / MIMIC_META).is_file() or not default_sources(args.dir)):
+        return
+    if args.dry_run:
+        print(
+            f"  would rebuild {args.dir}/{MIMIC_META} and its episode metadata from {', '.join(map(str, sources or default_sources(args.dir)))}"
+        )
+        return
+    report = rebuild(args.dir, sources)
+    print(
+        f"rebuilt {args.dir}/{MIMIC_META} and the metadata of {len(report.origin)} episode(s) from "
+        + ", ".join(map(str, report.sources))
+    )
 
 
 # -- push / pull -------------------------------------------------------------------------------

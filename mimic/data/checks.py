@@ -37,6 +37,15 @@ def _arrow_type_of(ft: dict[str, Any]) -> str:
     return out
 
 
+def _variable_list_type_of(ft: dict[str, Any]) -> str | None:
+    """The variable-length list type a 1-D feature may also have: ``lerobot-edit-dataset merge``
+    writes ``list<float>`` columns where the recorder wrote ``fixed_size_list<float>[n]``."""
+    shape = list(ft["shape"])
+    if len(shape) != 1 or shape == [1]:
+        return None
+    return f"list<element: {ARROW_DTYPES.get(ft['dtype'], ft['dtype'])}>"
+
+
 def _describe(ft: dict[str, Any]) -> str:
     return f"{ft['dtype']}{list(ft['shape'])}"
 
@@ -63,7 +72,7 @@ def schema_problems(rel: str, schema: Any, features: dict[str, Any]) -> list[str
         got = schema.field(key).type
         if ft["dtype"] == "image":
             continue  # image structs are checked by LeRobotDataset when it decodes
-        if str(got).replace("item:", "element:") != _arrow_type_of(ft):
+        if str(got).replace("item:", "element:") not in (_arrow_type_of(ft), _variable_list_type_of(ft)):
             out.append(
                 f"{rel}: feature {key!r} is {_describe_arrow(got)} in the file, info.json says {_describe(ft)}"
             )
@@ -78,6 +87,10 @@ def _matrix(table: Any, key: str) -> np.ndarray:
     if hasattr(col.type, "list_size"):
         n = col.type.list_size
         return np.asarray(col.flatten().to_numpy(zero_copy_only=False), dtype=np.float64).reshape(-1, n)
+    if hasattr(col.type, "value_type"):  # a variable-length list column (what a stock merge writes)
+        return np.asarray(col.flatten().to_numpy(zero_copy_only=False), dtype=np.float64).reshape(
+            len(col), -1
+        )
     return np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.float64).reshape(-1, 1)
 
 

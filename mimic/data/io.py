@@ -178,7 +178,8 @@ def _to_numpy(values: Any, ft: dict[str, Any]) -> np.ndarray:
     if ft["dtype"] == "string":
         return np.asarray(values, dtype=object)
     shape = tuple(ft["shape"])
-    if hasattr(values, "flatten") and hasattr(values.type, "list_size"):
+    # fixed-size lists (the recorder) or variable-length ones (lerobot-edit-dataset merge)
+    if hasattr(values, "flatten") and hasattr(values.type, "value_type"):
         flat = values.flatten().to_numpy(zero_copy_only=False)
         return flat.reshape((len(values), *shape)).astype(ft["dtype"], copy=False)
     return np.asarray(values.to_numpy(zero_copy_only=False)).astype(ft["dtype"], copy=False)
