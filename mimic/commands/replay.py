@@ -119,6 +119,7 @@ def load_episode(root: Path, k: int, mode: str, adapter: RobotAdapter) -> Episod
         )
     if "action" in spec.features and mode == "dynamic":
         problems.append(_names_problem(spec, "action", joint_names) or "")
+    joint_actions = "action" in spec.features and spec.names("action") == joint_names
     metas = {m.get("episode_index"): m for m in read_episode_meta(root)}
     init = metas.get(k, {}).get("initial_state")
     if mode == "dynamic" and init is None:
@@ -132,7 +133,8 @@ def load_episode(root: Path, k: int, mode: str, adapter: RobotAdapter) -> Episod
     n = len(joint_names)
     return Episode(
         q_rad=cols["observation.state"][:, :n].astype(float),
-        actions=cols["action"].astype(float) if "action" in cols else None,
+        # joint-target actions only (a pick-place action also holds the gripper: replayed kinematically)
+        actions=cols["action"].astype(float) if "action" in cols and joint_actions else None,
         eef={a: cols[f"observation.eef.{a}"].astype(float) for a in effectors},
         initial_state=None if init is None else np.asarray(init, dtype=float),
         fps=spec.fps,
