@@ -45,6 +45,9 @@ class UR10eMopAdapter:
 
     name = "ur10e-mop"
     joint_names: tuple[str, ...] = ARM_JOINTS
+    # the handle's joint centre (site gripper0_mop_joint): rigid on the flange, so a function of q;
+    # the pad below it hangs on the passive head joint (eef.mop_head in observe(), not an end effector)
+    end_effectors: tuple[str, ...] = ("mop_joint",)
 
     def __init__(self, control_freq_hz: float = 30.0) -> None:
         setup_rendering()
@@ -76,6 +79,11 @@ class UR10eMopAdapter:
         self._ready = False
 
     # -- protocol ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_serialized(cls, meta: dict[str, Any]) -> UR10eMopAdapter:
+        """The adapter :meth:`serialize` described (its control rate)."""
+        return cls(control_freq_hz=float(meta.get("control_freq_hz", 30.0)))
 
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
         lo = self.model.jnt_range[[self.model.joint("robot0_" + j).id for j in ARM_JOINTS], 0]
@@ -139,6 +147,11 @@ class UR10eMopAdapter:
             tau = KP * (self._q_cmd - q) - KD * qd + d.qfrc_bias[self._arm_dof]
             d.ctrl[:] = np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
             self._mj.mj_step2(self.model, d)
+        # mj_step2 leaves body/site/camera poses one substep old: recompute them for the new qpos
+        # (kinematics only, so the integration state and the next step are unchanged)
+        self._mj.mj_kinematics(self.model, d)
+        self._mj.mj_comPos(self.model, d)
+        self._mj.mj_camlight(self.model, d)
         # MuJoCo resets the state itself on a bad position/velocity/acceleration (then it is finite): count it
         unstable = instability_count(self._mj, d) != resets
         if unstable or not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
@@ -167,6 +180,13 @@ class UR10eMopAdapter:
             "mop_height_m": head[2:3].copy(),
             "mop_contact_force_n": np.array([self._pad_force()]),
         }
+
+    def eef_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World ``(pos_m, quat_xyzw)`` of end effector ``name`` (:attr:`end_effectors`)."""
+        if name not in self.end_effectors:
+            raise UnknownNameError("end effector", name, self.end_effectors)
+        pose = self._site_pose(self._joint_site)
+        return pose[:3], pose[3:]
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         self._check_ready()

@@ -17,8 +17,9 @@ from functools import lru_cache
 from pathlib import Path
 
 from mimic.errors import ConfigError
+from mimic.resources import resource_path
 
-ROOM_XML = Path(__file__).resolve().parents[2] / "robots" / "scene" / "mop_room.xml"
+ROOM_XML = resource_path("robots/scene/mop_room.xml")
 
 
 @dataclass(frozen=True)
