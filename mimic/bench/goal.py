@@ -90,9 +90,9 @@ def _training_rows(quick: bool) -> list[BenchRow]:
     torch.set_num_threads(1)
     n = 108 if quick else 1080
     data, model = _data(n, np.random.default_rng(1))
-    kw = {"dt": DT, "beta": 4.0, "l1": 1e-4}
+    kw: dict[str, object] = {"dt": DT, "beta": 4.0, "l1": 1e-4}
     t0 = time.perf_counter()
-    objective.evaluate(model.params, data, "goal", **kw)
+    objective.evaluate(model.params, data, "goal", dt=DT, beta=4.0, l1=1e-4)
     t_an = time.perf_counter() - t0
     t0 = time.perf_counter()
     autodiff.value_and_grad(model.params, data, "goal", **kw)
@@ -105,7 +105,7 @@ def _training_rows(quick: bool) -> list[BenchRow]:
     t_train = time.perf_counter() - t0
     return [
         BenchRow(SUITE, f"goal-likelihood gradient, {n} trajectories", t_an, "s", "torch autograd", t_ad,
-                 note="analytic Theorem 3.3.2, 5 prefixes per trajectory"),
+                 note="analytic Theorem 3.3.2, known-length protocol, 5 prefixes per trajectory"),
         BenchRow(SUITE, f"training {iters[0]}+{iters[1]} iterations, {n} trajectories", t_train, "s",
                  note=f"{cfg.optimizer}, trajectory then goal likelihood (online protocol)"),
     ]  # fmt: skip

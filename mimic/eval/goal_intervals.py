@@ -78,7 +78,7 @@ def _ci(samples: np.ndarray) -> list[list[float]]:
     return np.stack([np.atleast_1d(lo), np.atleast_1d(hi)], -1).tolist()
 
 
-def intervals(o: Outcomes, sets: list[np.ndarray]) -> dict[str, list]:
+def intervals(o: Outcomes, sets: list[np.ndarray]) -> dict[str, object]:
     """95 % intervals ``[[lo, hi] per fraction]`` of accuracy and log loss, ``[lo, hi]`` of ECE."""
     acc = np.array([o.take(i).accuracy() for i in sets])
     ll = np.array([o.take(i).log_loss() for i in sets])

@@ -23,6 +23,7 @@ import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -192,7 +193,7 @@ def _run(args: argparse.Namespace) -> int:
     print("| assistance | reach time (s) | path length (m) | reached | corrections |")
     print("|---|---|---|---|---|")
     for m, s in stats.items():
-        ci = {k: s[f"{k}_ci"] for k in KEYS}
+        ci = {k: cast(list[float], s[f"{k}_ci"]) for k in KEYS}
         print(f"| {m} | {s['reach_time_s']:.2f} [{ci['reach_time_s'][0]:.2f}, {ci['reach_time_s'][1]:.2f}] | "
               f"{s['path_length_m']:.3f} [{ci['path_length_m'][0]:.3f}, {ci['path_length_m'][1]:.3f}] | "
               f"{100 * s['success']:.0f} % [{100 * ci['success'][0]:.0f}, {100 * ci['success'][1]:.0f}] | "
