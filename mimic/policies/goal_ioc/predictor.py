@@ -73,10 +73,12 @@ class GoalPredictor:
         c = np.einsum("thij,gj->thgi", self.steps.B[tau], goals)  # (n_act, H, G, 3)
         R = np.broadcast_to(A[:, :, None], (n_act, H, G, 3, 13)).copy()
         R[..., ONE_Y] -= c
-        self._R = np.ascontiguousarray(R.reshape(n_act, H * G * 3, 13) / np.sqrt(2.0))
+        # rows component-major (3, H, G): the three squared components of a residual are 3 rows apart
+        R = R.transpose(0, 3, 1, 2, 4).reshape(n_act, 3 * H * G, 13)
+        self._R = np.ascontiguousarray(R / np.sqrt(2.0))
         # log P(T_h | T ≥ t+1) + Σ_{t'<t} n_τh(t') for the prefix after t = 1 … n_act actions
         base = self.prior.log_weights(n_act + 1)[1:] + np.cumsum(self.steps.n[tau], axis=0)
-        self._base = np.ascontiguousarray(base[:, :, None])  # (n_act, H, 1)
+        self._base = np.ascontiguousarray(np.repeat(base, G, axis=1))  # (n_act, H·G)
         self._n_act, self._H, self._G = n_act, H, G
         self._neg_beta = -self.beta
         self.reset()
@@ -85,7 +87,7 @@ class GoalPredictor:
         self.t = 0
         self._y = np.zeros(13)  # [p_t, p_{t−1}, p_{t−2}, p_{t−3}, 1]
         self._y[ONE_Y] = 1.0
-        self._q = np.zeros((self._H, self._G))  # ½ Σ_t ‖w_t(h, g)‖² per hypothesis and goal
+        self._q = np.zeros(self._H * self._G)  # ½ Σ_t ‖w_t(h, g)‖² per hypothesis and goal (h-major)
 
     def update(self, state: np.ndarray) -> np.ndarray:
         """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,)."""
@@ -93,19 +95,19 @@ class GoalPredictor:
         y = self._y
         if self.t == 0:  # at rest before the first sample: p_{−1} = p_{−2} = p_{−3} = p_0
             y[0:3], y[3:6], y[6:9], y[9:12] = p, p, p, p
-            logit = np.zeros((1, self._G))
+            logit = np.zeros(self._G)
         else:
             y[3:12] = y[0:9]
             y[0:3] = p
             k = self.t - 1
             if k >= self._n_act:  # past every hypothesis: only the longest is left, its last step repeats
                 k = self._n_act - 1  # (its log-normaliser is the same for every goal: it cancels)
-            r = self._R[k] @ y
-            r *= r
-            self._q += r.reshape(self._H, self._G, 3).sum(2)
+            r = (self._R[k] @ y).reshape(3, -1)
+            self._q += np.einsum("ij,ij->j", r, r)
             logit = self._base[k] - self._q
         self.t += 1
         d = self.goals - p
+        logit = logit.reshape(-1, self._G)
         logit += self._neg_beta * np.sqrt(np.einsum("ij,ij->i", d, d))
         logit -= logit.max()
         np.exp(logit, out=logit)
