@@ -51,7 +51,12 @@ class FitResult:
                 "final_objective": self.final_objective, "grad_norm": self.grad_norm}  # fmt: skip
 
     def line(self, name: str, cap: int) -> str:
-        how = "stopping rule fired" if self.converged else f"NOT CONVERGED: hit the cap of {cap} iterations"
+        if self.converged:
+            how = "stopping rule fired"
+        elif self.iters >= cap:
+            how = f"NOT CONVERGED: hit the cap of {cap} iterations"
+        else:
+            how = f"NOT CONVERGED: the optimiser stopped before the stopping rule fired (cap {cap})"
         return f"{name}: {self.iters} iterations, J={self.final_objective:.5f}, |grad|={self.grad_norm:.2e} ({how})"
 
 
