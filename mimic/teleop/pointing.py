@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--horizon",
         type=int,
         default=None,
-        help="predictor horizon in frames (default: median training length)",
+        help="one nominal horizon in frames instead of marginalising over the checkpoint's length prior",
     )
 
 
