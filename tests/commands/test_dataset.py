@@ -216,7 +216,7 @@ CASES = [
     ),
     (
         "video-too-short",
-        lambda r: _shorter_video(r, 2, 9),
+        lambda r: (_as_if_killed_in_save(r), _shorter_video(r, 2, 9)),
         ["episode 2: video of 'observation.images.cam' has 9 frame(s), the parquet has 12"],
         HINT.replace("3 saved", "2 saved"),  # an episode whose video lost frames is a broken tail
     ),
