@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.data.recorder import atomic_write_text, write_checkpoint
+from mimic.data.checkpoint import atomic_write_text, write_checkpoint
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec, read_episode_meta, read_spec
 from mimic.errors import DatasetError
 

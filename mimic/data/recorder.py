@@ -32,25 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from mimic.data.checksums import CHECKSUMS, checksums_text, updated_checksums
+from mimic.data.checkpoint import atomic_write_text, write_checkpoint
 from mimic.data.io import quiet_ffmpeg, quiet_progress, repo_id_for
 from mimic.data.lock import LOCK_NAME, DatasetLock
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec, read_spec
 from mimic.errors import DatasetError
 
-CHECKPOINT = "meta/mimic_checkpoint.json"
 CRASH_ENV = "MIMIC_TEST_CRASH_AT"  # tests only: "<point>:<episode>" SIGKILLs the recorder there
 _CREATE_TMP = ".mimic-create"
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that a crash leaves either the old or the new file."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def _crash_point(point: str, episode: int) -> None:
@@ -71,24 +60,6 @@ def _sigint_deferred() -> Iterator[list[int]]:
         yield received
     finally:
         signal.signal(signal.SIGINT, previous)
-
-
-def write_checkpoint(root: Path) -> None:
-    """Record the current (consistent) metadata of ``root`` in ``meta/mimic_checkpoint.json``, and the
-    SHA-256 of parquet files saved since the last checkpoint in ``meta/mimic_checksums.json``."""
-    import pandas as pd
-
-    meta = root / "meta"
-    stats_path = meta / "stats.json"
-    tasks_path = meta / "tasks.parquet"
-    tasks = pd.read_parquet(tasks_path) if tasks_path.is_file() else None
-    checkpoint = {
-        "info": json.loads((meta / "info.json").read_text()),
-        "stats": json.loads(stats_path.read_text()) if stats_path.is_file() else None,
-        "tasks": [] if tasks is None else [str(t) for t in tasks.sort_values("task_index").index],
-    }
-    atomic_write_text(root / CHECKPOINT, json.dumps(checkpoint))
-    atomic_write_text(root / CHECKSUMS, checksums_text(updated_checksums(root)))
 
 
 class _LastEpisodes:

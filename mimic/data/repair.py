@@ -28,11 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.checkpoint import CHECKPOINT, atomic_write_text, write_checkpoint
 from mimic.data.checksums import read_checksums
 from mimic.data.inventory import QUARANTINE, EpisodeEntry, Inventory, take_inventory, unreferenced_files
 from mimic.data.io import read_info
 from mimic.data.lock import DatasetLock
-from mimic.data.recorder import CHECKPOINT, atomic_write_text, write_checkpoint
 from mimic.data.spec import MIMIC_EPISODES
 from mimic.data.validate import episode_file_problems
 from mimic.errors import DatasetError

@@ -31,19 +31,10 @@ from threadpoolctl import threadpool_limits
 
 from mimic.eval import goal_intervals as gi
 from mimic.eval import goal_metrics as gm
+from mimic.eval.goal_metrics import GRID
 from mimic.policies.goal_ioc.objective import TrajectorySet
 
 LABELS = {"trajectory": "Trajectory likelihood", "goal": "Goal likelihood"}
-THESIS_V = {  # thesis Table V accuracy (%) at 20/40/60/80/100 %
-    "Nearest goal": [21.4, 28.6, 58.6, 100, 100],
-    "Trajectory likelihood": [28.6, 28.6, 64.3, 100, 100],
-    "Goal likelihood": [28.6, 35.7, 92.8, 100, 100],
-}
-THESIS_VI = {
-    "Trajectory likelihood": [80.9, 82.5, 84.1, 90.4, 100],
-    "Goal likelihood": [81.8, 86.4, 90.1, 100, 100],
-}
-GRID = np.linspace(0.05, 1.0, 20)
 
 
 @dataclass

@@ -16,6 +16,16 @@ import numpy as np
 from sklearn.metrics import precision_score, recall_score
 
 FRACTIONS = (0.2, 0.4, 0.6, 0.8, 1.0)
+THESIS_V = {  # thesis Table V accuracy (%) at 20/40/60/80/100 %
+    "Nearest goal": [21.4, 28.6, 58.6, 100, 100],
+    "Trajectory likelihood": [28.6, 28.6, 64.3, 100, 100],
+    "Goal likelihood": [28.6, 35.7, 92.8, 100, 100],
+}
+THESIS_VI = {
+    "Trajectory likelihood": [80.9, 82.5, 84.1, 90.4, 100],
+    "Goal likelihood": [81.8, 86.4, 90.1, 100, 100],
+}
+GRID = np.linspace(0.05, 1.0, 20)  # observed fractions of Figure 10's curves
 
 
 def prefix_index(T: int, f: float) -> int:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.eval.goal_metrics import FRACTIONS
+from mimic.eval.goal_metrics import FRACTIONS, GRID, THESIS_V, THESIS_VI
 
 COLORS = {"Trajectory likelihood": "black", "Goal likelihood": "tab:green", "Nearest goal": "tab:gray",
           "Logistic regression": "tab:blue", "Goal likelihood (trained known-length)": "tab:olive",
@@ -34,7 +34,6 @@ def markdown_table(
 
 
 def figure10(ev: Any, out: Path) -> Path:
-    from mimic.eval.goal import GRID
     from mimic.eval.report import new_figure, save_figure
 
     models = [n for n in ("Trajectory likelihood", "Goal likelihood") if n in ev.log_loss]
@@ -155,7 +154,6 @@ def training_lines(ev: Any) -> list[str]:
 
 
 def write_report(ev: Any, out: Path) -> str:
-    from mimic.eval.goal import THESIS_V, THESIS_VI
 
     out.mkdir(parents=True, exist_ok=True)
     fig = figure10(ev, out)
