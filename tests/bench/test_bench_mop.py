@@ -36,3 +36,12 @@ def test_worker_rows_compare_one_and_two_processes(tcn_dir):
     throughput, startup = bench_workers(tcn_dir, quick=True)
     assert throughput.baseline > 0 and throughput.value > 0 and throughput.ratio is not None
     assert startup.value > 0
+
+
+@pytest.mark.slow  # starts a local Ray instance with 4 actors (~1-2 min on shared cores)
+def test_ray_rows_compare_four_ray_workers_with_one_in_process(tcn_dir):
+    from mimic.bench.mop import bench_ray
+
+    run, startup = bench_ray(tcn_dir, quick=True)
+    assert run.value > 0 and run.baseline > 0 and run.ratio is not None and "4 Ray workers" in run.name
+    assert startup.value > 0 and startup.baseline > 0
