@@ -153,10 +153,16 @@ def normalise_state(state: np.ndarray, calibration: np.ndarray) -> np.ndarray:
     X = np.atleast_2d(X)
     C = np.broadcast_to(np.atleast_2d(np.asarray(calibration, dtype=np.float64)), (len(X), 5))
     out = np.empty_like(X)
-    R = Rotation.from_euler("z", -C[:, 4:5])
+    # R_yawᵀ in plain numpy (a z rotation by −yaw): positions by cos/sin, quaternions by the product
+    # q_z ⊗ q with q_z = (0, 0, sin(−yaw/2), cos(−yaw/2)) (xyzw)
+    c, s_ = np.cos(C[:, 4]), np.sin(C[:, 4])
+    qz, qw = np.sin(-0.5 * C[:, 4]), np.cos(-0.5 * C[:, 4])
     for k, sign in ((0, 1.0), (7, -1.0)):
-        s = np.stack([C[:, 0], sign * C[:, 1], C[:, 2]], axis=1)
-        out[:, k : k + 3] = (R.apply(X[:, k : k + 3]) - s) / C[:, 3:4]
-        q = (R * Rotation.from_quat(X[:, k + 3 : k + 7])).as_quat()
+        px, py, pz = X[:, k], X[:, k + 1], X[:, k + 2]
+        out[:, k] = (c * px + s_ * py - C[:, 0]) / C[:, 3]
+        out[:, k + 1] = (-s_ * px + c * py - sign * C[:, 1]) / C[:, 3]
+        out[:, k + 2] = (pz - C[:, 2]) / C[:, 3]
+        x, y, z, w = X[:, k + 3], X[:, k + 4], X[:, k + 5], X[:, k + 6]
+        q = np.stack([qw * x - qz * y, qw * y + qz * x, qw * z + qz * w, qw * w - qz * z], axis=1)
         out[:, k + 3 : k + 7] = q * np.where(q[:, 3:4] < 0, -1.0, 1.0)
     return out[0] if single else out
