@@ -263,3 +263,29 @@ def test_an_observation_without_a_feature_key_is_named(name, tmp_path):
     with pytest.raises(ObservationError, match="has shape"):
         policy.reset()
         act(wrong)
+
+
+def test_a_calibrated_correspondence_policy_normalises_its_inputs(tmp_path):
+    """A ``--calibrated`` model takes body-normalised inputs: ``select_action`` needs the session's
+    ``observation.calibration`` and equals the model on the normalised state."""
+    from mimic.errors import ObservationError
+    from mimic.policies.correspondence.config import CorrespondenceConfig
+    from mimic.policies.correspondence.kernels import LinearModel
+    from mimic.policies.correspondence.policy import CorrespondencePolicy
+    from mimic.sources.vive_calibration import normalise_state
+
+    m = LinearModel(rng.normal(size=(7, 14)), rng.normal(size=7))
+    policy = CorrespondencePolicy(m, CorrespondenceConfig(model="linear", calibrated=True), {"arm": "right"})
+    policy.save_pretrained(tmp_path / "cal")
+    loaded = load_policy(tmp_path / "cal")
+    obs = _state(14)
+    with pytest.raises(ObservationError, match=r"observation\.calibration"):
+        loaded.select_action(obs)
+    cal = torch.tensor(
+        [[0.0, 0.19, 1.45, 0.62, 0.1]] * 3, dtype=torch.float64
+    )  # x, half width, z, reach, yaw
+    got = loaded.select_action(obs | {"observation.calibration": cal}).numpy()
+    want = m.predict(normalise_state(obs["observation.state"].numpy().astype(np.float64), cal.numpy()))
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    raw = CorrespondencePolicy(m, CorrespondenceConfig(model="linear"), {"arm": "right"})
+    assert not np.allclose(raw.select_action(obs).numpy(), got)  # the normalisation changed the inputs

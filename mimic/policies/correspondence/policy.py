@@ -37,9 +37,11 @@ from mimic.policies.checkpoint import (
     read_json,
 )
 from mimic.policies.correspondence.config import MODELS, N_IN, N_OUT, CorrespondenceConfig
+from mimic.policies.correspondence.data import CALIBRATION, model_inputs
 from mimic.policies.correspondence.kernels import KERNELS, KernelExpansionModel, LinearModel
 from mimic.policies.correspondence.mlp import MLPModel
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, load_model, save_model
+from mimic.sources.vive_calibration import CALIBRATION_NAMES
 
 STATE = "observation.state"
 LEROBOT_TYPE = "mimic_correspondence"
@@ -63,8 +65,17 @@ class CorrespondencePolicy:
     def reset(self) -> None:
         """Correspondence is memoryless: nothing to forget."""
 
+    @property
+    def input_keys(self) -> tuple[str, ...]:
+        """The observation keys this model reads: a ``--calibrated`` model also needs the session's
+        ``observation.calibration`` (its inputs are body-normalised)."""
+        return (STATE, CALIBRATION) if self.config.calibrated else (STATE,)
+
     def select_action(self, observation: Mapping[str, torch.Tensor]) -> torch.Tensor:
         X = observation_array(observation, STATE, (N_IN,), self.type)
+        if self.config.calibrated:
+            C = observation_array(observation, CALIBRATION, (len(CALIBRATION_NAMES),), self.type)
+            X = model_inputs(self.config, X, C)
         return as_action(self.model.predict(X), observation)
 
     def save_pretrained(self, out_dir: str | Path) -> Path:
