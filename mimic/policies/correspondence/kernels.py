@@ -23,8 +23,8 @@ import numpy as np
 
 from mimic.errors import CheckpointError, SolverError
 from mimic.policies.checkpoint import check_tensors
+from mimic.policies.correspondence.base import STANDARDISER_SHAPES, Standardiser, as_batch
 from mimic.policies.correspondence.config import CorrespondenceConfig
-from mimic.policies.correspondence.model import STANDARDISER_SHAPES, Standardiser, as_batch
 
 KERNELS = {
     "kernel-poly2": ("poly", 2),

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from mimic.policies.checkpoint import check_tensors
+from mimic.policies.correspondence.base import STANDARDISER_SHAPES, Standardiser, as_batch
 from mimic.policies.correspondence.config import MLPConfig
-from mimic.policies.correspondence.model import STANDARDISER_SHAPES, Standardiser, as_batch
 
 
 def build_torch(depth: int, width: int) -> Any:

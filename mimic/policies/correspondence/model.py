@@ -9,73 +9,32 @@ never needs scikit-learn and loading never unpickles: ``model.safetensors`` hold
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
-
-import numpy as np
+from typing import Any
 
 from mimic.errors import CheckpointError
-from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
+from mimic.policies.checkpoint import load_checkpoint, read_config, save_checkpoint
+from mimic.policies.correspondence.base import (
+    STANDARDISER_SHAPES,
+    CorrespondenceModel,
+    Standardiser,
+    as_batch,
+)
+from mimic.policies.correspondence.kernels import KernelExpansionModel, LinearModel
+from mimic.policies.correspondence.mlp import MLPModel
+
+__all__ = [  # the shared pieces are re-exported: this module is where users find the models
+    "KIND",
+    "STANDARDISER_SHAPES",
+    "CorrespondenceModel",
+    "Standardiser",
+    "as_batch",
+    "checkpoint_info",
+    "load_model",
+    "save_model",
+]
 
 KIND = "correspondence"
-
-
-@dataclass(frozen=True)
-class Standardiser:
-    """z-scores of inputs and targets: ``z = (x − μ) / σ`` (σ floored at 1e-8)."""
-
-    x_mean: np.ndarray  # (14,)
-    x_std: np.ndarray  # (14,)
-    y_mean: np.ndarray  # (7,)
-    y_std: np.ndarray  # (7,)
-
-    @classmethod
-    def fit(cls, X: np.ndarray, Y: np.ndarray) -> Standardiser:
-        return cls(X.mean(0), np.maximum(X.std(0), 1e-8), Y.mean(0), np.maximum(Y.std(0), 1e-8))
-
-    def zx(self, X: np.ndarray) -> np.ndarray:
-        return (X - self.x_mean) / self.x_std
-
-    def zy(self, Y: np.ndarray) -> np.ndarray:
-        return (Y - self.y_mean) / self.y_std
-
-    def unzy(self, Z: np.ndarray) -> np.ndarray:
-        return Z * self.y_std + self.y_mean
-
-    def tensors(self) -> dict[str, np.ndarray]:
-        return {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std}
-
-    @classmethod
-    def from_tensors(cls, t: dict[str, np.ndarray]) -> Standardiser:
-        return cls(*(t[k].astype(np.float64) for k in ("x_mean", "x_std", "y_mean", "y_std")))
-
-
-STANDARDISER_SHAPES = {"x_mean": (14,), "x_std": (14,), "y_mean": (7,), "y_std": (7,)}
-
-
-class CorrespondenceModel(Protocol):
-    """``predict(state) -> joints``; ``tensors()``/``params()`` are what a checkpoint stores."""
-
-    name: str  # a name of mimic.policies.correspondence.config.MODELS
-
-    def predict(self, X: np.ndarray) -> np.ndarray: ...
-
-    def tensors(self) -> dict[str, np.ndarray]: ...
-
-    def params(self) -> dict[str, Any]: ...
-
-
-def as_batch(X: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``(n, 14)`` float64 view of ``X`` and whether it was a single sample."""
-    X = np.asarray(X, dtype=np.float64)
-    if X.ndim == 1:
-        return X[None, :], True
-    if X.ndim != 2 or X.shape[1] != 14:
-        raise CheckpointError(
-            f"correspondence models take (n, 14) or (14,) states, got shape {list(X.shape)}"
-        )
-    return X, False
 
 
 def save_model(
@@ -88,9 +47,6 @@ def save_model(
 
 def load_model(ckpt_dir: str | Path) -> CorrespondenceModel:
     """Load any correspondence checkpoint; the model class comes from ``config.json``."""
-    from mimic.policies.correspondence.kernels import KernelExpansionModel, LinearModel
-    from mimic.policies.correspondence.mlp import MLPModel
-
     doc, tensors = load_checkpoint(ckpt_dir, KIND)
     cfg = doc["config"]
     name = cfg.get("model")
@@ -103,6 +59,4 @@ def load_model(ckpt_dir: str | Path) -> CorrespondenceModel:
 
 def checkpoint_info(ckpt_dir: str | Path) -> dict[str, Any]:
     """``config.json`` of a checkpoint: ``config`` (model, params, train) and ``extra`` (provenance)."""
-    from mimic.policies.checkpoint import read_config
-
     return read_config(ckpt_dir)
