@@ -51,12 +51,8 @@ FORBIDDEN: dict[str, set[str]] = {
 SELF_CONTAINED: dict[str, set[str]] = {"runlog": {"errors"}, "config": {"errors"}}
 NOBODY_IMPORTS = "cli"
 
-# (importing module, imported module) pairs that break the layering today, each with its own xfail
-KNOWN_LAYER_EXCEPTIONS = {
-    ("mimic.data.importers.cad120", "mimic.sources.pointing_human"): (
-        "the CAD-120 importer takes KINECT_JOINTS from sources/ (a layout that belongs in data/)"
-    ),
-}
+# (importing module, imported module) pairs allowed to break the layering, each with its reason (none)
+KNOWN_LAYER_EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 
 @dataclass(frozen=True)
@@ -284,11 +280,6 @@ def test_strongly_connected_finds_each_cycle_once() -> None:
 # -- mimic's own tree --------------------------------------------------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="3 import cycles today: data.recorder <-> data.repair, eval.goal <-> eval.goal_report, "
-    "policies.correspondence.{kernels, mlp, model}; each is broken by moving the shared code down a layer",
-)
 def test_no_import_cycles(tree_imports: list[Import]) -> None:
     cycles = strongly_connected(runtime_graph(tree_imports))
     lines = []
@@ -300,11 +291,6 @@ def test_no_import_cycles(tree_imports: list[Import]) -> None:
     assert not cycles, f"{len(cycles)} import cycle(s):\n" + "\n".join(lines)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="204 function-local import statements of mimic modules today (in 47 files); "
-    "they move to the top of their modules",
-)
 def test_no_function_local_imports_of_mimic(tree_imports: list[Import]) -> None:
     local = [i for i in tree_imports if i.local and not i.type_only]
     statements = sorted({(i.file, i.line) for i in local})
@@ -317,18 +303,6 @@ def test_no_function_local_imports_of_mimic(tree_imports: list[Import]) -> None:
 def test_layering(tree_imports: list[Import]) -> None:
     bad = [v for v in layer_violations(tree_imports) if (v.source, v.target) not in KNOWN_LAYER_EXCEPTIONS]
     assert not bad, "imports against the layering of the design:\n" + "\n".join(map(str, bad))
-
-
-@pytest.mark.parametrize(
-    "pair",
-    [
-        pytest.param(pair, marks=pytest.mark.xfail(strict=True, reason=why), id=f"{pair[0]}->{pair[1]}")
-        for pair, why in KNOWN_LAYER_EXCEPTIONS.items()
-    ],
-)
-def test_known_layering_exception_is_gone(tree_imports: list[Import], pair: tuple[str, str]) -> None:
-    still = [str(v) for v in layer_violations(tree_imports) if (v.source, v.target) == pair]
-    assert not still, "still imported against the layering:\n" + "\n".join(still)
 
 
 # -- the DemonstrationSource protocol -----------------------------------------------------------------

@@ -38,6 +38,18 @@ from typing import Any
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.eval.correspondence import model_config
+from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
+from mimic.policies.correspondence.data import CorrespondenceData
+from mimic.policies.correspondence.policy import CorrespondencePolicy
+from mimic.policies.correspondence.train import fit_mlp, fit_model
+from mimic.policies.lerobot_plugin.export import export_lerobot
+from mimic.policies.lerobot_plugin.modeling_mimic_correspondence import MimicCorrespondencePolicy
+from mimic.sources.vive import ViveBaxterConfig, ViveBaxterSource, relative_state, simulate_session
+from mimic.sources.vive_calibration import normalise_state
+from mimic.teleop.one_euro import OneEuroConfig, OneEuroFilter
+from mimic.teleop.operator import Operator, Seen
+from mimic.teleop.pick_place import VIVE_HZ, _advance, _goal, operator_bodies
 
 SUITE = "correspondence"
 
@@ -64,7 +76,6 @@ def _throughput(fn: Callable[[np.ndarray], Any], X: np.ndarray, reps: int) -> fl
 
 def simulated_arrays(frames_per_demo: list[int], seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(X, Y, episode)`` of right-arm sessions simulated in memory (no dataset written)."""
-    from mimic.sources.vive import ViveBaxterConfig, ViveBaxterSource, relative_state, simulate_session
 
     src = ViveBaxterSource(ViveBaxterConfig(demonstrators=max(2, len(frames_per_demo)), body_seed=seed))
     X, Y, E = [], [], []
@@ -78,10 +89,6 @@ def simulated_arrays(frames_per_demo: list[int], seed: int = 0) -> tuple[np.ndar
 
 def _models(X: np.ndarray, Y: np.ndarray, E: np.ndarray) -> tuple[Any, Any]:
     import torch
-
-    from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
-    from mimic.policies.correspondence.data import CorrespondenceData
-    from mimic.policies.correspondence.train import fit_model
 
     torch.set_num_threads(1)
     d = CorrespondenceData(X, Y, np.zeros((len(X), 7)), E, np.full(len(X), "right"), E, root=None)  # type: ignore[arg-type]
@@ -146,10 +153,6 @@ def select_action_rows(mlp: Any, X: np.ndarray, n: int) -> list[BenchRow]:
     import torch
     from lerobot.policies.factory import make_pre_post_processors
 
-    from mimic.policies.correspondence.policy import CorrespondencePolicy
-    from mimic.policies.lerobot_plugin.export import export_lerobot
-    from mimic.policies.lerobot_plugin.modeling_mimic_correspondence import MimicCorrespondencePolicy
-
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         CorrespondencePolicy(mlp).save_pretrained(Path(tmp) / "mimic")
@@ -187,10 +190,6 @@ def training_rows(quick: bool) -> list[BenchRow]:
     """MLP training time on ``--scale paper``-sized right-arm data: the recipe and the thesis's rule."""
     import torch
 
-    from mimic.eval.correspondence import model_config
-    from mimic.policies.correspondence.train import fit_mlp
-    from mimic.sources.vive import ViveBaxterConfig
-
     frames = [400] * 10 if quick else list(ViveBaxterConfig(scale="paper").session_frames()["right"])
     t0 = time.perf_counter()
     X, Y, E = simulated_arrays(frames, seed=1)
@@ -226,10 +225,6 @@ def training_rows(quick: bool) -> list[BenchRow]:
 
 def teleop_loop_rows(mlp: Any, n: int) -> list[BenchRow]:
     """p50/p99 of one teleop frame (operator step + model + filter), raw and calibrated inputs."""
-    from mimic.sources.vive_calibration import normalise_state
-    from mimic.teleop.one_euro import OneEuroConfig, OneEuroFilter
-    from mimic.teleop.operator import Operator, Seen
-    from mimic.teleop.pick_place import VIVE_HZ, _advance, _goal, operator_bodies
 
     dt = 1.0 / VIVE_HZ
     fast = mlp.predict_one_fast()

@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.data.io import quiet_ffmpeg
+from mimic.data.recorder import Recorder, encoder_config
+from mimic.robots.baxter import BaxterAdapter
 from mimic.robots.render_env import setup_rendering
+from mimic.robots.replay import replay_kinematic
+from mimic.runlog.bench import runlog_overhead
+from mimic.sources.baxter_motion import BaxterMotionConfig, BaxterMotionSource
 
 SUITE = "foundation"
 CAMERAS = ("frontview", "birdview")
@@ -59,8 +65,6 @@ def _row(
 
 def bench_kinematic(adapter: Any, n: int) -> BenchRow:
     import mujoco
-
-    from mimic.robots.replay import replay_kinematic
 
     lo, hi = adapter.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (n, lo.size))
@@ -160,7 +164,6 @@ def bench_render(adapter: Any, env: Any, n: int) -> BenchRow:
 
 
 def _frames(seconds: float) -> tuple[Any, list[dict[str, Any]]]:
-    from mimic.sources.baxter_motion import BaxterMotionConfig, BaxterMotionSource
 
     src = BaxterMotionSource(BaxterMotionConfig(episode_s=seconds, cameras=CAMERAS))
     frames = list(src.episode(0, np.random.default_rng(0)))
@@ -174,9 +177,6 @@ def _raw_lerobot(root: Path, spec: Any, frames: list[dict[str, Any]]) -> tuple[f
     """Plain lerobot with the recorder's writer settings (h264 and its preset, streaming encoding,
     queue, quiet FFmpeg), none of the recorder's own work (checkpoints, checksums, sampled video stats)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    from mimic.data.io import quiet_ffmpeg
-    from mimic.data.recorder import encoder_config
 
     quiet_ffmpeg()
     ds = LeRobotDataset.create(
@@ -204,7 +204,6 @@ def _mimic_recorder(
     root: Path, spec: Any, meta: dict[str, Any], frames: list[dict[str, Any]]
 ) -> tuple[float, float, float]:
     """(total s, save_episode s, save_episode CPU s of all threads) of the recorder."""
-    from mimic.data.recorder import Recorder
 
     with Recorder(root, spec) as rec:
         t0 = time.perf_counter()
@@ -234,7 +233,6 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
         t_rec, t_save, c_save = (min(r[1][k] for r in runs) for k in range(3))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    from mimic.data.recorder import encoder_config
 
     n = len(frames)
     overhead = 100.0 * (t_rec - t_raw) / t_raw
@@ -267,7 +265,7 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
 
 def bench_runlog() -> list[BenchRow]:
     try:
-        from mimic.runlog.bench import runlog_overhead
+        pass
     except ImportError as e:
         return [BenchRow(SUITE, "run-log overhead", float("nan"), "%", note=f"left out: {e}")]
     pct = float(runlog_overhead())
@@ -288,7 +286,6 @@ def bench_runlog() -> list[BenchRow]:
 def run(quick: bool) -> list[BenchRow]:
     """Every foundation figure (``quick``: fewer repetitions, a 5 s recorder episode)."""
     setup_rendering()
-    from mimic.robots.baxter import BaxterAdapter
 
     adapter = BaxterAdapter()
     adapter.reset(0)

@@ -19,15 +19,18 @@ import time
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.policies.goal_ioc import autodiff, lqr, objective, params
+from mimic.policies.goal_ioc.config import GoalIOCConfig
+from mimic.policies.goal_ioc.horizon import HorizonPrior
+from mimic.policies.goal_ioc.model import GoalIOCModel
+from mimic.policies.goal_ioc.predictor import GoalPredictor
+from mimic.policies.goal_ioc.train_loop import fit
 
 SUITE = "goal"
 DT = 1 / 30
 
 
 def _data(n: int, rng: np.random.Generator):
-    from mimic.policies.goal_ioc import lqr, objective, params
-    from mimic.policies.goal_ioc.horizon import HorizonPrior
-    from mimic.policies.goal_ioc.model import GoalIOCModel
 
     prior = HorizonPrior.from_lengths(rng.integers(90, 131, 40), 16)
     model = GoalIOCModel(params.initial_params(DT), DT, beta=4.0, objective="trajectory", horizon=prior)
@@ -42,7 +45,6 @@ def _data(n: int, rng: np.random.Generator):
 
 
 def _online_rows(quick: bool) -> list[BenchRow]:
-    from mimic.policies.goal_ioc.predictor import GoalPredictor
 
     data, model = _data(4, np.random.default_rng(0))
     pred = GoalPredictor(model, data.goals[0])
@@ -82,10 +84,6 @@ def _online_rows(quick: bool) -> list[BenchRow]:
 
 def _training_rows(quick: bool) -> list[BenchRow]:
     import torch
-
-    from mimic.policies.goal_ioc import autodiff, objective
-    from mimic.policies.goal_ioc.config import GoalIOCConfig
-    from mimic.policies.goal_ioc.train_loop import fit
 
     torch.set_num_threads(1)
     n = 108 if quick else 1080

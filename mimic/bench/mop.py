@@ -22,7 +22,19 @@ from pathlib import Path
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.policies.pilqr.algorithm import Pilqr, Samples
+from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
+from mimic.policies.pilqr.envs import collect_samples, make_collector
+from mimic.policies.pilqr.lqr import LinearGaussianController
+from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, MopSim
+from mimic.policies.pilqr.rollout import make_cost
+from mimic.policies.tcn.config import TcnConfig
+from mimic.policies.tcn.data import Take
+from mimic.policies.tcn.embed import embed_frames, load_tcn, save_tcn
+from mimic.policies.tcn.model import TCN
+from mimic.policies.tcn.train import train_tcn
 from mimic.robots.render_env import setup_rendering
+from mimic.robots.ur10e_scene import HOME_Q_RAD
 
 SUITE = "mop"
 
@@ -30,18 +42,11 @@ SUITE = "mop"
 def _tcn(tmp: Path, size: int) -> Path:
     import torch
 
-    from mimic.policies.tcn.config import TcnConfig
-    from mimic.policies.tcn.embed import save_tcn
-    from mimic.policies.tcn.model import TCN
-
     torch.manual_seed(0)
     return save_tcn(tmp / "tcn", TCN(TcnConfig(image_size=size)), {})
 
 
 def bench_tcn(tcn_dir: Path, quick: bool, n_frames: int | None = None) -> list[BenchRow]:
-    from mimic.policies.tcn.data import Take
-    from mimic.policies.tcn.embed import embed_frames, load_tcn
-    from mimic.policies.tcn.train import train_tcn
 
     model = load_tcn(tcn_dir)
     size = model.cfg.image_size
@@ -70,11 +75,6 @@ def bench_tcn(tcn_dir: Path, quick: bool, n_frames: int | None = None) -> list[B
 
 def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = None) -> list[BenchRow]:
     """One PILQR iteration on the mop (``sizes`` = (rollouts, steps) overrides) with its time split."""
-    from mimic.policies.pilqr.algorithm import Pilqr, Samples
-    from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
-    from mimic.policies.pilqr.lqr import LinearGaussianController
-    from mimic.policies.pilqr.mop import LAYOUT, MopSim
-    from mimic.policies.pilqr.rollout import make_cost
 
     N, T = sizes or ((4, 10) if quick else (10, 40))
     alg = AlgorithmConfig(samples=N, gmm_max_samples=max(20, N), init_variance=0.01)  # as policies/pilqr.toml
@@ -111,10 +111,6 @@ def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = 
 
 def bench_workers(tcn_dir: Path, quick: bool) -> list[BenchRow]:
     """Control steps/s with a 1-worker ``Collector`` and a 2-process ``MultiSyncCollector``."""
-    from mimic.policies.pilqr.envs import collect_samples, make_collector
-    from mimic.policies.pilqr.lqr import LinearGaussianController
-    from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory
-    from mimic.robots.ur10e_scene import HOME_Q_RAD
 
     N, T = (2, 10) if quick else (4, 40)
     factory = MopEnvFactory(str(tcn_dir), T, 10.0, 64)
@@ -141,13 +137,6 @@ def _pilqr_run(
     tcn_dir: Path, N: int, T: int, iterations: int, workers: int, backend: str
 ) -> tuple[float, float]:
     """(start-up s, run s) of ``iterations`` PILQR updates with ``N`` rollouts each on the mop."""
-    from mimic.policies.pilqr.algorithm import Pilqr
-    from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
-    from mimic.policies.pilqr.envs import collect_samples, make_collector
-    from mimic.policies.pilqr.lqr import LinearGaussianController
-    from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory
-    from mimic.policies.pilqr.rollout import make_cost
-    from mimic.robots.ur10e_scene import HOME_Q_RAD
 
     alg = AlgorithmConfig(samples=N, gmm_max_samples=max(20, N), init_variance=0.01)
     cfg = PilqrConfig(horizon=T, algorithm=alg, workers=workers, backend=backend)

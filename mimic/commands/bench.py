@@ -10,6 +10,7 @@ from pathlib import Path
 from mimic.bench import BenchRow
 from mimic.errors import MimicError
 from mimic.plugins import BENCH_SUITES
+from mimic.runlog import RunLog
 
 DEFAULT_SUITES = ("foundation", "correspondence", "goal", "mop")
 
@@ -44,7 +45,6 @@ def format_table(rows: list[BenchRow]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
 
     suites = list(args.suite or DEFAULT_SUITES) + (["long"] if args.long and not args.suite else [])
     rows: list[BenchRow] = []

@@ -15,7 +15,15 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from mimic.data.io import read_info
+from mimic.data.rebuild import default_sources, rebuild
+from mimic.data.repair import plan_repair
+from mimic.data.repair import repair as repair_dataset
+from mimic.data.spec import MIMIC_META, read_spec
+from mimic.data.validate import check_dataset
 from mimic.errors import DatasetError, MimicError, ValidationError
+from mimic.plugins import RECORD_KINDS
+from mimic.runlog import RunLog
 
 
 def _hub() -> ModuleType:
@@ -114,8 +122,6 @@ def _feature_line(key: str, ft: dict[str, Any]) -> str:
 
 def info_text(root: Path) -> str:
     """The text ``mimic dataset info`` prints."""
-    from mimic.data.io import read_info
-    from mimic.data.spec import read_spec
 
     info = read_info(root)
     spec = read_spec(root)
@@ -145,7 +151,6 @@ def info_text(root: Path) -> str:
 
 def _kind_lines(kind: str | None, root: Path) -> list[str]:
     """Lines a dataset kind adds to ``info`` (its module's optional ``info_lines(root)``)."""
-    from mimic.plugins import RECORD_KINDS
 
     if kind is None or kind not in RECORD_KINDS:
         return []
@@ -162,7 +167,6 @@ def info(args: argparse.Namespace) -> int:
 
 
 def _repair_hint(root: Path) -> str:
-    from mimic.data.repair import plan_repair
 
     try:
         plan = plan_repair(root)
@@ -180,8 +184,6 @@ def _failed(report: Any, hint: str = "") -> ValidationError:
 
 
 def validate(args: argparse.Namespace) -> int:
-    from mimic.data.validate import check_dataset
-    from mimic.runlog import RunLog
 
     t0 = time.monotonic()
     with RunLog("dataset-validate", config={"dir": str(args.dir), "deep": args.deep}) as log:
@@ -202,9 +204,6 @@ def validate(args: argparse.Namespace) -> int:
 
 
 def repair(args: argparse.Namespace) -> int:
-    from mimic.data.repair import repair as repair_dataset
-    from mimic.data.validate import check_dataset
-    from mimic.runlog import RunLog
 
     _rebuild_mimic_meta(args)
     with RunLog("dataset-repair", config={"dir": str(args.dir), "dry_run": args.dry_run}) as log:
@@ -251,8 +250,6 @@ def repair(args: argparse.Namespace) -> int:
 
 def _rebuild_mimic_meta(args: argparse.Namespace) -> None:
     """After a stock LeRobot edit: mimic's metadata from the source dataset(s) (mimic.data.rebuild)."""
-    from mimic.data.rebuild import default_sources, rebuild
-    from mimic.data.spec import MIMIC_META
 
     sources = getattr(args, "source", None) or []
     if not sources and ((args.dir / MIMIC_META).is_file() or not default_sources(args.dir)):
@@ -273,7 +270,6 @@ def _rebuild_mimic_meta(args: argparse.Namespace) -> None:
 
 
 def push(args: argparse.Namespace) -> int:
-    from mimic.data.io import read_info
 
     read_info(args.dir)
     stats = _hub().push(args.dir, args.dest, **_opts(args))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from mimic.demo import DemoContext, DemoSection
 from mimic.plugins import DEMO_STEPS
+from mimic.runlog import RunLog
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -59,7 +60,6 @@ def write_report(out: Path, sections: list[tuple[str, DemoSection, bool, float]]
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
 
     steps = sorted(args.step or DEMO_STEPS.names())
     args.out.mkdir(parents=True, exist_ok=True)

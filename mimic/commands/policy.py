@@ -19,6 +19,7 @@ from safetensors import safe_open
 from mimic.errors import CheckpointError, ConfigError
 from mimic.policies import POLICY_TYPES, load_policy
 from mimic.policies.checkpoint import TENSORS_FILE, read_json
+from mimic.policies.lerobot_plugin.export import export_lerobot
 from mimic.policies.registry import policy_type
 
 
@@ -50,7 +51,6 @@ def info(ckpt: Path) -> int:
 
 
 def export(ckpt: Path, out: Path) -> int:
-    from mimic.policies.lerobot_plugin.export import export_lerobot  # lerobot: only for this action
 
     if out.exists():
         raise ConfigError(f"{out} exists; export writes a new folder (nothing was changed)")

@@ -21,7 +21,9 @@ import numpy as np
 
 from mimic import plugins
 from mimic.config import read_toml
+from mimic.data.recorder import Recorder
 from mimic.errors import ConfigError, MimicError
+from mimic.runlog import RunLog
 from mimic.sources.base import DemonstrationSource, SizedDemonstrationSource
 
 if TYPE_CHECKING:
@@ -121,9 +123,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _record(args: argparse.Namespace, source: DemonstrationSource, root: Path, recipe: dict[str, Any]) -> int:
     from tqdm import tqdm
-
-    from mimic.data.recorder import Recorder
-    from mimic.runlog import RunLog
 
     spec = source.spec()
     config = {

@@ -11,6 +11,10 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from mimic.runlog.recover import recover_run
+from mimic.runlog.runlog import recordings_root
+from mimic.runlog.viewer import latest_run
+
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
@@ -19,9 +23,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog.recover import recover_run
-    from mimic.runlog.runlog import recordings_root
-    from mimic.runlog.viewer import latest_run
 
     for arg in args.runs:
         run_dir = latest_run(recordings_root()) if arg == "latest" else Path(arg)

@@ -16,6 +16,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mimic.errors import MimicError
+from mimic.runlog import viewer
+from mimic.runlog.children import Terminated, stop, stop_children_on_signals
+from mimic.runlog.runlog import recordings_root
+from mimic.runlog.viewer import latest_run, resolve
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -37,8 +41,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def _target(path_arg: str):
-    from mimic.runlog.runlog import recordings_root
-    from mimic.runlog.viewer import latest_run, resolve
 
     path = latest_run(recordings_root()) if path_arg == "latest" else Path(path_arg)
     return resolve(path)
@@ -46,15 +48,12 @@ def _target(path_arg: str):
 
 def run(args: argparse.Namespace) -> int:
     """Open the viewer; SIGTERM/SIGHUP stop it like Ctrl-C does (the rerun child never outlives us)."""
-    from mimic.runlog.children import stop_children_on_signals
 
     with stop_children_on_signals():
         return _run(args)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mimic.runlog import viewer
-    from mimic.runlog.children import Terminated, stop
 
     target = _target(args.path)
     if target.status == "crashed":

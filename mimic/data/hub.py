@@ -43,6 +43,7 @@ from urllib.parse import quote, urlsplit
 
 from tqdm import tqdm
 
+from mimic.data.lock import LOCK_NAME, DatasetLock
 from mimic.errors import DatasetError, MimicError, ValidationError
 
 MANIFEST = "mimic-manifest.json"
@@ -322,7 +323,6 @@ def push(root: Path, dest: str, **opts: Any) -> Stats:
     (``endpoint_url``, ``storage_option``, ``token``, ``private``, ``branch``, ``progress``); other keys
     (the rest of an argparse namespace) are ignored.
     """
-    from mimic.data.lock import DatasetLock
 
     root, t0 = Path(root), time.perf_counter()
     repo_id = hub_repo_id(dest)
@@ -429,7 +429,6 @@ def pull(src: str, root: Path, **opts: Any) -> Stats:
     ``opts``: the options of :func:`add_pull_arguments` by argparse name (``endpoint_url``,
     ``storage_option``, ``token``, ``revision``, ``progress``); other keys are ignored.
     """
-    from mimic.data.lock import DatasetLock
 
     root, t0 = Path(root), time.perf_counter()
     repo_id = hub_repo_id(src)
@@ -515,7 +514,6 @@ def _prepare_target(root: Path, entries: list[FileEntry], raw: bytes, src: str, 
 
 def _target_problems(root: Path, entries: list[FileEntry], raw: bytes) -> list[str]:
     """Why ``root`` is not (a complete or interrupted pull of) the manifest ``raw``; empty if it is."""
-    from mimic.data.lock import LOCK_NAME
 
     present = [
         p.relative_to(root).as_posix()
@@ -569,7 +567,6 @@ def _describe_local(root: Path) -> str:
 
 def _move_aside(root: Path) -> Path:
     """Rename ``root`` to a fresh ``<name>.replaced-<time>[-k]`` sibling while holding its lock."""
-    from mimic.data.lock import DatasetLock
 
     stamp = time.strftime("%Y%m%d-%H%M%S")
     aside = root.with_name(f"{root.name}.replaced-{stamp}")

@@ -35,6 +35,7 @@ import numpy as np
 from mimic.data.checkpoint import atomic_write_text, write_checkpoint
 from mimic.data.io import quiet_ffmpeg, quiet_progress, repo_id_for
 from mimic.data.lock import LOCK_NAME, DatasetLock
+from mimic.data.repair import plan_repair
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec, read_spec
 from mimic.errors import DatasetError
 
@@ -307,7 +308,6 @@ class Recorder:
         write_checkpoint(self.root)
 
     def _check_resume(self) -> None:
-        from mimic.data.repair import plan_repair
 
         if not (self.root / "meta" / "info.json").is_file():
             raise DatasetError(

@@ -34,7 +34,7 @@ from mimic.data.inventory import QUARANTINE, EpisodeEntry, Inventory, take_inven
 from mimic.data.io import read_info
 from mimic.data.lock import DatasetLock
 from mimic.data.spec import MIMIC_EPISODES
-from mimic.data.validate import episode_file_problems
+from mimic.data.validate import episode_file_problems, stats_count
 from mimic.errors import DatasetError
 
 
@@ -159,7 +159,6 @@ def _jsonl_split(root: Path, n: int) -> tuple[list[str], list[str]]:
 
 
 def _stats_needed(root: Path, kept: list[EpisodeEntry], frames: int, info: dict[str, Any]) -> bool:
-    from mimic.data.validate import stats_count
 
     try:
         stats = json.loads((root / "meta/stats.json").read_text())

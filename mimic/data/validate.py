@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.checks import episode_value_problems, schema_problems
 from mimic.data.checksums import checksum_problems, read_checksums
 from mimic.data.inventory import EpisodeEntry, Inventory, take_inventory, unreferenced_files, video_size
-from mimic.data.io import read_info
+from mimic.data.io import load_dataset, read_info
 from mimic.data.spec import MIMIC_EPISODES, read_spec
 from mimic.errors import DatasetError, ValidationError
 
@@ -251,8 +252,6 @@ def content_problems(
     """Schema of every data file, then values of every episode (NaN/inf, timestamps, limits)."""
     import pyarrow.parquet as pq
 
-    from mimic.data.checks import episode_value_problems, schema_problems
-
     spec = read_spec(root)
     limits = spec.joint_limits() if spec else None
     names = {
@@ -279,7 +278,6 @@ def content_problems(
 
 def load_problems(root: Path, info: dict[str, Any]) -> list[str]:
     """Load with ``LeRobotDataset`` and read the first and last frame (decoding videos)."""
-    from mimic.data.io import load_dataset
 
     if int(info["total_episodes"]) == 0:
         return ["the dataset has no saved episodes (LeRobotDataset cannot load an empty dataset)"]

@@ -30,9 +30,15 @@ from mimic.policies.correspondence.data import (
     CorrespondenceData,
     load_correspondence,
     loocv_folds,
+    prepare,
+    require_columns,
     withheld_demonstrator,
 )
+from mimic.policies.correspondence.policy import CorrespondencePolicy
+from mimic.policies.correspondence.train import add_variant_arguments, fit_model, variant_overrides
+from mimic.policies.runtime import add_threads_argument, load_recipe
 from mimic.resources import origin, resource_path, resources_root
+from mimic.runlog import RunLog
 from mimic.sources.vive import fk_eef
 
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
@@ -44,7 +50,6 @@ def model_config(
     """``config_dir/correspondence-<model>.toml`` if it exists (else defaults), or mimic's shipped one
     when ``config_dir`` is None; model/arm/seed (and the ``calibrated`` / ``align_lag`` options in
     ``variant``) set."""
-    from mimic.policies.runtime import load_recipe
 
     name = f"correspondence-{model}.toml"
     default: str | Path | None = config_dir / name if config_dir else f"policies/{name}"
@@ -79,7 +84,6 @@ def cross_validate(
     variant: dict[str, bool] | None = None,
 ) -> dict[str, list[float]]:
     """Leave-one-demonstrator-out test RMSE of each model on ``rest`` (the withheld one excluded)."""
-    from mimic.policies.correspondence.train import fit_model
 
     out: dict[str, list[float]] = {m: [] for m in models}
     for train_ids, test_id in loocv_folds(rest, max_folds):
@@ -113,9 +117,6 @@ def run_protocol(
     test demonstrators are scored on pairs prepared the same way as the training ones.
     """
     from tqdm import tqdm
-
-    from mimic.policies.correspondence.data import prepare
-    from mimic.policies.correspondence.train import fit_model
 
     variant = variant or {}
 
@@ -164,8 +165,6 @@ def evaluate_policies(
     data: CorrespondenceData, dirs: Sequence[Path], test_demo: int | None, frames: int
 ) -> dict[str, Any]:
     """Test saved checkpoints on the demonstrator their training withheld (or ``test_demo``)."""
-    from mimic.policies.correspondence.data import prepare, require_columns
-    from mimic.policies.correspondence.policy import CorrespondencePolicy
 
     res: dict[str, Any] = {"t1": {}, "offline": {}, "withheld": {}, "info": {}}
     # mimic's or lerobot-train's layout; every checkpoint checked before anything is computed or written
@@ -260,7 +259,6 @@ def _jsonable(v: Any) -> Any:
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="a vive-baxter dataset folder")
-    from mimic.policies.runtime import add_threads_argument
 
     add_threads_argument(parser)
     g = parser.add_mutually_exclusive_group(required=True)
@@ -289,13 +287,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--frames", type=int, default=2500, help="frames of the withheld trajectory for Tables II-III, Fig. 7"
     )
     parser.add_argument("--out", type=Path, default=None, help="report folder (default: the run-log folder)")
-    from mimic.policies.correspondence.train import add_variant_arguments
 
     add_variant_arguments(parser)  # --cv: for every model alike
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
 
     if args.configs is not None and not args.configs.is_dir():
         raise ConfigError(
@@ -306,8 +302,6 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     torch.set_num_threads(max(1, args.threads))
-    from mimic.policies.correspondence.data import require_columns
-    from mimic.policies.correspondence.train import variant_overrides
 
     data = load_correspondence(args.dataset)
     variant = variant_overrides(args)

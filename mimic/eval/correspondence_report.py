@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.eval.correspondence_metrics import QUAT_COMPONENTS
+from mimic.eval.correspondence_metrics import QUAT_COMPONENTS, align_hemisphere
 from mimic.eval.report import markdown_table, new_figure, save_figure
 
 LABELS = {
@@ -147,7 +147,6 @@ def figure7(
     arm: str, eef_true: np.ndarray, preds: dict[str, np.ndarray], path: Path, fps: float = 40.0
 ) -> Path:
     """End-effector x y z and quaternion x y z w over time: ground truth vs each model (Figure 7)."""
-    from mimic.eval.correspondence_metrics import align_hemisphere
 
     fig, ax = new_figure(2, 4, size_in=(15.0, 6.5))
     t = np.arange(len(eef_true)) / fps

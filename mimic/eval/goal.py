@@ -29,10 +29,16 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from mimic.data.spec import read_spec
 from mimic.eval import goal_intervals as gi
 from mimic.eval import goal_metrics as gm
 from mimic.eval.goal_metrics import GRID
+from mimic.eval.goal_report import write_report
+from mimic.policies.goal_ioc.baselines import LogisticGoalModel, nearest_log_posterior
+from mimic.policies.goal_ioc.data import read_episodes, simulated_trajectories, to_trajectories
 from mimic.policies.goal_ioc.objective import TrajectorySet
+from mimic.policies.goal_ioc.policy import GoalIOCPolicy
+from mimic.runlog import RunLog
 
 LABELS = {"trajectory": "Trajectory likelihood", "goal": "Goal likelihood"}
 
@@ -67,7 +73,6 @@ def method_posteriors(
     protocol: str = "online",
 ) -> dict[str, list[np.ndarray]]:  # fmt: skip
     """Per method, the test log-posteriors (T_i, G_i)."""
-    from mimic.policies.goal_ioc.baselines import LogisticGoalModel, nearest_log_posterior
 
     out: dict[str, list[np.ndarray]] = {}
     if baselines:
@@ -187,11 +192,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mimic.data.spec import read_spec
-    from mimic.eval.goal_report import write_report
-    from mimic.policies.goal_ioc.data import read_episodes, to_trajectories
-    from mimic.policies.goal_ioc.policy import GoalIOCPolicy
-    from mimic.runlog import RunLog
 
     name = args.dataset.name if args.dataset else f"pointing-{args.simulate}"
     out = args.out or Path("reports") / f"goal-ioc-{name}-{args.protocol}"
@@ -205,8 +205,6 @@ def _run(args: argparse.Namespace) -> int:
         seed=args.seed,
     ) as log:
         if args.simulate:
-            from mimic.policies.goal_ioc.data import simulated_trajectories
-
             train, _ = simulated_trajectories(args.simulate, layout=0)
             test, _ = simulated_trajectories(args.simulate, layout=1)
         else:

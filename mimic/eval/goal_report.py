@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from mimic.eval.goal_metrics import FRACTIONS, GRID, THESIS_V, THESIS_VI
+from mimic.eval.report import new_figure, save_figure
 
 COLORS = {"Trajectory likelihood": "black", "Goal likelihood": "tab:green", "Nearest goal": "tab:gray",
           "Logistic regression": "tab:blue", "Goal likelihood (trained known-length)": "tab:olive",
@@ -34,7 +35,6 @@ def markdown_table(
 
 
 def figure10(ev: Any, out: Path) -> Path:
-    from mimic.eval.report import new_figure, save_figure
 
     models = [n for n in ("Trajectory likelihood", "Goal likelihood") if n in ev.log_loss]
     n_panels = 1 + (len(models) if ev.kind == "pointing" else 0)
@@ -73,7 +73,6 @@ PROTOCOL_TEXT = {
 
 def online_figure(ev: Any, out: Path) -> Path | None:
     """Online posteriors along one test trajectory per operator (rows) and IOC model (columns)."""
-    from mimic.eval.report import new_figure, save_figure
 
     models = [n for n in ("Trajectory likelihood", "Goal likelihood") if ev.examples and n in ev.examples[0]]
     if not models:

@@ -26,6 +26,23 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import ConfigError
+from mimic.eval.mop_metrics import score
+from mimic.eval.mop_report import write_mop_report
+from mimic.eval.report import markdown_table
+from mimic.policies.mop_tracking.pipeline import (
+    execute,
+    load_episode,
+    robot_box_warp,
+    track_human,
+    world_to_uv,
+)
+from mimic.policies.mop_tracking.policy import TrackingPolicy
+from mimic.policies.pilqr.policy import PilqrPolicy
+from mimic.policies.pilqr.rollout import rollout
+from mimic.robots.render_env import setup_rendering
+from mimic.robots.ur10e_scene import ARM_JOINTS
+from mimic.runlog import RunLog
+from mimic.vision.warp import make_warp
 
 THESIS = {"tracking": (0.4752, 0.126), "tcn-pilqr": (0.7218, 0.019), "tracking-window": (0.4752, 0.126)}
 METHOD_NAMES = {
@@ -59,7 +76,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 def run_tracking(tensors: dict[str, np.ndarray], size: int) -> tuple[Any, np.ndarray, int | None]:
     """Method 1: execute the checkpoint's IK trajectory; one robot frame per human frame."""
-    from mimic.policies.mop_tracking.pipeline import execute
 
     run = execute(tensors["q_rad"], size=size)
     return run, np.arange(len(tensors["q_rad"])), None
@@ -72,8 +88,6 @@ def run_pilqr(pilqr_dir: Path, size: int) -> tuple[Any, np.ndarray, int] | None:
     """
     if not (Path(pilqr_dir) / "config.json").is_file():
         return None
-    from mimic.policies.pilqr.policy import PilqrPolicy
-    from mimic.policies.pilqr.rollout import rollout
 
     policy = PilqrPolicy.from_pretrained(pilqr_dir).mop
     out = rollout(policy, image_size=size)
@@ -92,10 +106,6 @@ def evaluate(
     ckpt_dir: Path, methods: list[str], pilqr_dir: Path, size: int, log: Any = None
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run every method and score it; ``(results per method, context)``."""
-    from mimic.eval.mop_metrics import score
-    from mimic.policies.mop_tracking.pipeline import load_episode, robot_box_warp, track_human, world_to_uv
-    from mimic.policies.mop_tracking.policy import TrackingPolicy
-    from mimic.vision.warp import make_warp
 
     tracking = TrackingPolicy.from_pretrained(ckpt_dir)
     tensors = tracking.tensors
@@ -139,7 +149,6 @@ def same_frames_as_pilqr(results: dict[str, Any], human: dict[int, Any]) -> dict
     frames. Method 1's robot frame ``t`` pairs with human frame ``t``, so its run is subsampled at
     method 2's ``human_index`` and scored as method 2 is (flow between consecutive kept frames).
     """
-    from mimic.eval.mop_metrics import score
 
     r1, r2 = results.get("tracking"), results.get("tcn-pilqr")
     if not r1 or not r2 or r1["human_episode"] != r2["human_episode"]:
@@ -164,7 +173,6 @@ def same_frames_as_pilqr(results: dict[str, Any], human: dict[int, Any]) -> dict
 
 
 def _log_run(log: Any, method: str, run: Any, fps: int) -> None:
-    from mimic.robots.ur10e_scene import ARM_JOINTS
 
     for t in range(len(run.q_rad)):
         log.set_time(frame=t, sim_time=t / fps)
@@ -200,10 +208,6 @@ HEADER = [
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.eval.mop_report import write_mop_report
-    from mimic.eval.report import markdown_table
-    from mimic.robots.render_env import setup_rendering
-    from mimic.runlog import RunLog
 
     setup_rendering()
     if not 32 <= args.size <= 512:

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import bootstrap
 
+from mimic.vision.flow import cosine_similarity, mean_flow
+
 
 @dataclass(frozen=True)
 class MopScores:
@@ -38,7 +40,6 @@ def score(
     min_motion_px: float = 0.02,
 ) -> MopScores:
     """Table VII numbers for one human demonstration and one robot run of the same length."""
-    from mimic.vision.flow import cosine_similarity, mean_flow
 
     n = min(len(human_ortho), len(robot_ortho), len(human_uv_m), len(robot_uv_m))
     cos, per = cosine_similarity(mean_flow(human_ortho[:n]), mean_flow(robot_ortho[:n]), min_motion_px)

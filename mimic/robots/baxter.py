@@ -34,6 +34,7 @@ import numpy as np
 from mimic.errors import SimulationError, UnknownNameError
 from mimic.robots.adapter import Pose, instability_count
 from mimic.robots.baxter_model import ARMS, hand_frame, joint_names, neutral_q
+from mimic.robots.baxter_pick_place import named_scene
 from mimic.robots.baxter_scene import ROBOT_PREFIX, SceneSpec, compile_scene, set_render_appearance
 from mimic.robots.render_env import OffscreenRenderer, configure_model_for_rendering, setup_rendering
 
@@ -95,7 +96,6 @@ class BaxterAdapter:
     @classmethod
     def from_serialized(cls, meta: dict[str, Any]) -> BaxterAdapter:
         """The adapter :meth:`serialize` described: its scene (by name) and control rate."""
-        from mimic.robots.baxter_pick_place import named_scene
 
         scene = named_scene(str(meta.get("scene_name") or meta.get("scene") or "empty"))
         return cls(scene=scene, control_freq_hz=float(meta.get("control_freq_hz", 20.0)))

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 
+from mimic.errors import UnknownNameError
+
 
 def setup_rendering() -> None:
     """Use Mesa's osmesa (CPU) unless the user chose a backend; call before importing mujoco."""
@@ -27,7 +29,6 @@ def configure_model_for_rendering(model: object, quality: str) -> None:
     triangles for Baxter's capsule-shaped collision links). ``pretty`` keeps MuJoCo's
     defaults (shadow map, 4x multisampling).
     """
-    from mimic.errors import UnknownNameError
 
     if quality not in RENDER_QUALITIES:
         raise UnknownNameError("render quality", quality, RENDER_QUALITIES)

@@ -26,7 +26,7 @@ import numpy as np
 
 from mimic.resources import resource_path
 from mimic.robots.ur10e_room import room_parts
-from mimic.robots.ur10e_scene import BOX_NEAR_X_M
+from mimic.robots.ur10e_scene import BOX_NEAR_X_M, HOME_Q_RAD
 
 UR10E_XML = resource_path("robots/ur10e/robot.xml")
 MOP_XML = resource_path("robots/mop/mop.xml")
@@ -87,7 +87,6 @@ def model_classes() -> dict[str, type]:
 
         @property
         def init_qpos(self) -> np.ndarray:
-            from mimic.robots.ur10e_scene import HOME_Q_RAD
 
             return HOME_Q_RAD.copy()
 

@@ -28,6 +28,7 @@ import numpy as np
 from mimic.errors import SimulationError, UnknownNameError
 from mimic.robots.adapter import instability_count
 from mimic.robots.render_env import setup_rendering
+from mimic.robots.ur10e_models import PHYSICS_TIMESTEP_S, scene_hash, scene_xml
 from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, VEL_LIMITS_RAD_S
 
 # first_person: on the mop handle's bracket, looking at the head (what the TCN reward sees; before
@@ -52,8 +53,6 @@ class UR10eMopAdapter:
     def __init__(self, control_freq_hz: float = 30.0) -> None:
         setup_rendering()
         import mujoco
-
-        from mimic.robots.ur10e_models import PHYSICS_TIMESTEP_S, scene_hash, scene_xml
 
         self._mj = mujoco
         self.model = mujoco.MjModel.from_xml_string(scene_xml())

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic.runlog.runlog import RunLog
+
 
 @dataclass(frozen=True)
 class RunLogOverhead:
@@ -105,7 +107,6 @@ def measure_runlog_overhead(
     root: Path | None = None,
 ) -> RunLogOverhead:
     """Bare vs logged replay loop, ``repeats`` times each (interleaved; best of each kept)."""
-    from mimic.runlog.runlog import RunLog
 
     model, data = _baxter_model()
     q_ref = _trajectory(steps, model.nq, rate_hz)

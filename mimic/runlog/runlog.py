@@ -31,6 +31,7 @@ import numpy as np
 import rerun as rr
 
 from mimic.runlog import schemas as msgs
+from mimic.runlog.blueprints import default_blueprint
 from mimic.runlog.columns import ColumnBuffer
 from mimic.runlog.manifest import (
     git_state,
@@ -357,8 +358,6 @@ class RunLog:
         atexit.unregister(self._at_exit)
         self._flusher.stop()
         if not self._blueprint_sent:
-            from mimic.runlog.blueprints import default_blueprint
-
             timeline = (
                 "sim_time"
                 if self._sim_time is not None

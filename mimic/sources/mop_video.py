@@ -34,8 +34,11 @@ import numpy as np
 
 from mimic.config import from_dict, require, to_dict
 from mimic.errors import ConfigError
+from mimic.robots.render_env import setup_rendering
+from mimic.runlog import RunLog
 from mimic.sources.mop_human import Demonstrator, HumanPoser, scene_xml, sheet_position
 from mimic.sources.mop_motions import MOTIONS, Style, make_path
+from mimic.vision.video import Mp4Writer
 
 CAMERAS = ("third_person", "first_person")
 SHIRTS = [
@@ -130,8 +133,6 @@ def record_take(
 ) -> dict[str, Any]:
     """Render and write one take (two mp4 files, take.json, truth.json); return the truth document."""
     import mujoco
-
-    from mimic.vision.video import Mp4Writer
 
     path = make_path(motion, take_style(person, motion, rng, cfg.repeats))
     half_s = float(rng.uniform(0.55, 0.85))  # sheet in (and out) time
@@ -235,9 +236,6 @@ def load_config(args: argparse.Namespace) -> MopVideoConfig:
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
-
-    from mimic.robots.render_env import setup_rendering
-    from mimic.runlog import RunLog
 
     setup_rendering()
     cfg = load_config(args)

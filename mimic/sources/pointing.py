@@ -20,20 +20,18 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mimic.config import require
+from mimic.config import from_dict, load_toml, require, to_dict
+from mimic.data.kinds.pointing import EEF_NAMES, GOAL_NAMES, N_GOALS, SKELETON_NAMES
 from mimic.data.spec import DatasetSpec, scalar, vector
 from mimic.errors import MimicError
 from mimic.robots.baxter_model import ARM_JOINTS
-from mimic.sources.pointing_human import KINECT_JOINTS, sample_operator
-from mimic.sources.pointing_robot import N_GOALS, fit_correspondence, ik_hand, sample_layout
+from mimic.sources.pointing_human import sample_operator
+from mimic.sources.pointing_robot import fit_correspondence, ik_hand, sample_layout
 from mimic.sources.pointing_sim import MODES, AssistConfig, simulate_episode
 
 KIND = "pointing"
 SCALES = ("small", "full")
 LAYOUTS = ("train", "test")
-SKELETON_NAMES = [f"{j}_{a}" for j in KINECT_JOINTS for a in "xyz"]
-GOAL_NAMES = [f"goal{g}_{a}" for g in range(N_GOALS) for a in "xyz"]
-EEF_NAMES = ["eef_x", "eef_y", "eef_z"]
 JOINT_NAMES = [f"right_{j}" for j in ARM_JOINTS]
 
 
@@ -143,7 +141,6 @@ class PointingSource:
         return {"layout": "test", "operator": op, "goal": goal, "mode": MODES[mode], "repeat": repeat}
 
     def spec(self) -> DatasetSpec:
-        from mimic.config import to_dict
 
         meta = {
             "config": to_dict(self.config),
@@ -214,7 +211,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def make_source(args: argparse.Namespace) -> PointingSource:
-    from mimic.config import from_dict, load_toml, to_dict
 
     cfg_path = getattr(args, "config", None)
     base = load_toml(PointingConfig, cfg_path, table=KIND) if cfg_path else PointingConfig()

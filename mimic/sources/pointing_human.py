@@ -25,10 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KINECT_JOINTS = (
-    "head", "neck", "torso", "left_shoulder", "left_elbow", "right_shoulder", "right_elbow",
-    "left_hip", "left_knee", "right_hip", "right_knee", "left_hand", "right_hand", "left_foot", "right_foot",
-)  # fmt: skip
+from mimic.data.kinds.pointing import KINECT_JOINTS
+
 J = {name: i for i, name in enumerate(KINECT_JOINTS)}
 # Body axes in the Kinect frame for an operator facing the camera: forward (toward the camera),
 # the operator's left, up. Rows map body coordinates [forward, left, up] to Kinect coordinates.

@@ -20,12 +20,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from mimic.data.kinds.pointing import N_GOALS
 from mimic.errors import SimulationError
 from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
 from mimic.sources.pointing_human import R_KINECT_BODY, J, Operator, skeleton
 
 ARM = "right"
-N_GOALS = 10
 # Robot workspace of the hand targets (robot base frame, m) and the human↔robot scale.
 ROBOT_NEUTRAL_M = np.array([0.64, -0.83, 0.08])  # approx. FK of the neutral posture (checked at use)
 REACH_SCALE = 1.35  # robot metres per human metre of hand displacement (Baxter arm / human arm)

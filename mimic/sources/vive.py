@@ -42,12 +42,20 @@ from typing import Any
 
 import numpy as np
 
-from mimic.config import require
+from mimic.config import from_dict, load_toml, require, to_dict
 from mimic.data.spec import DatasetSpec, pose_names, scalar, vector
 from mimic.errors import MimicError
 from mimic.robots.baxter_model import ARM_JOINTS, baxter_kinematics, hand_frame, joint_names, neutral_q
-from mimic.sources.vive_body import Population
-from mimic.sources.vive_calibration import CALIBRATION_NAMES, true_calibration
+from mimic.sources import vive_body as vb
+from mimic.sources import vive_trainer as vt
+from mimic.sources.vive_body import Population, sample_body
+from mimic.sources.vive_calibration import (
+    CALIBRATION_NAMES,
+    measure_calibration,
+    simulate_calibration,
+    true_calibration,
+)
+from mimic.sources.vive_lag import session_lags
 from mimic.sources.vive_trainer import TrainerParams
 
 KIND = "vive-baxter"
@@ -150,9 +158,6 @@ def simulate_session(
     trainer: TrainerParams | None = None,
 ) -> Session:
     """One demonstrator × arm session of ``n`` frames at 40 Hz (calibration holds first)."""
-    from mimic.sources import vive_body as vb
-    from mimic.sources import vive_trainer as vt
-    from mimic.sources.vive_calibration import measure_calibration, simulate_calibration
 
     # the calibration draws from a spawned stream (no draw from `rng`): the session is unchanged by it
     cal_rng = rng.spawn(1)[0]
@@ -187,7 +192,6 @@ class ViveBaxterSource:
         self._meta: dict[str, Any] = {}
 
     def spec(self) -> DatasetSpec:
-        from mimic.config import to_dict
 
         return DatasetSpec(
             KIND,
@@ -198,7 +202,6 @@ class ViveBaxterSource:
         )
 
     def body(self, demonstrator: int) -> Any:
-        from mimic.sources.vive_body import sample_body
 
         rng = np.random.default_rng([self.config.body_seed, demonstrator])
         return sample_body(demonstrator, rng, self.config.population)
@@ -257,7 +260,6 @@ class ViveBaxterSource:
 
 def info_lines(root: str | Path) -> list[str]:
     """``mimic dataset info`` lines: the trainer lag estimated per session from the data alone."""
-    from mimic.sources.vive_lag import session_lags
 
     rows = session_lags(root)
     lines = [
@@ -307,7 +309,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def _config(args: argparse.Namespace) -> ViveBaxterConfig:
-    from mimic.config import from_dict, load_toml, to_dict
 
     cfg_path = getattr(args, "config", None)
     base = load_toml(ViveBaxterConfig, cfg_path, table=KIND) if cfg_path else ViveBaxterConfig()

@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from mimic.data.io import _to_numpy, load_dataset, read_info
+from mimic.data.spec import read_episode_meta
 from mimic.errors import DatasetError
 
 MAX_HAND_SPEED_M_S = 1.5
@@ -93,7 +95,6 @@ def read_columns(root: str | Path, keys: tuple[str, ...]) -> dict[str, np.ndarra
     Always returns ``episode_index`` and ``task`` (the episode's task string per frame); a missing
     key is a :class:`DatasetError` naming the dataset and every missing column.
     """
-    from mimic.data.io import _to_numpy, load_dataset
 
     root = Path(root)
     ds = load_dataset(root)
@@ -117,8 +118,6 @@ def read_columns(root: str | Path, keys: tuple[str, ...]) -> dict[str, np.ndarra
 
 def session_lags(root: str | Path) -> list[dict[str, float | int | str | None]]:
     """Per episode of a ``vive-baxter`` dataset: the estimated lag and, where recorded, the generator's truth."""
-    from mimic.data.io import read_info
-    from mimic.data.spec import read_episode_meta
 
     fps = float(read_info(root)["fps"])
     c = read_columns(root, ("observation.vive.left", "observation.vive.right", "observation.eef"))

@@ -46,6 +46,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mimic.errors import DatasetError
+from mimic.policies.correspondence.data import CALIBRATION, load_correspondence
 from mimic.sources import vive_body as vb
 from mimic.sources.vive import relative_state
 from mimic.sources.vive_calibration import measure_calibration, normalise_state, simulate_calibration
@@ -77,8 +79,6 @@ class HandRange:
 
 def hand_range_from_dataset(root: str | Path) -> HandRange:
     """The right hand's range in a ``vive-baxter`` dataset, from its Vive poses and calibration columns."""
-    from mimic.errors import DatasetError
-    from mimic.policies.correspondence.data import CALIBRATION, load_correspondence
 
     d = load_correspondence(root)
     if d.calibration is None:

@@ -31,9 +31,30 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mimic.errors import ConfigError
+from mimic.eval.report import markdown_table
+from mimic.policies.correspondence.policy import CorrespondencePolicy
 from mimic.robots import baxter_pick_place as scene
+from mimic.robots.baxter import BaxterAdapter
+from mimic.robots.baxter_model import baxter_kinematics, joint_names, neutral_q
+from mimic.robots.render_env import setup_rendering
+from mimic.runlog import RunLog
+from mimic.sources import vive_body as vb
+from mimic.sources.vive import fk_eef
+from mimic.sources.vive_body import sample_body
+from mimic.sources.vive_calibration import normalise_state
+from mimic.sources.vive_trainer import WorkspaceMap, rest_q, true_ik
 from mimic.teleop.one_euro import OneEuroConfig, OneEuroFilter
-from mimic.teleop.operator import DWELL_S, GRASP_TOL_M, RETRY_S, STEADY_M, HandRange, Operator, Seen
+from mimic.teleop.operator import (
+    DWELL_S,
+    GRASP_TOL_M,
+    RETRY_S,
+    STEADY_M,
+    HandRange,
+    Operator,
+    Seen,
+    hand_range_from_dataset,
+)
 
 VIVE_HZ = 100.0
 TOLERANCE_M = 0.04
@@ -66,9 +87,6 @@ def true_ik_policy() -> Policy:
     and the operator's delay reach it exactly as they reach a learned model; only the learned map's
     error is missing.
     """
-    from mimic.robots.baxter_model import baxter_kinematics, joint_names
-    from mimic.sources import vive_body as vb
-    from mimic.sources.vive_trainer import WorkspaceMap, rest_q, true_ik
 
     kin = baxter_kinematics()
     idx = kin.joint_indices(joint_names("right"))
@@ -88,7 +106,6 @@ def true_ik_policy() -> Policy:
 
 def model_policy(model: Any, calibrated: bool = False) -> Policy:
     """A correspondence model as a policy; ``calibrated`` models get the operator's calibration."""
-    from mimic.sources.vive_calibration import normalise_state
 
     fast = model.predict_one_fast() if hasattr(model, "predict_one_fast") else model.predict
     if calibrated:
@@ -165,11 +182,8 @@ def run_trial(
     ``hand_range``: the demonstrators' range the operator keeps to (None: the reach only);
     ``output_filter``: the One Euro filter on the policy's joints (None: the default, on).
     """
-    from mimic.robots.render_env import setup_rendering
 
     setup_rendering()  # before robosuite/mujoco are imported (the scene's objects import them)
-    from mimic.robots.baxter import BaxterAdapter
-    from mimic.robots.baxter_model import neutral_q
 
     rng = np.random.default_rng(seed)
     layout = scene.sample_layout(rng)
@@ -249,7 +263,6 @@ def hold_still_jitter(
     ``seconds`` at 100 Hz; the same states go through the policy, and its joints are measured raw and
     through the filter (after a 1 s warm-up of the filter). Kinematic: no physics, no speed limits.
     """
-    from mimic.sources.vive import fk_eef
 
     dt = 1.0 / VIVE_HZ
     op = Operator(body, dt, np.random.default_rng(seed))
@@ -332,7 +345,6 @@ def table4_rows(results: list[TrialResult]) -> list[dict[str, Any]]:
 
 def table4(results: list[TrialResult]) -> str:
     """Success rate (Wilson 95 % interval), mean completion time (successful trials), failing phases."""
-    from mimic.eval.report import markdown_table
 
     thesis = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}
     rows = []
@@ -371,7 +383,6 @@ def table4(results: list[TrialResult]) -> str:
 
 def operator_bodies(n: int, seed: int) -> list[Any]:
     """``n`` teleoperators drawn from the same population as the demonstrators (ids 100, 101, ...)."""
-    from mimic.sources.vive_body import sample_body
 
     return [sample_body(100 + i, np.random.default_rng([seed, 100 + i])) for i in range(n)]
 
@@ -425,8 +436,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 def _policies(args: argparse.Namespace) -> list[tuple[str, Any, bool, Path | None]]:
     """``(name, model or None for the oracle, calibrated, training dataset)``; bad checkpoints named first."""
-    from mimic.errors import ConfigError
-    from mimic.policies.correspondence.policy import CorrespondencePolicy
 
     out: list[tuple[str, Any, bool, Path | None]] = []
     for p in args.policy:
@@ -449,14 +458,9 @@ def _policies(args: argparse.Namespace) -> list[tuple[str, Any, bool, Path | Non
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.robots.render_env import setup_rendering
 
     setup_rendering()
     from tqdm import tqdm
-
-    from mimic.errors import ConfigError
-    from mimic.runlog import RunLog
-    from mimic.teleop.operator import hand_range_from_dataset
 
     if not args.policy and not args.true_ik:
         raise ConfigError("give --policy DIR... and/or --true-ik")
@@ -546,7 +550,6 @@ def run(args: argparse.Namespace) -> int:
 
 def jitter_table(jitter: dict[str, list[dict[str, float]]]) -> str:
     """Hand held still: RMS gripper jitter (cm) raw and through the One Euro filter, mean over operators."""
-    from mimic.eval.report import markdown_table
 
     rows = [
         [

@@ -29,6 +29,12 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mimic.errors import ConfigError
+from mimic.policies.goal_ioc.policy import GoalIOCPolicy
+from mimic.policies.goal_ioc.predictor import GoalPredictor
+from mimic.robots.baxter import BaxterAdapter
+from mimic.runlog import RunLog
+from mimic.sources.pointing import PointingConfig, PointingSource
+from mimic.sources.pointing_sim import simulate_episode
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -59,8 +65,6 @@ class BaxterHand:
     def __init__(self) -> None:
         from scipy.spatial.transform import Rotation
 
-        from mimic.robots.baxter import BaxterAdapter
-
         self.robot = BaxterAdapter("empty")
         self.robot.reset()
         self.q = self.robot.joint_positions()  # (14,) right arm first (baxter_model.ARMS)
@@ -87,10 +91,6 @@ def run_reaches(
 ) -> list[dict]:
     """One reach per operator × goal with assistance ``mode``; per-reach results."""
     from tqdm import tqdm
-
-    from mimic.policies.goal_ioc.predictor import GoalPredictor
-    from mimic.sources.pointing import PointingConfig, PointingSource
-    from mimic.sources.pointing_sim import simulate_episode
 
     src = PointingSource(PointingConfig(layout_seed=seed, operators=operators))
     goals, q_goals = src.layouts[layout], src.goal_joints[layout]
@@ -159,9 +159,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mimic.policies.goal_ioc.policy import GoalIOCPolicy
-    from mimic.runlog import RunLog
-    from mimic.sources.pointing import PointingConfig, PointingSource
 
     if args.operators < 1:
         raise ConfigError(f"--operators must be >= 1, got {args.operators}")

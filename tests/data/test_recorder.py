@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from fake_kind import FakeConfig, FakeSource, expected_episode
 
+from mimic.data.checkpoint import CHECKPOINT
 from mimic.data.io import episode_frames, episode_video_frames, load_dataset
 from mimic.data.lock import DatasetLock
-from mimic.data.checkpoint import CHECKPOINT
 from mimic.data.recorder import Recorder
 from mimic.data.spec import DatasetSpec, read_episode_meta, vector
 from mimic.errors import DatasetError, EpisodeIndexError, LockError

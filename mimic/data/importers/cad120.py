@@ -31,8 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic.data.kinds.pointing import SKELETON_NAMES
+from mimic.data.recorder import Recorder
 from mimic.data.spec import DatasetSpec, scalar, vector
 from mimic.errors import DatasetError
+from mimic.runlog import RunLog
 
 KIND = "cad120"
 FPS = 30
@@ -206,11 +209,10 @@ def split(segments: list[dict], seed: int, test_fraction: float = 0.1) -> list[i
 
 
 def features() -> dict[str, dict]:
-    from mimic.sources.pointing_human import KINECT_JOINTS
 
     return {
         "observation.eef_pos": vector(["hand_x", "hand_y", "hand_z"]),
-        "observation.skeleton": vector([f"{j}_{a}" for j in KINECT_JOINTS for a in "xyz"]),
+        "observation.skeleton": vector(SKELETON_NAMES),
         "goal_index": scalar("goal_index"),
         "goal_positions": vector([f"goal{g}_{a}" for g in range(MAX_GOALS) for a in "xyz"]),
         "goal_classes": vector([f"goal{g}_class" for g in range(MAX_GOALS)], dtype="int64"),
@@ -222,8 +224,6 @@ def features() -> dict[str, dict]:
 
 def write_dataset(segments: list[dict], layout: list[int], out: Path, source: Path) -> int:
     from tqdm import tqdm
-
-    from mimic.data.recorder import Recorder
 
     spec = DatasetSpec(
         KIND, FPS, features(), None, {"source": str(source), "sub_activities": list(SUB_ACTIVITIES)}
@@ -301,7 +301,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
 
     with RunLog("import-cad120", config={"dir": str(args.dir), "out": str(args.out)}, seed=args.seed) as log:
         segments = collect(args.dir)

@@ -33,8 +33,12 @@ from typing import Any
 import cv2
 import numpy as np
 
+from mimic.data.recorder import Recorder
 from mimic.data.spec import DatasetSpec, image, vector
 from mimic.errors import DatasetError
+from mimic.runlog import RunLog
+from mimic.vision.sync import find_clapper
+from mimic.vision.video import read_frames, video_info
 
 VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv")
 MOTION_NAMES = ("sawtooth", "forward-left", "forward-right", "scrub")
@@ -116,8 +120,6 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 def sync_take(third: Path, first: Path, search_s: float) -> dict[str, Any]:
     """Clapper frames of both views, their fps and frame counts."""
-    from mimic.vision.sync import find_clapper
-    from mimic.vision.video import read_frames, video_info
 
     out: dict[str, Any] = {}
     for name, path in (("third_person", third), ("first_person", first)):
@@ -136,7 +138,6 @@ def import_take(
     rec: Any, folder: Path, views: tuple[str, str] | None, size: int, search_s: float, ground_truth: bool
 ) -> dict[str, Any]:
     """Sync, clip and write one take as an episode; return its episode metadata."""
-    from mimic.vision.video import read_frames
 
     third, first = take_views(folder, views)
     meta, truth = _read_json(folder / "take.json"), _read_json(folder / "truth.json")
@@ -201,9 +202,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from mimic.data.recorder import Recorder
-    from mimic.runlog import RunLog
-
     if not 32 <= args.size <= 512:
         raise DatasetError(f"--size must be in 32..512, got {args.size}")
     views = tuple(v.strip() for v in args.views.split(",")) if args.views else None
@@ -249,6 +247,5 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _first_fps(folder: Path, views: tuple[str, str] | None) -> float:
-    from mimic.vision.video import video_info
 
     return video_info(take_views(folder, views)[0])[0]

@@ -73,8 +73,11 @@ from mimic.data.importers.ros2_resample import (  # noqa: F401 (slerp: re-export
     segments,
     slerp,
 )
+from mimic.data.recorder import Recorder
 from mimic.data.spec import DatasetSpec
 from mimic.errors import DatasetError, MimicError, ValidationError
+from mimic.plugins import RECORD_KINDS
+from mimic.runlog import RunLog
 
 # -- reading the bag --------------------------------------------------------------------------
 
@@ -281,7 +284,6 @@ def bag_spec(bag_map: BagMap, kind: str, meta: dict[str, Any]) -> DatasetSpec:
 
 def kind_mismatches(spec: DatasetSpec) -> list[str] | None:
     """Differences from the features of the kind's record module, None when it exposes none."""
-    from mimic.plugins import RECORD_KINDS
 
     try:
         module = RECORD_KINDS.load(spec.kind)
@@ -335,8 +337,6 @@ def write_dataset(
 ) -> int:
     """Record every run of frames as one episode; returns the number of frames written."""
     from tqdm import tqdm
-
-    from mimic.data.recorder import Recorder
 
     spec = bag_spec(bag_map, args.kind, meta)
     images = [k for k, f in bag_map.features.items() if f.is_image]
@@ -451,7 +451,6 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.runlog import RunLog
 
     config = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
     with RunLog("import-ros2-bag", config=config) as log:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic.data.io import load_dataset, read_info
 from mimic.errors import DatasetError, UnknownNameError
 from mimic.policies.correspondence.config import CorrespondenceConfig
 from mimic.sources.vive_calibration import normalise_state
@@ -72,7 +73,6 @@ class CorrespondenceData:
 
 def load_correspondence(root: str | Path) -> CorrespondenceData:
     """Read a ``vive-baxter`` dataset (LeRobot v3) into arrays; clear errors for anything else."""
-    from mimic.data.io import load_dataset, read_info
 
     root = Path(root)
     cols = set(load_dataset(root).hf_dataset.column_names)

@@ -26,6 +26,7 @@ from mimic.policies.correspondence.data import (
     withheld_demonstrator,
 )
 from mimic.policies.correspondence.kernels import fit_sklearn
+from mimic.policies.correspondence.mlp import MLPModel, search_architecture, train_net
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser
 from mimic.policies.correspondence.policy import CorrespondencePolicy
 
@@ -52,8 +53,6 @@ def fit_mlp(
 ) -> CorrespondenceModel:
     """Train the MLP on standardised data (validation = episode tails); optional architecture search."""
     from tqdm import tqdm
-
-    from mimic.policies.correspondence.mlp import MLPModel, search_architecture, train_net
 
     m = cfg.mlp
     val = tail_split(episode, m.val_fraction) if m.val_fraction > 0 else np.zeros(len(X), bool)

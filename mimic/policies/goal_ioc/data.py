@@ -12,9 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from mimic.data.io import load_dataset
 from mimic.errors import DatasetError
 from mimic.policies.goal_ioc.lqr import states_from_positions
 from mimic.policies.goal_ioc.objective import TrajectorySet
+from mimic.sources.pointing import LAYOUTS, MODES, PointingConfig, PointingSource
 
 REQUIRED = ("observation.eef_pos", "goal_index", "goal_positions", "layout")
 # Fewest states of a usable trajectory: its 20 % and 40 % prefixes (Table V's first columns) then end
@@ -26,7 +28,6 @@ OPTIONAL = ("operator_id", "assist_mode", "goal_classes", "sub_activity", "n_goa
 
 def read_episodes(root: str | Path) -> tuple[list[dict], int]:
     """Per-episode arrays of a goal dataset and its fps."""
-    from mimic.data.io import load_dataset
 
     ds = load_dataset(root)
     missing = [k for k in REQUIRED if k not in ds.meta.features]
@@ -109,8 +110,6 @@ def simulate_episodes(source: object, indices: list[int] | range, seed: int = 0)
     """
     from tqdm import tqdm
 
-    from mimic.sources.pointing import LAYOUTS, MODES
-
     out = []
     for i in tqdm(indices, desc="simulate pointing", unit="episode", dynamic_ncols=True):
         frames = list(source.episode(i, np.random.default_rng([seed, i])))  # type: ignore[attr-defined]
@@ -136,7 +135,6 @@ def simulated_trajectories(
     (same seeds per episode), without the dataset round trip; ``layout`` 0 simulates only the
     training-layout episodes, 1 only the test ones.
     """
-    from mimic.sources.pointing import PointingConfig, PointingSource
 
     src = PointingSource(PointingConfig(scale=scale, layout_seed=seed))  # type: ignore[arg-type]
     ranges = {0: range(src.n_train), 1: range(src.n_train, src.default_episodes)}

@@ -25,9 +25,11 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from mimic.config import to_dict
 from mimic.errors import CheckpointError, ConfigError
 from mimic.policies import runtime
 from mimic.policies.goal_ioc.config import GoalIOCConfig
+from mimic.policies.goal_ioc.data import load_trajectories, simulated_trajectories
 from mimic.policies.goal_ioc.horizon import HorizonPrior
 from mimic.policies.goal_ioc.model import GoalIOCModel
 from mimic.policies.goal_ioc.objective import TrajectorySet
@@ -130,8 +132,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mimic.config import to_dict
-    from mimic.policies.goal_ioc.data import load_trajectories, simulated_trajectories
 
     runtime.set_threads(getattr(args, "threads", 1))
     cfg = load_config(args)

@@ -19,7 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic.errors import DatasetError
+from mimic.data.io import read_info, repo_id_for
+from mimic.errors import DatasetError, EpisodeIndexError
+from mimic.robots.render_env import setup_rendering
+from mimic.robots.ur10e_models import scene_xml
+from mimic.robots.ur10e_mop import UR10eMopAdapter
+from mimic.robots.ur10e_scene import BOX_CORNERS_WORLD_M, BOX_NEAR_X_M
+from mimic.vision.track import find_mop_box, track_mil
+from mimic.vision.warp import CORNER_UV_RIGHT_SIDE_CAMERA, detect_box_corners, make_warp, project_points
 
 THIRD = "observation.images.third_person"
 ENV = "observation.environment_state"
@@ -58,12 +65,8 @@ def load_episode(root: Path, episode: int) -> tuple[np.ndarray, np.ndarray, str,
     import pyarrow.parquet as pq
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-    from mimic.data.io import read_info, repo_id_for
-
     n_eps = int(read_info(root)["total_episodes"])
     if not 0 <= episode < n_eps:
-        from mimic.errors import EpisodeIndexError
-
         raise EpisodeIndexError(episode, n_eps, root)
     meta = LeRobotDatasetMetadata(repo_id_for(root), root=root)
     if THIRD not in meta.video_keys:
@@ -99,8 +102,6 @@ def track_human(
     px_per_m: float = 100.0,
 ) -> HumanTrack:
     """Track the mop head through one episode's third-person video (see the module doc)."""
-    from mimic.vision.track import find_mop_box, track_mil
-    from mimic.vision.warp import CORNER_UV_RIGHT_SIDE_CAMERA, detect_box_corners, make_warp
 
     frames, env, task, fps = load_episode(root, episode)
     corners = (
@@ -134,14 +135,12 @@ def smooth_path(uv_m: np.ndarray, sigma_s: float, fps: float) -> np.ndarray:
 
 def waypoints_world(uv_m: np.ndarray) -> np.ndarray:
     """Box coordinates ``(T, 2)`` → robot-scene world ``(x, y)`` (T, 2) in m."""
-    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
 
     uv = np.asarray(uv_m, dtype=float)
     return np.stack([BOX_NEAR_X_M + uv[:, 0], uv[:, 1]], axis=1)
 
 
 def world_to_uv(xy_world_m: np.ndarray) -> np.ndarray:
-    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
 
     xy = np.asarray(xy_world_m, dtype=float)
     return np.stack([xy[..., 0] - BOX_NEAR_X_M, xy[..., 1]], axis=-1)
@@ -157,7 +156,6 @@ def execute(
 ) -> RobotRun:
     """Run the UR10e through ``q_traj_rad`` (T, 6) at 30 Hz; record its ``camera`` video (default:
     the third-person one Table VII scores; ``first_person`` for the TCN's robot view)."""
-    from mimic.robots.ur10e_mop import UR10eMopAdapter
 
     own = robot is None
     r = UR10eMopAdapter() if own else robot
@@ -182,14 +180,9 @@ def execute(
 
 def robot_box_warp(size: int, px_per_m: float = 100.0) -> object:
     """The robot scene's third-person image → box warp, from the camera's exact projection."""
-    from mimic.robots.render_env import setup_rendering
 
     setup_rendering()
     import mujoco
-
-    from mimic.robots.ur10e_models import scene_xml
-    from mimic.robots.ur10e_scene import BOX_CORNERS_WORLD_M
-    from mimic.vision.warp import make_warp, project_points
 
     model = mujoco.MjModel.from_xml_string(scene_xml())
     data = mujoco.MjData(model)

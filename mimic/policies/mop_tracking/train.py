@@ -21,9 +21,14 @@ from typing import Any
 import numpy as np
 
 from mimic.config import to_dict
+from mimic.data.spec import read_episode_meta
 from mimic.errors import ConfigError
 from mimic.policies import runtime
+from mimic.policies.mop_tracking.ik import solve_waypoints
+from mimic.policies.mop_tracking.pipeline import smooth_path, track_human, waypoints_world
 from mimic.policies.mop_tracking.policy import TrackingConfig, TrackingPolicy
+from mimic.robots.render_env import setup_rendering
+from mimic.robots.ur10e_scene import HOME_Q_RAD
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -70,7 +75,6 @@ def _ints(text: str | None, n: int, what: str) -> list[float] | None:
 
 def pick_episode(root: Path, episode: int | None, task: str) -> int:
     """The episode to imitate: ``episode`` or the first whose task is ``task``."""
-    from mimic.data.spec import read_episode_meta
 
     if episode is not None:
         return episode
@@ -92,9 +96,6 @@ def extract(
     smooth_s: float = 0.0,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Track, map and solve one demonstration; ``(tensors, summary)``."""
-    from mimic.policies.mop_tracking.ik import solve_waypoints
-    from mimic.policies.mop_tracking.pipeline import smooth_path, track_human, waypoints_world
-    from mimic.robots.ur10e_scene import HOME_Q_RAD
 
     h = track_human(root, episode, corners_px=corners, init_box=init_box, px_per_m=px_per_m)
     uv = smooth_path(h.uv_m, smooth_s, h.fps)
@@ -125,7 +126,6 @@ def extract(
 
 
 def run(args: argparse.Namespace) -> int:
-    from mimic.robots.render_env import setup_rendering
 
     setup_rendering()
     runtime.set_threads(args.threads)

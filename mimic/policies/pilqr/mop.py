@@ -19,8 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.io import episode_frames, episode_video_frames, load_dataset
+from mimic.data.spec import read_episode_meta
 from mimic.errors import DatasetError
 from mimic.policies.pilqr.cost import MopState
+from mimic.policies.pilqr.envs import StepEnv
+from mimic.policies.tcn.data import THIRD
+from mimic.policies.tcn.embed import embed_frames, load_tcn, tcn_config
+from mimic.robots.ur10e_mop import UR10eMopAdapter
+from mimic.robots.ur10e_scene import HOME_Q_RAD
 
 LAYOUT = MopState(n_joints=6, embed_dim=32)
 
@@ -35,9 +42,6 @@ class MopSim:
     def __init__(self, tcn_dir: str | Path, control_hz: float, image_size: int) -> None:
         import torch
 
-        from mimic.policies.tcn.embed import load_tcn
-        from mimic.robots.ur10e_mop import UR10eMopAdapter
-
         torch.set_num_threads(1)
         self.robot = UR10eMopAdapter(control_freq_hz=control_hz)
         self.tcn = load_tcn(tcn_dir, image_size=image_size)  # the TCN must embed frames of this size
@@ -47,12 +51,10 @@ class MopSim:
 
     @property
     def q_home(self) -> np.ndarray:
-        from mimic.robots.ur10e_scene import HOME_Q_RAD
 
         return HOME_Q_RAD.copy()
 
     def _state(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        from mimic.policies.tcn.embed import embed_frames
 
         t0 = time.perf_counter()
         frame = self.robot.render("first_person", self.image_size, self.image_size)
@@ -88,12 +90,10 @@ class MopEnvFactory:
         return dataclasses.replace(self, seed=seed)
 
     def __post_init__(self) -> None:
-        from mimic.policies.tcn.embed import tcn_config
 
         tcn_config(self.tcn_dir, image_size=self.image_size)  # refuse a mismatch here, not in a worker
 
     def __call__(self):  # -> StepEnv
-        from mimic.policies.pilqr.envs import StepEnv
 
         sim = MopSim(self.tcn_dir, self.control_hz, self.image_size)
         return StepEnv(sim, LAYOUT.dim, LAYOUT.n_joints, self.horizon, seed=self.seed)
@@ -116,8 +116,6 @@ class HumanDemo:
 
 def pick_human_episode(root: str | Path, task: str, prefer_demonstrators: list[str]) -> int:
     """An episode of ``task``, preferring the TCN's held-out demonstrators (the thesis used the test set)."""
-    from mimic.data.io import episode_frames, load_dataset
-    from mimic.data.spec import read_episode_meta
 
     ds = load_dataset(root)
     metas = read_episode_meta(root)
@@ -135,10 +133,6 @@ def pick_human_episode(root: str | Path, task: str, prefer_demonstrators: list[s
 
 def human_embeddings(root: str | Path, episode: int, tcn: Any, horizon: int, control_hz: float) -> HumanDemo:
     """Embed episode ``episode``'s third-person video sampled at ``control_hz`` (``horizon`` steps)."""
-    from mimic.data.io import episode_frames, episode_video_frames, load_dataset
-    from mimic.data.spec import read_episode_meta
-    from mimic.policies.tcn.data import THIRD
-    from mimic.policies.tcn.embed import embed_frames
 
     ds = load_dataset(root)
     frames = episode_video_frames(ds, episode, THIRD)

@@ -29,6 +29,7 @@ from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.cost import MopCost
 from mimic.policies.pilqr.lqr import LinearGaussianController
 from mimic.policies.pilqr.mop import LAYOUT, MopSim
+from mimic.robots.ur10e_scene import BOX_NEAR_X_M
 
 KIND = "pilqr"
 
@@ -107,7 +108,6 @@ def rollout(
     image_size: int = 128,
 ) -> dict[str, Any]:
     """Run the controller once (mean actions unless ``noise``); see the module docstring for the keys."""
-    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
 
     cfg, pol = policy.config, policy.controller
     own = sim is None

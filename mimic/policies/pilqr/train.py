@@ -25,7 +25,15 @@ import numpy as np
 
 from mimic.config import to_dict
 from mimic.policies import runtime
+from mimic.policies.pilqr.algorithm import Pilqr
 from mimic.policies.pilqr.config import PilqrConfig
+from mimic.policies.pilqr.envs import collect_samples, make_collector
+from mimic.policies.pilqr.lqr import LinearGaussianController
+from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
+from mimic.policies.pilqr.policy import PilqrPolicy
+from mimic.policies.pilqr.rollout import MopPolicy, make_cost, rollout
+from mimic.policies.tcn.policy import TcnEmbedder
+from mimic.robots.ur10e_scene import HOME_Q_RAD
 
 DEFAULT_CONFIG = "policies/pilqr.toml"  # shipped with mimic (mimic.resources)
 
@@ -80,7 +88,6 @@ def _log_iteration(log: Any, i: int, stats: Any, terms: dict[str, np.ndarray], r
 
 
 def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
-    from mimic.policies.pilqr.rollout import rollout
 
     out = rollout(policy, cameras=("first_person", "third_person"))
     for t in range(len(out["mop_head_pos_m"])):
@@ -93,7 +100,6 @@ def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
 
 def _collect(collector: Any, module: Any, controller: Any, i: int) -> Any:
     """One batch of rollouts; rollouts that a simulator error ended are reported and left out."""
-    from mimic.policies.pilqr.envs import collect_samples
 
     samples = collect_samples(collector, module, controller)
     for f in samples.failures:
@@ -124,15 +130,6 @@ def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any
 
 
 def run(args: argparse.Namespace) -> int:
-
-    from mimic.policies.pilqr.algorithm import Pilqr
-    from mimic.policies.pilqr.envs import make_collector
-    from mimic.policies.pilqr.lqr import LinearGaussianController
-    from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
-    from mimic.policies.pilqr.policy import PilqrPolicy
-    from mimic.policies.pilqr.rollout import MopPolicy, make_cost
-    from mimic.policies.tcn.policy import TcnEmbedder
-    from mimic.robots.ur10e_scene import HOME_Q_RAD
 
     runtime.set_threads(getattr(args, "threads", 1))
     cfg = load_config(args)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from mimic.data.io import episode_frames, episode_video_frames, load_dataset
+from mimic.data.spec import read_episode_meta
 from mimic.errors import DatasetError
 
 THIRD = "observation.images.third_person"
@@ -70,8 +72,6 @@ def _demonstrator(meta: dict, k: int) -> str:
 
 def load_takes(root, size: int, stride: int = 1, task: str | None = None) -> list[Take]:
     """Every episode of the mop-video dataset at ``root`` (optionally only ``task``) as :class:`Take`."""
-    from mimic.data.io import episode_frames, episode_video_frames, load_dataset
-    from mimic.data.spec import read_episode_meta
 
     ds = load_dataset(root)
     missing = [k for k in (THIRD, FIRST) if k not in ds.meta.video_keys]

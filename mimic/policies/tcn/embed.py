@@ -16,7 +16,7 @@ import torch
 
 from mimic.config import from_dict, to_dict
 from mimic.errors import CheckpointError
-from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
+from mimic.policies.checkpoint import load_checkpoint, read_config, save_checkpoint
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, resize_frames, to_tensor
 from mimic.policies.tcn.model import TCN
@@ -47,7 +47,6 @@ def load_tcn(ckpt_dir: str | Path, *, image_size: int | None = None) -> TCN:
 
 def tcn_config(ckpt_dir: str | Path, *, image_size: int | None = None) -> TcnConfig:
     """The checkpoint's :class:`TcnConfig` (validated), refusing another ``image_size`` (see :func:`load_tcn`)."""
-    from mimic.policies.checkpoint import read_config
 
     cfg = from_dict(TcnConfig, read_config(ckpt_dir)["config"], source=f"{ckpt_dir}/config.json")
     if image_size is not None and image_size != cfg.image_size:
