@@ -14,7 +14,7 @@ action under the dataset feature keys a policy trained on a mimic dataset expect
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
@@ -43,12 +43,12 @@ def _features(
 class _MimicEnv(EnvConfig):
     """What both mimic env types share: cameras, image size, episode length, the gymnasium id."""
 
-    cameras: tuple[str, ...] = ()
-    image_size: int = 96
-    episode_length: int = 0
-    n_state: int = 0
-    n_action: int = 0
-    gym_id_: str = ""
+    cameras: tuple[str, ...] = ()  # observation.images.<camera>
+    image_size: int = 96  # square image side (pixels)
+    episode_length: int = 0  # steps before lerobot-eval stops an episode
+    n_state: ClassVar[int] = 0  # observation.state size
+    n_action: ClassVar[int] = 0  # action size
+    env_id: ClassVar[str] = ""  # the gymnasium id
 
     def __post_init__(self) -> None:
         self.features, self.features_map = _features(
@@ -61,7 +61,7 @@ class _MimicEnv(EnvConfig):
 
     @property
     def gym_id(self) -> str:
-        return self.gym_id_
+        return self.env_id
 
     @property
     def gym_kwargs(self) -> dict[str, Any]:
@@ -80,9 +80,9 @@ class PickPlaceEnvConfig(_MimicEnv):
     fps: int = 20
     cameras: tuple[str, ...] = ("teleop_view",)
     episode_length: int = PICK_PLACE_MAX_STEPS
-    n_state: int = PICK_PLACE_STATE
-    n_action: int = PICK_PLACE_ACTION
-    gym_id_: str = PICK_PLACE_ID
+    n_state: ClassVar[int] = PICK_PLACE_STATE
+    n_action: ClassVar[int] = PICK_PLACE_ACTION
+    env_id: ClassVar[str] = PICK_PLACE_ID
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -94,9 +94,9 @@ class MopEnvConfig(_MimicEnv):
     fps: int = 30
     cameras: tuple[str, ...] = ("third_person",)
     episode_length: int = MOP_MAX_STEPS
-    n_state: int = MOP_STATE
-    n_action: int = MOP_ACTION
-    gym_id_: str = MOP_ID
+    n_state: ClassVar[int] = MOP_STATE
+    n_action: ClassVar[int] = MOP_ACTION
+    env_id: ClassVar[str] = MOP_ID
     motion: str | None = None  # one of mimic.sources.mop_motions.MOTIONS, or drawn per episode
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)

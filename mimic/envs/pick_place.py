@@ -71,13 +71,13 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
             if cam not in self.adapter.cameras():
                 raise ConfigError(f"unknown camera {cam!r}; known: {', '.join(self.adapter.cameras())}")
         names = self.adapter.joint_names
-        self._right = np.array([names.index(n) for n in RIGHT])
+        self.right_index = np.array([names.index(n) for n in RIGHT])
         self._fingers = [self.adapter.model.joint(j).qposadr[0] for j in FINGERS]
         lo, hi = self.adapter.joint_limits()
         self._q_hold = neutral_q().astype(float)
         self.action_space = gym.spaces.Box(
-            np.append(lo[self._right], -1.0).astype(np.float32),
-            np.append(hi[self._right], 1.0).astype(np.float32),
+            np.append(lo[self.right_index], -1.0).astype(np.float32),
+            np.append(hi[self.right_index], 1.0).astype(np.float32),
         )
         self.observation_space = observation_space(
             len(self.state_names()), self.cameras, self.image_size, self.adapter.end_effectors
@@ -123,7 +123,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
             )
         a = np.clip(a, self.action_space.low, self.action_space.high)
         q = self._q_hold.copy()
-        q[self._right] = a[:7]
+        q[self.right_index] = a[:7]
         self.adapter.set_gripper("right", float(a[7]))
         self.adapter.apply_joint_targets(q)
         obs, info = self._observe(), self._info()

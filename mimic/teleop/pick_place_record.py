@@ -31,6 +31,7 @@ from mimic.envs.base import to_features
 from mimic.envs.pick_place import TASK, PickPlaceEnv
 from mimic.errors import MimicError
 from mimic.robots import baxter_pick_place as scene
+from mimic.sources.vive_body import OperatorBody
 from mimic.teleop import pick_place as teleop
 from mimic.teleop.operator import Operator, Seen
 
@@ -102,7 +103,7 @@ class PickPlaceSource:
         yield from frames
 
     def _trial(
-        self, body: Any, seed: int, rng: np.random.Generator
+        self, body: OperatorBody, seed: int, rng: np.random.Generator
     ) -> tuple[list[dict[str, Any]], bool, float]:
         """One trial in the env: the frames (observation before each action) and whether it succeeded."""
         env, dt = self.env, 1.0 / self.config.fps
@@ -114,7 +115,7 @@ class PickPlaceSource:
         }
         op = Operator(body, dt, np.random.default_rng([seed, 1]))
         oracle = teleop.true_ik_policy()
-        q_cmd = env.adapter.joint_positions()[env._right]
+        q_cmd = env.adapter.joint_positions()[env.right_index]
         _, R0 = scene.grip_site(env.adapter)
         R_goal = Rotation.align_vectors([[0.0, 0.0, -1.0]], [R0[:, 2]])[0].as_matrix() @ R0
         grasp_box, gripper = env.layout.A_m.copy(), -1.0

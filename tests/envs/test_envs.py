@@ -67,13 +67,13 @@ def test_pick_place_success_needs_the_box_at_B_and_released(pick_place):
 def test_pick_place_step_tracks_the_joint_targets_and_hands_in_the_reward(pick_place):
     obs, _ = pick_place.reset(seed=1)
     pick_place.reward_fn = lambda o, i: -i["box_error_m"]
-    q = obs["agent_pos"][pick_place._right].astype(float)
+    q = obs["agent_pos"][pick_place.right_index].astype(float)
     target = q.copy()
     target[0] += 0.05  # pan the shoulder (clear of the table)
     for _ in range(20):
         obs, r, term, trunc, info = pick_place.step(np.append(target, -1.0))
     assert r == -info["box_error_m"] and not term and not trunc
-    np.testing.assert_allclose(obs["agent_pos"][pick_place._right], target, atol=0.002)
+    np.testing.assert_allclose(obs["agent_pos"][pick_place.right_index], target, atol=0.002)
     with pytest.raises(ConfigError, match=r"action must be 8 finite values \['right_s0'"):
         pick_place.step(np.zeros(7))
     assert len(ACTION_NAMES) == 8
