@@ -6,8 +6,11 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from lerobot.envs.factory import make_env, make_env_config
+from lerobot.envs.utils import env_to_policy_features, preprocess_observation
 
-import mimic.envs  # noqa: F401  (registers the gymnasium ids)
+import mimic.envs
+import mimic.envs.lerobot_env  # noqa: F401  (the env types, as --env.discover_packages_path imports them)
 from mimic.envs.base import to_features
 from mimic.envs.mop import MopEnv, world_to_box_uv
 from mimic.envs.pick_place import ACTION_NAMES, PickPlaceEnv
@@ -117,3 +120,21 @@ def test_gymnasium_makes_both_by_id():
     env.close()
     with pytest.raises(ConfigError, match="unknown mop motion 'wax'"):
         MopEnv(motion="wax")
+
+
+@pytest.mark.parametrize("env_type", ["mimic_mop", "mimic_pick_place"])
+def test_lerobot_builds_the_env_type_and_its_observation_has_the_declared_features(env_type):
+    """What lerobot-eval does: make_env from the registered type, preprocess_observation, features."""
+    cfg = make_env_config(env_type, image_size=24)
+    vec = make_env(cfg, n_envs=1)[env_type][0]
+    try:
+        obs, _ = vec.reset(seed=[0])
+        batch = preprocess_observation(obs)
+        declared = env_to_policy_features(cfg)
+        for key, ft in declared.items():
+            if key != "action":
+                assert tuple(batch[key].shape[1:]) == tuple(ft.shape), key
+        assert declared["action"].shape == vec.single_action_space.shape
+        assert vec.call("_max_episode_steps")[0] == cfg.episode_length
+    finally:
+        vec.close()
