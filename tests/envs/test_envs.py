@@ -6,8 +6,11 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from lerobot.envs.factory import make_env, make_env_config
+from lerobot.envs.utils import env_to_policy_features, preprocess_observation
 
-import mimic.envs  # noqa: F401  (registers the gymnasium ids)
+import mimic.envs
+import mimic.envs.lerobot_env  # noqa: F401  (the env types, as --env.discover_packages_path imports them)
 from mimic.envs.base import to_features
 from mimic.envs.mop import MopEnv, world_to_box_uv
 from mimic.envs.pick_place import ACTION_NAMES, PickPlaceEnv
@@ -67,13 +70,13 @@ def test_pick_place_success_needs_the_box_at_B_and_released(pick_place):
 def test_pick_place_step_tracks_the_joint_targets_and_hands_in_the_reward(pick_place):
     obs, _ = pick_place.reset(seed=1)
     pick_place.reward_fn = lambda o, i: -i["box_error_m"]
-    q = obs["agent_pos"][pick_place._right].astype(float)
+    q = obs["agent_pos"][pick_place.right_index].astype(float)
     target = q.copy()
     target[0] += 0.05  # pan the shoulder (clear of the table)
     for _ in range(20):
         obs, r, term, trunc, info = pick_place.step(np.append(target, -1.0))
     assert r == -info["box_error_m"] and not term and not trunc
-    np.testing.assert_allclose(obs["agent_pos"][pick_place._right], target, atol=0.002)
+    np.testing.assert_allclose(obs["agent_pos"][pick_place.right_index], target, atol=0.002)
     with pytest.raises(ConfigError, match=r"action must be 8 finite values \['right_s0'"):
         pick_place.step(np.zeros(7))
     assert len(ACTION_NAMES) == 8
@@ -117,3 +120,21 @@ def test_gymnasium_makes_both_by_id():
     env.close()
     with pytest.raises(ConfigError, match="unknown mop motion 'wax'"):
         MopEnv(motion="wax")
+
+
+@pytest.mark.parametrize("env_type", ["mimic_mop", "mimic_pick_place"])
+def test_lerobot_builds_the_env_type_and_its_observation_has_the_declared_features(env_type):
+    """What lerobot-eval does: make_env from the registered type, preprocess_observation, features."""
+    cfg = make_env_config(env_type, image_size=24)
+    vec = make_env(cfg, n_envs=1)[env_type][0]
+    try:
+        obs, _ = vec.reset(seed=[0])
+        batch = preprocess_observation(obs)
+        declared = env_to_policy_features(cfg)
+        for key, ft in declared.items():
+            if key != "action":
+                assert tuple(batch[key].shape[1:]) == tuple(ft.shape), key
+        assert declared["action"].shape == vec.single_action_space.shape
+        assert vec.call("_max_episode_steps")[0] == cfg.episode_length
+    finally:
+        vec.close()
