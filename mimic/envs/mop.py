@@ -21,7 +21,7 @@ path (e.g. one tracked in real footage). The episode lasts as many steps as the 
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -53,7 +53,9 @@ def distance_reward(observation: dict[str, Any], info: dict[str, Any]) -> float:
 class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
     """The UR10e mops along a human demonstration's path (module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
+    # gym.Env declares ``metadata`` as an instance attribute; each env copies it with its own fps
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 30}  # noqa: RUF012
+    action_space: gym.spaces.Box  # joint targets (rad), within the joint limits
 
     def __init__(
         self,
@@ -84,8 +86,8 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.observation_space = observation_space(
             len(self.state_names()), self.cameras, self.image_size, self.adapter.end_effectors
         )
-        self.reference_uv_m = np.zeros((1, 2))
-        self._t, self._distances = 0, []
+        self.reference_uv_m: np.ndarray = np.zeros((1, 2))
+        self._t, self._distances = 0, list[float]()
         self.task = self.task_description = TASK
 
     def state_names(self) -> list[str]:

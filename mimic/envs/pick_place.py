@@ -22,7 +22,7 @@ at A, a target B 0.2-0.35 m to its left), reached through the Baxter
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -47,7 +47,9 @@ FINGERS = ("gripper0_right_l_finger_joint", "gripper0_right_r_finger_joint")
 class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
     """Baxter's right arm moves a box from A to B (module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 20}
+    # gym.Env declares ``metadata`` as an instance attribute; each env copies it with its own fps
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012
+    action_space: gym.spaces.Box  # joint targets (rad), within the joint limits
 
     def __init__(
         self,
@@ -116,12 +118,12 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         return obs, self._info()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (len(ACTION_NAMES),) or not np.all(np.isfinite(a)):
+        given: np.ndarray = np.asarray(action, dtype=float).reshape(-1)
+        if given.shape != (len(ACTION_NAMES),) or not np.all(np.isfinite(given)):
             raise ConfigError(
-                f"{ENV_ID} action must be {len(ACTION_NAMES)} finite values {ACTION_NAMES}, got {a}"
+                f"{ENV_ID} action must be {len(ACTION_NAMES)} finite values {ACTION_NAMES}, got {given}"
             )
-        a = np.clip(a, self.action_space.low, self.action_space.high)
+        a = np.clip(given, self.action_space.low, self.action_space.high)
         q = self._q_hold.copy()
         q[self.right_index] = a[:7]
         self.adapter.set_gripper("right", float(a[7]))
