@@ -38,9 +38,11 @@ from typing import Any
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.errors import CheckpointError
 from mimic.eval.correspondence import model_config
 from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
 from mimic.policies.correspondence.data import CorrespondenceData
+from mimic.policies.correspondence.mlp import MLPModel
 from mimic.policies.correspondence.policy import CorrespondencePolicy
 from mimic.policies.correspondence.train import fit_mlp, fit_model
 from mimic.policies.lerobot_plugin.export import export_lerobot
@@ -209,6 +211,8 @@ def training_rows(quick: bool) -> list[BenchRow]:
         t0 = time.perf_counter()
         m = fit_mlp(X, Y, E, cfg, progress=False)
         dt = time.perf_counter() - t0
+        if not isinstance(m, MLPModel):
+            raise CheckpointError(f"fit_mlp returned a {type(m).__name__}, not an MLP (no training info)")
         info = m.info
         note = (
             f"{len(X)} frames (simulated in {sim_s:.0f} s, not counted), batch {cfg.mlp.batch_size}, "

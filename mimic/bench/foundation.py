@@ -35,7 +35,7 @@ SUITE = "foundation"
 CAMERAS = ("frontview", "birdview")
 
 
-def _rate(fn: Callable[[], None], n: int, repeats: int = 3) -> float:
+def _rate(fn: Callable[[], object], n: int, repeats: int = 3) -> float:
     """Calls per second of ``fn``: the best of ``repeats`` runs of ``n // repeats`` calls (after a
     warm-up call). Best-of-N is the figure least disturbed by other processes on a shared machine.
     """

@@ -240,7 +240,9 @@ class BaxterAdapter:
         sq, sd, sa = span(self._qadr), span(self._dadr), span(self._act)
         self._gather = sq is None or sd is None or sa is None
         if self._gather:
-            self._io = {k: np.zeros(nj) for k in ("q", "qd", "bias", "ctrl", "a", "tau")}
+            self._io: dict[str, np.ndarray] = {
+                k: np.zeros(nj) for k in ("q", "qd", "bias", "ctrl", "a", "tau")
+            }
         else:  # MjData's buffers never move, so these views stay valid
             self._io = {
                 "q": d.qpos[sq],

@@ -7,8 +7,14 @@ be set before that; :func:`setup_rendering` does it (only where the user has not
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from mimic.errors import UnknownNameError
+
+if TYPE_CHECKING:
+    import mujoco  # imported at run time only after setup_rendering has chosen the GL backend
 
 
 def setup_rendering() -> None:
@@ -20,7 +26,7 @@ def setup_rendering() -> None:
 RENDER_QUALITIES = ("fast", "pretty")
 
 
-def configure_model_for_rendering(model: object, quality: str) -> None:
+def configure_model_for_rendering(model: mujoco.MjModel, quality: str) -> None:
     """Set the offscreen-quality knobs of an ``MjModel`` before a renderer is made from it.
 
     ``fast`` (the dataset default): no shadows (``shadowsize=0``), no multisampling
@@ -33,7 +39,7 @@ def configure_model_for_rendering(model: object, quality: str) -> None:
     if quality not in RENDER_QUALITIES:
         raise UnknownNameError("render quality", quality, RENDER_QUALITIES)
     if quality == "fast":
-        q = model.vis.quality  # type: ignore[attr-defined]
+        q = model.vis.quality
         q.shadowsize = 0  # no shadow map
         q.offsamples = 0  # no multisampling
         q.numslices, q.numstacks = 12, 8  # capsule/cylinder/sphere tessellation (default 28 x 16)
@@ -50,7 +56,7 @@ class OffscreenRenderer:
     rows, which is what ``robosuite.macros.IMAGE_CONVENTION = "opencv"`` means.
     """
 
-    def __init__(self, model: object, quality: str = "fast") -> None:
+    def __init__(self, model: mujoco.MjModel, quality: str = "fast") -> None:
         import mujoco
 
         self._mujoco = mujoco
@@ -59,9 +65,9 @@ class OffscreenRenderer:
         self.option = mujoco.MjvOption()
         groups = (0, 2) if quality == "fast" else (1, 2)
         self.option.geomgroup[:] = [1 if g in groups else 0 for g in range(len(self.option.geomgroup))]
-        self._renderers: dict[tuple[int, int], object] = {}
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 
-    def _renderer(self, width: int, height: int) -> object:
+    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
         key = (width, height)
         if key not in self._renderers:
             r = self._mujoco.Renderer(self.model, height=height, width=width)
@@ -72,12 +78,14 @@ class OffscreenRenderer:
             self._renderers[key] = r
         return self._renderers[key]
 
-    def render(self, data: object, camera: str | int, width: int = 128, height: int = 128) -> object:
+    def render(
+        self, data: mujoco.MjData, camera: str | int, width: int = 128, height: int = 128
+    ) -> np.ndarray:
         r = self._renderer(width, height)
-        r.update_scene(data, camera=camera, scene_option=self.option)  # type: ignore[attr-defined]
-        return r.render()  # type: ignore[attr-defined]
+        r.update_scene(data, camera=camera, scene_option=self.option)
+        return r.render()
 
     def close(self) -> None:
         for r in self._renderers.values():
-            r.close()  # type: ignore[attr-defined]
+            r.close()
         self._renderers.clear()

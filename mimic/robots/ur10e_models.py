@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from mimic.errors import SimulationError
 from mimic.resources import resource_path
 from mimic.robots.ur10e_room import room_parts
 from mimic.robots.ur10e_scene import BOX_NEAR_X_M, HOME_Q_RAD
@@ -216,6 +217,8 @@ def base_pose_world() -> tuple[np.ndarray, np.ndarray]:
     import xml.etree.ElementTree as ET
 
     body = ET.fromstring(scene_xml()).find(".//body[@name='robot0_base']")
+    if body is None:
+        raise SimulationError("the assembled UR10e scene has no body 'robot0_base'")
     pos = np.array([float(v) for v in (body.get("pos") or "0 0 0").split()])
     quat = np.array([float(v) for v in (body.get("quat") or "1 0 0 0").split()])
     return pos, quat / np.linalg.norm(quat)

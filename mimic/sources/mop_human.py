@@ -22,10 +22,14 @@ turnaround (a quick human hand motion).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mimic.robots.ur10e_room import room_parts
+
+if TYPE_CHECKING:
+    import mujoco  # imported at run time only after the rendering backend is set
 
 # Capsule segments: name -> (radius as a fraction of H, colour role).
 SEGMENTS = {
@@ -154,7 +158,7 @@ def two_link(
     return root + a * e + h * b, end
 
 
-def _segment(data: object, model: object, name: str, a: np.ndarray, b: np.ndarray) -> None:
+def _segment(data: mujoco.MjData, model: mujoco.MjModel, name: str, a: np.ndarray, b: np.ndarray) -> None:
     """Place capsule ``name`` between points ``a`` and ``b`` (resizing its half-length)."""
     body = model.body(name)
     mid = body.mocapid[0]
@@ -166,10 +170,12 @@ def _segment(data: object, model: object, name: str, a: np.ndarray, b: np.ndarra
 class HumanPoser:
     """Poses the demonstrator, the mop and the sheet in a compiled room model (mocap bodies)."""
 
-    def __init__(self, model: object, data: object, person: Demonstrator, rng: np.random.Generator) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, data: mujoco.MjData, person: Demonstrator, rng: np.random.Generator
+    ) -> None:
         self.m, self.d, self.p = model, data, person
         self.side = 1.0 if person.right_handed else -1.0  # dominant hand side: right = −y
-        self.jitter = np.zeros(2)
+        self.jitter: np.ndarray = np.zeros(2)
         self.rng = rng
 
     def _mocap(self, name: str, pos: np.ndarray, quat: np.ndarray | None = None) -> None:

@@ -81,7 +81,7 @@ class MopVideoConfig:
         require(self.demonstrators >= 1, f"demonstrators must be >= 1, got {self.demonstrators}")
         bad = [m for m in self.motions if m not in MOTIONS]
         require(
-            not bad and self.motions,
+            not bad and bool(self.motions),
             f"motions must be a non-empty subset of {list(MOTIONS)}, got {self.motions}",
         )
         require(self.takes >= 1, f"takes must be >= 1, got {self.takes}")

@@ -117,7 +117,8 @@ def fit_correspondence(
 ) -> Correspondence:
     """Fit the regression on ``n`` calibration pairs of operator ``op`` (ridge, λ = 1e-3)."""
     lo, hi = np.array([0.45, -1.05, -0.15]), np.array([0.92, 0.0, 0.6])
-    X, Y = [], []
+    X: list[np.ndarray] = []
+    Y: list[np.ndarray] = []
     origin = np.array([0.0, 0.0, 2.2])
     while len(X) < n:
         p = rng.uniform(lo, hi)

@@ -138,7 +138,8 @@ def simulate_episode(
     assist = assist or AssistConfig()
     dt = 1.0 / fps
     origin = np.array([0.0, 0.0, 2.2]) + rng.normal(0, [0.05, 0.02, 0.1])
-    noise, sway = KinectNoise(op, rng), np.zeros(3)
+    noise = KinectNoise(op, rng)
+    sway: np.ndarray = np.zeros(3)
     plan = HandPlan(op, human_neutral_hand(op), fps, rng)
     plan.add(human_target(op, goals[goal]) + rng.normal(0, 0.015, 3), primary=True)
     # before the trial the arm has settled on the operator's (noisy) ready pose: 1 s of warm-up

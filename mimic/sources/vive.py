@@ -266,9 +266,10 @@ def info_lines(root: str | Path) -> list[str]:
         "  trainer lag per session (estimated from the data alone; generator truth beside, for its error):"
     ]
     for r in rows:
+        true_s, error_s = r["true_s"], r["error_s"]  # both None exactly where no truth was recorded
         truth = (
-            f"generator {r['true_s']:.3f} s (reaction + follower), error {1000 * float(r['error_s']):+.0f} ms"
-            if r["true_s"] is not None
+            f"generator {true_s:.3f} s (reaction + follower), error {1000 * float(error_s):+.0f} ms"
+            if true_s is not None and error_s is not None
             else "no generator truth recorded"
         )
         lines.append(f"    episode {r['episode']:>3} ({r['arm']:<5}) {float(r['estimate_s']):.3f} s; {truth}")

@@ -29,6 +29,7 @@ on aligned pairs learns the correspondence without the trainer's delay.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -116,13 +117,23 @@ def read_columns(root: str | Path, keys: tuple[str, ...]) -> dict[str, np.ndarra
     return out
 
 
-def session_lags(root: str | Path) -> list[dict[str, float | int | str | None]]:
+class SessionLag(TypedDict):
+    """One row of :func:`session_lags`: an episode's estimated lag and, where recorded, the truth (s)."""
+
+    episode: int
+    arm: str
+    estimate_s: float
+    true_s: float | None
+    error_s: float | None
+
+
+def session_lags(root: str | Path) -> list[SessionLag]:
     """Per episode of a ``vive-baxter`` dataset: the estimated lag and, where recorded, the generator's truth."""
 
     fps = float(read_info(root)["fps"])
     c = read_columns(root, ("observation.vive.left", "observation.vive.right", "observation.eef"))
     meta = {int(m.get("episode_index", i)): m for i, m in enumerate(read_episode_meta(root))}
-    rows: list[dict[str, float | int | str | None]] = []
+    rows: list[SessionLag] = []
     for e in np.unique(c["episode_index"]):
         sel = c["episode_index"] == e
         arm = str(c["task"][sel][0])

@@ -42,6 +42,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -84,7 +85,7 @@ def hand_range_from_dataset(root: str | Path) -> HandRange:
     if d.calibration is None:
         raise DatasetError(f"{root}: the operator's range needs the column {CALIBRATION}; record it again")
     d = d.for_arm("right")
-    Z = normalise_state(d.X, d.calibration)
+    Z = normalise_state(d.X, cast(np.ndarray, d.calibration))  # checked above; for_arm keeps the column
     lo, hi = np.percentile(Z[:, 7:10], RANGE_PERCENTILES, axis=0)
     R_rel = vb.neutral_controller_rotation("right").inv() * Rotation.from_quat(Z[:, 10:14])
     wrist = float(np.percentile(np.linalg.norm(R_rel.as_rotvec(), axis=1), RANGE_PERCENTILES[1]))

@@ -471,12 +471,14 @@ def run(args: argparse.Namespace) -> int:
     filt = OneEuroConfig(not args.no_filter, args.filter_min_cutoff, args.filter_beta)
     policies = _policies(args)
     ranges: dict[Path, HandRange] = {}
+    sources: list[Path] = []  # each policy's demonstrator dataset, aligned with ``policies``
     for name, _, _, ds in policies:
         src = args.dataset or ds
         if src is None:
             raise ConfigError(
                 f"{name}: no training dataset recorded; give --dataset (the demonstrators' range)"
             )
+        sources.append(src)
         if src not in ranges:
             ranges[src] = hand_range_from_dataset(src)  # every dataset read before anything runs
     bodies = operator_bodies(args.operators, args.seed)
@@ -487,8 +489,8 @@ def run(args: argparse.Namespace) -> int:
         "teleop-pick-place", config=cfg | {"policy": [str(p) for p in args.policy]}, seed=args.seed
     ) as log:
         bar = tqdm(total=len(policies) * len(bodies) * args.trials, unit="trial", desc="pick-place")
-        for name, model, cal, ds in policies:
-            hr = ranges[args.dataset or ds]
+        for (name, model, cal, _), src in zip(policies, sources, strict=True):
+            hr = ranges[src]
 
             def make() -> Policy:
                 return true_ik_policy() if model is None else model_policy(model, cal)  # noqa: B023
