@@ -35,7 +35,7 @@ from mimic.policies.correspondence.data import (
     withheld_demonstrator,
 )
 from mimic.policies.correspondence.policy import CorrespondencePolicy
-from mimic.policies.correspondence.train import add_variant_arguments, fit_model, variant_overrides
+from mimic.policies.correspondence.train import Variant, add_variant_arguments, fit_model, variant_overrides
 from mimic.policies.runtime import add_threads_argument, load_recipe
 from mimic.resources import origin, resource_path, resources_root
 from mimic.runlog import RunLog
@@ -45,7 +45,7 @@ OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
 
 
 def model_config(
-    model: str, arm: str, seed: int, config_dir: Path | None, variant: dict[str, bool] | None = None
+    model: str, arm: str, seed: int, config_dir: Path | None, variant: Variant | None = None
 ) -> CorrespondenceConfig:
     """``config_dir/correspondence-<model>.toml`` if it exists (else defaults), or mimic's shipped one
     when ``config_dir`` is None; model/arm/seed (and the ``calibrated`` / ``align_lag`` options in
@@ -81,7 +81,7 @@ def cross_validate(
     config_dir: Path | None,
     max_folds: int | None,
     bar: Any,
-    variant: dict[str, bool] | None = None,
+    variant: Variant | None = None,
 ) -> dict[str, list[float]]:
     """Leave-one-demonstrator-out test RMSE of each model on ``rest`` (the withheld one excluded)."""
 
@@ -108,7 +108,7 @@ def run_protocol(
     max_folds: int | None,
     frames: int,
     log: Any = None,
-    variant: dict[str, bool] | None = None,
+    variant: Variant | None = None,
 ) -> dict[str, Any]:
     """The whole protocol; returns the numbers behind Tables I–III and the Figure-7 trajectories.
 

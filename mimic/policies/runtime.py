@@ -22,7 +22,7 @@ from typing import Any
 
 import torch
 
-from mimic.config import from_dict, load_toml, to_dict
+from mimic.config import DataclassInstance, from_dict, load_toml, to_dict
 from mimic.policies.base import Policy
 from mimic.resources import origin, resource_path
 from mimic.runlog import RunLog
@@ -55,7 +55,7 @@ def add_out_argument(parser: argparse.ArgumentParser, kind: str) -> None:
 
 
 def add_config_argument(
-    parser: argparse.ArgumentParser, default: Path | None = None, table: str | None = None
+    parser: argparse.ArgumentParser, default: str | Path | None = None, table: str | None = None
 ) -> None:
     where = f" with a [{table}] table" if table else ""
     dflt = f" (default {default} when it exists)" if default else ""
@@ -80,7 +80,7 @@ def recipe_file(path: Path | None, default: str | Path | None = None) -> Path | 
     return default if default is not None and default.is_file() else None
 
 
-def load_recipe[C](
+def load_recipe[C: DataclassInstance](
     cls: type[C],
     path: Path | None,
     overrides: Mapping[str, Any] | None = None,

@@ -136,7 +136,7 @@ class MLPModel:
     ) -> MLPModel:
         depth, width = int(p["depth"]), int(p["width"])
         dims = [14] + [width] * (depth + 1) + [7]
-        shapes = {f"W{i}": (dims[i + 1], dims[i]) for i in range(depth + 2)}
+        shapes: dict[str, tuple[int, ...]] = {f"W{i}": (dims[i + 1], dims[i]) for i in range(depth + 2)}
         shapes |= {f"b{i}": (dims[i + 1],) for i in range(depth + 2)} | STANDARDISER_SHAPES
         check_tensors(where, t, shapes)
         W = [t[f"W{i}"].astype(np.float64) for i in range(depth + 2)]

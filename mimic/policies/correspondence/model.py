@@ -50,7 +50,10 @@ def load_model(ckpt_dir: str | Path) -> CorrespondenceModel:
     doc, tensors = load_checkpoint(ckpt_dir, KIND)
     cfg = doc["config"]
     name = cfg.get("model")
-    classes = {"linear": LinearModel, "mlp": MLPModel}
+    classes: dict[str, type[LinearModel | MLPModel | KernelExpansionModel]] = {
+        "linear": LinearModel,
+        "mlp": MLPModel,
+    }
     cls = classes.get(name, KernelExpansionModel if str(name).startswith(("kernel-", "svr-")) else None)
     if cls is None:
         raise CheckpointError(f"{ckpt_dir}: unknown correspondence model {name!r} in config.json")

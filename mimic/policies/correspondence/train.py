@@ -11,7 +11,7 @@ import argparse
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -50,7 +50,7 @@ def fit_mlp(
     search: bool = False,
     log: Any = None,
     progress: bool = True,
-) -> CorrespondenceModel:
+) -> MLPModel:
     """Train the MLP on standardised data (validation = episode tails); optional architecture search."""
     from tqdm import tqdm
 
@@ -59,7 +59,8 @@ def fit_mlp(
     std = Standardiser.fit(X[~val], Y[~val])
     Zx, Zy = std.zx(X[~val]), std.zy(Y[~val])
     V = (std.zx(X[val]), std.zy(Y[val])) if val.any() else None
-    depth, width, trials = m.depth, m.width, []
+    trials: list[dict[str, float]] = []
+    depth, width = m.depth, m.width
     if search:
         if V is None:
             raise ConfigError("--search needs a validation split: set mlp.val_fraction > 0")
@@ -167,13 +168,21 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def variant_overrides(args: argparse.Namespace) -> dict[str, bool]:
+class Variant(TypedDict, total=False):
+    """The :class:`CorrespondenceConfig` keys ``--calibrated`` / ``--align-lag`` set."""
+
+    calibrated: bool
+    align_lag: bool
+
+
+def variant_overrides(args: argparse.Namespace) -> Variant:
     """The config keys ``--calibrated`` / ``--align-lag`` set (only those given)."""
-    pairs = (
-        ("calibrated", getattr(args, "calibrated", None)),
-        ("align_lag", getattr(args, "align_lag", None)),
-    )
-    return {k: bool(v) for k, v in pairs if v is not None}
+    out: Variant = {}
+    if (calibrated := getattr(args, "calibrated", None)) is not None:
+        out["calibrated"] = bool(calibrated)
+    if (align_lag := getattr(args, "align_lag", None)) is not None:
+        out["align_lag"] = bool(align_lag)
+    return out
 
 
 def load_config(args: argparse.Namespace) -> CorrespondenceConfig:

@@ -95,7 +95,7 @@ class GoalPredictor:
         y = self._y
         if self.t == 0:  # at rest before the first sample: p_{−1} = p_{−2} = p_{−3} = p_0
             y[0:3], y[3:6], y[6:9], y[9:12] = p, p, p, p
-            logit = np.zeros(self._G)
+            logit: np.ndarray = np.zeros(self._G)
         else:
             y[3:12] = y[0:9]
             y[0:3] = p

@@ -74,6 +74,6 @@ def export_lerobot(src: str | Path, out: str | Path) -> Path:
         if isinstance(module, MimicCorrespondencePolicy)
         else make_mimic_pilqr_pre_post_processors
     )
-    for pipeline in make(module.config):  # type: ignore[arg-type]
+    for pipeline in make(module.config):
         pipeline.save_pretrained(out)
     return out

@@ -94,4 +94,4 @@ class MimicCorrespondencePolicy(HashedWeights, PreTrainedPolicy):
         """Memoryless: nothing to reset."""
 
     def get_optim_params(self) -> dict:
-        return self.parameters()  # type: ignore[return-value]  # lerobot's optimisers take an iterable
+        return self.parameters()  # lerobot annotates dict; its optimisers take an iterable

@@ -55,4 +55,4 @@ class MimicPilqrPolicy(HashedWeights, PreTrainedPolicy):
         self.t = 0
 
     def get_optim_params(self) -> dict:
-        return self.parameters()  # type: ignore[return-value]  # none: the controller has only buffers
+        return self.parameters()  # none: the controller has only buffers

@@ -13,11 +13,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from mimic.data.io import read_info, repo_id_for
 from mimic.errors import DatasetError, EpisodeIndexError
@@ -26,7 +26,13 @@ from mimic.robots.ur10e_models import scene_xml
 from mimic.robots.ur10e_mop import UR10eMopAdapter
 from mimic.robots.ur10e_scene import BOX_CORNERS_WORLD_M, BOX_NEAR_X_M
 from mimic.vision.track import find_mop_box, track_mil
-from mimic.vision.warp import CORNER_UV_RIGHT_SIDE_CAMERA, detect_box_corners, make_warp, project_points
+from mimic.vision.warp import (
+    CORNER_UV_RIGHT_SIDE_CAMERA,
+    BoxWarp,
+    detect_box_corners,
+    make_warp,
+    project_points,
+)
 
 THIRD = "observation.images.third_person"
 ENV = "observation.environment_state"
@@ -97,7 +103,7 @@ def track_human(
     episode: int,
     *,
     corners_px: np.ndarray | None = None,
-    corner_uv: Sequence[Sequence[float]] | None = None,
+    corner_uv: npt.ArrayLike | None = None,
     init_box: tuple[int, int, int, int] | None = None,
     px_per_m: float = 100.0,
 ) -> HumanTrack:
@@ -109,7 +115,7 @@ def track_human(
         if corners_px is None
         else np.asarray(corners_px, float)
     )
-    warp = make_warp(corners, corner_uv or CORNER_UV_RIGHT_SIDE_CAMERA, px_per_m)
+    warp = make_warp(corners, CORNER_UV_RIGHT_SIDE_CAMERA if corner_uv is None else corner_uv, px_per_m)
     ortho = [warp.warp(f) for f in frames]
     box = init_box or find_mop_box(ortho[0])
     centres, ok = track_mil(ortho, box)
@@ -151,14 +157,14 @@ def execute(
     *,
     size: int = 128,
     lead_in_steps: int = 60,
-    robot: object | None = None,
+    robot: UR10eMopAdapter | None = None,
     camera: str = "third_person",
 ) -> RobotRun:
     """Run the UR10e through ``q_traj_rad`` (T, 6) at 30 Hz; record its ``camera`` video (default:
     the third-person one Table VII scores; ``first_person`` for the TCN's robot view)."""
 
     own = robot is None
-    r = UR10eMopAdapter() if own else robot
+    r = robot if robot is not None else UR10eMopAdapter()
     try:
         r.reset()
         for _ in range(lead_in_steps):  # home → first waypoint (velocity-limited), not recorded
@@ -178,7 +184,7 @@ def execute(
             r.close()
 
 
-def robot_box_warp(size: int, px_per_m: float = 100.0) -> object:
+def robot_box_warp(size: int, px_per_m: float = 100.0) -> BoxWarp:
     """The robot scene's third-person image → box warp, from the camera's exact projection."""
 
     setup_rendering()

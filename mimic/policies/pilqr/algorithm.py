@@ -139,7 +139,7 @@ class Pilqr:
     def __init__(self, cfg: AlgorithmConfig, cost: Cost, controller: LinearGaussianController) -> None:
         self.cfg, self.cost, self.controller = cfg, cost, controller
         self.prior = GMMPrior(cfg.gmm_clusters, cfg.gmm_max_samples, cfg.prior_strength, cfg.seed)
-        self.step_mult = np.ones(controller.T)
+        self.step_mult: np.ndarray = np.ones(controller.T)
         self.eta: np.ndarray | float = np.ones(controller.T) if cfg.kl_constraint == "per_step" else 1.0
         self._prev: tuple[LinearGaussianController, LinearGaussianDynamics, QuadraticCost] | None = None
         self.history: list[IterationStats] = []

@@ -55,6 +55,10 @@ ROLLOUT_ERRORS: tuple[type[BaseException], ...] = (MimicError, ArithmeticError, 
 class LinearGaussianModule(nn.Module):
     """``u = K_t x + k_t + L_t ξ`` with buffers K (T,dU,dX), k (T,dU), L (T,dU,dU) (``Sigma_t = L_t L_tᵀ``)."""
 
+    K: torch.Tensor  # buffers (register_buffer)
+    k: torch.Tensor
+    L: torch.Tensor
+
     def __init__(self, pol: LinearGaussianController) -> None:
         super().__init__()
         self.register_buffer("K", torch.zeros(pol.T, pol.dU, pol.dX, dtype=DTYPE))
@@ -109,6 +113,7 @@ class StepEnv(EnvBase):
         self.action_spec = Unbounded(shape=(dU,), dtype=DTYPE)
         self.reward_spec = Unbounded(shape=(1,), dtype=DTYPE)
         self._seed, self._rng = seed, np.random.default_rng(seed)
+        self._x: np.ndarray
         self._t, self._x, self._episode = 0, np.zeros(dX), -1
 
     def _obs(self, failed: bool = False) -> dict[str, torch.Tensor]:
@@ -165,7 +170,8 @@ class StepEnv(EnvBase):
 class EnvFactory(Protocol):
     """A picklable env constructor with a ``seed`` (one per collector worker)."""
 
-    seed: int
+    @property
+    def seed(self) -> int: ...  # read-only: a factory may be a frozen dataclass
 
     def __call__(self) -> EnvBase: ...
 

@@ -115,6 +115,7 @@ def rollout(
     rng = np.random.default_rng(seed)
     try:
         x = sim.reset(rng)
+        frames: dict[str, list[np.ndarray]]
         X, U, heads, frames = [x], [], [], {c: [] for c in cameras}
 
         def record() -> None:

@@ -41,7 +41,7 @@ class Take:
         """The take's frames of those non-anchor views ``names`` (of ``first_person``,
         ``robot_first_person``) it has; a take with none of them is an error."""
         frames = {"first_person": self.first, "robot_first_person": self.robot_first}
-        have = [frames[n] for n in names if frames.get(n) is not None]
+        have = [f for n in names if (f := frames.get(n)) is not None]
         if not have:
             raise DatasetError(
                 f"episode {self.episode} ({self.demonstrator}, {self.task}) has no {names} frames"

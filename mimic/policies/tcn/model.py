@@ -62,6 +62,9 @@ class InceptionTrunk(nn.Module):
         "maxpool2", "Mixed_5b", "Mixed_5c", "Mixed_5d",
     )  # fmt: skip
 
+    mean: torch.Tensor  # buffers (register_buffer), (1, 3, 1, 1)
+    std: torch.Tensor
+
     def __init__(self, net: nn.Module) -> None:
         super().__init__()
         self.layers = nn.Sequential(*[getattr(net, n) for n in self.NAMES])
