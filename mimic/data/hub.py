@@ -304,7 +304,8 @@ def parse_manifest(raw: bytes, root: Path, where: str) -> list[FileEntry]:
             errs.append(f"path {path!r} is listed twice")
         seen.add(path)
         problems += errs
-        if not errs:
+        # no problems means the checks above held; the isinstance tests restate them for the types
+        if not errs and isinstance(path, str) and isinstance(size, int) and isinstance(sha, str):
             entries.append(FileEntry(path, size, sha))
     if INFO not in seen:
         problems.append(f"the manifest lists no {INFO}: what it describes is not a LeRobot dataset")

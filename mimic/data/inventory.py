@@ -86,28 +86,35 @@ def video_size(path: Path) -> tuple[int, int] | None:
     try:
         with av.open(str(path)) as container:
             ctx = container.streams.video[0].codec_context
-            return int(ctx.height), int(ctx.width)
+            size = int(ctx.height), int(ctx.width)
     except (av.FFmpegError, IndexError, OSError):
         return None
+    return size
 
 
 def count_video_frames(path: Path, start_s: float, end_s: float, fps: float) -> int | None:
-    """Video packets of the first video stream with ``start_s <= pts < end_s`` (no decoding)."""
+    """Video packets of the first video stream with ``start_s <= pts < end_s``, without decoding.
+
+    None when the file is unreadable.
+    """
     import av
 
     half = 0.5 / fps
     try:
         with av.open(str(path)) as container:
             stream = container.streams.video[0]
+            time_base = stream.time_base
+            if time_base is None:  # no timing: packets cannot be placed in the episode's range
+                return None
             n = 0
             for packet in container.demux(stream):
                 if packet.pts is None:
                     continue
-                t = float(packet.pts * stream.time_base)
+                t = float(packet.pts * time_base)
                 n += start_s - half <= t < end_s - half
-            return n
     except (av.FFmpegError, IndexError, OSError):
         return None
+    return n
 
 
 def _episode_entries(root: Path, rel: str, info: dict[str, Any], video_keys: list[str]) -> list[EpisodeEntry]:

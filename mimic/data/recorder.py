@@ -198,7 +198,7 @@ def _use_sampled_video_stats() -> None:
         return real(*args, **kwargs)
 
     tracker._mimic_sampled = True  # type: ignore[attr-defined]
-    cs.RunningQuantileStats = tracker  # type: ignore[misc]
+    cs.RunningQuantileStats = tracker
 
 
 def _encode_outside_the_dataset(encoder: Any, scratch: Path) -> None:

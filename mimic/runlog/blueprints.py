@@ -13,14 +13,16 @@ from collections.abc import Mapping, Sequence
 
 import rerun.blueprint as rrb
 
+from mimic.errors import ConfigError
 
-def _grid_or_none(views: list, name: str) -> rrb.Container | None:
+
+def _grid_or_none(views: Sequence[rrb.Container | rrb.View], name: str) -> rrb.Container | rrb.View | None:
     if not views:
         return None
     return views[0] if len(views) == 1 else rrb.Grid(*views, name=name)
 
 
-def _column(*parts: object, shares: Sequence[float] | None = None) -> rrb.Container:
+def _column(*parts: rrb.Container | rrb.View | None, shares: Sequence[float] | None = None) -> rrb.Container:
     kept = [p for p in parts if p is not None]
     if len(kept) == 1 and isinstance(kept[0], rrb.Container):
         return kept[0]
@@ -41,7 +43,7 @@ def replay_blueprint(
 
     ``timeline`` is the one the time panel opens on (``frame``, ``sim_time`` or ``wall_time``).
     """
-    top = [rrb.Spatial3DView(origin=world, name="robot")]
+    top: list[rrb.View] = [rrb.Spatial3DView(origin=world, name="robot")]
     top += [rrb.Spatial2DView(origin=c, name=c.rsplit("/", 1)[-1]) for c in cameras]
     upper = top[0] if len(top) == 1 else rrb.Horizontal(*top, column_shares=[2] + [1] * len(cameras))
     plots = [rrb.TimeSeriesView(origin=g, name=g.rsplit("/", 1)[-1]) for g in joint_groups]
@@ -57,10 +59,18 @@ def training_blueprint(
 ) -> rrb.Blueprint:
     """Time-series panels for the ``curves`` paths (e.g. ``train/loss``), plus an optional 3-D view and images."""
     plots = _grid_or_none([rrb.TimeSeriesView(origin=c, name=c) for c in curves], "curves")
-    extra = [rrb.Spatial3DView(origin=world, name=world)] if world else []
+    extra: list[rrb.View] = [rrb.Spatial3DView(origin=world, name=world)] if world else []
     extra += [rrb.Spatial2DView(origin=i, name=i) for i in images]
     side = _grid_or_none(extra, "views")
-    root = plots if side is None else rrb.Horizontal(plots, side)
+    root: rrb.Container | rrb.View
+    if plots is not None and side is not None:
+        root = rrb.Horizontal(plots, side)
+    elif plots is not None:
+        root = plots
+    elif side is not None:
+        root = side
+    else:
+        raise ConfigError("training_blueprint: no curves, 3-D view or images to show")
     return _blueprint(root, timeline)
 
 

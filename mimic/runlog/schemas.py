@@ -22,7 +22,7 @@ versions wrote ``null``, breaking their own schema).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -78,7 +78,16 @@ def _mimic_messages() -> dict[str, type[Message]]:
 _MIMIC = _mimic_messages()
 Scalars = _MIMIC["Scalars"]
 JointState = _MIMIC["JointState"]
-LEVELS = {"TRACE": 1, "DEBUG": 1, "INFO": 2, "WARN": 3, "WARNING": 3, "ERROR": 4, "CRITICAL": 5, "FATAL": 5}
+LEVELS: dict[str, Log.Level.ValueType] = {
+    "TRACE": Log.DEBUG,
+    "DEBUG": Log.DEBUG,
+    "INFO": Log.INFO,
+    "WARN": Log.WARNING,
+    "WARNING": Log.WARNING,
+    "ERROR": Log.ERROR,
+    "CRITICAL": Log.FATAL,
+    "FATAL": Log.FATAL,
+}
 
 
 def file_descriptor_set(message: Message | type[Message]) -> bytes:
@@ -120,8 +129,8 @@ def joint_state(
     frame: int | None,
     sim_time: float | None,
     names: Sequence[str],
-    commanded: Sequence[float] | None,
-    achieved: Sequence[float] | None,
+    commanded: Iterable[float] | None,
+    achieved: Iterable[float] | None,
 ) -> Message:
     """A ``mimic.JointState``: joint ``names`` with their ``commanded`` and ``achieved`` positions."""
     msg = JointState()
@@ -220,7 +229,7 @@ def scene_line_strip(
 
 def log_message(ns: int, name: str, message: str, level: str) -> Message:
     """A ``foxglove.Log`` (level 1 DEBUG, 2 INFO, 3 WARNING, 4 ERROR, 5 FATAL)."""
-    msg = Log(level=LEVELS.get(level.upper(), 0), message=message, name=name)
+    msg = Log(level=LEVELS.get(level.upper(), Log.UNKNOWN), message=message, name=name)
     msg.timestamp.FromNanoseconds(ns)
     return msg
 

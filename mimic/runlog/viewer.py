@@ -49,6 +49,7 @@ def resolve(path: Path) -> ViewTarget:
     """
     if not path.exists():
         raise MimicError(f"{path} does not exist (expected a run folder with run.rrd, or a .rrd file)")
+    run_dir: Path | None
     if path.is_dir():
         rrd = path / "run.rrd"
         if not rrd.is_file():

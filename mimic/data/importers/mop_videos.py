@@ -126,10 +126,10 @@ def sync_take(third: Path, first: Path, search_s: float) -> dict[str, Any]:
         fps, n, _, _ = video_info(path)
         track = find_clapper(read_frames(path, stop=int(search_s * fps)), str(path))
         out[name] = {"fps": fps, "n_frames": n, "clapper_frame": track.clapper_frame, "file": path.name}
-    fps = {round(v["fps"], 2) for v in out.values()}
-    if len(fps) != 1:
+    rates = {round(v["fps"], 2) for v in out.values()}
+    if len(rates) != 1:
         raise DatasetError(
-            f"{third.parent}: the two views have different frame rates {sorted(fps)}; re-encode them to one rate"
+            f"{third.parent}: the two views have different frame rates {sorted(rates)}; re-encode them to one rate"
         )
     return out
 
@@ -165,7 +165,7 @@ def import_take(
             frame["observation.environment_state"] = env[j]
         rec.add_frame(frame)
         written += 1
-    ep = {
+    ep: dict[str, Any] = {
         "take_id": folder.name,
         "task": task,
         "frames": written,

@@ -117,7 +117,8 @@ class BagStream:
         from mcap.reader import NonSeekingReader, make_reader
         from mcap_ros2.decoder import DecoderFactory
 
-        self._f, self._topics, self.cut = f, topics, None
+        self._f, self._topics = f, topics
+        self.cut: str | None = None
         try:
             self._reader = make_reader(f, decoder_factories=[DecoderFactory()])
             self.summary = self._reader.get_summary()
@@ -314,6 +315,8 @@ def _frame(
             if log_ns != samples[key].log_ns[i]:
                 raise DatasetError(f"{where}: the bag reads back in a different order (log time {log_ns} ns)")
             frame[key] = decode_image(feat, msg, where)
+        elif r.values is None:
+            raise DatasetError(f"{bag} {feat.topic}: no resampled values for feature {key!r}")
         else:
             frame[key] = r.values[k].astype(np.float32)
     return frame

@@ -56,9 +56,11 @@ def resample(s: TopicSamples, feat: TopicFeature, t_ref: int, t: np.ndarray, tol
     d_lo, d_hi = np.abs(t - ts[lo]), np.abs(ts[hi] - t)
     nearest = np.where(d_hi < d_lo, hi, lo)
     gap = np.minimum(d_lo, d_hi) > tol_s
-    if not feat.linear:
+    if feat.is_image:
         return Resampled(None, nearest, gap)
     v = np.asarray(s.values)
+    if not feat.linear:  # interpolation = "nearest": every frame takes its nearest sample's values
+        return Resampled(v[nearest].copy(), nearest, gap)
     span = ts[hi] - ts[lo]
     inside = (span > 0) & (span <= 2 * tol_s) & (ts[lo] <= t) & (t <= ts[hi])
     alpha = np.where(inside, (t - ts[lo]) / np.where(span > 0, span, 1.0), 0.0)
