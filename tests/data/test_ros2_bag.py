@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 
 from mimic.data.importers import ros2_bag
+from mimic.data.importers.ros2_map import JOINTS, TopicFeature, TopicSamples
+from mimic.data.importers.ros2_resample import resample
 from mimic.errors import ConfigError, DatasetError, ValidationError
 
 SEP = "\n" + "=" * 80 + "\n"
@@ -529,3 +531,16 @@ def test_bag_cut_short_imports_the_complete_chunks(bag, tmp_path):
     t = p["t"] + (p["t_ref"] - T0_NS) * 1e-9
     np.testing.assert_allclose(t, full[: len(t)], atol=2e-9)  # the same grid, ending earlier
     np.testing.assert_allclose(p["res"]["action"].values[:, 0], q_joint("right_s0", t), atol=1e-3)
+
+
+def test_nearest_interpolation_of_joints_takes_the_nearest_samples_values():
+    feat = TopicFeature(topic="/joints", type=JOINTS, joints=("a", "b"), interpolation="nearest")
+    times_ns = np.array([0, 100_000_000, 200_000_000], dtype=np.int64)
+    values = np.array([[0.0, 1.0], [2.0, 3.0], [4.0, 5.0]])
+    s = TopicSamples(times_ns, values, np.arange(3), times_ns)
+    t = np.array([0.0, 0.04, 0.06, 0.1, 0.19])
+    r = resample(s, feat, 0, t, tol_s=0.05)
+    assert r.values is not None
+    want = [_brute_nearest(times_ns * 1e-9, tk)[0] for tk in t]
+    np.testing.assert_array_equal(r.index, want)
+    np.testing.assert_array_equal(r.values, values[want])  # never blended, unlike linear
