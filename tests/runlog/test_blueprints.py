@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from mimic.errors import ConfigError
 from mimic.runlog import RunLog
 from mimic.runlog.blueprints import default_blueprint, replay_blueprint, training_blueprint
 from mimic.runlog.rrd import rrd_blueprint_views
@@ -61,3 +63,8 @@ def test_default_blueprint_builds_for_every_kind():
     bp = default_blueprint(kinds, timeline="sim_time")
     assert bp.root_container is not None
     assert bp.time_panel is not None and bp.time_panel.timeline == "sim_time"
+
+
+def test_training_blueprint_with_nothing_to_show_is_refused():
+    with pytest.raises(ConfigError, match="no curves"):
+        training_blueprint(curves=())
