@@ -88,6 +88,21 @@ def check_hash(path: Path, expected: str | None) -> None:
         )
 
 
+def read_tensors(ckpt_dir: str | Path, model_sha256: str | None) -> tuple[Path, dict[str, np.ndarray]]:
+    """``ckpt_dir/model.safetensors`` (path, arrays), checked against the SHA-256 recorded at save
+    (``None``: a checkpoint from before hashes). Never unpickles; every failure is a
+    :class:`CheckpointError` naming the file."""
+    path = Path(ckpt_dir) / TENSORS_FILE
+    if not path.is_file():
+        raise CheckpointError(f"{ckpt_dir}: {TENSORS_FILE} is missing")
+    try:
+        tensors = load_file(str(path))
+    except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
+        raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
+    check_hash(path, model_sha256)
+    return path, tensors
+
+
 def read_json(ckpt_dir: str | Path) -> dict[str, Any]:
     """The raw ``config.json`` object of a checkpoint folder (mimic's or LeRobot's layout)."""
     path = Path(ckpt_dir) / CONFIG_FILE
@@ -140,14 +155,7 @@ def load_checkpoint(
         raise CheckpointError(
             f"{ckpt_dir}: checkpoint type is {doc['type']!r}, expected {' or '.join(kinds)}"
         )
-    path = Path(ckpt_dir) / TENSORS_FILE
-    if not path.is_file():
-        raise CheckpointError(f"{ckpt_dir}: {TENSORS_FILE} is missing")
-    try:
-        tensors = load_file(str(path))
-    except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
-        raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
-    check_hash(path, doc.get("model_sha256"))
+    path, tensors = read_tensors(ckpt_dir, doc.get("model_sha256"))
     if expected_shapes is not None:
         check_tensors(path, tensors, expected_shapes)
     return doc, tensors

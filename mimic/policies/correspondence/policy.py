@@ -22,19 +22,17 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch
-from safetensors.numpy import load_file
 
 from mimic.config import from_dict, to_dict
 from mimic.errors import CheckpointError
 from mimic.policies.base import as_action, observation_array
 from mimic.policies.checkpoint import (
     CONFIG_FILE,
-    TENSORS_FILE,
-    check_hash,
     check_tensors,
     check_type,
     read_config,
     read_json,
+    read_tensors,
 )
 from mimic.policies.correspondence.config import MODELS, N_IN, N_OUT, CorrespondenceConfig
 from mimic.policies.correspondence.data import CALIBRATION, model_inputs
@@ -159,14 +157,7 @@ def state_dict_of(model: CorrespondenceModel) -> tuple[dict[str, Any], dict[str,
 
 def _from_lerobot(ckpt_dir: str | Path) -> CorrespondencePolicy:
     cfg = read_json(ckpt_dir)
-    path = Path(ckpt_dir) / TENSORS_FILE
-    if not path.is_file():
-        raise CheckpointError(f"{ckpt_dir}: {TENSORS_FILE} is missing")
-    try:
-        tensors = load_file(str(path))
-    except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
-        raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
-    check_hash(path, cfg.get("model_sha256"))
+    path, tensors = read_tensors(ckpt_dir, cfg.get("model_sha256"))
     model = model_from_state_dict(cfg, tensors, path)
     arm = str(cfg.get("arm", "right"))
     return CorrespondencePolicy(

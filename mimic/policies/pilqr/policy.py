@@ -20,11 +20,10 @@ from pathlib import Path
 from typing import ClassVar
 
 import torch
-from safetensors.numpy import load_file
 
 from mimic.errors import CheckpointError
 from mimic.policies.base import as_action, observation_array
-from mimic.policies.checkpoint import TENSORS_FILE, check_hash, check_type, read_json
+from mimic.policies.checkpoint import check_type, read_json, read_tensors
 from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.mop import LAYOUT
 from mimic.policies.pilqr.rollout import MopPolicy, load_controller, policy_from_arrays, save_policy
@@ -65,15 +64,11 @@ class PilqrPolicy:
         if check_type(ckpt_dir, (cls.type, LEROBOT_TYPE)) != LEROBOT_TYPE:
             return cls(load_controller(ckpt_dir))
         cfg = read_json(ckpt_dir)
-        path = Path(ckpt_dir) / TENSORS_FILE
         try:
             doc = json.loads(str(cfg["mimic_config"]))
-            tensors = load_file(str(path))
         except (KeyError, json.JSONDecodeError) as e:
             raise CheckpointError(
                 f"{ckpt_dir}: mimic_pilqr config.json lacks a valid 'mimic_config': {e}"
             ) from e
-        except Exception as e:  # safetensors raises its own SafetensorError / OSError variants
-            raise CheckpointError(f"{path}: not a readable safetensors file: {e}") from e
-        check_hash(path, cfg.get("model_sha256"))
+        _, tensors = read_tensors(ckpt_dir, cfg.get("model_sha256"))
         return cls(policy_from_arrays(doc, tensors, ckpt_dir))
