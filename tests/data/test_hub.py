@@ -201,7 +201,7 @@ def test_interrupted_pull_resumes_and_fetches_only_what_is_missing(dataset, s3_e
     # one bad file)
     kept, partial, broken = files[: len(files) // 2], files[-2], files[-1]
     out.mkdir()
-    hub._write_marker(out, src, _s3(s3_endpoint).cat_file(f"{BUCKET}/resume/{hub.MANIFEST}"))
+    hub.write_pull_marker(out, src, _s3(s3_endpoint).cat_file(f"{BUCKET}/resume/{hub.MANIFEST}"))
     for rel in [*kept, broken]:
         (out / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(dataset / rel, out / rel)
@@ -302,7 +302,7 @@ def test_interrupted_pull_of_another_source_is_refused(dataset, tmp_path):
     out = tmp_path / "out"
     hub.pull(src_a, out, progress=False)
     (out / hub.MANIFEST).unlink()  # as an interrupted pull leaves it: no manifest yet ...
-    hub._write_marker(out, src_a, (tmp_path / "a" / hub.MANIFEST).read_bytes())  # ... and the marker
+    hub.write_pull_marker(out, src_a, (tmp_path / "a" / hub.MANIFEST).read_bytes())  # ... and the marker
     with pytest.raises(DatasetError, match="holds a different dataset"):
         hub.pull(src_b, out, progress=False)
     got = hub.pull(src_a, out, progress=False)  # the same source resumes and completes
