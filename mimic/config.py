@@ -11,6 +11,7 @@ import dataclasses
 import tomllib
 import types
 import typing
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
@@ -117,6 +118,30 @@ def load_toml[C: DataclassInstance](cls: type[C], path: str | Path, *, table: st
     if table is not None:
         data = data.get(table, {})
     return from_dict(cls, data, source=str(path))
+
+
+def load_with_overrides[C: DataclassInstance](
+    cls: type[C],
+    path: str | Path | None,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    table: str | None = None,
+) -> C:
+    """``cls`` from the TOML file ``path`` (built-in defaults when ``None``) with ``overrides`` on top:
+    ``None`` values are ignored (an option not given), nested dicts merge key by key; every key is
+    checked as :func:`from_dict` does."""
+    base = load_toml(cls, path, table=table) if path is not None else cls()
+    over = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if not over:
+        return base
+    return from_dict(cls, _merge(to_dict(base), over), source=f"{path or 'defaults'} + options")
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def to_dict(cfg: DataclassInstance) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from typing import Any
 
 import torch
 
-from mimic.config import DataclassInstance, from_dict, load_toml, to_dict
+from mimic.config import DataclassInstance, load_with_overrides
 from mimic.policies.base import Policy
 from mimic.resources import origin, resource_path
 from mimic.runlog import RunLog
@@ -62,13 +62,6 @@ def add_config_argument(
     parser.add_argument("--config", type=Path, default=None, help=f"TOML hyper-parameters{where}{dflt}")
 
 
-def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
-    return out
-
-
 def recipe_file(path: Path | None, default: str | Path | None = None) -> Path | None:
     """The recipe to read: the user's ``path`` (it must exist), else ``default`` — a recipe shipped
     with mimic by name (``"policies/tcn.toml"``, found by :mod:`mimic.resources`, never relative to
@@ -90,12 +83,7 @@ def load_recipe[C: DataclassInstance](
 ) -> C:
     """The config ``cls`` from the recipe :func:`recipe_file` picks, with ``overrides`` (``None``
     values are ignored; nested dicts merge)."""
-    path = recipe_file(path, default)
-    base = load_toml(cls, path, table=table) if path else cls()
-    over = {k: v for k, v in (overrides or {}).items() if v is not None}
-    if not over:
-        return base
-    return from_dict(cls, _merge(to_dict(base), over), source=f"{path or 'defaults'} + options")
+    return load_with_overrides(cls, recipe_file(path, default), overrides, table=table)
 
 
 def train_log(kind: str, config: Any, seed: int | None = None, recipe: Path | None = None) -> RunLog:

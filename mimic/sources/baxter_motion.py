@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.config import from_dict, load_toml, require, to_dict
+from mimic.config import load_with_overrides, require, to_dict
 from mimic.data.spec import DatasetSpec, image, pose_names, vector
 from mimic.robots.baxter import BaxterAdapter
 from mimic.robots.baxter_model import ARMS
@@ -200,12 +200,10 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def make_source(args: argparse.Namespace) -> BaxterMotionSource:
-    cfg_path = getattr(args, "config", None)
-    base = load_toml(BaxterMotionConfig, cfg_path, table=KIND) if cfg_path else BaxterMotionConfig()
-    overrides: dict[str, Any] = {}
-    if getattr(args, "camera", None):
-        overrides["cameras"] = tuple(args.camera)
-    if getattr(args, "episode_seconds", None) is not None:
-        overrides["episode_s"] = args.episode_seconds
-    cfg = from_dict(BaxterMotionConfig, {**_config_dict(base), **overrides}, source="baxter-motion options")
+    camera = getattr(args, "camera", None)
+    overrides = {
+        "cameras": tuple(camera) if camera else None,
+        "episode_s": getattr(args, "episode_seconds", None),
+    }
+    cfg = load_with_overrides(BaxterMotionConfig, getattr(args, "config", None), overrides, table=KIND)
     return BaxterMotionSource(cfg)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mimic.config import from_dict, load_toml, require, to_dict
+from mimic.config import load_with_overrides, require, to_dict
 from mimic.data.spec import DatasetSpec
 from mimic.envs.base import to_features
 from mimic.envs.pick_place import TASK, PickPlaceEnv
@@ -171,12 +171,10 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
 
 
 def make_source(args: argparse.Namespace) -> PickPlaceSource:
-    cfg_path = getattr(args, "config", None)
-    base = load_toml(PickPlaceRecordConfig, cfg_path, table=KIND) if cfg_path else PickPlaceRecordConfig()
-    overrides: dict[str, Any] = {}
-    if getattr(args, "camera", None):
-        overrides["cameras"] = tuple(args.camera)
-    if getattr(args, "image_size", None) is not None:
-        overrides["image_size"] = args.image_size
-    cfg = from_dict(PickPlaceRecordConfig, {**to_dict(base), **overrides}, source="pick-place options")
+    camera = getattr(args, "camera", None)
+    overrides = {
+        "cameras": tuple(camera) if camera else None,
+        "image_size": getattr(args, "image_size", None),
+    }
+    cfg = load_with_overrides(PickPlaceRecordConfig, getattr(args, "config", None), overrides, table=KIND)
     return PickPlaceSource(cfg, seed=int(getattr(args, "seed", 0)))
