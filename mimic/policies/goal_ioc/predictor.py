@@ -11,13 +11,16 @@ Everything that does not depend on the observations is computed once per goal se
 step ``t'`` the stacked maps ``A_{τ_h(t')}`` (H, 3, 13), the goal offsets ``B_{τ_h(t')} g`` (H, G, 3)
 and the log prior plus the accumulated log-normalisers ``log P(T_h | T ≥ t+1) + Σ n_τ`` (H,). An
 update is then one (H·3 × 13) mat-vec, one (H, G, 3) residual, a running sum of its squares and a
-log-sum-exp over hypotheses. :meth:`recompute` evaluates the same posterior from the whole prefix
+log-sum-exp over hypotheses, fused into one compiled loop (:func:`_step`, numba, compiled once per
+machine and cached); at 10 goals × 16 hypotheses that is about 6,000 multiply-adds, where the same
+work as a dozen numpy calls cost more in call overhead than in arithmetic. :meth:`recompute` evaluates the same posterior from the whole prefix
 (the O(t) check and benchmark baseline); with one hypothesis equal to a trajectory's true length
 the posterior equals the offline known-length one.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from mimic.errors import MimicError
@@ -42,6 +45,43 @@ def _difference_map(dt: float) -> np.ndarray:
     return E
 
 
+@numba.njit(cache=True, nogil=True)
+def _step(
+    R: np.ndarray, y: np.ndarray, q: np.ndarray, base: np.ndarray, goals: np.ndarray, p: np.ndarray,
+    neg_beta: float, first: bool, logit: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """One update: ``q += ‖R y‖²`` per (h, g), then ``out = P(g)`` (the docstring's formula).
+
+    ``R`` (3·H·G, 13) rows component-major, ``q``/``base``/``logit`` (H·G,) h-major, ``goals`` (G, 3);
+    ``first``: the first sample (no action yet, the prior alone). ``q``, ``logit`` and ``out`` are
+    written in place.
+    """
+    n, G = q.shape[0], goals.shape[0]
+    for j in range(n):
+        if first:
+            logit[j] = 0.0
+            continue
+        s = 0.0
+        for c in range(3):
+            r = 0.0
+            for i in range(13):
+                r += R[c * n + j, i] * y[i]
+            s += r * r
+        q[j] += s
+        logit[j] = base[j] - q[j]
+    for g in range(G):
+        d0, d1, d2 = goals[g, 0] - p[0], goals[g, 1] - p[1], goals[g, 2] - p[2]
+        out[g] = neg_beta * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    top = -np.inf
+    for j in range(n):
+        logit[j] += out[j % G]
+        top = max(top, logit[j])
+    out[:] = 0.0
+    for j in range(n):
+        out[j % G] += np.exp(logit[j] - top)
+    out /= out.sum()
+
+
 class GoalPredictor:
     """Incremental goal posterior for one goal set; call :meth:`reset` before each trajectory."""
 
@@ -58,7 +98,7 @@ class GoalPredictor:
             )
         if horizon_states is not None and horizon_states < 2:
             raise MimicError(f"horizon_states must be >= 2, got {horizon_states}")
-        self.goals, self.beta, self.dt = goals, model.beta, model.dt
+        self.goals, self.beta, self.dt = np.ascontiguousarray(goals), model.beta, model.dt
         self.prior = HorizonPrior.known(horizon_states) if horizon_states else model.horizon_prior()
         pol = model.policy(self.prior.max_len)
         self.steps = WhitenedSteps.of(pol)
@@ -81,7 +121,10 @@ class GoalPredictor:
         self._base = np.ascontiguousarray(np.repeat(base, G, axis=1))  # (n_act, H·G)
         self._n_act, self._H, self._G = n_act, H, G
         self._neg_beta = -self.beta
+        self._logit = np.empty(H * G)
         self.reset()
+        _step(self._R[0], self._y, self._q.copy(), self._base[0], goals, goals[0], 0.0, True, self._logit,
+              np.empty(G))  # compiles (or loads the cached kernel) here, not in the first update  # fmt: skip
 
     def reset(self) -> None:
         self.t = 0
@@ -93,26 +136,17 @@ class GoalPredictor:
         """Add the next position (3,) or LQR state (10,); return the posterior over goals (G,)."""
         p = np.asarray(state, dtype=float)[:3]
         y = self._y
-        if self.t == 0:  # at rest before the first sample: p_{−1} = p_{−2} = p_{−3} = p_0
+        first = self.t == 0
+        if first:  # at rest before the first sample: p_{−1} = p_{−2} = p_{−3} = p_0
             y[0:3], y[3:6], y[6:9], y[9:12] = p, p, p, p
-            logit: np.ndarray = np.zeros(self._G)
         else:
             y[3:12] = y[0:9]
             y[0:3] = p
-            k = self.t - 1
-            if k >= self._n_act:  # past every hypothesis: only the longest is left, its last step repeats
-                k = self._n_act - 1  # (its log-normaliser is the same for every goal: it cancels)
-            r = (self._R[k] @ y).reshape(3, -1)
-            self._q += np.einsum("ij,ij->j", r, r)
-            logit = self._base[k] - self._q
+        k = min(max(self.t - 1, 0), self._n_act - 1)  # past every hypothesis: only the longest is
+        # left, its last step repeats (its log-normaliser is the same for every goal: it cancels)
+        post = np.empty(self._G)
+        _step(self._R[k], y, self._q, self._base[k], self.goals, p, self._neg_beta, first, self._logit, post)
         self.t += 1
-        d = self.goals - p
-        logit = logit.reshape(-1, self._G)
-        logit += self._neg_beta * np.sqrt(np.einsum("ij,ij->i", d, d))
-        logit -= logit.max()
-        np.exp(logit, out=logit)
-        post = logit.sum(0)
-        post /= post.sum()
         return post
 
     def recompute(self, positions: np.ndarray) -> np.ndarray:
