@@ -155,10 +155,12 @@ def _lbfgs(
     theta = np.asarray(res.x, float)
     J, g = value_and_grad(CostParams(theta, params.eps, params.eps_f), data, obj, cfg, dt, ends, prior)
     converged = state["converged"] or stopped([*curve, J], float(np.linalg.norm(g)), cfg)
-    if not converged and res.status not in (0, 1, 99) and len(curve) < iters:  # 1: cap; 99: callback stop
+    if not converged and len(curve) < iters:  # neither the rule nor the cap ended it: the line search
+        # gave up (scipy's status 2, or 0 when no step reduced the objective at machine precision)
         raise SolverError(
-            f"L-BFGS ({obj} likelihood) stopped at iteration {len(curve)} without meeting the stopping rule: "
-            f"{res.message} (J={J:.6g}, |grad|={np.linalg.norm(g):.3g}); try --optimizer nadam or a larger l1"
+            f"L-BFGS ({obj} likelihood) stopped at iteration {len(curve)} without meeting the stopping "
+            f"rule: its line search found no step that raises J (scipy: {res.message}; J={J:.6g}, "
+            f"|grad|={np.linalg.norm(g):.3g}); try --optimizer nadam or a larger l1"
         )
     return FitResult(CostParams(theta, params.eps, params.eps_f), curve, gnorm, 0.0, len(curve), converged, J,
                      float(np.linalg.norm(g)))  # fmt: skip

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from mimic.errors import SolverError
-from mimic.policies.goal_ioc import lqr, objective, params
+from mimic.policies.goal_ioc import lqr, objective, params, train_loop
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.horizon import HorizonPrior
 from mimic.policies.goal_ioc.model import GoalIOCModel
@@ -123,3 +123,20 @@ def test_checkpoint_round_trip_keeps_the_posteriors(data: objective.TrajectorySe
     for protocol in ("online", "known-length"):
         for a, b in zip(m.log_posteriors(data, protocol), back.log_posteriors(data, protocol), strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12)
+
+
+def test_lbfgs_names_the_iteration_when_its_line_search_fails(
+    data: objective.TrajectorySet, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a gradient that points the wrong way (as a bug or a discontinuous objective would give):
+    # no step along it raises J, so scipy's line search gives up before the stopping rule fires
+    true_value_and_grad = train_loop.value_and_grad
+
+    def wrong_way(*args: object, **kw: object) -> tuple[float, np.ndarray]:
+        J, g = true_value_and_grad(*args, **kw)  # type: ignore[arg-type]
+        return J, -g
+
+    monkeypatch.setattr(train_loop, "value_and_grad", wrong_way)
+    with pytest.raises(SolverError, match=r"L-BFGS \(trajectory likelihood\) stopped at iteration \d+ without "
+                       r"meeting the stopping rule"):  # fmt: skip
+        fit(params.initial_params(DT), data, "trajectory", GoalIOCConfig(), DT, 50)
