@@ -27,8 +27,8 @@ class GoalIOCConfig:
     l1: float = 1e-4  # L1 weight on the entries of M and M_f
     optimizer: Optimizer = "lbfgs"  # full-batch L-BFGS (scipy) or minibatch NAdam (thesis §3.4.3)
     protocol: Protocol = "online"  # goal objective: horizon marginalised (online) or the true length known
-    traj_iters: int = 1000  # cap on trajectory-likelihood iterations (eq. 3.8)
-    goal_iters: int = 1000  # cap on goal-likelihood iterations (Algorithm 1), from the traj optimum
+    traj_iters: int = 5000  # cap on trajectory-likelihood iterations (eq. 3.8)
+    goal_iters: int = 5000  # cap on goal-likelihood iterations (Algorithm 1), from the traj optimum
     window: int = 20  # iterations over which the stopping rule looks at the change of J
     rel_tol: float = 1e-5  # relative change of J over the window below which J has stopped moving
     grad_tol: float = 0.05  # ‖∂J/∂θ‖₂ at or below which the gradient counts as zero
