@@ -39,6 +39,7 @@ never per model):
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +63,8 @@ GRASP_TOL_M = 1.5e-2  # on target: the seen grip site within this of the box cen
 STEADY_M = 1.0e-2  # steady: the seen grip site moved less than this over the dwell
 RETRY_S = 8.0  # descending this long without a steady grasp position: lift and retry
 RANGE_PERCENTILES = (0.0, 100.0)  # the demonstrators' range (per axis) the operator keeps to: their extremes
+_DEG2, _DEG3 = float(np.deg2rad(2.0)), float(np.deg2rad(3.0))  # head and resting-wrist sway (rad)
+_TORSO_AXES = np.array([1.0, 1.0, 0.3])  # torso sway: mostly horizontal
 
 
 @dataclass(frozen=True)
@@ -92,10 +95,16 @@ def hand_range_from_dataset(root: str | Path) -> HandRange:
     return HandRange(lo, hi, wrist, str(root))
 
 
+# Rotation algebra of one frame in plain numpy/float arithmetic (xyzw quaternions): scipy's
+# ``Rotation`` costs 10–60 µs per construction or product here, and the teleop loop does a dozen a
+# frame. Each function follows scipy's own algorithm (scipy.spatial.transform, 1.18), so results
+# agree with it to rounding (tests/teleop/test_operator_rotations.py).
+
+
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ⊗ b`` of xyzw quaternions (the rotation ``a · b``)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
+    """Hamilton product ``a ⊗ b`` of xyzw quaternions (the rotation ``a · b``), not normalised."""
+    ax, ay, az, aw = a.tolist()
+    bx, by, bz, bw = b.tolist()
     return np.array(
         [
             aw * bx + ax * bw + ay * bz - az * by,
@@ -106,17 +115,83 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
+def _qcompose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``Rotation(a) * Rotation(b)`` as scipy composes it: the product, normalised."""
+    q = _qmul(a, b)
+    return q / math.sqrt(float(q @ q))
+
+
+def _qconj(q: np.ndarray) -> np.ndarray:
+    """The inverse rotation of a unit quaternion (scipy's ``inv``)."""
+    return q * _CONJ
+
+
+_CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
+
+
 def _qexp(rotvec: np.ndarray) -> np.ndarray:
-    """xyzw quaternion of a rotation vector (rad)."""
-    a = float(np.sqrt(rotvec @ rotvec))
-    s = 0.5 - a * a / 48.0 if a < 1e-6 else np.sin(0.5 * a) / a
-    return np.array([s * rotvec[0], s * rotvec[1], s * rotvec[2], np.cos(0.5 * a)])
+    """xyzw quaternion of a rotation vector (rad): scipy's ``from_rotvec`` (Taylor series below 1e-3 rad)."""
+    x, y, z = rotvec.tolist()
+    a2 = x * x + y * y + z * z
+    a = math.sqrt(a2)
+    s = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0 if a <= 1e-3 else math.sin(0.5 * a) / a
+    return np.array([s * x, s * y, s * z, math.cos(0.5 * a)])
+
+
+def _qlog(q: np.ndarray) -> np.ndarray:
+    """Rotation vector of a unit xyzw quaternion: scipy's ``as_rotvec`` (canonical w ≥ 0 first)."""
+    x, y, z, w = q.tolist()
+    if w < 0 or (w == 0 and (x < 0 or (x == 0 and (y < 0 or (y == 0 and z < 0))))):
+        x, y, z, w = -x, -y, -z, -w
+    angle = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0
+    else:
+        scale = angle / math.sin(0.5 * angle)
+    return np.array([scale * x, scale * y, scale * z])
+
+
+def _quat_from_matrix(M: np.ndarray) -> np.ndarray:
+    """Unit xyzw quaternion of a rotation matrix: scipy's ``from_matrix``.
+
+    As in scipy, a non-positive determinant is an error and a matrix that is not orthogonal to
+    scipy's tolerance (``isclose(M Mᵀ, I, atol=1e-12)``) is first replaced by its nearest rotation.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M.tolist()
+    if m00 * (m11 * m22 - m12 * m21) - m01 * (m10 * m22 - m12 * m20) + m02 * (m10 * m21 - m11 * m20) <= 0:
+        raise ValueError(f"rotation matrix with a non-positive determinant: {M.tolist()}")
+    if (np.abs(M @ M.T - _EYE3) > _ORTHO_TOL).any():
+        U, _, Vt = np.linalg.svd(M)
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (U @ Vt).tolist()
+    tr = m00 + m11 + m22
+    d = (m00, m11, m22, tr)
+    k = d.index(max(d))  # the first maximum, as numpy's argmax
+    if k == 0:
+        q = [1 - tr + 2 * m00, m10 + m01, m20 + m02, m21 - m12]
+    elif k == 1:
+        q = [m10 + m01, 1 - tr + 2 * m11, m21 + m12, m02 - m20]
+    elif k == 2:
+        q = [m20 + m02, m21 + m12, 1 - tr + 2 * m22, m10 - m01]
+    else:
+        q = [m21 - m12, m02 - m20, m10 - m01, 1 + tr]
+    v = np.array(q)
+    return v / math.sqrt(float(v @ v))
+
+
+_EYE3 = np.eye(3)
+_ORTHO_TOL = 1e-12 + 1e-5 * _EYE3  # scipy's isclose(M Mᵀ, I, atol=1e-12) (rtol 1e-5)
+
+
+def rotation_log(M: np.ndarray) -> np.ndarray:
+    """Rotation vector of a rotation matrix, ``Rotation.from_matrix(M).as_rotvec()`` without scipy."""
+    return _qlog(_quat_from_matrix(M))
 
 
 def _qrot(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``v`` rotated by the unit xyzw quaternion ``q``: ``v + 2w (u × v) + 2 u × (u × v)``."""
-    x, y, z, w = q
-    v0, v1, v2 = v
+    x, y, z, w = q.tolist()
+    v0, v1, v2 = v.tolist()
     t0, t1, t2 = 2.0 * (y * v2 - z * v1), 2.0 * (z * v0 - x * v2), 2.0 * (x * v1 - y * v0)
     return np.array(
         [v0 + w * t0 + y * t2 - z * t1, v1 + w * t1 + z * t0 - x * t2, v2 + w * t2 + x * t1 - y * t0]
@@ -142,7 +217,7 @@ class Operator:
     delay_s: float = 0.2
     hand_range: HandRange | None = None  # None: only the reach limits (no dataset given)
     hand_b: np.ndarray = field(init=False)  # controlling (right) hand position, body frame
-    R_hand: Rotation = field(init=False)  # controlling hand orientation, body frame
+    q_hand: np.ndarray = field(init=False)  # controlling hand orientation, body frame (xyzw quaternion)
     phase: str = "reach"
     phase_t: float = 0.0
     gripper_closed: bool = False
@@ -153,10 +228,17 @@ class Operator:
         self.calibration = measure_calibration(
             simulate_calibration(self.body, self.rng), source=f"operator {self.body.demonstrator_id}"
         )
+        b = self.body  # frozen: what depends on the body alone is computed once
+        self._shoulder_r, self._reach = b.shoulder_b("right"), b.reach_m
+        self._q_neutral = vb.neutral_controller_rotation("right").as_quat()
+        self._q_neutral_inv = _qconj(self._q_neutral)
+        self._rest_b = b.shoulder_b("left") + np.array([0.30 * b.reach_m, -0.05, -0.75 * b.reach_m])
+        self._neck_b = b.neck_b()
+        self._eye_b = np.array([vb.HEADSET_FORWARD_M, 0.0, b.eye_above_chin_m])
         # ready posture: the demonstration start (elbow at 90°) with the hand raised 15 cm, so that
         # the robot, engaged at this pose, starts above the table
         self.hand_b = self._clip_reach(human_start_b(self.body, "right") + np.array([0.0, 0.0, 0.15]))
-        self.R_hand = self._clip_wrist(vb.neutral_controller_rotation("right"))
+        self.q_hand = self._clip_wrist(self._q_neutral.copy())
         n = int(self.delay_s / self.dt_s)
         self._seen: deque[Seen] = deque(maxlen=max(n, 1))
         self._hand_hist: deque[np.ndarray] = deque(
@@ -164,7 +246,8 @@ class Operator:
         )
         self._scale = self.body.reach_m / baxter_arm_geometry("right").reach_m
         self._grip_seen: deque[np.ndarray] = deque(maxlen=max(round(DWELL_S / self.dt_s), 1))
-        self._sway = {k: np.zeros(3) for k in ("torso", "rest_p", "rest_r", "head")}
+        self._sway: dict[str, np.ndarray] = {k: np.zeros(3) for k in ("torso", "rest_p", "rest_r", "head")}
+        self._ou_coef: dict[tuple[float, float], tuple[float, float]] = {}
         self._q_neutral_left = vb.neutral_controller_rotation("left").as_quat()
         p0, R0 = self.body.T_world_body()
         self._p0, self._q0 = p0, R0.as_quat()
@@ -188,9 +271,18 @@ class Operator:
         on = np.linalg.norm(P - np.asarray(target_m), axis=1).max() <= tol_m
         return bool(on and np.linalg.norm(P - P.mean(0), axis=1).max() <= steady_m)
 
-    def _ou(self, key: str, sigma: float, tau_s: float) -> np.ndarray:
-        a = np.exp(-self.dt_s / tau_s)
-        self._sway[key] = a * self._sway[key] + sigma * np.sqrt(1 - a * a) * self.rng.standard_normal(3)
+    @property
+    def R_hand(self) -> Rotation:
+        """The controlling hand orientation (body frame) as a scipy rotation."""
+        return Rotation.from_quat(self.q_hand)
+
+    def _ou(self, key: str, sigma: float, tau_s: float, z: np.ndarray) -> np.ndarray:
+        """One step of the Ornstein–Uhlenbeck sway ``key`` driven by the standard normals ``z`` (3,)."""
+        coef = self._ou_coef.get((sigma, tau_s))
+        if coef is None:
+            a = np.exp(-self.dt_s / tau_s)
+            coef = self._ou_coef[(sigma, tau_s)] = (float(a), float(sigma * np.sqrt(1 - a * a)))
+        self._sway[key] = coef[0] * self._sway[key] + coef[1] * z
         return self._sway[key]
 
     def servo(self, goal_m: np.ndarray, R_goal: np.ndarray, seen: Seen) -> None:
@@ -202,33 +294,31 @@ class Operator:
         # the operator moves the hand in its own body frame as it wants the gripper to move in the
         # robot's frame (the body and base frames are aligned by the workspace map: x forward, z up)
         self.hand_b = self._clip_reach(self.hand_b + v * self.dt_s)
-        w = K_R * Rotation.from_matrix(R_goal @ seen.R_grip.T).as_rotvec()
-        wn = np.linalg.norm(w)
+        w = K_R * rotation_log(R_goal @ seen.R_grip.T)
+        wn = math.sqrt(float(w @ w))
         if wn > W_MAX_RAD_S:
             w *= W_MAX_RAD_S / wn
-        self.R_hand = self._clip_wrist(Rotation.from_rotvec(w * self.dt_s) * self.R_hand)
+        self.q_hand = self._clip_wrist(_qcompose(_qexp(w * self.dt_s), self.q_hand))
         self._hand_hist.append(self.hand_b.copy())
 
     def _clip_reach(self, p_b: np.ndarray) -> np.ndarray:
         """The hand kept within the arm's reach and, given a :class:`HandRange`, inside it."""
-        s = self.body.shoulder_b("right")
-        L = self.body.reach_m
+        s, L = self._shoulder_r, self._reach
         d = p_b - s
         if self.hand_range is not None:
             d = L * np.clip(d / L, self.hand_range.u_lo, self.hand_range.u_hi)
-        r = np.linalg.norm(d)
-        return s + d * np.clip(r, 0.3 * L, 0.98 * L) / max(r, 1e-9)
+        r = math.sqrt(float(d @ d))
+        return s + d * min(max(r, 0.3 * L), 0.98 * L) / max(r, 1e-9)
 
-    def _clip_wrist(self, R_hand: Rotation) -> Rotation:
-        """The wrist turned at most ``hand_range.wrist_max_rad`` from the relaxed grip."""
+    def _clip_wrist(self, q_hand: np.ndarray) -> np.ndarray:
+        """The wrist (xyzw quaternion) turned at most ``hand_range.wrist_max_rad`` from the relaxed grip."""
         if self.hand_range is None:
-            return R_hand
-        neutral = vb.neutral_controller_rotation("right")
-        rv = (neutral.inv() * R_hand).as_rotvec()
-        a = float(np.linalg.norm(rv))
+            return q_hand
+        rv = _qlog(_qcompose(self._q_neutral_inv, q_hand))
+        a = math.sqrt(float(rv @ rv))
         if a <= self.hand_range.wrist_max_rad:
-            return R_hand
-        return neutral * Rotation.from_rotvec(rv * self.hand_range.wrist_max_rad / a)
+            return q_hand
+        return _qcompose(self._q_neutral, _qexp(rv * self.hand_range.wrist_max_rad / a))
 
     def vive_state(self) -> np.ndarray:
         """``observation.state`` (14,) the Vive reports now (noise included).
@@ -236,33 +326,29 @@ class Operator:
         The same model as the demonstration generator (:mod:`mimic.sources.vive_body`), one frame at
         a time in plain quaternion algebra (xyzw; scipy's ``Rotation`` costs ~20 µs per call here).
         """
-        b = self.body
-        rest = (
-            b.shoulder_b("left")
-            + np.array([0.30 * b.reach_m, -0.05, -0.75 * b.reach_m])
-            + self._ou("rest_p", 0.015, 2.0)
-        )
-        q_rest = _qmul(self._q_neutral_left, _qexp(self._ou("rest_r", np.deg2rad(3.0), 2.0)))
-        neck = b.neck_b() + self._ou("torso", 0.01, 3.0) * np.array([1.0, 1.0, 0.3])
-        look = self._hand_hist[0] - neck
-        yaw = 0.3 * np.arctan2(look[1], look[0])
-        pitch = -0.3 * np.arctan2(look[2], np.hypot(look[0], look[1]))
+        # the frame's 30 standard normals in one draw, in the order of one draw per use: the four
+        # sways, then position and rotation noise per device
+        z = self.rng.standard_normal(30)
+        rest = self._rest_b + self._ou("rest_p", 0.015, 2.0, z[0:3])
+        q_rest = _qmul(self._q_neutral_left, _qexp(self._ou("rest_r", _DEG3, 2.0, z[3:6])))
+        neck = self._neck_b + self._ou("torso", 0.01, 3.0, z[6:9]) * _TORSO_AXES
+        lx, ly, lz = (self._hand_hist[0] - neck).tolist()
+        yaw = 0.3 * math.atan2(ly, lx)
+        pitch = -0.3 * math.atan2(lz, math.hypot(lx, ly))
         # scipy's extrinsic "zy": R = R_y(pitch) · R_z(yaw)
         q_yp = _qmul(_qexp(np.array([0.0, pitch, 0.0])), _qexp(np.array([0.0, 0.0, yaw])))
-        q_head = _qmul(q_yp, _qexp(self._ou("head", np.deg2rad(2.0), 1.0)))
-        head = neck + _qrot(q_head, np.array([vb.HEADSET_FORWARD_M, 0.0, b.eye_above_chin_m]))
+        q_head = _qmul(q_yp, _qexp(self._ou("head", _DEG2, 1.0, z[9:12])))
+        head = neck + _qrot(q_head, self._eye_b)
         out = {}
-        for k, p, q in (
-            ("right", self.hand_b, self.R_hand.as_quat()),
-            ("left", rest, q_rest),
-            ("headset", head, q_head),
+        for i, (k, p, q) in enumerate(
+            (("right", self.hand_b, self.q_hand), ("left", rest, q_rest), ("headset", head, q_head))
         ):
-            pos = self._p0 + _qrot(self._q0, p) + vb.VIVE_POS_NOISE_M * self.rng.standard_normal(3)
-            noise = _qexp(vb.VIVE_ROT_NOISE_RAD * self.rng.standard_normal(3) / np.sqrt(3.0))
+            pos = self._p0 + _qrot(self._q0, p) + vb.VIVE_POS_NOISE_M * z[12 + 6 * i : 15 + 6 * i]
+            noise = _qexp(vb.VIVE_ROT_NOISE_RAD * z[15 + 6 * i : 18 + 6 * i] / np.sqrt(3.0))
             quat = _qmul(noise, _qmul(self._q0, q))
             out[k] = np.concatenate([pos, quat if quat[3] >= 0 else -quat])
         return relative_state(out["left"], out["right"], out["headset"])
 
     def truth(self) -> tuple[np.ndarray, np.ndarray]:
         """The true controlling-hand pose (body frame): ``(pos (3,), rotvec (3,))`` — for the true-IK oracle."""
-        return self.hand_b.copy(), self.R_hand.as_rotvec()
+        return self.hand_b.copy(), _qlog(self.q_hand)

@@ -54,6 +54,7 @@ from mimic.teleop.operator import (
     Operator,
     Seen,
     hand_range_from_dataset,
+    rotation_log,
 )
 
 VIVE_HZ = 100.0
@@ -62,6 +63,7 @@ PRE_GRASP_M, CARRY_M = 0.10, 0.12
 # Baxter's joint speed limits (rad/s, s0 s1 e0 e1 w0 w1 w2; Rethink hardware specification): its
 # position controller never moves a joint faster, whatever the command.
 JOINT_SPEED_RAD_S = np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0])
+_UP = np.array([0.0, 0.0, 1.0])
 ENGAGE_S = 0.5  # the arm settles at the policy's output for the ready pose before the clock starts
 Policy = Callable[[np.ndarray, Operator], np.ndarray]  # (state (14,), operator) -> right-arm joints (7,)
 
@@ -115,19 +117,21 @@ def model_policy(model: Any, calibrated: bool = False) -> Policy:
 
 def _goal(op: Operator, seen: Seen, B: np.ndarray, grasp_box: np.ndarray) -> np.ndarray:
     """The grip-site goal of the phase; far from the target the operator aims higher (clears the box)."""
-    up = np.array([0.0, 0.0, 1.0])
-    clear = min(0.4 * float(np.linalg.norm((seen.box_m - seen.grip_m)[:2])), 0.15)
-    return {
-        "reach": seen.box_m + (PRE_GRASP_M + clear) * up,
-        "descend": seen.box_m,
-        "grasp": grasp_box,
-        "lift": grasp_box + CARRY_M * up,
-        "carry": B + CARRY_M * up,
-        "lower": B + 0.005 * up,
-        "release": B + 0.005 * up,
-        "retreat": B + CARRY_M * up,
-        "done": B + CARRY_M * up,
-    }[op.phase]
+    phase = op.phase
+    if phase == "reach":
+        clear = min(0.4 * float(np.linalg.norm((seen.box_m - seen.grip_m)[:2])), 0.15)
+        return seen.box_m + (PRE_GRASP_M + clear) * _UP
+    if phase == "descend":
+        return seen.box_m
+    if phase == "grasp":
+        return grasp_box
+    if phase == "lift":
+        return grasp_box + CARRY_M * _UP
+    if phase in ("lower", "release"):
+        return B + 0.005 * _UP
+    if phase in ("carry", "retreat", "done"):
+        return B + CARRY_M * _UP
+    raise KeyError(phase)
 
 
 def _advance(op: Operator, seen: Seen, err_m: float, rot_err: float, dt: float) -> str | None:
@@ -221,7 +225,7 @@ def run_trial(
             seen = op.see(Seen(grip, R_grip, scene.box_position(adapter)))
             goal = _goal(op, seen, layout.B_m, grasp_box)
             err = float(np.linalg.norm(goal - seen.grip_m))
-            rot_err = float(np.linalg.norm(Rotation.from_matrix(R_goal @ seen.R_grip.T).as_rotvec()))
+            rot_err = float(np.linalg.norm(rotation_log(R_goal @ seen.R_grip.T)))
             phase_before = op.phase
             cmd = _advance(op, seen, err, rot_err, dt)
             if cmd is not None:
