@@ -111,10 +111,13 @@ def test_mimic_eval_takes_the_lerobot_checkpoint(trained: Path, vive: Path, tmp_
 
 
 @pytest.mark.slow  # builds the robosuite pick-and-place scene (~25 s a trial on 2 cores)
-def test_the_lerobot_checkpoint_runs_in_mimic_teleop(trained: Path):
+def test_the_lerobot_checkpoint_runs_in_mimic_teleop(vive: Path, trained: Path, capsys):
+    # a LeRobot checkpoint records no mimic dataset, so the operator's hand range needs --dataset
     argv = ["teleop", "pick-place", "--policy", str(trained), "--operators", "1", "--trials", "1",
             "--max-seconds", "1", "--camera-hz", "0"]  # fmt: skip
-    assert main(argv) == 0
+    assert main(argv) == 2
+    assert "no training dataset recorded; give --dataset" in capsys.readouterr().err
+    assert main([*argv, "--dataset", str(vive)]) == 0
 
 
 def test_teleop_loads_the_lerobot_checkpoint_and_checks_its_arm(trained: Path, tmp_path: Path, capsys):
