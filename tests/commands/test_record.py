@@ -177,11 +177,12 @@ def test_baxter_motion_records_and_validates(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_kill_9_of_the_real_command_with_a_camera(tmp_path):
-    """`.venv/bin/mimic record baxter-motion --camera` killed at ~60 %, then validate and repair by CLI."""
+    """`.venv/bin/mimic record baxter-motion --camera` killed after 3 of 8 episodes, then validate and repair by CLI."""
     mimic = [str(REPO / ".venv/bin/mimic")]
     root = tmp_path / "bm"
     env = {**os.environ, "MIMIC_RECORDINGS": str(tmp_path / "recordings")}
-    argv = ["record", "baxter-motion", "--root", str(root), "--episodes", "4", "--episode-seconds", "1.5"]
+    # 8 episodes: on a fast machine the kill must still land before the last one is saved
+    argv = ["record", "baxter-motion", "--root", str(root), "--episodes", "8", "--episode-seconds", "1.5"]
     proc = subprocess.Popen(
         [*mimic, *argv, "--camera", "frontview"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
@@ -198,7 +199,7 @@ def test_kill_9_of_the_real_command_with_a_camera(tmp_path):
     repair = subprocess.run([*mimic, "dataset", "repair", str(root)], env=env, capture_output=True, text=True)
     assert repair.returncode == 0, repair.stderr
     kept = check_dataset(root)
-    assert kept.problems == [] and kept.episodes in (2, 3), (validate.stderr, repair.stdout)
+    assert kept.problems == [] and 2 <= kept.episodes < 8, (validate.stderr, repair.stdout)
     assert (validate.returncode == 0) == ("nothing to repair" in repair.stdout)
 
 

@@ -50,7 +50,7 @@ def test_train_tcn_then_pilqr_through_the_cli(tmp_path, capsys):
     )
     doc = json.loads((tmp_path / "tcn" / "config.json").read_text())
     assert (
-        doc["kind"] == "tcn"
+        doc["type"] == "tcn"
         and 0 <= doc["extra"]["alignment_val"] <= 1
         and len(doc["extra"]["val_demonstrators"]) == 1
     )
