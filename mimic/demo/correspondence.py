@@ -13,7 +13,8 @@ from pathlib import Path
 
 from mimic.demo import DemoContext, DemoSection, run_mimic
 from mimic.policies.correspondence.policy import CorrespondencePolicy
-from mimic.teleop.pick_place import model_policy, operator_bodies, run_trial, table4, true_ik_policy
+from mimic.teleop.pick_place import model_policy, operator_bodies, run_trial, true_ik_policy
+from mimic.teleop.pick_place_report import table4
 
 MLP_QUICK = 'model = "mlp"\n[mlp]\nmax_epochs = 25\n'
 

@@ -6,15 +6,8 @@ import numpy as np
 import pytest
 
 from mimic.teleop.operator import DWELL_S, HandRange, Operator, Seen
-from mimic.teleop.pick_place import (
-    TrialResult,
-    operator_bodies,
-    run_trial,
-    table4,
-    table4_rows,
-    true_ik_policy,
-    wilson_interval,
-)
+from mimic.teleop.pick_place import operator_bodies, run_trial, true_ik_policy
+from mimic.teleop.pick_place_report import TrialResult, table4, table4_rows, wilson_interval
 
 
 def test_operator_sees_the_scene_200_ms_late():
