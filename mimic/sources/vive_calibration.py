@@ -35,6 +35,8 @@ glitches. Each hold lasts :data:`HOLD_S` = 1.5 s (40 Hz).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -150,6 +152,8 @@ def normalise_state(state: np.ndarray, calibration: np.ndarray) -> np.ndarray:
     """
     X = np.asarray(state, dtype=np.float64)
     single = X.ndim == 1
+    if single and np.ndim(calibration) == 1:
+        return _normalise_row(X, np.asarray(calibration, dtype=np.float64))
     X = np.atleast_2d(X)
     C = np.broadcast_to(np.atleast_2d(np.asarray(calibration, dtype=np.float64)), (len(X), 5))
     out = np.empty_like(X)
@@ -166,3 +170,26 @@ def normalise_state(state: np.ndarray, calibration: np.ndarray) -> np.ndarray:
         q = np.stack([qw * x - qz * y, qw * y + qz * x, qw * z + qz * w, qw * w - qz * z], axis=1)
         out[:, k + 3 : k + 7] = q * np.where(q[:, 3:4] < 0, -1.0, 1.0)
     return out[0] if single else out
+
+
+def _normalise_row(x: np.ndarray, cal: np.ndarray) -> np.ndarray:
+    """:func:`normalise_state` of one row in plain float arithmetic (the teleop loop's per-frame call).
+
+    The same formulas as the batch path; on one row numpy's per-call overhead is most of the cost
+    (~70 µs there against a few µs here). ``tests/sources/test_vive_calibration.py`` checks both agree.
+    """
+    sx, hw, sz, reach, yaw = (float(v) for v in cal)
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    qz, qw = math.sin(-0.5 * yaw), math.cos(-0.5 * yaw)
+    v = x.tolist()
+    out = [0.0] * len(v)
+    for k, sign in ((0, 1.0), (7, -1.0)):
+        px, py, pz = v[k], v[k + 1], v[k + 2]
+        out[k] = (c * px + s_ * py - sx) / reach
+        out[k + 1] = (-s_ * px + c * py - sign * hw) / reach
+        out[k + 2] = (pz - sz) / reach
+        qx, qy, qzz, qww = v[k + 3], v[k + 4], v[k + 5], v[k + 6]
+        q = (qw * qx - qz * qy, qw * qy + qz * qx, qw * qzz + qz * qww, qw * qww - qz * qzz)
+        f = -1.0 if q[3] < 0 else 1.0
+        out[k + 3 : k + 7] = [f * e for e in q]
+    return np.array(out)

@@ -91,6 +91,18 @@ def test_normalised_state_puts_the_hand_in_units_of_reach_from_its_shoulder():
     np.testing.assert_allclose(batch[1], z)
 
 
+def test_one_row_path_equals_the_batch_path_on_random_rows():
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(50, 14))
+    X[:, 3:7] /= np.linalg.norm(X[:, 3:7], axis=1, keepdims=True)
+    X[:, 10:14] /= np.linalg.norm(X[:, 10:14], axis=1, keepdims=True)
+    C = np.column_stack([rng.normal(size=(50, 3)) * 0.2, rng.uniform(0.5, 0.8, 50), rng.uniform(-3, 3, 50)])
+    batch = normalise_state(X, C)
+    rows = np.array([normalise_state(x, c) for x, c in zip(X, C, strict=True)])
+    np.testing.assert_allclose(rows, batch, rtol=0, atol=1e-14)
+    assert (batch[:, 13] >= 0).all() and (batch[:, 6] >= 0).all()  # w >= 0 on both paths
+
+
 def test_population_and_trainer_are_typed_recipe_keys_with_ranges():
     cfg = from_dict(
         ViveBaxterConfig,
