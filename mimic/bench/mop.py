@@ -77,7 +77,7 @@ def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = 
     """One PILQR iteration on the mop (``sizes`` = (rollouts, steps) overrides) with its time split."""
 
     N, T = sizes or ((4, 10) if quick else (10, 40))
-    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(20, N), init_variance=0.01)  # as policies/pilqr.toml
+    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(100, N), init_variance=0.01)  # as policies/pilqr.toml
     cfg = PilqrConfig(horizon=T, algorithm=alg)
     sim = MopSim(tcn_dir, cfg.control_hz, cfg.image_size)
     rng = np.random.default_rng(0)
@@ -138,7 +138,7 @@ def _pilqr_run(
 ) -> tuple[float, float]:
     """(start-up s, run s) of ``iterations`` PILQR updates with ``N`` rollouts each on the mop."""
 
-    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(20, N), init_variance=0.01)
+    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(100, N), init_variance=0.01)
     cfg = PilqrConfig(horizon=T, algorithm=alg, workers=workers, backend=backend)
     pol = LinearGaussianController.constant(T, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
     pilqr = Pilqr(alg, make_cost(cfg, np.tile(np.eye(LAYOUT.embed_dim)[0], (T, 1))), pol)

@@ -15,7 +15,8 @@ standard-normal exploration noise ξ (N,T,dU) that produced them):
 4. LQR-FLM under one bound per step ``E[KL_t(p̂ || p⁽ⁱ⁻¹⁾)] ≤ ε_t`` with a dual η_t each (default), or
    under the trajectory-wide ``Σ_t KL_t ≤ Σ_t ε_t`` with one η (:mod:`.lqr`);
 5. PI² on the residual cost-to-go with the stored noise, its temperatures η_t set by the KL dual on
-   the total cost-to-go (:mod:`.pi2`) → ``p⁽ⁱ⁾``;
+   the total cost-to-go (:mod:`.pi2`; the noise centred on its sample mean unless
+   ``pi2_centered = false``) → ``p⁽ⁱ⁾``;
 6. (ours, not in the paper) keep enough exploration to fit the next model: :func:`exploration_floor`.
 
 ``use_pi2 = false`` stops after 4 (LQR-FLM); ``use_lqr = false`` skips 1-4 and runs PI² alone on
@@ -201,7 +202,7 @@ class Pilqr:
             t0 = time.perf_counter()
             new, etas = pi2_update(
                 lqr, s.noise, residual, d.l, cfg.pi2_kl, cfg.covariance_damping, cfg.pi2_min_temperature,
-                cfg.min_variance,
+                cfg.min_variance, cfg.pi2_centered,
             )  # fmt: skip
             sec["pi2"] = time.perf_counter() - t0
         if dyn is not None and cfg.exploration_snr > 0:

@@ -33,12 +33,13 @@ class AlgorithmConfig:
     init_variance: float = 1.0  # initial exploration Sigma_0 = var · I (action units²; GPS's init_var)
     exploration_snr: float = 0.0  # > 0: floor Σ_t at snr · tr(Σ_dyn,t)/tr(B̂ B̂ᵀ) (≤ init_variance); 0: off
     gmm_clusters: int = 8  # mixture components of the dynamics prior
-    gmm_max_samples: int = 20  # trajectories kept for the prior (most recent)
-    prior_strength: float = 1.0  # pseudo-counts m = n0 of the normal-inverse-Wishart prior
+    gmm_max_samples: int = 100  # trajectories kept for the prior (most recent; GPS: 20), 10 iterations of 10
+    prior_strength: float = 10.0  # pseudo-counts m = n0 of the NIW prior: one iteration's samples (GPS: 1)
     pi2_kl: float = 1.0  # KL bound of the PI² temperature dual per time step (nats)
     pi2_min_temperature: float = 1e-3  # lower bound of the PI² temperature η_t
     covariance_damping: float = 2.0  # PI² covariance multiplier exponent 1/d (0: plain weighted ML)
     min_variance: float = 1e-5  # floor of the controller's covariance eigenvalues (action units²)
+    pi2_centered: bool = True  # PI² mean update on noise minus its sample mean (False: the reference's)
     use_lqr: bool = True  # the model-based LQR-FLM step (False: PI² alone)
     use_pi2: bool = True  # the model-free PI² step on the residual (False: LQR-FLM alone)
     seed: int = 0  # noise and mixture seed

@@ -11,10 +11,17 @@ covariance are updated: ``k_t = Σ_i P_i,t ũ_i,t`` and ``Sigma_t ∝ Sigma_old`
 with the weighted ML covariance of the feed-forward controls ``ũ_i,t = k_t^LQR + L_t^LQR ξ_i,t``
 rebuilt from each sample's stored noise ξ (``use_lqr_actions`` of the PILQR paper).
 
-One deviation from the reference code: the weighted covariance is divided by ``1 − Σ_i P_i²``
-(unbiased for reliability weights). Without it, weights uncorrelated with the noise (a residual
-that is only process noise) shrink Σ by that factor every iteration and exploration collapses
-within ~20 iterations, after which the dynamics cannot be fitted any more.
+Two deviations from the reference code, each measured in docs/mop_rl.md:
+
+- the weighted covariance is divided by ``1 − Σ_i P_i²`` (unbiased for reliability weights).
+  Without it, weights uncorrelated with the noise (a residual that is only process noise) shrink Σ
+  by that factor every iteration and exploration collapses within ~20 iterations, after which the
+  dynamics cannot be fitted any more;
+- with ``centered = True`` (the default) the feed-forward update averages the noise about its
+  sample mean, ``k_t = k_t^LQR + L_t Σ_i P_i,t (ξ_i,t − ξ̄_t)``: a control variate. Its expectation
+  is the reference's ``Σ_i P_i,t ũ_i,t`` (``E[ξ̄] = 0``), but weights that carry no information
+  (uniform) leave k unchanged instead of moving it by ``L_t ξ̄_t``, a random step of ``1/√N`` of the
+  exploration's standard deviation every iteration. The covariance update is the same either way.
 """
 
 from __future__ import annotations
@@ -64,6 +71,7 @@ def pi2_update(
     covariance_damping: float = 2.0,
     eta_min: float = 1e-3,
     min_variance: float = 0.0,
+    centered: bool = True,
 ) -> tuple[LinearGaussianController, np.ndarray]:
     """One PI² step on top of the LQR-FLM controller; returns the controller and η_t (T,).
 
@@ -72,10 +80,12 @@ def pi2_update(
     of the GPS library). With ``covariance_damping = d > 0`` the new covariance is
     ``(tr(Sigma_old⁻¹ Ŝ)/dU)^(1/d) · Sigma_old`` for the weighted ML estimate Ŝ. Eigenvalues below
     ``min_variance`` are raised to it (exploration floor: a collapsed Σ makes the next KL step
-    numerically meaningless).
+    numerically meaningless). ``centered`` subtracts the noise's sample mean over the N samples
+    before the update (see the module docstring); ``False`` is the reference code's update.
     """
     L = lqr.chol()
-    ffw = lqr.k[None] + np.einsum("tuv,ntv->ntu", L, noise)  # ũ_i,t, (N, T, dU)
+    xi = noise - noise.mean(axis=0, keepdims=True) if centered else noise
+    ffw = lqr.k[None] + np.einsum("tuv,ntv->ntu", L, xi)  # ũ_i,t, (N, T, dU)
     S_res, S_tot = cost_to_go(residual_costs), cost_to_go(total_costs)
     k, Sigma = np.empty_like(lqr.k), np.empty_like(lqr.Sigma)
     etas = np.empty(lqr.T)

@@ -209,7 +209,7 @@ def test_pi2_update_mean_is_the_weighted_feedforward_control():
     T, dX, dU, N = 5, 3, 2, 9
     lqr = _random_controller(rng, T, dX, dU)
     xi, costs = rng.standard_normal((N, T, dU)), rng.uniform(0, 1, (N, T))
-    new, etas = pi2_update(lqr, xi, costs, costs, epsilon=0.5, covariance_damping=0.0)
+    new, etas = pi2_update(lqr, xi, costs, costs, epsilon=0.5, covariance_damping=0.0, centered=False)
     S = cost_to_go(costs)
     for t in range(T):
         ffw = np.array([lqr.k[t] + np.linalg.cholesky(lqr.Sigma[t]) @ xi[i, t] for i in range(N)])
@@ -219,3 +219,23 @@ def test_pi2_update_mean_is_the_weighted_feedforward_control():
         weighted = (ffw - w @ ffw).T @ np.diag(w) @ (ffw - w @ ffw) / (1 - w @ w)  # reliability weights
         np.testing.assert_allclose(new.Sigma[t], weighted + 1e-10 * np.eye(dU), rtol=1e-8)
     np.testing.assert_array_equal(new.K, lqr.K)
+
+
+def test_centred_pi2_update_removes_only_the_noise_mean():
+    """Centred: ``k = k_LQR + L Σ P (ξ − ξ̄)``, the reference's k minus ``L ξ̄``; Σ the same; uniform
+    weights (equal costs) leave k at the LQR controller's, where the reference moves it by ``L ξ̄``."""
+    rng = np.random.default_rng(5)
+    T, dX, dU, N = 4, 3, 2, 10
+    lqr = _random_controller(rng, T, dX, dU)
+    xi, costs = rng.standard_normal((N, T, dU)), rng.uniform(0, 1, (N, T))
+    ref, _ = pi2_update(lqr, xi, costs, costs, epsilon=0.5, covariance_damping=0.0, centered=False)
+    cen, _ = pi2_update(lqr, xi, costs, costs, epsilon=0.5, covariance_damping=0.0)
+    L = lqr.chol()
+    shift = np.einsum("tuv,tv->tu", L, xi.mean(axis=0))
+    np.testing.assert_allclose(cen.k, ref.k - shift, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cen.Sigma, ref.Sigma, rtol=1e-9)
+    flat = np.ones((N, T))
+    ref_u, _ = pi2_update(lqr, xi, flat, flat, epsilon=0.5, centered=False)
+    cen_u, _ = pi2_update(lqr, xi, flat, flat, epsilon=0.5)
+    np.testing.assert_allclose(cen_u.k, lqr.k, atol=1e-12)
+    np.testing.assert_allclose(ref_u.k, lqr.k + shift, rtol=1e-9)

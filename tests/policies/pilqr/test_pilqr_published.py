@@ -119,16 +119,42 @@ def _ratios(seed: int, iterations: int) -> tuple[np.ndarray, list[float]]:
     return np.array(ratio), kl
 
 
-@pytest.mark.slow  # ~2 min per seed on 2 shared cores (40 iterations x 10 rollouts)
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(6))  # ~2 s each
 def test_default_pilqr_near_the_riccati_optimum_with_process_noise(seed):
-    """Measured envelope, not the issue's target: ≤ 1.05x by iteration 20 is met on seeds 1 and 2 but
-    seed 0 stays at ~1.07x; the true-dynamics KL is within 1.2x ε_t in iterations 1-4 only, later up to
-    ~4.5x (median ~1.3-1.6) as the model degrades (see docs/mop_rl.md). It guards that envelope."""
+    """The issue's target, default config: J(mean controller) ≤ 1.05 J* by iteration 20 and staying
+    there to iteration 40 (measured on 24 seeds in docs/mop_rl.md: 23 of 24, seed 18 at 1.054).
+    The KL against the true dynamics is an envelope, not that target: within 1.2x ε_t in the first
+    4 iterations and in the median iteration, up to ~2x in late ones, where the step moves the states
+    less than the fitted model errs about them (docs/mop_rl.md)."""
     ratio, kl = _ratios(seed, 40)
     assert ratio[0] > 1.3  # the initial controller is far from optimal
-    assert ratio[10:].max() <= 1.15, f"J/J* by iteration: {np.round(ratio, 3)}"
-    assert max(kl[:4]) <= 1.2 and np.median(kl[4:]) <= 2.0, f"true KL / ε per iteration: {np.round(kl, 2)}"
+    assert ratio[20:].max() <= 1.05, f"J/J* by iteration: {np.round(ratio, 3)}"
+    assert max(kl[:4]) <= 1.2 and np.median(kl) <= 1.2 and max(kl) <= 2.5, f"true KL / ε: {np.round(kl, 2)}"
+
+
+def test_reference_pi2_update_drifts_where_the_centred_one_does_not():
+    """With the *exact* dynamics (so the model cannot be blamed) the reference code's PI² mean update
+    moves k by ``L ξ̄`` each iteration; on seed 0 that alone keeps J above 1.1 J* (docs/mop_rl.md)."""
+    sys, Q, R = random_lq_problem(0)
+    J_star = expected_mean_cost(sys, riccati_controller(sys, Q, R, T), Q, R)
+    exact = true_dynamics(sys, T)
+    worst = {}
+    for centred in (True, False):
+        cfg = AlgorithmConfig(pi2_centered=centred)
+        pilqr = Pilqr(
+            cfg,
+            StateActionQuadratic(Q, R),
+            LinearGaussianController.constant(T, sys.dX, np.zeros(sys.dU), cfg.init_variance),
+        )
+        rng = np.random.default_rng(1000)
+        ratios = []
+        for _ in range(40):
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr("mimic.policies.pilqr.algorithm.fit_dynamics", lambda X, U, prior=None: exact)
+                pilqr.iteration(sys.rollouts(pilqr.controller, cfg.samples, rng))
+            ratios.append(expected_mean_cost(sys, pilqr.controller, Q, R) / J_star)
+        worst[centred] = max(ratios[20:])
+    assert worst[True] <= 1.05 < 1.1 <= worst[False], worst
 
 
 def test_lqr_flm_step_meets_its_per_step_bound_against_the_true_dynamics_early_on():
