@@ -57,7 +57,9 @@ if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x .venv/bin/mimic ];
   exit 0
 fi
 
-if command -v uv >/dev/null 2>&1; then UV=(uv); else
+# `uv --version`, not `command -v uv`: a pyenv shim for a uv installed under another Python version
+# is on PATH but fails under the active one ("pyenv: uv: command not found").
+if uv --version >/dev/null 2>&1; then UV=(uv); else
   if ! "$PY" -m uv --version >/dev/null 2>&1; then
     log "installing uv into $PY"
     "$PY" -m pip install --quiet --disable-pip-version-check uv || die "could not install uv with $PY -m pip"

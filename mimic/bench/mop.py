@@ -77,7 +77,8 @@ def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = 
     """One PILQR iteration on the mop (``sizes`` = (rollouts, steps) overrides) with its time split."""
 
     N, T = sizes or ((4, 10) if quick else (10, 40))
-    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(100, N), init_variance=0.01)  # as policies/pilqr.toml
+    # as policies/pilqr.toml
+    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(100, N), init_variance=0.01)
     cfg = PilqrConfig(horizon=T, algorithm=alg)
     sim = MopSim(tcn_dir, cfg.control_hz, cfg.image_size)
     rng = np.random.default_rng(0)

@@ -139,7 +139,9 @@ def test_ctrl_c_mid_episode_keeps_the_completed_episodes(tmp_path):
         "from mimic.cli import main; sys.exit(main(sys.argv[1:]))"
     )
     argv = ["record", "fake", "--root", str(root), "--episodes", "5", "--frames", "6"]
-    argv += ["--sleep", "0.05", "--progress", str(progress)]
+    # 0.5 s a frame: the signal must land in the 1.5 s between episode 2's frame 2 and its end, which
+    # at 0.05 s a frame (0.15 s) a loaded machine missed (the recording finished first, exit 0)
+    argv += ["--sleep", "0.5", "--progress", str(progress)]
     env = {**os.environ, "MIMIC_RECORDINGS": str(tmp_path / "recordings")}
     proc = subprocess.Popen(
         [sys.executable, "-c", code, *argv],

@@ -117,7 +117,9 @@ class WebViewer:
 
     def stop(self) -> str:
         self.proc.send_signal(signal.SIGINT)
-        out, _ = self.proc.communicate(timeout=30)
+        # the stop is bounded (children get SIGTERM, then SIGKILL after 10 s); 30 s was too short for a
+        # Python process tearing rerun down on a machine at load ~5
+        out, _ = self.proc.communicate(timeout=90)
         assert self.proc.returncode == 0, out
         return "".join(self.lines) + out
 

@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 
 from mimic.config import to_dict
+from mimic.errors import ConfigError
 from mimic.policies import runtime
+from mimic.policies.mop_tracking.policy import TrackingPolicy
 from mimic.policies.pilqr.algorithm import Pilqr
 from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.envs import collect_samples, make_collector
@@ -63,6 +65,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--episode", type=int, default=None, help="human reference episode (default: a held-out one)"
     )
     parser.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    parser.add_argument(
+        "--init-tracking", type=Path, default=None, metavar="CKPT",
+        help="start from method 1's joint targets for the same take (a `mimic train mop-tracking` "
+        "checkpoint of --episode) instead of holding the home posture (beyond the thesis)",
+    )  # fmt: skip
     runtime.add_threads_argument(parser)
 
 
@@ -129,6 +136,33 @@ def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any
     return samples, history
 
 
+def tracking_controller(
+    ckpt: Path, episode: int, frame_index: np.ndarray, variance: float
+) -> LinearGaussianController:
+    """The open-loop controller that replays method 1's joint targets at PILQR's control steps.
+
+    ``k_t = q_rad[frame_index[t]]`` of a mop-tracking checkpoint of the same take (its targets are per
+    video frame, PILQR's steps sample the video at ``frame_index``), ``K_t = 0``, ``Σ_t = variance·I``.
+    """
+    track = TrackingPolicy.from_pretrained(ckpt)
+    if track.config.episode != episode:
+        raise ConfigError(
+            f"--init-tracking {ckpt}: a tracking checkpoint of episode {track.config.episode}, but PILQR "
+            f"imitates episode {episode} (give --episode {track.config.episode} or that take's checkpoint)"
+        )
+    q = track.q_rad
+    if int(frame_index[-1]) >= len(q):
+        raise ConfigError(
+            f"--init-tracking {ckpt}: {len(q)} frames of joint targets, PILQR's horizon needs frame "
+            f"{int(frame_index[-1])} (is it from another dataset?)"
+        )
+    T, dU = len(frame_index), q.shape[1]
+    return LinearGaussianController(
+        np.zeros((T, dU, LAYOUT.dim)), q[np.asarray(frame_index, int)].astype(float),
+        np.tile(variance * np.eye(dU), (T, 1, 1)),
+    )  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
 
     runtime.set_threads(getattr(args, "threads", 1))
@@ -141,10 +175,14 @@ def run(args: argparse.Namespace) -> int:
     )
     human = human_embeddings(args.dataset, episode, tcn, cfg.horizon, cfg.control_hz)
     cost = make_cost(cfg, human.v)
-    pol0 = LinearGaussianController.constant(cfg.horizon, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
+    if args.init_tracking is None:
+        pol0 = LinearGaussianController.constant(cfg.horizon, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
+    else:
+        pol0 = tracking_controller(args.init_tracking, episode, human.frame_index, alg.init_variance)
     pilqr = Pilqr(alg, cost, pol0)
     factory = MopEnvFactory(str(Path(args.tcn).resolve()), cfg.horizon, cfg.control_hz, cfg.image_size)
-    meta = {"dataset": str(args.dataset), "motion": args.motion, "demonstrator": human.demonstrator}
+    meta = {"dataset": str(args.dataset), "motion": args.motion, "demonstrator": human.demonstrator,
+            "init": "home" if args.init_tracking is None else str(args.init_tracking)}  # fmt: skip
 
     def make_policy(extra: dict) -> MopPolicy:
         return MopPolicy(
