@@ -131,6 +131,13 @@ def test_recipe_values_are_used(fake, tmp_path):
     np.testing.assert_array_equal(got, want)
 
 
+def default_sigint() -> None:
+    """``preexec_fn`` of a child the test stops with SIGINT: a child started from a background job
+    inherits SIGINT as ignored (POSIX shells ignore it in asynchronous commands), and Python then
+    installs no KeyboardInterrupt handler, so the Ctrl-C the test sends would be lost."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_mid_episode_keeps_the_completed_episodes(tmp_path):
     """A real `mimic record` process gets SIGINT in episode 2: episodes 0 and 1 load, nothing to repair."""
     root, progress = tmp_path / "ds", tmp_path / "progress.txt"
@@ -139,9 +146,7 @@ def test_ctrl_c_mid_episode_keeps_the_completed_episodes(tmp_path):
         "from mimic.cli import main; sys.exit(main(sys.argv[1:]))"
     )
     argv = ["record", "fake", "--root", str(root), "--episodes", "5", "--frames", "6"]
-    # 0.5 s a frame: the signal must land in the 1.5 s between episode 2's frame 2 and its end, which
-    # at 0.05 s a frame (0.15 s) a loaded machine missed (the recording finished first, exit 0)
-    argv += ["--sleep", "0.5", "--progress", str(progress)]
+    argv += ["--sleep", "0.05", "--progress", str(progress)]
     env = {**os.environ, "MIMIC_RECORDINGS": str(tmp_path / "recordings")}
     proc = subprocess.Popen(
         [sys.executable, "-c", code, *argv],
@@ -150,6 +155,7 @@ def test_ctrl_c_mid_episode_keeps_the_completed_episodes(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not (progress.exists() and "2 2\n" in progress.read_text()):

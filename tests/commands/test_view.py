@@ -94,6 +94,13 @@ def test_native_viewer_needs_a_display(saved_run, capsys, monkeypatch):
     assert "use `mimic view PATH --web`" in capsys.readouterr().err
 
 
+def default_sigint() -> None:
+    """``preexec_fn`` of a child the test stops with SIGINT: a child started from a background job
+    inherits SIGINT as ignored (POSIX shells ignore it in asynchronous commands), and Python then
+    installs no KeyboardInterrupt handler, so the Ctrl-C the test sends would be lost."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class WebViewer:
     """``mimic view PATH --web`` as a real process; stopped with SIGINT like a user's Ctrl-C."""
 
@@ -101,8 +108,9 @@ class WebViewer:
         self.port = free_port()
         cmd = [str(MIMIC), "view", str(path), "--web", "--port", str(self.port), "--no-browser"]
         self.proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
-        )
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+            preexec_fn=default_sigint,
+        )  # fmt: skip
         self.lines: list[str] = []
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
@@ -117,9 +125,7 @@ class WebViewer:
 
     def stop(self) -> str:
         self.proc.send_signal(signal.SIGINT)
-        # the stop is bounded (children get SIGTERM, then SIGKILL after 10 s); 30 s was too short for a
-        # Python process tearing rerun down on a machine at load ~5
-        out, _ = self.proc.communicate(timeout=90)
+        out, _ = self.proc.communicate(timeout=30)
         assert self.proc.returncode == 0, out
         return "".join(self.lines) + out
 
