@@ -8,7 +8,8 @@
     tracked velocity follow the true mop velocity, and the robot's lag behind its waypoints.
 .venv/bin/python scripts/mop_diagnose.py reward PILQR_CKPT...
     the eq. 4.2 TCN term of the trained controller, of the home posture held, and of the IK of
-    the human's true path (an imitation), on PILQR's own simulator and cost.
+    the human's true path (an imitation), on PILQR's own simulator and cost; for a run started
+    with --init-tracking also of its starting controller (method 1's targets, open loop).
 .venv/bin/python scripts/mop_diagnose.py specificity --dataset D --tcn T [--episodes K,...] [--out F.json]
     reward specificity (mimic.eval.mop_reward): per held-out take the TCN cost of an imitation of
     the human's true path vs 20 controllers displaced by 0.05-0.4 m; ROC AUC per take, its mean
@@ -106,11 +107,17 @@ def reward(ckpts: list[Path]) -> None:
             return dataclasses.replace(pol, controller=LinearGaussianController(K0, k, pol.controller.Sigma))
 
         row = {"checkpoint": str(ck), "task": task}
-        for name, p in (
+        cases = [
             ("pilqr", pol),
             ("home", open_loop(np.tile(HOME_Q_RAD, (T, 1)))),
             ("imitation", open_loop(q_true)),
-        ):
+        ]
+        init = pol.meta.get("init", "home")
+        if init != "home":  # trained with --init-tracking: also its starting controller
+            from mimic.policies.mop_tracking.policy import TrackingPolicy
+
+            cases.append(("start", open_loop(TrackingPolicy.from_pretrained(init).q_rad[idx])))
+        for name, p in cases:
             out = rollout(p, cameras=())
             uv = out["mop_box_uvz_m"][1:, :2]
             row[name] = {
