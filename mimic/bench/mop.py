@@ -73,12 +73,18 @@ def bench_tcn(tcn_dir: Path, quick: bool, n_frames: int | None = None) -> list[B
     ]  # fmt: skip
 
 
+def _algorithm(N: int) -> AlgorithmConfig:
+    """``policies/pilqr.toml``'s algorithm with ``N`` rollouts (the prior memory at least one batch)."""
+    return AlgorithmConfig(
+        samples=N, gmm_max_samples=max(AlgorithmConfig.gmm_max_samples, N), init_variance=0.01
+    )
+
+
 def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = None) -> list[BenchRow]:
     """One PILQR iteration on the mop (``sizes`` = (rollouts, steps) overrides) with its time split."""
 
     N, T = sizes or ((4, 10) if quick else (10, 40))
-    # as policies/pilqr.toml
-    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(100, N), init_variance=0.01)
+    alg = _algorithm(N)
     cfg = PilqrConfig(horizon=T, algorithm=alg)
     sim = MopSim(tcn_dir, cfg.control_hz, cfg.image_size)
     rng = np.random.default_rng(0)
@@ -139,7 +145,7 @@ def _pilqr_run(
 ) -> tuple[float, float]:
     """(start-up s, run s) of ``iterations`` PILQR updates with ``N`` rollouts each on the mop."""
 
-    alg = AlgorithmConfig(samples=N, gmm_max_samples=max(100, N), init_variance=0.01)
+    alg = _algorithm(N)
     cfg = PilqrConfig(horizon=T, algorithm=alg, workers=workers, backend=backend)
     pol = LinearGaussianController.constant(T, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
     pilqr = Pilqr(alg, make_cost(cfg, np.tile(np.eye(LAYOUT.embed_dim)[0], (T, 1))), pol)
