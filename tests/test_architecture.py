@@ -18,7 +18,13 @@ Checks:
   function-local imports are for optional heavy third-party dependencies at entry points);
 - the layering of the design: ``data`` imports no ``policies``/``sources``; ``robots`` no
   ``data``/``policies``; ``runlog`` and ``config`` nothing else of mimic but the exception
-  hierarchy ``mimic.errors``; nothing imports ``mimic.cli``.
+  hierarchy ``mimic.errors``; nothing imports ``mimic.cli``;
+- no module of ``mimic/policies/`` or ``mimic/envs/`` imports ``mimic.sources`` (they read their
+  datasets through ``mimic/data/kinds/<kind>.py``);
+- no function of ``mimic/`` is longer than ``MAX_FUNCTION_LINES`` lines.
+
+The last two have allow-lists of today's offenders, each with its reason; an allow-listed entry
+that no longer offends fails the check too, so that the list only ever shrinks.
 """
 
 from __future__ import annotations
@@ -53,6 +59,30 @@ NOBODY_IMPORTS = "cli"
 
 # (importing module, imported module) pairs allowed to break the layering, each with its reason (none)
 KNOWN_LAYER_EXCEPTIONS: dict[tuple[str, str], str] = {}
+
+# layers that read datasets and must not import the simulators that write them
+READERS, WRITERS = ("policies", "envs"), "sources"
+MOVING = "being moved in issue 23"
+# (importing module, imported module) pairs of a reader importing mimic.sources, with the reason
+KNOWN_SOURCE_IMPORTS: dict[tuple[str, str], str] = {
+    ("mimic.envs.mop", "mimic.sources.mop_motions"): MOVING,
+    ("mimic.envs.mop", "mimic.sources.mop_video"): MOVING,
+    ("mimic.policies.correspondence.data", "mimic.sources.vive_calibration"): MOVING,
+    ("mimic.policies.correspondence.data", "mimic.sources.vive_lag"): MOVING,
+    ("mimic.policies.correspondence.policy", "mimic.sources.vive_calibration"): MOVING,
+    ("mimic.policies.goal_ioc.data", "mimic.sources.pointing"): MOVING,
+}
+MAX_FUNCTION_LINES = 60  # from the ``def`` line to the last line of the body
+# "file::qualified name" of functions allowed to be longer, with the reason
+KNOWN_LONG_FUNCTIONS: dict[str, str] = {
+    "mimic/eval/correspondence.py::run": MOVING,
+    "mimic/robots/kinematics.py::Kinematics.ik": MOVING,
+    "mimic/robots/ur10e_models.py::model_classes": MOVING,
+    "mimic/sources/mop_video.py::record_take": MOVING,
+    "mimic/sources/pointing_sim.py::simulate_episode": MOVING,
+    "mimic/teleop/pick_place.py::run_trial": MOVING,
+    "mimic/teleop/pick_place.py::run": MOVING,
+}
 
 
 @dataclass(frozen=True)
@@ -303,6 +333,93 @@ def test_no_function_local_imports_of_mimic(tree_imports: list[Import]) -> None:
 def test_layering(tree_imports: list[Import]) -> None:
     bad = [v for v in layer_violations(tree_imports) if (v.source, v.target) not in KNOWN_LAYER_EXCEPTIONS]
     assert not bad, "imports against the layering of the design:\n" + "\n".join(map(str, bad))
+
+
+def source_imports(found: list[Import]) -> dict[tuple[str, str], list[Import]]:
+    """Imports of ``mimic.sources`` by a module of the reading layers, by (importer, imported)."""
+    out: dict[tuple[str, str], list[Import]] = {}
+    for imp in found:
+        if layer(imp.source) in READERS and layer(imp.target) == WRITERS:
+            out.setdefault((imp.source, imp.target), []).append(imp)
+    return out
+
+
+def long_functions(package_dir: Path = PACKAGE_DIR, limit: int = MAX_FUNCTION_LINES) -> dict[str, int]:
+    """``{"file::Class.function": lines}`` of every function longer than ``limit`` lines (nested
+    functions and methods included, each counted on its own)."""
+    out: dict[str, int] = {}
+
+    def visit(node: ast.AST, file: str, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = (child.end_lineno or child.lineno) - child.lineno + 1
+                if n > limit:
+                    out[f"{file}::{prefix}{child.name}"] = n
+                visit(child, file, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                visit(child, file, f"{prefix}{child.name}.")
+            else:
+                visit(child, file, prefix)
+
+    for path in sorted(package_dir.rglob("*.py")):
+        file = path.relative_to(package_dir.parent).as_posix()
+        visit(ast.parse(path.read_text(encoding="utf-8"), filename=str(path)), file, "")
+    return out
+
+
+def allow_list_problems(found: dict[Any, Any], allowed: dict[Any, str], what: str) -> list[str]:
+    """Offenders not on the allow-list, and allow-listed entries that no longer offend (stale)."""
+    new = [f"{what}: {key}: {found[key]}" for key in sorted(found, key=str) if key not in allowed]
+    stale = [
+        f"{key} is allow-listed ({allowed[key]}) but no longer offends: remove it from the list"
+        for key in sorted(allowed, key=str)
+        if key not in found
+    ]
+    return new + stale
+
+
+def test_allow_list_problems_report_new_and_stale_entries() -> None:
+    found = {"a.py::f": 70, "b.py::g": 61}
+    allowed = {"a.py::f": MOVING, "c.py::h": MOVING}
+    assert allow_list_problems(found, allowed, "too long") == [
+        "too long: b.py::g: 61",
+        f"c.py::h is allow-listed ({MOVING}) but no longer offends: remove it from the list",
+    ]
+    assert allow_list_problems({"a.py::f": 70}, {"a.py::f": MOVING}, "too long") == []
+
+
+def test_long_functions_counts_methods_and_nested_functions(tmp_path: Path) -> None:
+    body = "\n".join(f"    x{i} = {i}" for i in range(60))
+    _write(
+        tmp_path,
+        {
+            "mimic/__init__.py": "",
+            "mimic/m.py": (
+                f"def short():\n    return 1\n\n\ndef long():\n{body}\n\n\n"
+                f"class C:\n    def method(self):\n    {body.replace(chr(10), chr(10) + '    ')}\n"
+            ),
+        },
+    )
+    assert long_functions(tmp_path / "mimic") == {"mimic/m.py::long": 61, "mimic/m.py::C.method": 61}
+
+
+def test_readers_do_not_import_the_sources(tree_imports: list[Import]) -> None:
+    found = {
+        key: ", ".join(f"line {i.line}" for i in imps) for key, imps in source_imports(tree_imports).items()
+    }
+    problems = allow_list_problems(
+        found, KNOWN_SOURCE_IMPORTS, "imports mimic.sources (use mimic/data/kinds/)"
+    )
+    assert not problems, "\n".join(problems)
+
+
+def test_no_function_is_longer_than_the_limit() -> None:
+    problems = allow_list_problems(
+        {k: f"{n} lines (limit {MAX_FUNCTION_LINES})" for k, n in long_functions().items()},
+        KNOWN_LONG_FUNCTIONS,
+        "too long",
+    )
+    assert not problems, "\n".join(problems)
 
 
 # -- the DemonstrationSource protocol -----------------------------------------------------------------

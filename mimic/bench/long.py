@@ -193,38 +193,50 @@ def record(sc: Scenario, root: Path, progress: bool = True) -> dict[str, Any]:
     }
 
 
+MIB = 1 / 2**20
+
+
 def rows_for(sc: Scenario, r: dict[str, Any], written: int) -> list[BenchRow]:
-    mib = 1 / 2**20
-    start_us, end_us = drift(r["cost_ns"])
-    ratio = end_us / start_us
-    peak = max(s for _, s in r["rss"]) * mib
-    half = r["sampler"].rss_at(r["marks"].get(sc.frames // 2, r["rss"][-1][0])) * mib
-    end = r["rss"][-1][1] * mib
-    fps = sc.frames / r["wall_s"]
-    mean_start, mean_end = (
-        float(np.mean(c)) / 1e3
-        for c in (r["cost_ns"][: len(r["cost_ns"]) // 20], r["cost_ns"][-(len(r["cost_ns"]) // 20) :])
-    )
-    saves = r["saves"]
+    """The rows of one scenario's run ``r``: add_frame drift, memory, throughput and completeness."""
     return [
-        BenchRow(
-            SUITE,
-            f"{sc.name}: add_frame, last 5 %",
-            end_us,
-            "µs",
-            "first 5 % of frames",
-            start_us,
-            f"<= {DRIFT_TARGET}x",
-            ratio <= DRIFT_TARGET,
-            f"medians; means {mean_start:.1f} → {mean_end:.1f} µs; {sc.frames:,} frames, {r['episodes']} episodes",
-        ),
+        _drift_row(sc, r["cost_ns"], r["episodes"]),
+        *_memory_rows(sc, r),
+        *_throughput_rows(sc, r, written),
+        *_reopen_rows(sc, r["cost_ns"]),
+    ]
+
+
+def _drift_row(sc: Scenario, cost_ns: np.ndarray, episodes: int) -> BenchRow:
+    """add_frame cost of the last 5 % of frames against the first 5 % (medians; means in the note)."""
+    start_us, end_us = drift(cost_ns)
+    tail = len(cost_ns) // 20
+    mean_start, mean_end = (float(np.mean(c)) / 1e3 for c in (cost_ns[:tail], cost_ns[-tail:]))
+    return BenchRow(
+        SUITE,
+        f"{sc.name}: add_frame, last 5 %",
+        end_us,
+        "µs",
+        "first 5 % of frames",
+        start_us,
+        f"<= {DRIFT_TARGET}x",
+        end_us / start_us <= DRIFT_TARGET,
+        f"medians; means {mean_start:.1f} → {mean_end:.1f} µs; {sc.frames:,} frames, {episodes} episodes",
+    )
+
+
+def _memory_rows(sc: Scenario, r: dict[str, Any]) -> list[BenchRow]:
+    """Peak RSS against RSS before recording; growth over the second half against half-way RSS."""
+    peak = max(s for _, s in r["rss"]) * MIB
+    half = r["sampler"].rss_at(r["marks"].get(sc.frames // 2, r["rss"][-1][0])) * MIB
+    end = r["rss"][-1][1] * MIB
+    return [
         BenchRow(
             SUITE,
             f"{sc.name}: peak RSS",
             peak,
             "MiB",
             "RSS before recording",
-            r["rss_before"] * mib,
+            r["rss_before"] * MIB,
             note=f"RSS at half-way {half:.0f} MiB, at the end {end:.0f} MiB",
         ),
         BenchRow(
@@ -237,6 +249,13 @@ def rows_for(sc: Scenario, r: dict[str, Any], written: int) -> list[BenchRow]:
             "<= 5 % of half-way RSS",
             end - half <= 0.05 * half,
         ),
+    ]
+
+
+def _throughput_rows(sc: Scenario, r: dict[str, Any], written: int) -> list[BenchRow]:
+    """Frames per second including save_episode against real time; every frame in the dataset."""
+    fps, saves = sc.frames / r["wall_s"], r["saves"]
+    return [
         BenchRow(
             SUITE,
             f"{sc.name}: throughput incl. save_episode",
@@ -258,7 +277,6 @@ def rows_for(sc: Scenario, r: dict[str, Any], written: int) -> list[BenchRow]:
             "all",
             written == sc.frames,
         ),
-        *_reopen_rows(sc, r["cost_ns"]),
     ]
 
 

@@ -15,9 +15,9 @@ babbling" data a real Baxter would log under its joint position controller (boun
 smooth, collision-free), and every frame comes from the simulator — the *targets* are the
 trajectory, the recorded *state* is what the controlled physics achieved.
 
-Frame ``t`` holds the state observed *before* action ``t`` is applied (LeRobot convention):
-``observation.state`` = ``[q (14), q̇ (14)]``, ``observation.eef.right|left`` = world poses (7),
-``action`` = joint targets (14), optional ``observation.images.<camera>`` 128x128.
+The features (:mod:`mimic.data.kinds.baxter_motion`): ``observation.state`` = ``[q (14), q̇ (14)]``
+observed before action ``t``, ``observation.eef.right|left`` = world poses (7), ``action`` = joint
+targets (14), optional ``observation.images.<camera>`` 128x128.
 """
 
 from __future__ import annotations
@@ -30,14 +30,11 @@ from typing import Any
 import numpy as np
 
 from mimic.config import load_with_overrides, require, to_dict
-from mimic.data.spec import DatasetSpec, image, pose_names, vector
+from mimic.data.kinds.baxter_motion import ACTION, ARMS, KIND, STATE, TASK, camera_key, eef_key, features
+from mimic.data.spec import DatasetSpec
 from mimic.robots.baxter import BaxterAdapter
-from mimic.robots.baxter_model import ARMS
 from mimic.robots.render_env import setup_rendering
 from mimic.sources.base import DemonstrationSource
-
-KIND = "baxter-motion"
-TASK = "random smooth joint-space motion of both arms"
 
 
 @dataclass(frozen=True)
@@ -73,18 +70,6 @@ def min_jerk(q_a: np.ndarray, q_b: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Minimum-jerk interpolation, ``s`` (n,) in [0, 1] → (n, dof)."""
     s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)[:, None]
     return q_a + (q_b - q_a) * (10 * s**3 - 15 * s**4 + 6 * s**5)
-
-
-def features(joint_names: Sequence[str], cameras: Sequence[str], size: int) -> dict[str, dict[str, Any]]:
-    """The LeRobot features of the kind (every dimension named)."""
-    feats = {
-        "observation.state": vector([f"{n}.pos" for n in joint_names] + [f"{n}.vel" for n in joint_names]),
-        "action": vector(list(joint_names)),
-        **{f"observation.eef.{arm}": vector(pose_names(f"{arm}_hand.")) for arm in ARMS},
-    }
-    for cam in cameras:
-        feats[f"observation.images.{cam}"] = image(size, size)
-    return feats
 
 
 class BaxterMotionSource(DemonstrationSource):
@@ -164,13 +149,13 @@ class BaxterMotionSource(DemonstrationSource):
         q_targets = self.targets(obs["q_rad"], n_frames, np.random.default_rng(seed))
         for q_star in q_targets:
             frame = {
-                "observation.state": np.concatenate([obs["q_rad"], obs["qd_rad_s"]]).astype(np.float32),
-                "action": q_star.astype(np.float32),
-                **{f"observation.eef.{arm}": obs[f"eef.{arm}"].astype(np.float32) for arm in ARMS},
+                STATE: np.concatenate([obs["q_rad"], obs["qd_rad_s"]]).astype(np.float32),
+                ACTION: q_star.astype(np.float32),
+                **{eef_key(arm): obs[f"eef.{arm}"].astype(np.float32) for arm in ARMS},
                 "task": TASK,
             }
             for cam in c.cameras:
-                frame[f"observation.images.{cam}"] = a.render(cam, c.image_size, c.image_size)
+                frame[camera_key(cam)] = a.render(cam, c.image_size, c.image_size)
             yield frame
             obs = a.apply_joint_targets(q_star.astype(np.float32).astype(float))
 

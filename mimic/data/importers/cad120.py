@@ -31,29 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic.data.kinds.pointing import SKELETON_NAMES
+from mimic.data.kinds.cad120 import FPS, KIND, MAX_GOALS, SUB_ACTIVITIES, features
 from mimic.data.recorder import Recorder
-from mimic.data.spec import DatasetSpec, scalar, vector
+from mimic.data.spec import DatasetSpec
 from mimic.errors import DatasetError
 from mimic.runlog import RunLog
 
-KIND = "cad120"
-FPS = 30
 N_VALUES = 171
 N_ORI_JOINTS, N_JOINTS = 11, 15
-SUB_ACTIVITIES = (
-    "reaching",
-    "moving",
-    "pouring",
-    "eating",
-    "drinking",
-    "opening",
-    "placing",
-    "closing",
-    "cleaning",
-    "null",
-)
-MAX_GOALS = 40  # candidate goals per video (zero-padded; ``n_goals`` says how many are real)
 LEFT_HAND, RIGHT_HAND = 11, 12  # 0-based joint indices (joints 12, 13)
 
 
@@ -206,20 +191,6 @@ def split(segments: list[dict], seed: int, test_fraction: float = 0.1) -> list[i
         for i in rng.permutation(idx)[:n_test]:
             layout[int(i)] = 1
     return layout
-
-
-def features() -> dict[str, dict]:
-
-    return {
-        "observation.eef_pos": vector(["hand_x", "hand_y", "hand_z"]),
-        "observation.skeleton": vector(SKELETON_NAMES),
-        "goal_index": scalar("goal_index"),
-        "goal_positions": vector([f"goal{g}_{a}" for g in range(MAX_GOALS) for a in "xyz"]),
-        "goal_classes": vector([f"goal{g}_class" for g in range(MAX_GOALS)], dtype="int64"),
-        "n_goals": scalar("n_goals"),
-        "sub_activity": scalar("sub_activity"),
-        "layout": scalar("layout"),
-    }
 
 
 def write_dataset(segments: list[dict], layout: list[int], out: Path, source: Path) -> int:
