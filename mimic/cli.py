@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 
-from mimic.errors import MimicError
+from mimic.errors import ConfigError, MimicError
 from mimic.registry import Entry, Registry
 from mimic.robots.render_env import setup_rendering
 
@@ -56,6 +57,16 @@ def build_parser(command: str | None = None, argv: list[str] | None = None) -> a
     return parser
 
 
+def check_finite(args: argparse.Namespace) -> None:
+    """No option takes NaN or infinity (``float()`` parses "nan" and "inf"), no seed is negative
+    (numpy refuses them deep inside a run): refuse them by name before anything runs."""
+    for key, value in vars(args).items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"--{key.replace('_', '-')} must be a finite number, got {value}")
+        if key == "seed" and isinstance(value, int) and not isinstance(value, bool) and value < 0:
+            raise ConfigError(f"--seed must be a non-negative integer, got {value}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     setup_rendering()  # before any command imports mujoco/robosuite/torchrl (they fix the GL backend)
@@ -63,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         parser = build_parser(command if command in COMMANDS else None, argv)
         args = parser.parse_args(argv)
+        check_finite(args)
         if not getattr(args, "_run", None):
             parser.print_help()
             return 2  # no command given: usage error (help was printed)

@@ -7,7 +7,9 @@ names the file and the key; ``__post_init__`` of each config validates ranges.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -91,8 +93,18 @@ def from_dict[C: DataclassInstance](cls: type[C], data: dict[str, Any], *, sourc
         ok, conv = _check(value, tp)
         if not ok:
             problems.append(f"key {key!r} must be {_type_name(tp)}, got {value!r}")
+        elif isinstance(conv, float) and not math.isfinite(conv):  # TOML has inf and nan
+            problems.append(f"key {key!r} must be a finite number, got {value!r}")
         else:
             kwargs[key] = conv
+    problems += [
+        f"missing key {name!r} (required)"
+        for name, f in fields.items()
+        if f.init
+        and name not in data
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
+    ]
     if problems:
         raise ConfigError(f"{source}: " + "; ".join(problems))
     try:
@@ -157,6 +169,17 @@ def to_dict(cfg: DataclassInstance) -> dict[str, Any]:
         return v
 
     return {k: conv(v) for k, v in dataclasses.asdict(cfg).items()}
+
+
+def non_negative_int(text: str) -> int:
+    """An argparse type for seeds and counts that may be 0: an integer >= 0, refused by name otherwise."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+    return value
 
 
 def require(cond: bool, message: str) -> None:

@@ -44,8 +44,18 @@ def format_table(rows: list[BenchRow]) -> str:
     return "\n".join(out + (["", "notes:", *notes] if notes else []))
 
 
-def run(args: argparse.Namespace) -> int:
+def check_json_path(path: Path | None) -> None:
+    """``--json FILE`` is checked before the suites run, not after (they take minutes)."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise MimicError(f"--json {path}: is a folder; name a file to write the rows to")
+    if not path.parent.is_dir():
+        raise MimicError(f"--json {path}: the folder {path.parent} does not exist")
 
+
+def run(args: argparse.Namespace) -> int:
+    check_json_path(args.json)
     suites = list(args.suite or DEFAULT_SUITES) + (["long"] if args.long and not args.suite else [])
     rows: list[BenchRow] = []
     with RunLog("bench", config={"suites": suites, "quick": args.quick}) as log:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -61,9 +62,17 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     words = [a for a in argv if not a.startswith("-")]
     wants_hub = any(w in ("push", "pull") for w in words[1:3])
-    p = sub.add_parser("push", help="upload DIR to a Hub repo id or an fsspec URL (s3://, file://)")
+    p = sub.add_parser(
+        "push",
+        help="upload DIR to a Hub repo id or an fsspec URL (s3://, file://); DIR must validate first",
+    )
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("dest", metavar="DEST")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="publish DIR even though `mimic dataset validate` rejects it (its problems are printed)",
+    )
     if wants_hub and "push" in words[1:3]:
         _hub().add_push_arguments(p)
     p = sub.add_parser("pull", help="download a pushed dataset into DIR, verifying its manifest")
@@ -97,13 +106,20 @@ def _human(n: float) -> str:
 
 
 def _tasks(root: Path) -> list[str]:
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     path = root / "meta/tasks.parquet"
     if not path.is_file():
         return []
-    table = pq.read_table(path).to_pandas()
-    return [str(t) for t in table.sort_values("task_index").index]
+    try:
+        table = pq.read_table(path).to_pandas()
+        return [str(t) for t in table.sort_values("task_index").index]
+    except (pa.ArrowException, OSError, KeyError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise DatasetError(
+            f"{path}: unreadable task list ({first}); `mimic dataset validate {root}` lists what is wrong"
+        ) from None
 
 
 def _feature_line(key: str, ft: dict[str, Any]) -> str:
@@ -270,10 +286,25 @@ def _rebuild_mimic_meta(args: argparse.Namespace) -> None:
 
 
 def push(args: argparse.Namespace) -> int:
-
+    """Validate, then upload; ``--force`` publishes a dataset that does not validate, saying so."""
     read_info(args.dir)
+    report = check_dataset(args.dir)
+    forced = ""
+    if report.problems and not args.force:
+        raise _failed(
+            report,
+            f"\nnot pushed: {args.dir} does not validate (pass --force to publish it anyway)",
+        )
+    if report.problems:
+        lines = "\n".join(f"  - {p}" for p in report.problems)
+        print(
+            f"mimic dataset push: warning: {args.dir} does not validate ({len(report.problems)} problem(s)); "
+            f"publishing it anyway (--force):\n{lines}",
+            file=sys.stderr,
+        )
+        forced = f" (--force: published with {len(report.problems)} validation problem(s))"
     stats = _hub().push(args.dir, args.dest, **_opts(args))
-    print(f"pushed {args.dir} -> {args.dest}: {_transfer(stats)}")
+    print(f"pushed {args.dir} -> {args.dest}: {_transfer(stats)}{forced}")
     return 0
 
 
@@ -288,7 +319,10 @@ def pull(args: argparse.Namespace) -> int:
 def _opts(args: argparse.Namespace) -> dict[str, Any]:
     """The hub options of ``args`` (without the positionals and the CLI's own entries)."""
     return {
-        k: v for k, v in vars(args).items() if k not in ("dir", "dest", "src", "action", "command", "_run")
+        k: v
+        for k, v in vars(args).items()
+        if k not in ("dir", "dest", "src", "action", "command", "_run")
+        and not (k == "force" and args.action == "push")
     }
 
 

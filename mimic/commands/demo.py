@@ -13,7 +13,9 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
+from mimic.config import non_negative_int
 from mimic.demo import DemoContext, DemoSection
+from mimic.errors import MimicError
 from mimic.plugins import DEMO_STEPS
 from mimic.runlog import RunLog
 
@@ -31,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         choices=DEMO_STEPS.names(),
         help="run only this step (repeatable; default: all, in order)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="base seed (>= 0, default 0)")
     parser.add_argument("--full", action="store_true", help="larger runs, closer to the paper (slow)")
 
 
@@ -62,6 +64,8 @@ def write_report(out: Path, sections: list[tuple[str, DemoSection, bool, float]]
 def run(args: argparse.Namespace) -> int:
 
     steps = sorted(args.step or DEMO_STEPS.names())
+    if args.out.exists() and not args.out.is_dir():
+        raise MimicError(f"--out {args.out} is a file; the demo needs a working folder (new or existing)")
     args.out.mkdir(parents=True, exist_ok=True)
     ctx = DemoContext(out_dir=args.out.resolve(), seed=args.seed, quick=not args.full)
     results: list[tuple[str, DemoSection, bool, float]] = []

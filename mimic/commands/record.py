@@ -3,8 +3,11 @@
 The generic part lives here: ``--root`` (default ``datasets/<kind>``), ``--episodes``, ``--seed``,
 ``--config`` (a TOML recipe with one ``[<kind>]`` table, loaded by the kind), ``--resume``; a
 progress bar over frames; a run log ``record`` with the per-frame state scalars (at about
-``LOG_HZ``) and the summary; one summary line at the end. Episode ``i`` draws from
-``np.random.default_rng([seed, i])``, so a resumed recording continues the same sequence.
+``LOG_HZ``) and the summary; one summary line at the end. Episode ``i`` of a new dataset draws
+from ``np.random.default_rng([seed, i])`` and records that key as ``"draw": [seed, i]`` in
+``meta/mimic_episodes.jsonl``; a resumed recording continues past the largest draw the kept
+episodes hold (:func:`next_draw`), so it never repeats one, also after episodes were deleted and
+the rest renumbered by ``lerobot-edit-dataset``.
 Ctrl-C discards only the episode in progress (exit status 130); the saved ones stay loadable.
 """
 
@@ -20,8 +23,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mimic import plugins
-from mimic.config import read_toml
+from mimic.config import non_negative_int, read_toml
 from mimic.data.recorder import Recorder
+from mimic.data.spec import read_episode_meta
 from mimic.errors import ConfigError, MimicError
 from mimic.runlog import RunLog
 from mimic.sources.base import DemonstrationSource, SizedDemonstrationSource
@@ -34,6 +38,25 @@ if TYPE_CHECKING:
 
 LOG_HZ = 10.0  # state scalars logged to the run log per second of recording
 VALUE_OPTIONS = ("--root", "--episodes", "--seed", "--config")  # generic options taking a value
+DATASET_OPTIONS = ("root", "episodes", "resume")  # generic options a raw-footage kind has no use for
+
+
+def next_draw(root: Path, seed: int, first: int) -> int:
+    """The draw number of the first new episode of ``root``: past every kept episode's draw with the
+    same base ``seed`` and at least ``first`` (the saved episode count).
+
+    A line without ``"draw"`` was recorded before draws were stored; its draw was its index then
+    (``mimic dataset repair --source`` stores the source index as the draw with an unknown seed).
+    """
+    draws = [first - 1]
+    for meta in read_episode_meta(root):
+        draw = meta.get("draw")
+        if isinstance(draw, list) and len(draw) == 2 and isinstance(draw[1], int):
+            if draw[0] is None or draw[0] == seed:
+                draws.append(draw[1])
+        elif isinstance(meta.get("episode_index"), int):
+            draws.append(int(meta["episode_index"]))
+    return max(draws) + 1
 
 
 def _kind_word(argv: Sequence[str]) -> str | None:
@@ -65,7 +88,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         default=None,
         help="episodes to record (default: the kind's natural count, e.g. every demonstrator × arm; else 1)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="base seed; episode i uses [seed, i] (default 0)")
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        help="base seed (>= 0); episode i of a new dataset uses [seed, i] (default 0)",
+    )
     parser.add_argument(
         "--config", type=Path, default=None, metavar="FILE", help="TOML recipe with a [KIND] table"
     )
@@ -108,8 +136,15 @@ def check_recipe(path: Path, kind: str) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     module = load_kind(args.kind)
-    if not hasattr(module, "make_source"):
-        return int(module.run(args) or 0)  # a kind that writes no dataset (e.g. raw footage)
+    if not hasattr(module, "make_source"):  # a kind that writes no dataset (e.g. raw footage)
+        given = [f"--{k}" for k in DATASET_OPTIONS if getattr(args, k, None) not in (None, False)]
+        if given:
+            raise ConfigError(
+                f"record {args.kind} writes raw footage, not a dataset: {', '.join(given)} "
+                f"{'has' if len(given) == 1 else 'have'} no effect (see `mimic record {args.kind} --help`; "
+                "a dataset is made from the footage by `mimic import`)"
+            )
+        return int(module.run(args) or 0)
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     recipe = check_recipe(args.config, args.kind) if args.config else {}
@@ -149,10 +184,11 @@ def _record(args: argparse.Namespace, source: DemonstrationSource, root: Path, r
                 file=sys.stderr,
             )
         bar = tqdm(total=None, unit="frame", desc=f"record {args.kind}", dynamic_ncols=True)
+        draw = next_draw(root, args.seed, first)
         try:
             for i in range(first, first + args.episodes):
                 bar.set_postfix_str(f"episode {i - first + 1}/{args.episodes}")
-                _record_episode(source, rec, log, i, args.seed, bar, stats)
+                _record_episode(source, rec, log, (i, draw + i - first), args.seed, bar, stats)
                 stats["episodes"] += 1
         except KeyboardInterrupt:
             bar.close()
@@ -175,16 +211,17 @@ def _record_episode(
     source: DemonstrationSource,
     rec: Recorder,
     log: RunLog,
-    i: int,
+    at: tuple[int, int],
     seed: int,
     bar: tqdm,
     stats: dict[str, int],
 ) -> None:
-    spec = rec.spec
+    """Record episode ``at[0]`` from ``np.random.default_rng([seed, at[1]])`` (its draw)."""
+    (i, draw), spec = at, rec.spec
     every = max(1, round(spec.fps / LOG_HZ))
     names = spec.names("observation.state") if "observation.state" in spec.features else []
     cameras = spec.camera_keys()
-    for t, frame in enumerate(source.episode(i, np.random.default_rng([seed, i]))):
+    for t, frame in enumerate(source.episode(i, np.random.default_rng([seed, draw]))):
         if t % every == 0:
             log.set_time(frame=stats["frames"], sim_time=t / spec.fps)
             if names:
@@ -198,4 +235,4 @@ def _record_episode(
         rec.add_frame(frame)
         stats["frames"] += 1
         bar.update(1)
-    rec.save_episode(source.episode_meta())
+    rec.save_episode({**source.episode_meta(), "draw": [seed, draw]})

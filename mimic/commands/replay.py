@@ -7,6 +7,9 @@ RMS in rad, end-effector position in mm; max and mean are reported) and logged t
 link poses of the robot (with its collision geometry, logged once), joint plots commanded vs
 achieved, the divergence, and the ``--camera`` image rendered from the replay.
 
+A dataset that ``mimic dataset validate`` rejects (NaN values, an edited ``fps``, missing files) is
+refused before anything is replayed, with validate's problems (exit status 2).
+
 Exit status: 0 when ``max joint RMS <= --threshold-joint-rad`` (default 0.01 rad) and ``max
 end-effector error <= --threshold-eef-mm`` (default 10 mm), 1 otherwise. Replaying on the same
 model and MuJoCo build is deterministic (divergence ~0); the thresholds leave room for another
@@ -28,6 +31,7 @@ from tqdm import tqdm
 
 from mimic.data.io import episode_frames, episode_video_frames, read_info
 from mimic.data.spec import DatasetSpec, read_episode_meta, read_spec
+from mimic.data.validate import check_dataset
 from mimic.errors import DatasetError, EpisodeIndexError, UnknownNameError
 from mimic.plugins import ROBOTS
 from mimic.robots.adapter import RobotAdapter
@@ -270,7 +274,22 @@ def _log_static(log: RunLog, adapter: RobotAdapter, camera: str | None) -> None:
     log.send_blueprint(replay_blueprint(cameras=cams, joint_groups=["robot/joints", "replay/divergence"]))
 
 
+def refuse_invalid(root: Path) -> None:
+    """Replay only what ``mimic dataset validate`` accepts: its problems otherwise, as one error."""
+    report = check_dataset(root, load=False)
+    if report.fatal:
+        raise DatasetError(report.problems[0])
+    if report.problems:
+        lines = "\n".join(f"  - {p}" for p in report.problems)
+        raise DatasetError(
+            f"{root} does not validate, so a replay of it would compare against broken data "
+            f"({len(report.problems)} problem(s)):\n{lines}\n`mimic dataset validate {root}` says the same; "
+            f"`mimic dataset repair {root}` restores a crashed dataset"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
+    refuse_invalid(args.dir)
     config = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
     with RunLog("replay", config=config) as log:
         s = replay(args, log)

@@ -40,10 +40,23 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
 
 
+RRD_MAGIC = b"RRF"  # the first bytes of every rerun recording ("RRF2" since rerun 0.10)
+
+
 def _target(path_arg: str):
 
     path = latest_run(recordings_root()) if path_arg == "latest" else Path(path_arg)
-    return resolve(path)
+    target = resolve(path)
+    rrd = Path(target.rrd)
+    if rrd.is_file():
+        with open(rrd, "rb") as f:
+            head = f.read(len(RRD_MAGIC))
+        if head != RRD_MAGIC:
+            raise MimicError(
+                f"{rrd} is not a rerun recording (it does not start with {RRD_MAGIC.decode()}; "
+                f"{'empty file' if not head else f'starts with {head!r}'})"
+            )
+    return target
 
 
 def run(args: argparse.Namespace) -> int:

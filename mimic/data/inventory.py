@@ -3,7 +3,8 @@
 :func:`take_inventory` reads only parquet footers, the episodes-meta tables and video packet
 headers (no frame decoding), so it is fast enough to run before every resume. It finds:
 
-* files that cannot be read (a parquet without footer: its writer was killed before ``close``);
+* files that cannot be read (a parquet without footer: its writer was killed before ``close``; or
+  one whose footer reads but whose rows do not decode: bytes damaged inside it);
 * the episodes listed in readable episodes-meta files, with the files each one refers to;
 * how many rows each data file holds per episode, how many frames each episode's video holds;
 * leftovers of an interrupted episode: ``images/`` PNG staging, ``tmp*`` folders of the streaming
@@ -75,8 +76,33 @@ def _read_parquet_footer(path: Path) -> str | None:
         if size == 0:
             return "empty parquet file (its writer was killed before writing anything)"
         detail = "no valid footer" if "magic" in str(e) else str(e).splitlines()[0]
+        if _ends_with_magic(path):  # closed by its writer: the footer's bytes were damaged since
+            return f"damaged parquet ({size} bytes, {detail}): it was closed by its writer, its bytes changed since"
         return f"unreadable parquet ({size} bytes, {detail}: its writer was killed before closing it)"
     return None
+
+
+def _ends_with_magic(path: Path) -> bool:
+    """Whether ``path`` ends with parquet's ``PAR1`` (a writer killed before ``close`` leaves none)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(-4, 2)
+            return f.read(4) == b"PAR1"
+    except OSError:
+        return False
+
+
+def read_rows(path: Path, columns: list[str] | None = None) -> tuple[Any, str | None]:
+    """``(table, None)`` of a parquet file whose footer reads, or ``(None, why)`` when its rows do not
+    decode (bytes damaged inside the file: the footer is intact, a column chunk is not)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path, columns=columns), None
+    except (pa.ArrowException, OSError, ValueError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        return None, f"damaged parquet: its footer reads but its rows do not decode ({first})"
 
 
 def video_size(path: Path) -> tuple[int, int] | None:
@@ -118,11 +144,10 @@ def count_video_frames(path: Path, start_s: float, end_s: float, fps: float) -> 
 
 
 def _episode_entries(root: Path, rel: str, info: dict[str, Any], video_keys: list[str]) -> list[EpisodeEntry]:
-    import pyarrow.parquet as pq
-
     data_path, video_path = info["data_path"], info.get("video_path")
     out = []
-    for row in pq.read_table(root / rel).to_pylist():
+    table, _ = read_rows(root / rel)
+    for row in [] if table is None else table.to_pylist():
         videos = {}
         for key in video_keys:
             if f"videos/{key}/chunk_index" in row and video_path:
@@ -161,13 +186,11 @@ def _episode_entries(root: Path, rel: str, info: dict[str, Any], video_keys: lis
 
 def take_inventory(root: str | Path, info: dict[str, Any]) -> Inventory:
     """The :class:`Inventory` of ``root`` whose (readable) ``info.json`` is ``info``."""
-    import pyarrow.parquet as pq
-
     root = Path(root)
     inv = Inventory(root)
     video_keys = [k for k, ft in info["features"].items() if ft.get("dtype") == "video"]
     for rel in sorted(_rel(root, p) for p in (root / "meta" / "episodes").glob("*/*.parquet")):
-        reason = _read_parquet_footer(root / rel)
+        reason = _read_parquet_footer(root / rel) or read_rows(root / rel)[1]
         if reason:
             inv.unreadable[rel] = reason
             continue
@@ -179,9 +202,12 @@ def take_inventory(root: str | Path, info: dict[str, Any]) -> Inventory:
         if reason:
             inv.unreadable[rel] = reason
             continue
+        table, reason = read_rows(root / rel, ["episode_index"])
+        if table is None or reason:
+            inv.unreadable[rel] = reason or "damaged parquet"
+            continue
         inv.data_files.append(rel)
-        column = pq.read_table(root / rel, columns=["episode_index"]).column("episode_index").to_numpy()
-        indices, counts = _unique_counts(column)
+        indices, counts = _unique_counts(table.column("episode_index").to_numpy())
         inv.data_rows[rel] = dict(zip(indices, counts, strict=True))
     inv.video_files = sorted(_rel(root, p) for p in (root / "videos").glob("**/*.mp4"))
     for rel in list(inv.video_files):

@@ -1,4 +1,4 @@
-"""One writer per dataset: an ``fcntl`` lock on ``DIR/.mimic.lock``.
+"""One writer per dataset (or checkpoint folder): an ``fcntl`` lock on ``DIR/.mimic.lock``.
 
 The lock is an exclusive, non-blocking ``flock`` on the file; the file holds the holder's pid, what
 it is doing and since when (JSON), so that a second writer can say who is in the way. The kernel
@@ -45,8 +45,9 @@ def _read_holder(fd: int) -> dict[str, Any]:
 class DatasetLock:
     """Exclusive lock of one dataset folder; a context manager (``with DatasetLock(root, "record"):``)."""
 
-    def __init__(self, root: str | Path, purpose: str = "writing") -> None:
+    def __init__(self, root: str | Path, purpose: str = "writing", what: str = "dataset") -> None:
         self.root = Path(root)
+        self.what = what  # "dataset", "checkpoint": what the folder holds, for the messages
         self.path = self.root / LOCK_NAME
         self.purpose = purpose  # shown to a second process that finds the lock taken
         self.took_over: int | None = None  # pid of a dead process whose lock file was taken over
@@ -58,12 +59,12 @@ class DatasetLock:
             return self
         if self.root.exists() and not self.root.is_dir():
             raise DatasetError(
-                f"{self.root} is a file, not a dataset folder; name a folder (new or existing)"
+                f"{self.root} is a file, not a {self.what} folder; name a folder (new or existing)"
             )
         try:
             self.root.mkdir(parents=True, exist_ok=True)
         except OSError as e:
-            raise DatasetError(f"cannot create the dataset folder {self.root}: {e.strerror}") from None
+            raise DatasetError(f"cannot create the {self.what} folder {self.root}: {e.strerror}") from None
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

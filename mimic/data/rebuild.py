@@ -153,7 +153,8 @@ def rebuild(root: str | Path, sources: Sequence[str | Path] = ()) -> RebuildRepo
             continue
         src, old, meta = index[fp]
         origin[new] = (src, old)
-        lines.append(json.dumps({**meta, "episode_index": new}) + "\n")
+        # a line recorded before draws were stored drew its rng from its source index (seed unknown)
+        lines.append(json.dumps({"draw": [None, old], **meta, "episode_index": new}) + "\n")
     if missing:
         raise DatasetError(
             f"{root}: episode(s) {missing} match no episode of {', '.join(map(str, srcs))} "

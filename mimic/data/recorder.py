@@ -264,6 +264,8 @@ class Recorder:
         self._ds: Any = None  # the open LeRobotDataset (write mode) or None between episodes
         self._pending = 0  # frames added to the episode in progress
         self._scratch_dir: Path | None = None  # where the streaming encoder writes (see _open)
+        self._made_root = not self.root.exists()  # a failure before the first episode removes it
+        self._created = False  # this recorder wrote the (empty) dataset's metadata
         self.lock = DatasetLock(self.root, purpose=f"recording {spec.kind}").acquire()
         try:
             if any(p.name not in (LOCK_NAME, _CREATE_TMP) for p in self.root.iterdir()):
@@ -274,6 +276,7 @@ class Recorder:
                 self._check_resume()
             else:
                 self._create()
+                self._created = True
         except BaseException:
             self.lock.release()
             raise
@@ -430,11 +433,28 @@ class Recorder:
                 shutil.rmtree(self._scratch_dir, ignore_errors=True)
                 self._scratch_dir = None
 
+    def remove_if_unused(self) -> bool:
+        """Remove the dataset this recorder created if no episode was saved into it (a recording that
+        failed before its first episode leaves no stub dataset behind); True if it did."""
+        if not self._created or self._episodes or self.lock.held:
+            return False
+        if self._made_root:
+            shutil.rmtree(self.root, ignore_errors=True)
+        else:  # the folder was there, empty (new datasets only go into empty folders): empty it again
+            for child in list(self.root.iterdir()):
+                if child.is_dir() and not child.is_symlink():
+                    shutil.rmtree(child, ignore_errors=True)
+                else:
+                    child.unlink(missing_ok=True)
+        return True
+
     def __enter__(self) -> Recorder:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
         self.finalize()
+        if exc_type is not None:
+            self.remove_if_unused()
 
 
 def _jsonable(value: Any) -> Any:

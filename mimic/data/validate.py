@@ -24,8 +24,15 @@ from typing import Any
 import numpy as np
 
 from mimic.data.checks import episode_value_problems, schema_problems
-from mimic.data.checksums import checksum_problems, read_checksums
-from mimic.data.inventory import EpisodeEntry, Inventory, take_inventory, unreferenced_files, video_size
+from mimic.data.checksums import CHECKSUMS, checksum_problems, read_checksums
+from mimic.data.inventory import (
+    EpisodeEntry,
+    Inventory,
+    read_rows,
+    take_inventory,
+    unreferenced_files,
+    video_size,
+)
 from mimic.data.io import load_dataset, read_info
 from mimic.data.spec import MIMIC_EPISODES, read_spec
 from mimic.errors import DatasetError, ValidationError
@@ -73,13 +80,27 @@ def check_dataset(
     checked = ["info.json", "files", "counts", "content"]
     if deep:
         bad, verified = checksum_problems(root)
-        problems += bad
+        problems += checksum_file_problems(root) + bad
         checked.insert(2, f"checksums of {verified} file(s)")
     problems += content_problems(root, info, inv, progress=progress)
     if load and not problems:
         problems += load_problems(root, info)
         checked.append("LeRobotDataset load")
     return Report(root, problems, int(info["total_episodes"]), int(info["total_frames"]), checked)
+
+
+def checksum_file_problems(root: Path) -> list[str]:
+    """``meta/mimic_checksums.json`` that exists but cannot be read: nothing can be verified."""
+    path = root / CHECKSUMS
+    if not path.is_file():
+        return []
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        return [f"{CHECKSUMS}: unreadable ({e}); no file can be verified against its checksum"]
+    if not isinstance(doc, dict) or not isinstance(doc.get("files"), dict):
+        return [f"{CHECKSUMS}: no 'files' object; no file can be verified against its checksum"]
+    return []
 
 
 def validate_dataset(root: str | Path) -> Report:
@@ -250,8 +271,6 @@ def content_problems(
     root: Path, info: dict[str, Any], inv: Inventory, *, progress: bool = False
 ) -> list[str]:
     """Schema of every data file, then values of every episode (NaN/inf, timestamps, limits)."""
-    import pyarrow.parquet as pq
-
     spec = read_spec(root)
     limits = spec.joint_limits() if spec else None
     names = {
@@ -264,7 +283,10 @@ def content_problems(
     for rel in tqdm(
         inv.data_files, desc="validate", unit="file", disable=None if progress else True, leave=False
     ):
-        table = pq.read_table(root / rel)
+        table, damaged = read_rows(root / rel)
+        if table is None:
+            out.append(f"{rel}: {damaged}")
+            continue
         schema_issues = schema_problems(rel, table.schema, info["features"])
         out += schema_issues
         if schema_issues:

@@ -1,7 +1,10 @@
 """Checkpoints: tensors in ``model.safetensors`` + a JSON config; loading never unpickles.
 
 ``save_checkpoint(dir, type, config, tensors)`` writes ``dir/model.safetensors`` and
-``dir/config.json``::
+``dir/config.json`` as one folder: both go into a sibling ``.<dir>.saving-<pid>`` folder (with hard
+links to every other file already in ``dir``), which then takes ``dir``'s place in one atomic
+``renameat2(RENAME_EXCHANGE)``, so a kill at any moment leaves either the old or the new
+checkpoint, whole. A folder left by a killed save is removed by the next save into ``dir``::
 
     {"type": ..., "format_version": 2, "model_sha256": ..., "config": {...}, "extra": {...}}
 
@@ -13,9 +16,12 @@ instead of ``"type"``, no hash) are still read.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import hashlib
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -36,25 +42,102 @@ def save_checkpoint(
     tensors: dict[str, np.ndarray],
     extra: dict[str, Any] | None = None,
 ) -> Path:
-    """Write a checkpoint atomically (tensors first, then the config that makes it valid)."""
+    """Write a checkpoint folder atomically as a whole (see the module docstring)."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise CheckpointError(f"{out} is a file; a checkpoint is a folder (name a new or existing folder)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale_saves(out)
+    tmp = out.parent / f".{out.name}.saving-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        _write_files(tmp, kind, config, tensors, extra)
+        if out.is_dir():
+            _link_others(out, tmp)
+            _exchange(tmp, out)  # tmp now holds the old checkpoint
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _write_files(
+    folder: Path,
+    kind: str,
+    config: dict[str, Any],
+    tensors: dict[str, np.ndarray],
+    extra: dict[str, Any] | None,
+) -> None:
     arrays = {k: np.ascontiguousarray(v) for k, v in tensors.items()}
-    tmp = out / (TENSORS_FILE + ".tmp")
-    save_file(arrays, str(tmp))
-    os.chmod(tmp, 0o666 & ~_umask())  # safetensors creates 0600; a checkpoint is shared like any file
-    os.replace(tmp, out / TENSORS_FILE)
+    save_file(arrays, str(folder / TENSORS_FILE))
+    os.chmod(folder / TENSORS_FILE, 0o666 & ~_umask())  # safetensors creates 0600; share it like any file
     doc = {
         "type": kind,
         "format_version": FORMAT_VERSION,
-        "model_sha256": file_sha256(out / TENSORS_FILE),
+        "model_sha256": file_sha256(folder / TENSORS_FILE),
         "config": config,
         "extra": extra or {},
     }
-    tmp = out / (CONFIG_FILE + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, default=_json_default))
-    os.replace(tmp, out / CONFIG_FILE)
-    return out
+    (folder / CONFIG_FILE).write_text(json.dumps(doc, indent=2, default=_json_default))
+    for name in (TENSORS_FILE, CONFIG_FILE):
+        with open(folder / name, "rb") as f:
+            os.fsync(f.fileno())
+
+
+def _link_others(old: Path, new: Path) -> None:
+    """Hard-link every entry of ``old`` that the new checkpoint does not replace into ``new`` (files
+    written beside the checkpoint, and a trainer's lock file: a link is the same inode, same lock)."""
+    for entry in old.iterdir():
+        if entry.name in (TENSORS_FILE, CONFIG_FILE) or entry.name.endswith(".tmp"):
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.copytree(entry, new / entry.name, symlinks=True, copy_function=os.link)
+        elif entry.is_symlink():
+            os.symlink(os.readlink(entry), new / entry.name)
+        else:
+            os.link(entry, new / entry.name)
+
+
+RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Swap the folders ``a`` and ``b`` in one step (Linux ``renameat2``); elsewhere two renames."""
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+    renameat2 = getattr(libc, "renameat2", None)
+    if renameat2 is not None:
+        at_fdcwd = -100
+        if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), RENAME_EXCHANGE) == 0:
+            return
+        errno = ctypes.get_errno()
+        if errno not in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: no exchange on this file system
+            raise OSError(errno, f"cannot swap {a} and {b}: {os.strerror(errno)}")
+    aside = b.with_name(b.name + f".old-{os.getpid()}")
+    os.rename(b, aside)
+    os.rename(a, b)
+    os.rename(aside, a)
+
+
+def _remove_stale_saves(out: Path) -> None:
+    """Folders ``.<out>.saving-<pid>`` left by a save whose process is gone."""
+    for folder in out.parent.glob(f".{out.name}.saving-*"):
+        pid = folder.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _umask() -> int:

@@ -30,10 +30,21 @@ from mimic.runlog import RunLog
 POLICIES_DIR = Path("policies")  # checkpoints (git-ignored) and recipes of the repository layout
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (``--threads 0`` is refused, not clamped)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
 def add_threads_argument(parser: argparse.ArgumentParser, default: int = 1) -> None:
     parser.add_argument(
         "--threads",
-        type=int,
+        type=positive_int,
         default=default,
         help=f"torch CPU threads (default {default}: small nets train fastest on one; more only add contention)",
     )

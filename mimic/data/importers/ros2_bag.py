@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import inspect
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -283,6 +284,14 @@ def bag_spec(bag_map: BagMap, kind: str, meta: dict[str, Any]) -> DatasetSpec:
     return DatasetSpec(kind, bag_map.fps, feats, bag_map.robot, meta)
 
 
+def _required_parameters(fn: Any) -> list[str]:
+    return [
+        p.name
+        for p in inspect.signature(fn).parameters.values()
+        if p.default is inspect.Parameter.empty and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+    ]
+
+
 def kind_mismatches(spec: DatasetSpec) -> list[str] | None:
     """Differences from the features of the kind's record module, None when it exposes none."""
 
@@ -290,8 +299,9 @@ def kind_mismatches(spec: DatasetSpec) -> list[str] | None:
         module = RECORD_KINDS.load(spec.kind)
     except ImportError:
         return None  # the kind's module is not written (or not importable) here: nothing to check
-    if not callable(getattr(module, "features", None)):
-        return None
+    features = getattr(module, "features", None)
+    if not callable(features) or _required_parameters(features):
+        return None  # no fixed feature set (it depends on the recipe: robot, cameras, sizes)
     ref = DatasetSpec(spec.kind, int(getattr(module, "FPS", spec.fps)), module.features(), spec.robot)
     return ref.differences(spec)
 
