@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from mimic.config import to_dict
+from mimic.data.io import read_info
 from mimic.data.spec import read_episode_meta
 from mimic.errors import ConfigError
 from mimic.policies import runtime
@@ -75,7 +76,7 @@ def _ints(text: str | None, n: int, what: str) -> list[float] | None:
 
 def pick_episode(root: Path, episode: int | None, task: str) -> int:
     """The episode to imitate: ``episode`` or the first whose task is ``task``."""
-
+    read_info(root)  # a missing folder or a non-dataset is named as such, not as "no such task"
     if episode is not None:
         return episode
     metas = read_episode_meta(root)
