@@ -43,9 +43,10 @@ def save_checkpoint(
     extra: dict[str, Any] | None = None,
 ) -> Path:
     """Write a checkpoint folder atomically as a whole (see the module docstring)."""
-    out = Path(out_dir)
+    given = Path(out_dir)
+    out = given.resolve()  # a symlinked folder: its target is replaced, the link stays
     if out.exists() and not out.is_dir():
-        raise CheckpointError(f"{out} is a file; a checkpoint is a folder (name a new or existing folder)")
+        raise CheckpointError(f"{given} is a file; a checkpoint is a folder (name a new or existing folder)")
     out.parent.mkdir(parents=True, exist_ok=True)
     _remove_stale_saves(out)
     tmp = out.parent / f".{out.name}.saving-{os.getpid()}"
@@ -62,7 +63,7 @@ def save_checkpoint(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return out
+    return given
 
 
 def _write_files(

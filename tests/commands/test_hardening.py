@@ -295,6 +295,33 @@ def test_d13_second_trainer_into_the_same_out_is_refused(tmp_path, capsys):
     assert {k: v for k, v in _files(out).items() if k != ".mimic.lock"} == before
 
 
+HOLD_LOCK = """
+import sys, time
+from mimic.data.lock import DatasetLock
+with DatasetLock(sys.argv[1], "training correspondence", what="checkpoint"):
+    print("locked", flush=True)
+    time.sleep(120)
+"""
+
+
+def test_d13_the_lock_of_another_process_names_its_pid(tmp_path, capsys):
+    out = tmp_path / "ckpt"
+    save_checkpoint(out, "mlp-correspondence", {"a": 1}, _tensors(1.0))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(out)], cwd=REPO, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        argv = ["train", "correspondence", "--dataset", str(tmp_path / "none"), "--out", str(out)]
+        assert main(argv) == 2
+    finally:
+        holder.kill()
+        holder.wait()
+    err = capsys.readouterr().err
+    assert f"is locked by another mimic process (pid {holder.pid}, training correspondence" in err
+    assert load_checkpoint(out, "mlp-correspondence")[0]["config"] == {"a": 1}
+
+
 def test_d13_a_failed_training_leaves_no_out_folder(tmp_path, capsys):
     out = tmp_path / "ckpt"
     assert main(["train", "correspondence", "--dataset", str(tmp_path / "none"), "--out", str(out)]) == 2
