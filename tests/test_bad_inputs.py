@@ -239,7 +239,7 @@ CASES: list[Case] = [
     Case("import-ros2-bad-map", "import ros2-bag {tmp}/b.mcap --map {tmp}/m.toml --kind baxter-motion --root {new}", "m.toml: not valid TOML", files={"b.mcap": b"x", "m.toml": "[[topic\n"}),
     Case("import-ros2-unknown-kind", "import ros2-bag {tmp}/b.mcap --map {map} --kind nosuch --root {new}", "unknown dataset kind 'nosuch'", files={"b.mcap": b"x"}),
     Case("import-ros2-nan-tolerance", "import ros2-bag {tmp}/b.mcap --map {tmp}/m.toml --kind baxter-motion --root {new} --tolerance-ms nan", "--tolerance-ms must be a finite number, got nan", files={"b.mcap": b"x", "m.toml": ""}),
-    Case("import-ros2-garbage-bag", "import ros2-bag {tmp}/b.mcap --map {map} --kind baxter-motion --root {new}", "{tmp}/b.mcap: the map does not fit the bag", files={"b.mcap": b"this is not an mcap file"}),
+    Case("import-ros2-garbage-bag", "import ros2-bag {tmp}/b.mcap --map {map} --kind baxter-motion --root {new}", "{tmp}/b.mcap is not an MCAP file", files={"b.mcap": b"this is not an mcap file"}),
     # -- dataset info ------------------------------------------------------------------------------------
     Case("info-missing", "dataset info {tmp}/none", "dataset folder {tmp}/none does not exist"),
     Case("info-a-file", "dataset info {tmp}/f", "is not a folder", files={"f": "x"}),

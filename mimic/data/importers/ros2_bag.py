@@ -83,6 +83,8 @@ from mimic.runlog import RunLog
 # -- reading the bag --------------------------------------------------------------------------
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (its spec)
+
 def _stamp_ns(msg: Any, log_time: int, stamp: str) -> int:
     if stamp == "log":
         return int(log_time)
@@ -163,6 +165,12 @@ def read_bag(bag: Path, bag_map: BagMap) -> tuple[dict[str, TopicSamples], str |
     seen: dict[str, str] = {}  # topic → schema name
     if not bag.is_file():
         raise DatasetError(f"bag {bag} does not exist (give the .mcap file of a ROS 2 bag)")
+    with open(bag, "rb") as f:
+        head = f.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        raise DatasetError(
+            f"{bag} is not an MCAP file (it does not start with MCAP's magic bytes; give the .mcap file of a ROS 2 bag)"
+        )
     try:
         with open(bag, "rb") as f:
             stream = BagStream(f, list(by_topic))
