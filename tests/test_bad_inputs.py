@@ -18,7 +18,9 @@ seen). Placeholders in a case's arguments:
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -438,14 +440,13 @@ def _prepare(case: Case, datasets: dict[str, Path], tmp: Path) -> list[str]:
     return case.argv.format(**values).split()
 
 
-def run_case(case: Case, datasets: dict[str, Path], tmp: Path) -> tuple[int, str]:
-    """(exit status, stderr) of ``mimic`` with the case's arguments."""
+def run_case(case: Case, datasets: dict[str, Path], tmp: Path) -> int:
+    """The exit status of ``mimic`` with the case's arguments (its messages go to stderr)."""
     argv = _prepare(case, datasets, tmp)
     try:
-        code = main(argv)
+        return main(argv)
     except SystemExit as e:  # argparse's usage errors
-        code = e.code if isinstance(e.code, int) else 2
-    return code, ""
+        return e.code if isinstance(e.code, int) else 2
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
@@ -453,7 +454,7 @@ def test_bad_input_is_refused_by_name(case, datasets, tmp_path, monkeypatch, cap
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
-    code, _ = run_case(case, datasets, work)
+    code = run_case(case, datasets, work)
     out, err = capsys.readouterr()
     assert "Traceback" not in err, err
     assert code != 0, f"exit 0 on bad input; stdout:\n{out}"
@@ -469,3 +470,23 @@ def test_the_table_covers_every_command():
     assert {"runlog", "bench", "demo"} <= words
     assert len(CASES) >= 100
     assert len({c.id for c in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize("cid", ["record-negative-seed", "info-json-invalid"])
+def test_cases_through_a_real_process(cid, datasets, tmp_path):
+    """The same refusals from ``python -m mimic.cli`` (exit status and stderr of a real process)."""
+    case = next(c for c in CASES if c.id == cid)
+    argv = _prepare(case, datasets, tmp_path)
+    env = {**os.environ, "MIMIC_RECORDINGS": str(tmp_path / "recordings")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "mimic.cli", *argv],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == case.code, proc.stderr
+    assert case.message.format(tmp=tmp_path) in proc.stderr
+    assert not (tmp_path / "new").exists()
