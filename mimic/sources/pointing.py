@@ -21,17 +21,16 @@ from typing import Any, Literal
 import numpy as np
 
 from mimic.config import from_dict, load_toml, require, to_dict
-from mimic.data.kinds.pointing import EEF_NAMES, GOAL_NAMES, N_GOALS, SKELETON_NAMES
+from mimic.data.kinds.pointing import EEF_NAMES, GOAL_NAMES, LAYOUTS, MODES, N_GOALS, SKELETON_NAMES
 from mimic.data.spec import DatasetSpec, scalar, vector
 from mimic.errors import MimicError
 from mimic.robots.baxter_model import ARM_JOINTS
-from mimic.sources.pointing_human import sample_operator
+from mimic.sources.pointing_human import MotorConfig, sample_operator
 from mimic.sources.pointing_robot import fit_correspondence, ik_hand, sample_layout
-from mimic.sources.pointing_sim import MODES, AssistConfig, simulate_episode
+from mimic.sources.pointing_sim import AssistConfig, simulate_episode
 
 KIND = "pointing"
 SCALES = ("small", "full")
-LAYOUTS = ("train", "test")
 JOINT_NAMES = [f"right_{j}" for j in ARM_JOINTS]
 
 
@@ -50,6 +49,7 @@ class PointingConfig:
     max_s: float = 8.0  # time limit of a reach (s)
     smoothing: float = 0.25  # exponential skeleton smoothing weight of the teleop software
     assist: AssistConfig = field(default_factory=AssistConfig)  # assistance blending
+    motor: MotorConfig = field(default_factory=MotorConfig)  # what the stand-in people do (literature)
 
     def __post_init__(self) -> None:
         require(self.scale in SCALES, f"scale must be one of {SCALES}, got {self.scale!r}")
@@ -113,10 +113,10 @@ class PointingSource:
     @cached_property
     def correspondence(self) -> Any:
         rng = np.random.default_rng([self.config.layout_seed, 99])
-        return fit_correspondence(sample_operator(-1, rng), rng)
+        return fit_correspondence(sample_operator(-1, rng, self.config.motor), rng)
 
     def operator(self, i: int) -> Any:
-        return sample_operator(i, np.random.default_rng([self.config.layout_seed, 100 + i]))
+        return sample_operator(i, np.random.default_rng([self.config.layout_seed, 100 + i]), self.config.motor)
 
     def describe(self, index: int) -> dict[str, Any]:
         """``layout, operator, goal, mode, repeat`` of episode ``index``."""

@@ -4,14 +4,26 @@ What it models and why:
 
 * **Body** — segment lengths scale with the operator's height (Winter's anthropometric ratios:
   upper arm 0.186 H, forearm + hand 0.254 H, shoulder width 0.259 H), so operators differ in reach.
-* **Reaching** — the hand follows minimum-jerk submovements (Flash & Hogan 1985: bell-shaped
-  speed profile) bent through a via-point off the straight line (human reaches are gently curved;
-  each operator has a habitual bend direction and size), with an operator-specific duration
-  (Fitts-like: longer for longer reaches). With an operator-specific probability the reach
-  *hesitates* (a speed dip at 40-70 % of the movement, as when the operator re-checks the goal).
+* **Reaching** — after a reaction pause (the goal is shown, the hand stays still for a simple
+  visual reaction time) the hand follows minimum-jerk submovements (Flash & Hogan 1985:
+  bell-shaped speed profile) bent through a via-point off the straight line (human reaches are
+  gently curved; each operator has a habitual bend direction and size), with a duration from
+  Fitts' law (Fitts 1954, Shannon form ``a + b log2(1 + D/W)``: longer for longer reaches) scaled
+  per operator and jittered per movement (variable speed). With an operator-specific probability
+  the reach *hesitates* (a speed dip at 40-70 % of the movement, as when the operator re-checks
+  the goal).
+* **Primary-movement error** — the primary submovement covers ``gain × `` the planned distance
+  with ``gain ~ N(0.96, 0.06)``: it undershoots most of the time and overshoots now and then
+  (about a quarter of reaches), after which a correction brings the hand back (Meyer et al.
+  1988's stochastic optimised submovements; Elliott, Helsen & Chua 2001 review undershoot as the
+  common, cheaper error).
 * **Corrections** — the operator watches the robot's hand and, after a visual reaction delay,
   adds corrective submovements toward the remaining error (Woodworth's two-component model), so
   the robot-space error left by the imperfect correspondence is closed in a closed loop.
+
+The parameters of what people do are :class:`MotorConfig` (``[pointing.motor]`` of
+``datasets/pointing.toml``), each set once from the literature cited there, never fitted to a
+model.
 * **Kinect noise** — joint positions carry temporally correlated noise (AR(1), a few cm; hands
   noisier than the torso), as measured for the Kinect v1 skeleton (Obdržálek et al. 2012).
 
@@ -26,11 +38,37 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimic.data.kinds.pointing import KINECT_JOINTS
+from mimic.errors import ConfigError
 
 J = {name: i for i, name in enumerate(KINECT_JOINTS)}
 # Body axes in the Kinect frame for an operator facing the camera: forward (toward the camera),
 # the operator's left, up. Rows map body coordinates [forward, left, up] to Kinect coordinates.
 R_KINECT_BODY = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]]).T  # columns: f, l, u
+
+
+@dataclass(frozen=True)
+class MotorConfig:
+    """Human motor parameters of the stand-in operators (``[pointing.motor]``; reasons in the TOML)."""
+
+    reaction_s: tuple[float, float] = (0.2, 0.3)  # simple visual reaction time, per operator (s)
+    duration_s: tuple[float, float] = (
+        2.6,
+        3.8,
+    )  # Fitts duration of a 0.4 m reach through the teleop, per operator
+    fitts_width_m: float = 0.05  # W of Fitts' law log2(1 + D/W)
+    speed_jitter: float = 0.1  # each movement's duration × U(1 − j, 1 + j): variable speed
+    primary_gain: tuple[float, float] = (0.96, 0.06)  # mean, sd of the primary movement's distance gain
+    hesitate_p: tuple[float, float] = (0.05, 0.4)  # per operator probability that a reach hesitates
+
+    def __post_init__(self) -> None:
+        for name in ("reaction_s", "duration_s", "hesitate_p"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                raise ConfigError(f"motor.{name} must be a range [lo, hi] with 0 <= lo <= hi, got {[lo, hi]}")
+        if not (self.fitts_width_m > 0 and 0 <= self.speed_jitter < 1 and self.primary_gain[1] >= 0):
+            raise ConfigError(
+                "motor: fitts_width_m must be > 0, speed_jitter in [0, 1), primary_gain sd >= 0"
+            )
 
 
 @dataclass(frozen=True)
@@ -43,9 +81,10 @@ class Operator:
     bend: float  # via-point lateral offset as a fraction of the reach distance (signed)
     bend_up: float  # via-point vertical offset fraction
     hesitate_p: float  # probability that a reach hesitates
-    reaction_s: float  # visual reaction delay before a correction
+    reaction_s: float  # visual reaction time: the pause before moving and before a correction
     aim_bias_m: np.ndarray  # (3,) habitual aiming error of the internal model, body frame
     noise_m: float  # Kinect joint noise std for this operator (clothing, distance)
+    motor: MotorConfig = MotorConfig()  # the population's parameters it was drawn from
 
     @property
     def upper_arm_m(self) -> float:
@@ -60,18 +99,26 @@ class Operator:
         return np.array([0.0, -0.1295 * self.height_m, 0.17 * self.height_m])
 
 
-def sample_operator(index: int, rng: np.random.Generator) -> Operator:
+def sample_operator(index: int, rng: np.random.Generator, motor: MotorConfig | None = None) -> Operator:
+    m = motor or MotorConfig()
     return Operator(
         index=index,
         height_m=float(np.clip(rng.normal(1.72, 0.08), 1.52, 1.95)),
-        duration_s=float(rng.uniform(2.6, 3.8)),
+        duration_s=float(rng.uniform(*m.duration_s)),
         bend=float(rng.choice([-1, 1]) * rng.uniform(0.05, 0.2)),
         bend_up=float(rng.uniform(0.0, 0.15)),
-        hesitate_p=float(rng.uniform(0.05, 0.4)),
-        reaction_s=float(rng.uniform(0.18, 0.3)),
+        hesitate_p=float(rng.uniform(*m.hesitate_p)),
+        reaction_s=float(rng.uniform(*m.reaction_s)),
         aim_bias_m=rng.normal(0.0, 0.025, 3),
         noise_m=float(rng.uniform(0.01, 0.025)),
+        motor=m,
     )
+
+
+def primary_gain(op: Operator, rng: np.random.Generator) -> float:
+    """The primary movement's distance gain (< 1 undershoot, > 1 overshoot), at least 0.5."""
+    mean, sd = op.motor.primary_gain
+    return float(max(0.5, rng.normal(mean, sd)))
 
 
 def min_jerk(u: np.ndarray) -> np.ndarray:
@@ -107,11 +154,13 @@ def submovement(
 
 
 def n_frames(dist_m: float, op: Operator, fps: float, primary: bool, rng: np.random.Generator) -> int:
-    """Frames of a submovement: Fitts-like ``D ∝ log2(1 + dist/w)`` scaled per operator."""
-    base = op.duration_s * np.log2(1 + dist_m / 0.05) / np.log2(1 + 0.4 / 0.05)
+    """Frames of a submovement: Fitts' law ``MT ∝ log2(1 + D/W)`` scaled per operator, jittered."""
+    w = op.motor.fitts_width_m
+    base = op.duration_s * np.log2(1 + dist_m / w) / np.log2(1 + 0.4 / w)
     if not primary:
         base = max(0.3, 0.5 * base)
-    return max(4, round(base * rng.uniform(0.9, 1.1) * fps))
+    j = op.motor.speed_jitter
+    return max(4, round(base * rng.uniform(1 - j, 1 + j) * fps))
 
 
 def elbow_body(shoulder: np.ndarray, hand: np.ndarray, op: Operator) -> np.ndarray:

@@ -1,11 +1,15 @@
-"""`mimic teleop pointing --assist step|sigmoid|none --predictor DIR`: goal-predictive assisted teleop.
+"""`mimic teleop pointing --assist MODE... --predictor DIR`: goal-predictive assisted teleop.
 
 The thesis's stated future work (§3.6): the simulated Kinect operator of ``mimic record pointing``
 teleoperates Baxter through the linear-regression correspondence, while a trained inverse-LQR
 :class:`~mimic.policies.goal_ioc.predictor.GoalPredictor` updates the goal posterior every frame
 (online: the remaining time is marginalised) and the assistance blends the joint command toward
-the predicted goal (Schultz et al.). Each operator × goal reach is run with the chosen assistance
-and without it (same operator, same random seed).
+the predicted goal (Schultz et al.: ``step``, ``sigmoid``), by a factor that rises with the
+predictor's confidence (Dragan & Srinivasa's arbitration: ``arbitration``), or toward every goal
+weighted by its capped posterior (after Javdani et al.: ``posterior``); see
+:mod:`mimic.sources.pointing_sim`. Each operator × goal × repeat reach is run with every chosen
+assistance and without it (same operator, same random seed: paired). The simulated operator does
+not know the assistance is there: it keeps its own plan and corrects only from the hand it sees.
 
 The robot is the Baxter robot adapter (:class:`~mimic.robots.baxter.BaxterAdapter`, robosuite's
 MJCF in MuJoCo) on its kinematic path: Baxter's joint position controller is modelled as a
@@ -28,21 +32,25 @@ from typing import cast
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from mimic.errors import ConfigError
+from mimic.errors import CheckpointError, ConfigError
 from mimic.policies.goal_ioc.policy import GoalIOCPolicy
 from mimic.policies.goal_ioc.predictor import GoalPredictor
 from mimic.robots.baxter import BaxterAdapter
 from mimic.runlog import RunLog
 from mimic.sources.pointing import PointingConfig, PointingSource
-from mimic.sources.pointing_sim import simulate_episode
+from mimic.sources.pointing_sim import ASSIST_MODES, simulate_episode
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--predictor", type=Path, required=True, help="goal-ioc checkpoint folder")
     parser.add_argument(
-        "--assist", choices=("none", "step", "sigmoid"), default="step", help="assistance mode"
+        "--assist", choices=ASSIST_MODES, nargs="+", default=["step"],
+        help="assistance mode(s), each measured against none on the same reaches (default step)",
+    )  # fmt: skip
+    parser.add_argument("--operators", type=int, default=6, help="simulated operators (default 6)")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="reaches per operator and ball (default 3: 30 per operator)"
     )
-    parser.add_argument("--operators", type=int, default=3, help="simulated operators (default 3)")
     parser.add_argument(
         "--layout", choices=("train", "test"), default="test", help="ball layout (default test)"
     )
@@ -88,8 +96,9 @@ def run_reaches(
     log: object = None,
     threshold: float | None = None,
     hand: BaxterHand | None = None,
+    repeats: int = 1,
 ) -> list[dict]:
-    """One reach per operator × goal with assistance ``mode``; per-reach results."""
+    """``repeats`` reaches per operator × goal with assistance ``mode``; per-reach results."""
     from tqdm import tqdm
 
     src = PointingSource(PointingConfig(layout_seed=seed, operators=operators))
@@ -101,9 +110,10 @@ def run_reaches(
     if threshold is not None:
         assist = dataclasses.replace(assist, step_threshold=threshold, sigmoid_centre=threshold)
     for k in tqdm(
-        range(operators * len(goals)), desc=f"teleop pointing ({mode})", unit="reach", dynamic_ncols=True
-    ):
-        op, g = divmod(k, len(goals))
+        range(operators * len(goals) * repeats), desc=f"teleop pointing ({mode})", unit="reach",
+        dynamic_ncols=True,
+    ):  # fmt: skip
+        op, g = divmod(k // repeats, len(goals))
         pred.reset()
         ep = simulate_episode(
             src.operator(op), src.correspondence, goals, g, q_goals, mode, np.random.default_rng([seed, k]),
@@ -158,19 +168,35 @@ def run(args: argparse.Namespace) -> int:
         return _run(args)
 
 
-def _run(args: argparse.Namespace) -> int:
-
+def _check_args(args: argparse.Namespace, model: object) -> list[str]:
+    """The modes to run (the chosen ones, then ``none``); a clear error for bad options."""
     if args.operators < 1:
         raise ConfigError(f"--operators must be >= 1, got {args.operators}")
+    if args.repeats < 1:
+        raise ConfigError(f"--repeats must be >= 1, got {args.repeats}")
     if args.threshold is not None and not 0 < args.threshold < 1:
         raise ConfigError(f"--threshold must be in (0, 1), got {args.threshold}")
+    modes = [m for m in dict.fromkeys(args.assist) if m != "none"]
+    if modes and not getattr(model, "goal_layouts", None):
+        raise CheckpointError(
+            f"{args.predictor}: assistance mode {modes[0]!r} needs a predictor trained on a ball layout, but "
+            "this checkpoint has no goal layout (its training goals changed from trajectory to trajectory, "
+            "e.g. CAD-120, or it predates goal layouts); train one on a pointing dataset "
+            "(mimic train goal-ioc --dataset <pointing dataset>) or use --assist none"
+        )
+    return [*modes, "none"]
+
+
+def _run(args: argparse.Namespace) -> int:
+
     model = GoalIOCPolicy.from_pretrained(args.predictor).model
+    modes = _check_args(args, model)
     t0 = time.perf_counter()
-    modes = ["none"] if args.assist == "none" else [args.assist, "none"]
     config = {
         "predictor": str(args.predictor),
-        "assist": args.assist,
+        "assist": modes[:-1],
         "operators": args.operators,
+        "repeats": args.repeats,
         "layout": args.layout,
     }
     with RunLog("teleop-pointing", config=config, seed=args.seed) as log:
@@ -180,13 +206,22 @@ def _run(args: argparse.Namespace) -> int:
         log.points("world/goals", goals, radii=np.full(len(goals), 0.04))
         hand = BaxterHand()
         runs = {
-            m: run_reaches(model, m, args.operators, args.layout, args.seed, args.horizon, log, args.threshold, hand)
+            m: run_reaches(model, m, args.operators, args.layout, args.seed, args.horizon, log, args.threshold, hand,
+                           args.repeats)
             for m in modes
         }  # fmt: skip
         stats = {m: summarise(r, args.seed) for m, r in runs.items()}
-        diff = paired_difference(runs[modes[0]], runs["none"], args.seed) if len(modes) > 1 else None
+        diffs = {m: paired_difference(runs[m], runs["none"], args.seed) for m in modes[:-1]}
         log.summary(**{f"{m}_{k}": v for m, s in stats.items() for k, v in s.items()}, robot="baxter adapter",
-                    paired=diff)  # fmt: skip
+                    paired=diffs)  # fmt: skip
+    _print_table(stats, diffs)
+    n = args.operators * len(goals) * args.repeats
+    print(f"teleop pointing (Baxter robot adapter, kinematic path): {n} reaches per mode, modes "
+          f"{', '.join(modes)} ({time.perf_counter() - t0:.1f} s); run log {log.dir}")  # fmt: skip
+    return 0
+
+
+def _print_table(stats: dict[str, dict], diffs: dict[str, dict[str, list[float]]]) -> None:
     print("| assistance | reach time (s) | path length (m) | reached | corrections |")
     print("|---|---|---|---|---|")
     for m, s in stats.items():
@@ -195,10 +230,8 @@ def _run(args: argparse.Namespace) -> int:
               f"{s['path_length_m']:.3f} [{ci['path_length_m'][0]:.3f}, {ci['path_length_m'][1]:.3f}] | "
               f"{100 * s['success']:.0f} % [{100 * ci['success'][0]:.0f}, {100 * ci['success'][1]:.0f}] | "
               f"{s['corrections']:.2f} |")  # fmt: skip
-    if diff is not None:
+    for m, diff in diffs.items():
         t, r = diff["reach_time_s"], diff["success"]
-        print(f"paired {modes[0]} − none: reach time {t[0]:+.2f} s [{t[1]:+.2f}, {t[2]:+.2f}], "
-              f"reached {100 * r[0]:+.0f} points [{100 * r[1]:+.0f}, {100 * r[2]:+.0f}] (95 % bootstrap over reaches)")  # fmt: skip
-    print(f"teleop pointing (Baxter robot adapter, kinematic path): {args.operators * len(goals)} reaches per mode "
-          f"({time.perf_counter() - t0:.1f} s); run log {log.dir}")  # fmt: skip
-    return 0
+        verdict = "faster" if t[2] < 0 else "slower" if t[1] > 0 else "a tie in time"
+        print(f"paired {m} − none: reach time {t[0]:+.2f} s [{t[1]:+.2f}, {t[2]:+.2f}] ({verdict}), "
+              f"reached {100 * r[0]:+.1f} points [{100 * r[1]:+.1f}, {100 * r[2]:+.1f}] (95 % bootstrap over reaches)")  # fmt: skip

@@ -7,10 +7,11 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from mimic.data.kinds.pointing import MODES
 from mimic.errors import ConfigError, MimicError
 from mimic.sources.pointing import GOAL_NAMES, SKELETON_NAMES, PointingConfig, PointingSource, features
 from mimic.sources.pointing_human import min_jerk, sample_operator
-from mimic.sources.pointing_sim import MODES, simulate_episode
+from mimic.sources.pointing_sim import simulate_episode
 
 
 @pytest.fixture(scope="module")

@@ -38,8 +38,10 @@ def soft_riccati_t(
     """``(P (T+1, 13, 13), v (T+1,))`` of the goal-augmented soft recursion."""
     W = torch.as_tensor(augmented_dynamics(dt), dtype=DT)
     D = torch.as_tensor(goal_offset(), dtype=DT)
-    M_y = torch.zeros(N_A + N_Z, N_A + N_Z, dtype=DT)
-    M_y = M_y.index_put((torch.arange(N_X)[:, None], torch.arange(N_X)[None]), M)
+    C = torch.zeros(N_X, N_A + N_Z, dtype=DT)  # x̃ = [a; s − s_g] = C [a; s; g]
+    C[:, :N_X] = torch.eye(N_X, dtype=DT)
+    C[N_A : N_A + 3, N_X:] = -torch.eye(N_G, dtype=DT)
+    M_y = C.T @ M @ C
     P, v = D.T @ M_f @ D, torch.zeros((), dtype=DT)
     Ps, vs = [P], [v]
     for tau in range(T - 1, -1, -1):
@@ -73,10 +75,11 @@ def prefix_loglik_t(
         [st[:, None, :].expand(T, G, N_S), torch.as_tensor(goals, dtype=DT)[None].expand(T, G, N_G)], -1
     )
     V = torch.einsum("tgi,tij,tgj->tg", z, P[off : off + T], z) + v[off : off + T, None]
-    x = torch.cat([st[1:, VEL], st[:-1]], dim=1)
-    c = torch.einsum("ti,ij,tj->t", x, M, x)
-    C = torch.cat([torch.zeros(1, dtype=DT), torch.cumsum(c, 0)])
-    return -C[:, None] - V + V[:1]
+    x = torch.cat([st[1:, VEL], st[:-1]], dim=1)[:, None, :].repeat(1, G, 1)  # (T−1, G, 13)
+    x[:, :, N_A : N_A + 3] -= torch.as_tensor(goals, dtype=DT)[None]  # x̃ = [a; s − s_g]
+    c = torch.einsum("tgi,ij,tgj->tg", x, M, x)
+    C = torch.cat([torch.zeros(1, G, dtype=DT), torch.cumsum(c, 0)])
+    return -C - V + V[:1]
 
 
 def objective_t(

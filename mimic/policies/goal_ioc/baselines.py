@@ -3,10 +3,14 @@
 * **Nearest goal**: predict the goal closest to the current position (probability 1 on it).
 * **Logistic regression** (after the partial-trajectory features of the thesis's ref. 62): a
   conditional logit, ``P(g | s_{0:t}) ∝ exp(wᵀ f_g(s_{0:t}))``, with per-goal features that move
-  with the goals when the layout changes: the cosine between the recent heading and the direction
-  to g, the cosine between the displacement so far and the start-to-g direction, the distance to
-  g, and the distance divided by the peak speed so far (time to reach at that speed). Fitted by
-  L-BFGS on the training prefixes with an L2 penalty; the weights are saved as safetensors.
+  with the goals when the layout changes and keep their meaning once the hand rests: the recent
+  displacement (last ``lag`` frames) projected on the direction to g, in metres (a heading that
+  fades to 0 with the speed, where the cosine of a resting hand's heading is sensor noise), the
+  cosine between the displacement so far and the start-to-g direction, the distance to g, its
+  logarithm ``log(d + 1 cm)`` (which separates the ball under a resting hand from one 15 cm away
+  by ~3 nats per unit weight, where the distance alone separates them by 0.15 m per unit), and the
+  distance divided by the peak speed so far (time to reach at that speed). Fitted by L-BFGS on the
+  training prefixes with an L2 penalty; the weights are saved as safetensors.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
 from mimic.policies.goal_ioc.lqr import POS, VEL
 from mimic.policies.goal_ioc.objective import TrajectorySet, prefix_ends
 
-FEATURES = ("cos_heading", "cos_displacement", "distance_m", "time_to_reach_s")
+FEATURES = ("heading_toward_m", "cos_displacement", "distance_m", "log_distance", "time_to_reach_s")
 KIND = "goal-logreg"
 
 
@@ -34,7 +38,7 @@ def nearest_log_posterior(states: np.ndarray, goals: np.ndarray, floor: float = 
 
 
 def goal_features(states: np.ndarray, goals: np.ndarray, lag: int = 5) -> np.ndarray:
-    """Features (T, G, 4) of every prefix ``s_{0:t}`` for every goal."""
+    """Features (T, G, 5) of every prefix ``s_{0:t}`` for every goal (:data:`FEATURES`)."""
     p = states[:, POS]
     T = len(p)
     heading = p - p[np.maximum(np.arange(T) - lag, 0)]
@@ -46,15 +50,16 @@ def goal_features(states: np.ndarray, goals: np.ndarray, lag: int = 5) -> np.nda
         return (a * b).sum(-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1) + 1e-6)
 
     dist = np.linalg.norm(to_g, axis=-1)
+    toward = (heading[:, None] * to_g).sum(-1) / (dist + 1e-6)
     peak = np.maximum.accumulate(np.linalg.norm(states[:, VEL], axis=1)) + 0.05
     return np.stack(
-        [cos(heading[:, None], to_g), cos(disp[:, None], from_start[None]), dist, dist / peak[:, None]], -1
+        [toward, cos(disp[:, None], from_start[None]), dist, np.log(dist + 0.01), dist / peak[:, None]], -1
     )
 
 
 @dataclass
 class LogisticGoalModel:
-    """Conditional logit over goals with shared weights ``w`` (4,)."""
+    """Conditional logit over goals with shared weights ``w`` (one per :data:`FEATURES`)."""
 
     w: np.ndarray
 

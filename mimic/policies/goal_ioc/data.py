@@ -8,22 +8,33 @@ A goal dataset (``mimic record pointing``, ``mimic import cad120``) has per fram
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from mimic.data.io import load_dataset
+from mimic.data.kinds.pointing import (
+    EEF,
+    GOAL_INDEX,
+    GOAL_POSITIONS,
+    LAYOUT,
+    LAYOUTS,
+    MODES,
+    OPTIONAL,
+    REQUIRED,
+    goal_layout,
+)
 from mimic.errors import DatasetError
+from mimic.plugins import RECORD_KINDS
 from mimic.policies.goal_ioc.lqr import states_from_positions
 from mimic.policies.goal_ioc.objective import TrajectorySet
-from mimic.sources.pointing import LAYOUTS, MODES, PointingConfig, PointingSource
 
-REQUIRED = ("observation.eef_pos", "goal_index", "goal_positions", "layout")
 # Fewest states of a usable trajectory: its 20 % and 40 % prefixes (Table V's first columns) then end
 # at different states (round(0.2·4) = 1 < round(0.4·4) = 2), and every prefix has an action.
 MIN_STATES = 5
 DUPLICATE_M = 1e-6  # two candidate goals closer than this are the same goal
-OPTIONAL = ("operator_id", "assist_mode", "goal_classes", "sub_activity", "n_goals")
 
 
 def read_episodes(root: str | Path) -> tuple[list[dict], int]:
@@ -46,15 +57,13 @@ def read_episodes(root: str | Path) -> tuple[list[dict], int]:
     episodes = []
     for k in np.unique(ep_idx):
         rows = np.flatnonzero(ep_idx == k)
-        goals = cols["goal_positions"][rows[0]].reshape(-1, 3).astype(float)
-        if "n_goals" in cols:  # zero-padded goal list (cad120)
-            goals = goals[: int(np.ravel(cols["n_goals"][rows[0]])[0])]
+        n_goals = int(np.ravel(cols["n_goals"][rows[0]])[0]) if "n_goals" in cols else None  # cad120: padded
         ep = {
             "episode": int(k),
-            "eef_pos": cols["observation.eef_pos"][rows].astype(float),
-            "goals": goals[~np.isnan(goals).any(axis=1)],
-            "goal": int(np.ravel(cols["goal_index"][rows[0]])[0]),
-            "layout": int(np.ravel(cols["layout"][rows[0]])[0]),
+            "eef_pos": cols[EEF][rows].astype(float),
+            "goals": goal_layout(cols[GOAL_POSITIONS][rows[0]], n_goals),
+            "goal": int(np.ravel(cols[GOAL_INDEX][rows[0]])[0]),
+            "layout": int(np.ravel(cols[LAYOUT][rows[0]])[0]),
         }
         for key in OPTIONAL:
             if key == "goal_classes" and key in cols:
@@ -136,7 +145,9 @@ def simulated_trajectories(
     training-layout episodes, 1 only the test ones.
     """
 
-    src = PointingSource(PointingConfig(scale=scale, layout_seed=seed))  # type: ignore[arg-type]
+    # the pointing source is reached through the record-kind registry, as `mimic record` reaches it:
+    # the policies layer imports nothing of mimic.sources
+    src: Any = RECORD_KINDS.load("pointing").make_source(argparse.Namespace(scale=scale, seed=seed))
     ranges = {0: range(src.n_train), 1: range(src.n_train, src.default_episodes)}
     idx = ranges[layout] if layout is not None else range(src.default_episodes)
     dt = 1.0 / src.config.fps

@@ -20,8 +20,17 @@ its finite differences, :func:`states_from_positions`) and the trajectory densit
 of the policy densities. The noise of eq. 3.1 is carried by the stochastic (soft) policy instead.
 
 Goal-augmented state: ``z = [s; g]`` (13) with ``g`` constant, so that one backward pass serves
-every goal position at once. Costs: ``c(s, a) = [a; s]ᵀ M [a; s]`` (eq. 3.2, M 13×13) and the
-final cost ``(s − s_g)ᵀ M_f (s − s_g) = zᵀ Dᵀ M_f D z`` (eq. 3.3, D = [I₁₀, −E], E puts g in POS).
+every goal position at once. Costs: ``c(s, a, g) = x̃ᵀ M x̃`` with ``x̃ = [a; s − s_g]`` (eq. 3.2 with
+the position measured from the goal, M 13×13) and the final cost
+``(s − s_g)ᵀ M_f (s − s_g) = zᵀ Dᵀ M_f D z`` (eq. 3.3, D = [I₁₀, −E], E puts g in POS).
+
+Why the running cost sees ``s − s_g`` and not ``s`` (eq. 3.2 as printed): with the absolute
+position in ``x = [a; s]`` the learnt ``M`` can price where the hand is in the *training room*
+(its ``POS``/``ONE`` entries form ``(p − c)ᵀ Q (p − c)`` for a fixed point ``c``), and a goal
+objective trained on one ball layout uses that to separate that layout's balls; on a re-hung
+layout the same terms pull toward places where no ball hangs. With ``x̃`` every cost, the
+dynamics and the distance prior are unchanged when the hand and all goals move together, so the
+posterior depends only on where the goals are relative to the hand (tested).
 
 Soft Bellman recursion (maximum causal entropy), for τ = T−1 … 0, with ``y = [a; z]``::
 
@@ -178,11 +187,18 @@ def soft_riccati(
     return SoftPolicy(K, Sigma, P, v, H_all)
 
 
+def relative_map() -> np.ndarray:
+    """``C`` (13, 16) with ``C y = x̃ = [a; s − s_g]`` for ``y = [a; s; g]``."""
+    C = np.zeros((N_X, N_A + N_Z))
+    C[:, :N_X] = np.eye(N_X)
+    C[N_A + POS.start : N_A + POS.stop, N_X:] = -np.eye(N_G)
+    return C
+
+
 def embed_running_cost(M: np.ndarray) -> np.ndarray:
-    """``M̃`` (16, 16): the cost ``[a; s]ᵀ M [a; s]`` on ``y = [a; s; g]`` (no goal terms)."""
-    M_y = np.zeros((N_A + N_Z, N_A + N_Z))
-    M_y[:N_X, :N_X] = M
-    return M_y
+    """``M̃ = Cᵀ M C`` (16, 16): the cost ``x̃ᵀ M x̃`` on ``y = [a; s; g]``."""
+    C = relative_map()
+    return C.T @ M @ C
 
 
 def solve_goal_lqr(M: np.ndarray, M_f: np.ndarray, dt: float, T: int) -> SoftPolicy:
@@ -198,9 +214,17 @@ def augment(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return np.concatenate([s, g], axis=-1)
 
 
-def running_costs(states: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """``c(s_t, a_t) = x_tᵀ M x_t`` (T−1,) along one trajectory, ``x_t = [v_{t+1}; s_t]``."""
+def relative_features(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """``x̃_t(g) = [v_{t+1}; s_t − s_g]`` (T−1, G, 13) along one trajectory for every goal."""
     x = np.concatenate([states[1:, VEL], states[:-1]], axis=1)
+    xg = np.broadcast_to(x[:, None], (len(x), len(goals), N_X)).copy()
+    xg[:, :, N_A + POS.start : N_A + POS.stop] -= goals[None]
+    return xg
+
+
+def running_costs(states: np.ndarray, M: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """``c(s_t, a_t, g) = x̃_tᵀ M x̃_t`` (T−1, G) along one trajectory for every goal."""
+    x = relative_features(states, goals)
     return ((x @ M) * x).sum(-1)
 
 
@@ -218,8 +242,8 @@ def prefix_loglik(pol: SoftPolicy, M: np.ndarray, states: np.ndarray, goals: np.
     z = augment(states, goals)  # (T, G, 13)
     P = pol.P[off : off + T]  # (T, 13, 13)
     V = ((z @ P) * z).sum(-1) + pol.v[off : off + T, None]
-    C = np.concatenate([[0.0], np.cumsum(running_costs(states, M))])
-    return -C[:, None] - V + V[:1]
+    C = np.concatenate([np.zeros((1, len(goals))), np.cumsum(running_costs(states, M, goals), axis=0)])
+    return -C - V + V[:1]
 
 
 def log_distance_prior(pos_m: np.ndarray, goals: np.ndarray, beta: float) -> np.ndarray:

@@ -26,6 +26,13 @@ from mimic.policies.goal_ioc.params import N_THETA, CostParams
 KIND = "goal-ioc"
 
 
+def fixed_goal_layouts(data: TrajectorySet) -> list[list[list[float]]] | None:
+    """The training goal layout when every trajectory shares one (a ball layout), else None (CAD-120)."""
+    first = np.asarray(data.goals[0])
+    same = all(np.shape(g) == first.shape and np.allclose(g, first) for g in data.goals)
+    return [first.tolist()] if same else None
+
+
 @dataclass
 class GoalIOCModel:
     """Cost matrices and the constants needed to predict goals with them."""
@@ -37,6 +44,9 @@ class GoalIOCModel:
     history: dict[str, Any] = field(default_factory=dict)  # training curves and timings
     horizon: HorizonPrior | None = None  # prior over trajectory lengths (online protocol), from training
     protocol: str = "known-length"  # the protocol its goal objective was trained under
+    goal_layouts: list[list[list[float]]] | None = (
+        None  # the training ball layout(s) (G × 3, m); None: none fixed
+    )
 
     def horizon_prior(self) -> HorizonPrior:
         """The length prior; a checkpoint without one gets its median training length as the only node."""
@@ -84,7 +94,8 @@ class GoalIOCModel:
         tensors = {"theta": self.params.theta, "M": M, "M_f": M_f}
         extra = {"dt": self.dt, "beta": self.beta, "objective": self.objective, "eps": self.params.eps,
                  "eps_f": self.params.eps_f, "history": self.history, "protocol": self.protocol,
-                 "horizon": None if self.horizon is None else self.horizon.to_json()}  # fmt: skip
+                 "horizon": None if self.horizon is None else self.horizon.to_json(),
+                 "goal_layouts": self.goal_layouts}  # fmt: skip
         return save_checkpoint(out_dir, KIND, config, tensors, extra)
 
     @classmethod
@@ -96,4 +107,4 @@ class GoalIOCModel:
         horizon = ex.get("horizon")
         prior = None if horizon is None else HorizonPrior.from_json(horizon, f"{ckpt_dir}/config.json")
         return cls(params, float(ex["dt"]), float(ex["beta"]), str(ex["objective"]), ex.get("history", {}),
-                   prior, str(ex.get("protocol", "known-length")))  # fmt: skip
+                   prior, str(ex.get("protocol", "known-length")), ex.get("goal_layouts"))  # fmt: skip

@@ -13,7 +13,7 @@ By Lemma 3.3.1 the gradient of each term is
 
     ∇_M log P(s_{0:t} | g) = −φ(s_{0:t}) − E[φ(S_{t→g}) | z_t] + E[φ(S_{0→g}) | z_0]
 
-with features ``φ = Σ x xᵀ`` (eq. 3.9, x = [a; s]) for M and ``(s_T − s_g)(s_T − s_g)ᵀ`` for
+with features ``φ = Σ x̃ x̃ᵀ`` (eq. 3.9 with ``x̃ = [a; s − s_g]``, :mod:`.lqr`) for M and ``(s_T − s_g)(s_T − s_g)ᵀ`` for
 M_f. The expectations (eq. 3.10, 3.11) are sums of second moments ``μμᵀ + Σ`` of the Gaussian
 marginals of the soft policy. Because those second moments propagate *linearly*
 (``E[z' z'ᵀ] = W E[y yᵀ] Wᵀ`` with ``E[y yᵀ] = Γ E[z zᵀ] Γᵀ + blockdiag(Σ_τ, 0)``, ``Γ = [K_τ; I]``),
@@ -36,10 +36,10 @@ from typing import Literal
 
 import numpy as np
 
-from mimic.errors import SolverError
 from mimic.policies.goal_ioc.horizon import HorizonPrior, WhitenedSteps, hypothesis_loglik
 from mimic.policies.goal_ioc.lqr import (
     N_A,
+    N_S,
     N_X,
     N_Z,
     ONE,
@@ -52,6 +52,8 @@ from mimic.policies.goal_ioc.lqr import (
     goal_posterior,
     log_distance_prior,
     prefix_loglik,
+    relative_features,
+    relative_map,
     solve_goal_lqr,
 )
 from mimic.policies.goal_ioc.params import CostParams
@@ -180,7 +182,7 @@ def _trajectory_sample(
     """``log P(s_{0:T−1} | g)`` of one whole trajectory and its injections (only t = T−1 is needed)."""
     off, T = pol.offset(len(s)), len(s)
     z0, zT = np.concatenate([s[0], g]), np.concatenate([s[-1], g])
-    x = np.concatenate([s[1:, VEL], s[:-1]], axis=1)
+    x = relative_features(s, g[None])[:, 0]
     phi = x.T @ x
     ll = (
         -np.sum(phi * M)
@@ -219,16 +221,48 @@ def _online_sample(
     w = norm * r * (np.eye(len(goals))[g_true] - np.exp(logpost))[None]  # (H, k, G)
     z = augment(s[[0, *ends]], goals)  # (1 + k, G, 13): z_0 and every z_t
     x = np.concatenate([s[1:n, VEL], s[: n - 1]], axis=1)
+    T = pol.horizon
+    cum = None  # prefix sums of s sᵀ and of s along the prefix: only when some hypothesis holds
     for k, t in enumerate(ends):
-        live = r[:, k].sum(1) > 0  # hypotheses no shorter than the prefix
-        if (offsets[live] + t > pol.horizon).any():
-            raise SolverError(f"prefix of {t + 1} states outlasts the horizon prior (max {prior.max_len})")
-        wk = w[live, k]  # (H', G)
+        wk = w[:, k]  # (H, G)
         # Σ_g w_hg z_g z_gᵀ for every hypothesis h; the offsets of distinct lengths are distinct
-        inj[offsets[live]] += np.matmul((wk[:, :, None] * z[0][None]).transpose(0, 2, 1), z[0])
-        inj[offsets[live] + t] -= np.matmul((wk[:, :, None] * z[1 + k][None]).transpose(0, 2, 1), z[1 + k])
-        phi_obs += wk.sum() * (x[:t].T @ x[:t])
+        inj[offsets] += np.matmul((wk[:, :, None] * z[0][None]).transpose(0, 2, 1), z[0])
+        over = offsets + t > T  # hypotheses the prefix has outlasted: they hold on step T − 1
+        zt = z[1 + k]
+        inj[offsets[~over] + t] -= np.matmul((wk[~over, :, None] * zt[None]).transpose(0, 2, 1), zt)
+        if over.any():
+            if cum is None:
+                sn = s[:n]
+                cum = (np.concatenate([np.zeros((1, N_S, N_S)), np.cumsum(sn[:, :, None] * sn[:, None], 0)]),
+                       np.concatenate([np.zeros((1, N_S)), np.cumsum(sn, 0)]))  # fmt: skip
+            _inject_hold(inj, cum, T - offsets[over], t, wk[over], goals)
+        phi_obs += weighted_phi(x[:t].T @ x[:t], x[:t].sum(0), t, wk.sum(0), goals)
     return float(logpost[:, g_true].sum())
+
+
+def _inject_hold(
+    inj: np.ndarray, cum: tuple[np.ndarray, np.ndarray], ended: np.ndarray, t: int, w: np.ndarray,
+    goals: np.ndarray,
+) -> None:  # fmt: skip
+    """Hypotheses that ended at state ``ended[h]`` (reaching τ = T) and held until state ``t``.
+
+    A reach part telescopes to ``−V_T(z_end)``; each held action ``j`` is one step of the last
+    policy, ``log π_{T−1}(a | z_j) = −c − V_T(z_{j+1}) + V_{T−1}(z_j)``, so (Lemma 3.3.1) the
+    hypothesis injects ``−w Σ_{j=end}^{t} z_j z_jᵀ`` at τ = T and ``+w Σ_{j=end}^{t−1} z_j z_jᵀ`` at
+    τ = T − 1. With ``z = [s; g]`` the goal-weighted sums need only the prefix sums ``cum`` of
+    ``s sᵀ`` and ``s`` (:func:`weighted_z_outer`); ``w`` (H', G).
+    """
+    T = len(inj) - 1
+    W, m = w.sum(1), w @ goals  # (H',), (H', 3)
+    for stop, tau, sign in ((t + 1, T, -1.0), (t, T - 1, 1.0)):
+        n_j = stop - ended  # (H',) states in each hypothesis's range
+        S1 = cum[1][stop][None] - cum[1][ended]  # (H', 10) Σ_j s_j
+        Z = np.zeros((N_Z, N_Z))
+        Z[:N_S, :N_S] = np.einsum("h,hij->ij", W, cum[0][stop][None] - cum[0][ended])
+        Z[:N_S, N_S:] = S1.T @ m  # Σ_h (Σ_j s_j) m_hᵀ
+        Z[N_S:, :N_S] = Z[:N_S, N_S:].T
+        Z[N_S:, N_S:] = np.einsum("h,hg,gi,gj->ij", n_j, w, goals, goals)
+        inj[tau] += sign * Z
 
 
 def _inject(
@@ -245,11 +279,27 @@ def _inject(
     z = augment(s, goals)  # (T, G, 13)
     x = np.concatenate([s[1:, VEL], s[:-1]], axis=1)  # (T−1, 13) observed [a; s]
     outer = x[:, :, None] * x[:, None, :]
-    cum = np.concatenate([np.zeros((1, N_X, N_X)), np.cumsum(outer, axis=0)])  # Σ_{t'<t}
+    cum = np.concatenate([np.zeros((1, N_X, N_X)), np.cumsum(outer, axis=0)])  # Σ_{t'<t} x xᵀ
+    cum1 = np.concatenate([np.zeros((1, N_X)), np.cumsum(x, axis=0)])  # Σ_{t'<t} x
     for k, t in enumerate(ends):
         inj[off] += (w[k, :, None] * z[0]).T @ z[0]
         inj[off + t] -= (w[k, :, None] * z[t]).T @ z[t]
-        phi_obs += w[k].sum() * cum[t]
+        phi_obs += weighted_phi(cum[t], cum1[t], t, w[k], goals)
+
+
+def weighted_phi(xx: np.ndarray, x1: np.ndarray, n: int, w: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """``Σ_g w_g Σ_t x̃_t(g) x̃_t(g)ᵀ`` (13, 13) from ``Σ x xᵀ``, ``Σ x`` and the count ``n`` of ``x = [a; s]``.
+
+    ``x̃(g) = x − e g`` (``e`` puts g in the position entries), so the sum is
+    ``W Σxxᵀ − Σx (e m)ᵀ − (e m) Σxᵀ + n e Q eᵀ`` with ``W = Σ w_g``, ``m = Σ w_g g``, ``Q = Σ w_g g gᵀ``.
+    """
+    p = slice(N_A + POS.start, N_A + POS.stop)
+    m = w @ goals
+    out = w.sum() * xx
+    out[:, p] -= np.outer(x1, m)
+    out[p, :] -= np.outer(m, x1)
+    out[p, p] += n * (goals.T * w) @ goals
+    return out
 
 
 def aggregated_feature_expectations(
@@ -262,12 +312,13 @@ def aggregated_feature_expectations(
     """
     T = pol.horizon
     S = inj[0].copy()
+    C = relative_map()
     E_M = np.zeros((N_X, N_X))
     for tau in range(T):
         Gamma = np.vstack([pol.K[tau], np.eye(N_Z)])  # y = Γ z + [ξ; 0]
         X = Gamma @ S @ Gamma.T
         X[:N_A, :N_A] += S[ONE, ONE] * pol.Sigma[tau]
-        E_M += X[:N_X, :N_X]
+        E_M += C @ X @ C.T  # E[x̃ x̃ᵀ], x̃ = C y
         S = W @ X @ W.T + inj[tau + 1]
     D = goal_offset()
     return E_M, D @ S @ D.T

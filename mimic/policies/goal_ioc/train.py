@@ -31,7 +31,7 @@ from mimic.policies import runtime
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.data import load_trajectories, simulated_trajectories
 from mimic.policies.goal_ioc.horizon import HorizonPrior
-from mimic.policies.goal_ioc.model import GoalIOCModel
+from mimic.policies.goal_ioc.model import GoalIOCModel, fixed_goal_layouts
 from mimic.policies.goal_ioc.objective import TrajectorySet
 from mimic.policies.goal_ioc.params import initial_params
 from mimic.policies.goal_ioc.policy import GoalIOCPolicy
@@ -122,7 +122,7 @@ def train_model(
     if objective == "goal":
         params = run(params, "goal", cfg.goal_iters)
     protocol = cfg.protocol if objective == "goal" else "complete trajectories"
-    return GoalIOCModel(params, dt, cfg.beta, objective, history, prior, protocol)
+    return GoalIOCModel(params, dt, cfg.beta, objective, history, prior, protocol, fixed_goal_layouts(data))
 
 
 def run(args: argparse.Namespace) -> int:

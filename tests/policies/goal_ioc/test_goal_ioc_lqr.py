@@ -119,12 +119,13 @@ def test_aggregated_pass_equals_sum_of_per_sample_marginals() -> None:
     E_M, E_Mf = objective.aggregated_feature_expectations(pol, inj, W)
     mu, cov = objective.trajectory_marginals(pol, z, off + t, W)
     E = np.zeros((13, 13))
+    C = lqr.relative_map()  # x̃ = [a; s − s_g] = C y
     for k, tau in enumerate(range(off + t, pol.horizon)):
         Gam = np.vstack([pol.K[tau], np.eye(13)])
         m_y = Gam @ mu[k]
         c_y = Gam @ cov[k] @ Gam.T
         c_y[:3, :3] += pol.Sigma[tau]
-        E += (np.outer(m_y, m_y) + c_y)[:13, :13]  # eq. 3.10: Σ μμᵀ + Σ
+        E += C @ (np.outer(m_y, m_y) + c_y) @ C.T  # eq. 3.10: Σ μμᵀ + Σ of x̃
     D = lqr.goal_offset()
     np.testing.assert_allclose(E_M, E, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(E_Mf, D @ (np.outer(mu[-1], mu[-1]) + cov[-1]) @ D.T, rtol=1e-10, atol=1e-12)
