@@ -32,6 +32,7 @@ from threadpoolctl import threadpool_limits
 from mimic.data.spec import read_spec
 from mimic.eval import goal_intervals as gi
 from mimic.eval import goal_metrics as gm
+from mimic.eval import goal_time as gt
 from mimic.eval.goal_metrics import GRID
 from mimic.eval.goal_report import write_report
 from mimic.policies.goal_ioc.baselines import LogisticGoalModel, nearest_log_posterior
@@ -63,6 +64,7 @@ class GoalEvaluation:
     paired: dict[str, Any] = field(default_factory=dict)  # goal − trajectory likelihood per fraction
     training: dict[str, dict[str, Any]] = field(default_factory=dict)  # per IOC model: how it was trained
     n_operators: int = 0
+    time_from_onset: dict[str, Any] = field(default_factory=dict)  # accuracy against ms after onset
 
     def to_json(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items()}
@@ -114,7 +116,7 @@ def training_info(models: Sequence[Any], names: Sequence[str], protocol: str) ->
 
 def evaluate(
     kind: str, train: TrajectorySet, test: TrajectorySet, posts: dict[str, list[np.ndarray]],
-    protocol: str = "online", seed: int = 0,
+    protocol: str = "online", seed: int = 0, fps: float | None = None,
 ) -> GoalEvaluation:  # fmt: skip
     truth = np.asarray(test.goal_index)
     classes = (
@@ -133,6 +135,8 @@ def evaluate(
             ev.operator_intervals[name] = gi.intervals(o, op_sets)
     if "Goal likelihood" in outcomes and "Trajectory likelihood" in outcomes:
         ev.paired = gi.paired(outcomes["Goal likelihood"], outcomes["Trajectory likelihood"], sets)
+    if fps is not None:
+        ev.time_from_onset = gt.time_table(posts, [s[:, :3] for s in test.states], truth, fps, sets)
     for name, lps in posts.items():
         ev.tables[name] = gm.table(lps, truth, classes)
         ev.log_loss[name] = gm.log_loss_curve(lps, truth, GRID).tolist()
@@ -205,13 +209,14 @@ def _run(args: argparse.Namespace) -> int:
         seed=args.seed,
     ) as log:
         if args.simulate:
-            train, _ = simulated_trajectories(args.simulate, layout=0)
+            train, dt = simulated_trajectories(args.simulate, layout=0)
             test, _ = simulated_trajectories(args.simulate, layout=1)
+            fps = round(1.0 / dt)
         else:
             episodes, fps = read_episodes(args.dataset)
             train, test = to_trajectories(episodes, 1.0 / fps, 0), to_trajectories(episodes, 1.0 / fps, 1)
         posts = method_posteriors(train, test, models, not args.no_baselines, args.protocol)
-        ev = evaluate(kind, train, test, posts, args.protocol, args.seed)
+        ev = evaluate(kind, train, test, posts, args.protocol, args.seed, fps)
         ev.training = training_info(models, [n for n in posts if n not in ("Nearest goal", "Logistic regression")],
                                     args.protocol)  # fmt: skip
         md = write_report(ev, out)

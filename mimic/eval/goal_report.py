@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from mimic.eval.goal_metrics import FRACTIONS, GRID, THESIS_V, THESIS_VI
+from mimic.eval.goal_time import time_figure, time_lines
 from mimic.eval.report import new_figure, save_figure
 
 COLORS = {"Trajectory likelihood": "black", "Goal likelihood": "tab:green", "Nearest goal": "tab:gray",
@@ -177,8 +178,11 @@ def write_report(ev: Any, out: Path) -> str:
             f"| {name} | {100 * ev.ece[name]:.1f} | {'never' if r50 is None else f'{100 * r50:.0f} %'} | "
             f"{ll[3]:.2f} / {ll[11]:.2f} |"
         )
-    lines += ["", *interval_lines(ev), "", *paired_lines(ev), "", *training_lines(ev)]
-    lines += ["", f"![Figure 10]({fig.name})", ""]
+    lines += ["", *interval_lines(ev), "", *paired_lines(ev), "", *time_lines(ev.time_from_onset)]
+    lines += ["", *training_lines(ev), "", f"![Figure 10]({fig.name})", ""]
+    time_fig = time_figure(ev.time_from_onset, out, COLORS)
+    if time_fig is not None:
+        lines += [f"![accuracy against time from movement onset]({time_fig.name})", ""]
     if online_fig is not None:
         lines += [f"![online posteriors, one test trajectory per operator]({online_fig.name})", ""]
     md = "\n".join(lines)

@@ -116,7 +116,9 @@ class PointingSource:
         return fit_correspondence(sample_operator(-1, rng, self.config.motor), rng)
 
     def operator(self, i: int) -> Any:
-        return sample_operator(i, np.random.default_rng([self.config.layout_seed, 100 + i]), self.config.motor)
+        return sample_operator(
+            i, np.random.default_rng([self.config.layout_seed, 100 + i]), self.config.motor
+        )
 
     def describe(self, index: int) -> dict[str, Any]:
         """``layout, operator, goal, mode, repeat`` of episode ``index``."""

@@ -12,6 +12,7 @@ import torch
 from mimic.cli import main
 from mimic.eval import goal_intervals as gi
 from mimic.eval import goal_metrics as gm
+from mimic.eval import goal_time as gt
 
 
 def _posts(rows: list[list[float]]) -> list[np.ndarray]:
@@ -98,6 +99,10 @@ def test_record_train_eval_chain(tmp_path: Path, capsys: pytest.CaptureFixture[s
         assert t["Accuracy"][-1] == 100.0  # at 100 % the hand is on the goal: every method finds it
     assert "Table V" in (out / "report.md").read_text() and (out / "figure10.png").stat().st_size > 10_000
     assert (out / "online_posteriors_online.png").stat().st_size > 10_000
+    assert (out / "accuracy_vs_time.png").stat().st_size > 10_000
+    tt = res["time_from_onset"]
+    assert tt["times_ms"][4] == 500 and set(tt["methods"]) == set(res["tables"])
+    assert "Accuracy (%) against time from movement onset" in (out / "report.md").read_text()
     cfg = json.loads((pol / "goal" / "config.json").read_text())
     assert cfg["extra"]["objective"] == "goal" and "trajectory" in cfg["extra"]["history"]["init"]
 
@@ -132,3 +137,15 @@ def test_cluster_bootstrap_draws_whole_operators() -> None:
     for idx in gi.resamples(groups, np.random.default_rng(2), 50):
         counts = np.bincount(groups[idx], minlength=3)
         assert all(c % n == 0 for c, n in zip(counts, (3, 2, 1), strict=True))
+
+
+def test_accuracy_against_time_from_movement_onset() -> None:
+    still, reach = np.zeros((10, 3)), np.linspace(0, 0.3, 21)[:, None] * np.array([1.0, 0, 0])
+    pos = np.concatenate([still, reach])  # 31 frames: 10 at rest, then 1.5 cm per frame
+    assert gt.onset_index(pos) == 12  # 3 cm from the start (0.02 m needs two 1.5 cm steps)
+    lp = np.log(np.full((31, 2), 0.5))
+    lp[:20] = np.log([0.9, 0.1])
+    lp[20:] = np.log([0.1, 0.9])  # right (goal 1) from frame 20 on
+    hits, third = gt.time_hits([lp], [pos], np.array([1]), fps=10.0, times_ms=(500, 1000, 5000))
+    assert hits.tolist() == [[False, True, True]]  # frames 17, 22, and the last
+    assert third.tolist() == [False]  # frame 12 + round(18 / 3) = 18

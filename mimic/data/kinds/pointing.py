@@ -27,6 +27,7 @@ EEF = "observation.eef_pos"  # (3,) hand / end-effector position, m
 GOAL_INDEX = "goal_index"  # (1,) index of the true goal into the candidate goals
 GOAL_POSITIONS = "goal_positions"  # (3G,) candidate goals flattened goal by goal (``GOAL_NAMES``)
 LAYOUT = "layout"  # (1,) index into ``LAYOUTS``
+SKELETON = "observation.skeleton"  # (45,) Kinect joints (``SKELETON_NAMES``), pointing and CAD-120
 REQUIRED = (EEF, GOAL_INDEX, GOAL_POSITIONS, LAYOUT)  # columns every goal dataset has
 # optional columns: pointing's operator and assistance, CAD-120's goal classes, padded goal count
 OPTIONAL = ("operator_id", "assist_mode", "goal_classes", "sub_activity", "n_goals")
@@ -35,7 +36,7 @@ OPTIONAL = ("operator_id", "assist_mode", "goal_classes", "sub_activity", "n_goa
 def goal_layout(row: Any, n_goals: int | None = None) -> np.ndarray:
     """The candidate goals (G, 3) of one ``goal_positions`` row: the first ``n_goals`` (zero-padded
     CAD-120 lists), without NaN rows."""
-    goals = np.asarray(row, dtype=float).reshape(-1, 3)
+    goals: np.ndarray = np.asarray(row, dtype=float).reshape(-1, 3)
     if n_goals is not None:
         goals = goals[:n_goals]
     return goals[~np.isnan(goals).any(axis=1)]

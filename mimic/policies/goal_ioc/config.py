@@ -26,6 +26,7 @@ class GoalIOCConfig:
     beta: float = 4.0  # 1/m, distance-prior coefficient β of eq. 3.17
     l1: float = 1e-4  # L1 weight on the entries of M and M_f
     optimizer: Optimizer = "lbfgs"  # full-batch L-BFGS (scipy) or minibatch NAdam (thesis §3.4.3)
+    precondition: Literal["features", "none"] = "features"  # L-BFGS on θ scaled by the features' spread
     protocol: Protocol = "online"  # goal objective: horizon marginalised (online) or the true length known
     traj_iters: int = 5000  # cap on trajectory-likelihood iterations (eq. 3.8)
     goal_iters: int = 5000  # cap on goal-likelihood iterations (Algorithm 1), from the traj optimum
@@ -49,6 +50,10 @@ class GoalIOCConfig:
         require(self.l1 >= 0, f"l1 must be >= 0, got {self.l1}")
         require(
             self.optimizer in ("lbfgs", "nadam"), f"optimizer must be lbfgs|nadam, got {self.optimizer!r}"
+        )
+        require(
+            self.precondition in ("features", "none"),
+            f"precondition must be features|none, got {self.precondition!r}",
         )
         require(
             self.protocol in ("online", "known-length"),

@@ -24,6 +24,7 @@ from mimic.data.kinds.pointing import (
     MODES,
     OPTIONAL,
     REQUIRED,
+    SKELETON,
     goal_layout,
 )
 from mimic.errors import DatasetError
@@ -51,20 +52,22 @@ def read_episodes(root: str | Path) -> tuple[list[dict], int]:
     ep_idx = np.asarray(table.column("episode_index").to_numpy())
     cols = {
         k: np.stack(table.column(k).to_numpy(zero_copy_only=False))
-        for k in REQUIRED + OPTIONAL
+        for k in (*REQUIRED, *OPTIONAL, SKELETON)
         if k in table.column_names
     }
     episodes = []
     for k in np.unique(ep_idx):
         rows = np.flatnonzero(ep_idx == k)
         n_goals = int(np.ravel(cols["n_goals"][rows[0]])[0]) if "n_goals" in cols else None  # cad120: padded
-        ep = {
+        ep: dict[str, Any] = {
             "episode": int(k),
             "eef_pos": cols[EEF][rows].astype(float),
             "goals": goal_layout(cols[GOAL_POSITIONS][rows[0]], n_goals),
             "goal": int(np.ravel(cols[GOAL_INDEX][rows[0]])[0]),
             "layout": int(np.ravel(cols[LAYOUT][rows[0]])[0]),
         }
+        if SKELETON in cols:
+            ep["skeleton"] = cols[SKELETON][rows].astype(float)
         for key in OPTIONAL:
             if key == "goal_classes" and key in cols:
                 ep["classes"] = np.ravel(cols[key][rows[0]])[: len(ep["goals"])].astype(int)
@@ -85,13 +88,28 @@ def to_trajectories(episodes: list[dict], dt: float, layout: int | None = None) 
 
 
 def check_episodes(episodes: list[dict]) -> None:
-    """Every too-short trajectory and every duplicate goal, reported in one :class:`DatasetError`."""
+    """Every bad trajectory in one :class:`DatasetError`: too short, non-finite frames, fewer than two
+    goals, duplicate goals, a goal index outside the goals."""
     problems = []
+    short = [e for e in episodes if len(e["eef_pos"]) < MIN_STATES]
+    if short and len(short) == len(episodes):
+        problems.append(
+            f"all {len(episodes)} trajectories are shorter than the minimum prefix of {MIN_STATES} states"
+        )
     for e in episodes:
         n = len(e["eef_pos"])
         if n < MIN_STATES:
             problems.append(f"episode {e['episode']} has {n} frames (at least {MIN_STATES} needed)")
+        for key, arr in (("observation.eef_pos", e["eef_pos"]), ("observation.skeleton", e.get("skeleton"))):
+            bad: np.ndarray = np.zeros(0, int) if arr is None else np.flatnonzero(~np.isfinite(np.asarray(arr, float)).all(axis=1))
+            if len(bad):
+                problems.append(f"episode {e['episode']} frame {bad[0]}: {key} is not finite (NaN/inf; "
+                                f"{len(bad)} such frames)")  # fmt: skip
         g = np.asarray(e["goals"], float)
+        if len(g) < 2:
+            problems.append(
+                f"episode {e['episode']}: its goal layout has {len(g)} goal(s); goal prediction needs at least 2"
+            )
         d = np.linalg.norm(g[:, None] - g[None], axis=-1)
         np.fill_diagonal(d, np.inf)
         for a, b in zip(*np.nonzero(np.triu(d < DUPLICATE_M)), strict=True):

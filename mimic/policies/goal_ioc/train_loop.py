@@ -4,6 +4,8 @@
   on ``−J``. For the goal objective the prefix ends of Algorithm 1 are drawn once, ``prefixes``
   per trajectory (each trajectory its own fractions), which makes ``J`` a fixed sample-average
   objective that L-BFGS can converge on.
+  ``precondition = "features"`` (default) runs L-BFGS on ``u = θ / d`` with ``d`` from the
+  training features' scales (:func:`feature_scaling`); ``"none"`` on θ itself.
 * ``nadam``: the thesis's accelerated stochastic gradient with an adaptive rate (its refs. 69,
   70): NAdam on θ with an exponentially decreasing base rate; every step draws a minibatch of
   trajectories and, for the goal objective, new prefix ends for each trajectory of it.
@@ -27,8 +29,9 @@ from mimic.errors import ConfigError, SolverError
 from mimic.policies.goal_ioc import autodiff, objective
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.horizon import HorizonPrior
+from mimic.policies.goal_ioc.lqr import N_A, ONE, relative_features
 from mimic.policies.goal_ioc.objective import Objective, TrajectorySet
-from mimic.policies.goal_ioc.params import CostParams
+from mimic.policies.goal_ioc.params import TRIL_F, TRIL_M, CostParams
 
 Callback = Callable[[int, float], None]
 
@@ -66,6 +69,28 @@ def stopped(curve: list[float], grad_norm: float, cfg: GoalIOCConfig) -> bool:
         return False
     J, J_w = curve[-1], curve[-1 - cfg.window]
     return abs(J - J_w) <= cfg.rel_tol * max(1.0, abs(J)) and grad_norm <= cfg.grad_tol
+
+
+def feature_scaling(data: TrajectorySet) -> np.ndarray:
+    """``d`` (146,): L-BFGS's variables are ``u = θ / d`` with ``d = 1/σ_row`` for every entry of L, L_f.
+
+    ``M = L Lᵀ`` prices the features ``x̃ = [a; s − s_g]`` (and ``M_f`` the final ``s − s_g``), whose
+    scales differ by two orders of magnitude (velocities ~0.1 m/s, finite-difference accelerations of
+    a noisy Kinect track ~5 m/s², the constant 1). In whitened features ``x̂ = x̃ / σ`` the factor is
+    ``L̂ = diag(σ) L``, so ``θ_k = u_k / σ_{row(k)}``: a diagonal change of variables under which
+    one step moves every whitened cost entry alike. ``σ``: standard deviations over the training
+    trajectories (the constant's is 1; at least 1e-3).
+    """
+    x = np.concatenate(
+        [
+            relative_features(s, g[[i]])[:, 0]
+            for s, g, i in zip(data.states, data.goals, data.goal_index, strict=True)
+        ]
+    )
+    sd = np.maximum(x.std(0), 1e-3)
+    sd[N_A + ONE] = 1.0
+    sd_f = sd[N_A:]
+    return np.concatenate([1.0 / sd[TRIL_M[0]], 1.0 / sd_f[TRIL_F[0]]])
 
 
 def value_and_grad(
@@ -113,12 +138,14 @@ def _lbfgs(
     rng = np.random.default_rng([cfg.seed, 1])
     lengths = np.array([len(s) for s in data.states])
     ends = objective.draw_prefix_ends(lengths, cfg.prefixes, cfg.min_fraction, rng) if obj == "goal" else None
+    d = feature_scaling(data) if cfg.precondition == "features" else np.ones_like(params.theta)
     curve: list[float] = []
     gnorm: list[float] = []
     last: dict[bytes, tuple[float, np.ndarray]] = {}
     state = {"converged": False}
 
-    def f(theta: np.ndarray) -> tuple[float, np.ndarray]:
+    def f(u: np.ndarray) -> tuple[float, np.ndarray]:
+        theta = d * u  # L-BFGS works on u = θ / d (module docstring)
         try:
             J, g = value_and_grad(
                 CostParams(theta.copy(), params.eps, params.eps_f), data, obj, cfg, dt, ends, prior
@@ -131,8 +158,8 @@ def _lbfgs(
                 f"finite (|θ|max {np.abs(theta).max():.3g}); check the data for NaN/inf or huge values"
             )
         last.clear()
-        last[theta.tobytes()] = (J, g)
-        return -J, -g
+        last[u.tobytes()] = (J, g)
+        return -J, -d * g
 
     def callback(intermediate_result: object) -> None:
         x = intermediate_result.x  # type: ignore[attr-defined]
@@ -150,9 +177,9 @@ def _lbfgs(
     if iters == 0:
         J, g = value_and_grad(params, data, obj, cfg, dt, ends, prior)
         return FitResult(params, [], [], 0.0, 0, False, J, float(np.linalg.norm(g)))
-    res = minimize(f, params.theta.copy(), jac=True, method="L-BFGS-B", callback=callback,
+    res = minimize(f, params.theta / d, jac=True, method="L-BFGS-B", callback=callback,
                    options={"maxiter": iters, "maxfun": 20 * iters, "ftol": 1e-15, "gtol": 0.0, "maxls": 50})  # fmt: skip
-    theta = np.asarray(res.x, float)
+    theta = d * np.asarray(res.x, float)
     J, g = value_and_grad(CostParams(theta, params.eps, params.eps_f), data, obj, cfg, dt, ends, prior)
     converged = state["converged"] or stopped([*curve, J], float(np.linalg.norm(g)), cfg)
     if not converged and len(curve) < iters:  # neither the rule nor the cap ended it: the line search

@@ -127,3 +127,23 @@ def test_short_trajectories_and_duplicate_goals_are_named_in_one_error() -> None
     assert f"episode 4 has {MIN_STATES - 1} frames (at least {MIN_STATES} needed)" in msg
     assert "episode 7: goals 1 and 2 are the same point [0.0, 0.5, 0.1]" in msg
     assert "episode 0" not in msg
+
+
+def test_non_finite_frames_a_one_goal_layout_and_all_short_trajectories_are_named() -> None:
+    goals = np.array([[0.3, 0.3, 0.3], [0.0, 0.5, 0.1]])
+    bad = _episode(3, 20, goals)
+    bad["skeleton"] = np.zeros((20, 45))
+    bad["skeleton"][11, 7] = np.nan
+    one = _episode(5, 20, goals[:1])
+    nan_eef = _episode(6, 20, goals)
+    nan_eef["eef_pos"][4] = np.inf
+    with pytest.raises(DatasetError) as e:
+        to_trajectories([bad, one, nan_eef], DT)
+    msg = str(e.value)
+    assert "episode 3 frame 11: observation.skeleton is not finite (NaN/inf; 1 such frames)" in msg
+    assert "episode 5: its goal layout has 1 goal(s); goal prediction needs at least 2" in msg
+    assert "episode 6 frame 4: observation.eef_pos is not finite" in msg
+    with pytest.raises(
+        DatasetError, match=f"all 2 trajectories are shorter than the minimum prefix of {MIN_STATES}"
+    ):
+        to_trajectories([_episode(0, 3, goals), _episode(1, 4, goals)], DT)

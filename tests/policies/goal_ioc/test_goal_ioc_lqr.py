@@ -157,3 +157,28 @@ def test_cholesky_parameterisation_keeps_riccati_well_posed() -> None:
         cp = params.CostParams(rng.standard_normal(params.N_THETA) * 3, eps=1e-6)
         pol = lqr.solve_goal_lqr(*cp.matrices(), DT, 50)
         assert np.all(np.linalg.eigvalsh(pol.Sigma) > 0)
+
+
+def test_posterior_and_objective_move_with_the_layout() -> None:
+    """Moving the hand and every goal by the same offset changes nothing: the costs see s − s_g."""
+    _, data, cp, _ = _model_data(n=6)
+    rng = np.random.default_rng(4)
+    cp = params.CostParams(cp.theta + rng.normal(0, 0.5, cp.theta.shape))  # every entry of M, M_f in play
+    shift = np.array([0.7, -0.4, 0.25])
+    moved_states = []
+    for s in data.states:
+        m = s.copy()
+        m[:, lqr.POS] += shift
+        moved_states.append(m)
+    moved = objective.TrajectorySet(moved_states, [g + shift for g in data.goals], data.goal_index)
+    pol = lqr.solve_goal_lqr(*cp.matrices(), DT, data.max_len - 1)
+    M = cp.matrices()[0]
+    for s, g, ms, mg in zip(data.states, data.goals, moved.states, moved.goals, strict=True):
+        np.testing.assert_allclose(
+            lqr.prefix_loglik(pol, M, ms, mg), lqr.prefix_loglik(pol, M, s, g), atol=1e-7
+        )
+    kw = {"dt": DT, "beta": 2.0, "l1": 1e-4}
+    for obj in ("trajectory", "goal"):
+        a, b = objective.evaluate(cp, data, obj, **kw), objective.evaluate(cp, moved, obj, **kw)
+        assert pytest.approx(b.J, rel=1e-9) == a.J
+        np.testing.assert_allclose(a.grad, b.grad, rtol=1e-6, atol=1e-8)
