@@ -10,8 +10,8 @@ import pytest
 from mimic.data.kinds.pointing import MODES
 from mimic.errors import ConfigError, MimicError
 from mimic.sources.pointing import GOAL_NAMES, SKELETON_NAMES, PointingConfig, PointingSource, features
-from mimic.sources.pointing_human import min_jerk, sample_operator
-from mimic.sources.pointing_sim import simulate_episode
+from mimic.sources.pointing_human import MotorConfig, min_jerk, primary_gain, sample_operator
+from mimic.sources.pointing_sim import HandPlan, simulate_episode
 
 
 @pytest.fixture(scope="module")
@@ -88,3 +88,16 @@ def test_assistance_blends_toward_the_predicted_goal_and_shortens_reaches(source
 def test_operators_differ_in_body_and_style() -> None:
     ops = [sample_operator(i, np.random.default_rng(i)) for i in range(6)]
     assert len({round(o.height_m, 3) for o in ops}) == 6 and len({round(o.duration_s, 3) for o in ops}) == 6
+
+
+def test_reaches_pause_for_the_reaction_time_and_primaries_over_or_undershoot() -> None:
+    rng = np.random.default_rng(0)
+    op = sample_operator(0, rng)
+    assert 0.2 <= op.reaction_s <= 0.3  # [pointing.motor] reaction_s
+    plan = HandPlan(op, np.zeros(3), 30.0, rng)
+    assert plan.end == round(op.reaction_s * 30)  # the hand stays still before moving
+    gains = np.array([primary_gain(op, rng) for _ in range(4000)])
+    # N(0.96, 0.06): P(gain > 1) = 1 − Φ(0.667) = 0.252 (overshoot), the mean an undershoot
+    assert 0.22 < (gains > 1).mean() < 0.28 and gains.mean() == pytest.approx(0.96, abs=0.005)
+    with pytest.raises(ConfigError, match=r"motor.reaction_s must be a range"):
+        MotorConfig(reaction_s=(0.3, 0.2))
