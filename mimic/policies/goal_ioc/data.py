@@ -101,7 +101,11 @@ def check_episodes(episodes: list[dict]) -> None:
         if n < MIN_STATES:
             problems.append(f"episode {e['episode']} has {n} frames (at least {MIN_STATES} needed)")
         for key, arr in (("observation.eef_pos", e["eef_pos"]), ("observation.skeleton", e.get("skeleton"))):
-            bad: np.ndarray = np.zeros(0, int) if arr is None else np.flatnonzero(~np.isfinite(np.asarray(arr, float)).all(axis=1))
+            bad: np.ndarray = (
+                np.zeros(0, int)
+                if arr is None
+                else np.flatnonzero(~np.isfinite(np.asarray(arr, float)).all(axis=1))
+            )
             if len(bad):
                 problems.append(f"episode {e['episode']} frame {bad[0]}: {key} is not finite (NaN/inf; "
                                 f"{len(bad)} such frames)")  # fmt: skip
