@@ -6,16 +6,20 @@ likelihood depends on ``T``. Offline (the thesis's protocol, ``known-length``) `
 trajectory's true length. Online nobody knows when the person will stop, so the likelihood of a
 prefix ``s_{0:t}`` is marginalised over hypothesised lengths ``T_h`` (``online``)::
 
-    P(s_{0:t} | g) = Σ_h P(T_h) · P(s_{0:t} | g, T_h)
-    P(s_{0:t} | g, T_h) = Π_{t'<t} π_{τ_h(t')}(a_t' | z_t'),   τ_h(t') = min(T_max − (T_h − 1) + t', T_max − 1)
+    P(s_{0:t} | g) = Σ_h P(T_h | T ≥ t+1) · P(s_{0:t} | g, T_h)
+    P(s_{0:t} | g, T_h) = Π_{t'<t} π_{τ_h(t')}(a_t' | z_t'),   τ_h(t') = T_max − (T_h − 1) + t'
 
-Hypothesis ``h`` says: the reach was planned to take ``T_h`` states and, once they are used up,
-the hand *holds* under the last policy step (``τ`` clipped to ``T_max − 1``, the step that brings
-the hand onto the goal and stops it). A hand resting on a ball is then what the hypotheses that
-have ended predict, and far more likely under that ball than under any other, so the posterior
-stays on the goal once the hand has arrived. (Dropping the hypotheses shorter than the prefix and
-renormalising, as before, leaves only the longer reaches, whose policy still expects the hand to
-be on its way; and it made a prefix's weights jump whenever it outlasted a hypothesis.)
+Hypotheses shorter than the prefix (``T_h < t + 1``) are dropped and the rest renormalised. When
+the prefix outlasts every hypothesis, the longest one is kept alone and *holds* on its last policy
+step (``τ`` clipped to ``T_max − 1``, the step that brings the hand onto the goal and stops it);
+the goal objective's gradient includes those held steps.
+
+Measured alternative (not used): keeping every outlasted hypothesis holding with its prior weight
+``P(T_h)`` instead of dropping it. It keeps a *resting* hand's posterior on its ball, but the
+pointing recordings end when the hand has been within the capture radius for 3 frames while it
+still moves (0.1-0.3 m/s, 4-6 cm from the ball); the holding hypotheses, which expect a hand
+stopped on its goal, then cost 7-9 points of accuracy at 80-100 % of a re-hung reach
+(docs/goal_prediction.md).
 
 The prior ``P(T_h)`` is a Gaussian kernel density of the *training* lengths (Silverman's
 bandwidth ``h = 1.06 σ n^(−1/5)``, at least 1 frame) evaluated on ``nodes`` evenly spaced integer
@@ -81,9 +85,12 @@ class HorizonPrior:
         return off
 
     def log_weights(self, n_prefix: int) -> np.ndarray:
-        """``log P(T_h)`` (n_prefix, H) for the prefixes t = 0 … n_prefix−1 (module docstring: a
-        hypothesis the prefix has outlasted holds, it is not dropped)."""
-        return np.broadcast_to(self.log_w[None], (n_prefix, len(self.lengths))).copy()
+        """``log P(T_h | T ≥ t+1)`` (n_prefix, H) for t = 0 … n_prefix−1 (−inf: dropped)."""
+        t = np.arange(n_prefix)[:, None]
+        valid = self.lengths[None] >= t + 1
+        valid[~valid.any(1), -1] = True  # the prefix outlasts every hypothesis: keep the longest
+        lw = np.where(valid, self.log_w[None], -np.inf)
+        return lw - _logsumexp(lw, axis=1)[:, None]
 
 
 @dataclass(frozen=True)

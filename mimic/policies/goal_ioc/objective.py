@@ -227,7 +227,7 @@ def _online_sample(
         wk = w[:, k]  # (H, G)
         # Σ_g w_hg z_g z_gᵀ for every hypothesis h; the offsets of distinct lengths are distinct
         inj[offsets] += np.matmul((wk[:, :, None] * z[0][None]).transpose(0, 2, 1), z[0])
-        over = offsets + t > T  # hypotheses the prefix has outlasted: they hold on step T − 1
+        over = offsets + t > T  # outlasted hypotheses: dropped (w = 0) but the longest, which holds on T − 1
         zt = z[1 + k]
         inj[offsets[~over] + t] -= np.matmul((wk[~over, :, None] * zt[None]).transpose(0, 2, 1), zt)
         if over.any():

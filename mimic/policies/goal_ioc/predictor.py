@@ -142,8 +142,8 @@ class GoalPredictor:
         else:
             y[3:12] = y[0:9]
             y[0:3] = p
-        k = min(max(self.t - 1, 0), self._n_act - 1)  # past every hypothesis: all of them hold on
-        # the last step, whose maps repeat (its log-normaliser is the same for every h and g: it cancels)
+        k = min(max(self.t - 1, 0), self._n_act - 1)  # past every hypothesis: only the longest is
+        # left, its last step repeats (its log-normaliser is the same for every goal: it cancels)
         post = np.empty(self._G)
         _step(self._R[k], y, self._q, self._base[k], self.goals, p, self._neg_beta, first, self._logit, post)
         self.t += 1

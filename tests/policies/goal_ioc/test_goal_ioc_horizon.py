@@ -34,19 +34,28 @@ def test_a_hypothesis_at_the_true_length_is_the_telescoped_likelihood() -> None:
         np.testing.assert_allclose(ll, lqr.prefix_loglik(pol, cp.matrices()[0], s, g), rtol=1e-10, atol=1e-9)
 
 
-def test_the_mixture_is_a_plain_sum_over_every_hypothesis_with_its_prior_weight() -> None:
+def test_the_mixture_is_a_plain_sum_over_the_surviving_hypotheses() -> None:
     data = _data()
     s, g = data.states[0], data.goals[0]
     prior = HorizonPrior(np.array([10, 20, 26, 35]), np.log(np.array([0.1, 0.2, 0.3, 0.4])))
     pol = lqr.solve_goal_lqr(*params.initial_params(DT).matrices(), DT, prior.max_len - 1)
     ll_h = hypothesis_loglik(WhitenedSteps.of(pol), prior.offsets(pol.horizon), s, g)
     got = marginal_loglik(ll_h, prior.log_weights(len(s)))
-    for t in (3, 12, 21):  # prefixes of 4, 13, 22 states: the shorter hypotheses hold, none is dropped
-        want = np.log((np.exp(prior.log_w)[:, None] * np.exp(ll_h[:, t])).sum(0))
+    for t in (3, 12, 21):  # prefixes of 4, 13, 22 states: hypotheses shorter than that are dropped
+        keep = prior.lengths >= t + 1
+        w = np.exp(prior.log_w[keep]) / np.exp(prior.log_w[keep]).sum()
+        want = np.log((w[:, None] * np.exp(ll_h[keep, t])).sum(0))
         np.testing.assert_allclose(got[t], want, rtol=1e-12)
 
 
-def test_an_outlasted_hypothesis_holds_on_the_last_policy_step() -> None:
+def test_prefix_longer_than_every_hypothesis_keeps_the_longest() -> None:
+    prior = HorizonPrior(np.array([5, 8]), np.log(np.array([0.5, 0.5])))
+    lw = prior.log_weights(12)
+    assert np.isneginf(lw[6, 0]) and lw[6, 1] == 0.0  # 7 states: only the 8-state hypothesis is left
+    assert np.isneginf(lw[11, 0]) and lw[11, 1] == 0.0  # 12 states: past both, the longest is kept
+
+
+def test_the_kept_longest_hypothesis_holds_on_the_last_policy_step() -> None:
     data = _data()
     s, g = data.states[1], data.goals[1]  # 23 states
     cp = params.initial_params(DT)
@@ -67,12 +76,6 @@ def test_an_outlasted_hypothesis_holds_on_the_last_policy_step() -> None:
             np.linalg.det(2 * np.pi * pol.Sigma[last])
         )
     np.testing.assert_allclose(ll[-1], reach + held, rtol=1e-9)
-    assert np.all(prior_weights_are_constant(HorizonPrior(np.array([5, 8]), np.log([0.5, 0.5]))))
-
-
-def prior_weights_are_constant(prior: HorizonPrior) -> np.ndarray:
-    lw = prior.log_weights(12)
-    return np.isclose(lw, prior.log_w[None])
 
 
 def test_length_prior_is_a_normalised_density_around_the_training_lengths() -> None:
@@ -84,9 +87,15 @@ def test_length_prior_is_a_normalised_density_around_the_training_lengths() -> N
     np.testing.assert_array_equal(back.lengths, prior.lengths)
 
 
-def test_online_goal_objective_gradient_matches_finite_differences() -> None:
+@pytest.mark.parametrize("held", [False, True])
+def test_online_goal_objective_gradient_matches_finite_differences(held: bool) -> None:
     data = _data()
-    prior = HorizonPrior.from_lengths([len(s) for s in data.states], 6)
+    # held: every hypothesis shorter than the data, so late prefixes keep the longest, holding
+    prior = (
+        HorizonPrior(np.array([12, 16]), np.log([0.5, 0.5]))
+        if held
+        else HorizonPrior.from_lengths([len(s) for s in data.states], 6)
+    )
     rng = np.random.default_rng(3)
     p0 = params.initial_params(DT)
     p0 = params.CostParams(p0.theta + rng.normal(0, 0.3, p0.theta.shape), p0.eps)
