@@ -18,7 +18,7 @@ Measured alternative (not used): keeping every outlasted hypothesis holding with
 ``P(T_h)`` instead of dropping it. It keeps a *resting* hand's posterior on its ball, but the
 pointing recordings end when the hand has been within the capture radius for 3 frames while it
 still moves (0.1-0.3 m/s, 4-6 cm from the ball); the holding hypotheses, which expect a hand
-stopped on its goal, then cost 7-9 points of accuracy at 80-100 % of a re-hung reach
+stopped on its goal, then cost 2.5-8.4 points of accuracy at 80-100 % of a re-hung reach
 (docs/goal_prediction.md).
 
 The prior ``P(T_h)`` is a Gaussian kernel density of the *training* lengths (Silverman's
