@@ -9,12 +9,22 @@ prefix ``s_{0:t}`` is marginalised over hypothesised lengths ``T_h`` (``online``
     P(s_{0:t} | g) = Σ_h P(T_h | T ≥ t+1) · P(s_{0:t} | g, T_h)
     P(s_{0:t} | g, T_h) = Π_{t'<t} π_{τ_h(t')}(a_t' | z_t'),   τ_h(t') = T_max − (T_h − 1) + t'
 
+Hypotheses shorter than the prefix (``T_h < t + 1``) are dropped and the rest renormalised. When
+the prefix outlasts every hypothesis, the longest one is kept alone and *holds* on its last policy
+step (``τ`` clipped to ``T_max − 1``, the step that brings the hand onto the goal and stops it);
+the goal objective's gradient includes those held steps.
+
+Measured alternative (not used): keeping every outlasted hypothesis holding with its prior weight
+``P(T_h)`` instead of dropping it. It keeps a *resting* hand's posterior on its ball, but the
+pointing recordings end when the hand has been within the capture radius for 3 frames while it
+still moves (0.1-0.3 m/s, 4-6 cm from the ball); the holding hypotheses, which expect a hand
+stopped on its goal, then cost 2.5-8.4 points of accuracy at 80-100 % of a re-hung reach
+(docs/goal_prediction.md).
+
 The prior ``P(T_h)`` is a Gaussian kernel density of the *training* lengths (Silverman's
 bandwidth ``h = 1.06 σ n^(−1/5)``, at least 1 frame) evaluated on ``nodes`` evenly spaced integer
-lengths from ``min − 3h`` to ``max + 3h``. Hypotheses shorter than the prefix (``T_h < t + 1``)
-are dropped and the rest renormalised. When the prefix outlasts every hypothesis, the longest one
-is kept alone with its last policy step reused (``τ`` clipped to ``T_max − 1``), as a nominal
-horizon would. ``known-length`` is the special case of one hypothesis, the true length.
+lengths from ``min − 3h`` to ``max + 3h``. ``known-length`` is the special case of one
+hypothesis, the true length (which a prefix never outlasts).
 """
 
 from __future__ import annotations

@@ -55,6 +55,29 @@ def test_prefix_longer_than_every_hypothesis_keeps_the_longest() -> None:
     assert np.isneginf(lw[11, 0]) and lw[11, 1] == 0.0  # 12 states: past both, the longest is kept
 
 
+def test_the_kept_longest_hypothesis_holds_on_the_last_policy_step() -> None:
+    data = _data()
+    s, g = data.states[1], data.goals[1]  # 23 states
+    cp = params.initial_params(DT)
+    M = cp.matrices()[0]
+    pol = lqr.solve_goal_lqr(*cp.matrices(), DT, 40)
+    steps = WhitenedSteps.of(pol)
+    Th = 15
+    ll = hypothesis_loglik(steps, HorizonPrior.known(Th).offsets(pol.horizon), s, g)[0]
+    reach = lqr.prefix_loglik(pol, M, s[:Th], g)[-1]  # the planned reach, telescoped to its end
+    last = pol.horizon - 1
+    held = 0.0
+    for t in range(Th - 1, len(s) - 1):  # then one step of π_{T−1} per further action
+        z = lqr.augment(s[t], g)  # (G, 13)
+        mean = z @ pol.K[last].T
+        r = s[t + 1, lqr.VEL][None] - mean
+        Si = np.linalg.inv(pol.Sigma[last])
+        held += -0.5 * np.einsum("gi,ij,gj->g", r, Si, r) - 0.5 * np.log(
+            np.linalg.det(2 * np.pi * pol.Sigma[last])
+        )
+    np.testing.assert_allclose(ll[-1], reach + held, rtol=1e-9)
+
+
 def test_length_prior_is_a_normalised_density_around_the_training_lengths() -> None:
     prior = HorizonPrior.from_lengths([60, 70, 70, 80, 90], 16)
     w = np.exp(prior.log_w)
@@ -64,9 +87,15 @@ def test_length_prior_is_a_normalised_density_around_the_training_lengths() -> N
     np.testing.assert_array_equal(back.lengths, prior.lengths)
 
 
-def test_online_goal_objective_gradient_matches_finite_differences() -> None:
+@pytest.mark.parametrize("held", [False, True])
+def test_online_goal_objective_gradient_matches_finite_differences(held: bool) -> None:
     data = _data()
-    prior = HorizonPrior.from_lengths([len(s) for s in data.states], 6)
+    # held: every hypothesis shorter than the data, so late prefixes keep the longest, holding
+    prior = (
+        HorizonPrior(np.array([12, 16]), np.log([0.5, 0.5]))
+        if held
+        else HorizonPrior.from_lengths([len(s) for s in data.states], 6)
+    )
     rng = np.random.default_rng(3)
     p0 = params.initial_params(DT)
     p0 = params.CostParams(p0.theta + rng.normal(0, 0.3, p0.theta.shape), p0.eps)
@@ -107,3 +136,23 @@ def test_short_trajectories_and_duplicate_goals_are_named_in_one_error() -> None
     assert f"episode 4 has {MIN_STATES - 1} frames (at least {MIN_STATES} needed)" in msg
     assert "episode 7: goals 1 and 2 are the same point [0.0, 0.5, 0.1]" in msg
     assert "episode 0" not in msg
+
+
+def test_non_finite_frames_a_one_goal_layout_and_all_short_trajectories_are_named() -> None:
+    goals = np.array([[0.3, 0.3, 0.3], [0.0, 0.5, 0.1]])
+    bad = _episode(3, 20, goals)
+    bad["skeleton"] = np.zeros((20, 45))
+    bad["skeleton"][11, 7] = np.nan
+    one = _episode(5, 20, goals[:1])
+    nan_eef = _episode(6, 20, goals)
+    nan_eef["eef_pos"][4] = np.inf
+    with pytest.raises(DatasetError) as e:
+        to_trajectories([bad, one, nan_eef], DT)
+    msg = str(e.value)
+    assert "episode 3 frame 11: observation.skeleton is not finite (NaN/inf; 1 such frames)" in msg
+    assert "episode 5: its goal layout has 1 goal(s); goal prediction needs at least 2" in msg
+    assert "episode 6 frame 4: observation.eef_pos is not finite" in msg
+    with pytest.raises(
+        DatasetError, match=f"all 2 trajectories are shorter than the minimum prefix of {MIN_STATES}"
+    ):
+        to_trajectories([_episode(0, 3, goals), _episode(1, 4, goals)], DT)
