@@ -9,10 +9,16 @@ of the command being run is imported, so ``mimic --help`` is instant.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
+import threading
+from pathlib import Path
+from types import TracebackType
+from typing import Any
 
-from mimic.errors import MimicError
+from mimic.errors import MimicError, WriteFailedError, disk_full_cause
 from mimic.registry import Entry, Registry
 from mimic.robots.render_env import setup_rendering
 
@@ -56,8 +62,100 @@ def build_parser(command: str | None = None, argv: list[str] | None = None) -> a
     return parser
 
 
+#: local names that hold the file being written, most telling first (see :func:`_path_of`)
+_PATH_NAMES = ("tmp", "path", "dst", "dest", "target", "filename", "fname", "file", "f", "fp", "where")
+_PATH_ATTRS = ("path", "filename", "name", "where", "root")
+#: a command stopped by a failed write exits within this many seconds, whatever threads it left
+EXIT_GRACE_S = 3.0
+
+
+def _as_path(value: Any) -> Path | None:
+    if isinstance(value, Path):
+        return value
+    if isinstance(value, str) and os.sep in value and Path(value).parent.is_dir():
+        return Path(value)
+    return None
+
+
+def _frames(tb: TracebackType | None) -> list[Any]:
+    frames = []
+    while tb is not None:
+        frames.append(tb.tb_frame)
+        tb = tb.tb_next
+    return frames
+
+
+def _path_of(exc: BaseException) -> Path | None:
+    """The file a failed write was writing: the error's ``filename``, else a path-like local of the
+    innermost frame that has one (a library's own error often names no file)."""
+    chain, seen = [], set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        chain.append(e)
+        e = e.__cause__ or e.__context__
+    for e in reversed(chain):  # the innermost error has the frames nearest the write
+        if isinstance(e, OSError) and e.filename is not None:
+            return Path(str(e.filename))
+        for frame in reversed(_frames(e.__traceback__)):
+            local = frame.f_locals
+            for name in _PATH_NAMES:
+                found = _as_path(local.get(name)) or _as_path(getattr(local.get(name), "name", None))
+                if found is not None:
+                    return found
+            for attr in _PATH_ATTRS:
+                found = _as_path(getattr(local.get("self"), attr, None))
+                if found is not None:
+                    return found
+    return None
+
+
+def _write_failed(exc: BaseException) -> WriteFailedError | None:
+    """``exc`` as a :class:`WriteFailedError` naming the file, when a write failed for want of room."""
+    if isinstance(exc, WriteFailedError):
+        return exc
+    cause = disk_full_cause(exc)
+    if cause is None:
+        return None
+    return WriteFailedError(_path_of(exc), cause.strerror or str(cause))
+
+
+def _exit_soon(code: int) -> None:
+    """End the process ``EXIT_GRACE_S`` after the command returns even if a thread it left would block exit."""
+
+    def hard_exit() -> None:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        os._exit(code)
+
+    timer = threading.Timer(EXIT_GRACE_S, hard_exit)
+    timer.daemon = True
+    timer.start()
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    # mimic reports a failed write of a run log itself, naming the file; rerun's own lines would repeat it
+    os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk::recording_stream=off")
+    try:
+        return _main(argv)
+    except Exception as e:
+        failed = _write_failed(e)
+        if failed is None:
+            raise
+        print(f"mimic: error: {failed}", file=sys.stderr)
+        if __name__ == "__main__" or _is_entry_point():
+            _exit_soon(failed.exit_code)
+        return failed.exit_code
+
+
+def _is_entry_point() -> bool:
+    """Whether this process is the ``mimic`` command itself (not a test calling :func:`main`)."""
+    return Path(sys.argv[0]).name in ("mimic", "__main__.py", "cli.py")
+
+
+def _main(argv: list[str]) -> int:
     setup_rendering()  # before any command imports mujoco/robosuite/torchrl (they fix the GL backend)
     command = next((a for a in argv if not a.startswith("-")), None)
     try:
@@ -68,6 +166,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2  # no command given: usage error (help was printed)
         return int(args._run(args) or 0)
     except MimicError as e:
+        if _write_failed(e) is not None:
+            raise  # reported by main(), naming the file
         print(f"mimic: error: {e}", file=sys.stderr)
         return e.exit_code
     except KeyboardInterrupt:

@@ -7,7 +7,12 @@ name the file, key, episode or value and say what was expected.
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import resource
+import shutil
 from collections.abc import Iterable
+from pathlib import Path
 
 
 class MimicError(Exception):
@@ -73,3 +78,63 @@ class SolverError(MimicError, ArithmeticError):
 
 class LockError(MimicError):
     """Another process holds the lock of a dataset."""
+
+
+#: errno values of a write that failed for want of room: no space left, file too large, quota
+DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+_DISK_FULL_TEXT = ("no space left on device", "file too large", "disk quota exceeded")
+
+
+def disk_full_cause(exc: BaseException | None) -> OSError | None:
+    """The ``OSError`` (ENOSPC, EFBIG or EDQUOT) behind ``exc`` (itself, a cause or a context), if any.
+
+    Libraries that wrap the error (pyarrow, safetensors, rerun) often keep only its text ("File too
+    large (os error 27)"), which is matched too and returned as an ``OSError`` with that text.
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL_ERRNOS:
+            return exc
+        text = str(exc).lower()
+        for code, phrase in zip(DISK_FULL_ERRNOS, _DISK_FULL_TEXT, strict=True):
+            if phrase in text or f"os error {code})" in text:
+                return OSError(code, str(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def room_left(path: object) -> str:
+    """What limits writing under ``path``: the free space of its file system and the process's file-size limit."""
+    where = Path(str(path))
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    parts = []
+    with contextlib.suppress(OSError):
+        parts.append(f"{shutil.disk_usage(where).free:,} bytes free on its file system")
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    if soft != resource.RLIM_INFINITY:
+        parts.append(f"the process's file-size limit is {soft:,} bytes")
+    return "; ".join(parts)
+
+
+class WriteFailedError(MimicError):
+    """A write that failed for want of room (disk full, file-size limit, quota), naming the file.
+
+    The command stops: what it had written before is left as it was (datasets keep their complete
+    episodes, checkpoints their last whole save), and its ``run.json`` says ``failed``.
+    """
+
+    exit_code = 1
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path, self.reason = path, reason
+        room = room_left(path) if path is not None else ""
+        where = f"cannot write {path}" if path is not None else "a write failed"
+        super().__init__(f"{where}: {reason}" + (f" ({room})" if room else ""))
+
+    @classmethod
+    def from_os_error(cls, e: OSError, path: object = None) -> WriteFailedError:
+        """From an ``OSError`` (its ``filename`` when it has one, else ``path``)."""
+        reason = e.strerror or str(e)
+        return cls(e.filename if e.filename is not None else path, reason)

@@ -24,7 +24,6 @@ import json
 import os
 import shutil
 import signal
-import tempfile
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -36,6 +35,7 @@ from mimic.data.checkpoint import atomic_write_text, write_checkpoint
 from mimic.data.io import quiet_ffmpeg, quiet_progress, repo_id_for
 from mimic.data.lock import LOCK_NAME, DatasetLock
 from mimic.data.repair import plan_repair
+from mimic.data.scratch import new_scratch_dir
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec, read_spec
 from mimic.errors import DatasetError
 
@@ -345,7 +345,7 @@ class Recorder:
     def _scratch(self) -> Path:
         """This recorder's folder for the episode videos being encoded (outside the dataset)."""
         if self._scratch_dir is None:
-            self._scratch_dir = Path(tempfile.mkdtemp(prefix=f"mimic-encoder-{os.getpid()}-"))
+            self._scratch_dir = new_scratch_dir()  # removes those of killed recordings first
         return self._scratch_dir
 
     @property

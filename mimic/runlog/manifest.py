@@ -1,8 +1,10 @@
 """``run.json``: what ran, with what, where, and how it ended; and reading it back.
 
 The manifest is written when the run starts (``status: "running"``, with the process id) and
-rewritten atomically (temporary file + ``os.replace``) when it ends with ``"ok"``, ``"error"`` or
-``"interrupted"``. A manifest still saying ``"running"`` whose process is gone belongs to a run that
+rewritten atomically (temporary file + ``os.replace``) when it ends with ``"ok"``, ``"error"``,
+``"interrupted"`` or ``"failed"`` (a write failed for want of room: disk full, file-size limit,
+quota; ``error`` names the file). On a disk too full for the temporary file the manifest is
+rewritten in place instead (:func:`write_manifest`). A manifest still saying ``"running"`` whose process is gone belongs to a run that
 was killed: :func:`run_status` reports it as ``"crashed"``.
 """
 
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+import errno
 import json
 import os
 import platform
@@ -20,7 +23,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-STATUSES = ("running", "ok", "error", "interrupted", "crashed")
+STATUSES = ("running", "ok", "error", "interrupted", "failed", "crashed")
 
 #: distributions whose versions every run records (absent ones are recorded as null)
 PACKAGES = (
@@ -104,12 +107,32 @@ def to_jsonable(value: Any) -> Any:
 def write_atomic(path: Path, doc: dict[str, Any]) -> None:
     """Write ``doc`` as JSON to ``path`` so that a reader sees the old or the new file, never half."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        json.dump(doc, f, indent=2, allow_nan=True)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            json.dump(doc, f, indent=2, allow_nan=True)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_manifest(path: Path, doc: dict[str, Any]) -> None:
+    """:func:`write_atomic`, and where the disk has no room for the temporary copy, ``doc`` written
+    over the existing file in place (compact JSON: the blocks it holds are reused)."""
+    try:
+        write_atomic(path, doc)
+    except OSError as e:
+        if e.errno not in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT) or not path.exists():
+            raise
+        data = json.dumps(doc, separators=(",", ":"), allow_nan=True).encode() + b"\n"
+        with open(path, "r+b") as f:
+            f.write(data)
+            f.truncate(len(data))
+            f.flush()
+            os.fsync(f.fileno())
 
 
 def pid_alive(pid: int | None, host: str | None = None) -> bool:

@@ -2,22 +2,24 @@
 
 The file is written with ``mcap.writer.Writer`` (zstd-compressed chunks with CRCs, message
 indexes, statistics and a summary section at :meth:`McapSink.close`). For crash safety the chunk
-in progress is closed and written to disk every ``flush_interval_s`` (a chunk per flush): after a
-``kill -9`` everything up to the last flush is in complete, CRC-checked chunks, and
+in progress is closed and written to disk at every flush (a chunk per flush): after a ``kill -9``
+everything up to the last flush is in complete, CRC-checked chunks, and
 :func:`mimic.runlog.reader.read_mcap` reads it back although the summary and footer are missing.
+A write that fails (disk full, file-size limit) raises :class:`mimic.errors.WriteFailedError`
+naming the file; the sink then writes nothing more and :meth:`McapSink.close` only closes the file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 from google.protobuf.message import Message
 from mcap.writer import CompressionType, Writer
 
+from mimic.errors import WriteFailedError
 from mimic.runlog.schemas import file_descriptor_set
 
 
@@ -35,25 +37,31 @@ class McapSink:
         self._writer = Writer(
             self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_crcs=True
         )
-        self._writer.start(profile="", library="mimic")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._lock = threading.Lock()
         self._fsync = fsync
         self._dirty = False
         self._closed = False
+        self.failed: WriteFailedError | None = None
         self.counts: dict[str, int] = {}
+        with self._lock, self._writing():
+            self._writer.start(profile="", library="mimic")
+
+    def _writing(self) -> _Guard:
+        return _Guard(self)
 
     def write(self, topic: str, msg: Message, log_time_ns: int) -> None:
         """Append the protobuf message ``msg`` to channel ``topic``."""
         data = msg.SerializeToString()
         with self._lock:
-            if self._closed:
+            if self._closed or self.failed is not None:
                 return
-            cid = self._channels.get(topic)
-            if cid is None:
-                cid = self._register(topic, msg)
-            self._writer.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns)
+            with self._writing():
+                cid = self._channels.get(topic)
+                if cid is None:
+                    cid = self._register(topic, msg)
+                self._writer.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns)
             self.counts[topic] = self.counts.get(topic, 0) + 1
             self._dirty = True
 
@@ -70,11 +78,13 @@ class McapSink:
     def flush(self) -> None:
         """Close the chunk in progress and push it to the OS (and to disk with ``fsync``)."""
         with self._lock:
-            if self._closed or not self._dirty:
+            if self._closed or self.failed is not None or not self._dirty:
                 return
-            self._writer.flush()
-            if self._fsync:
-                os.fsync(self._file.fileno())
+            with self._writing():
+                self._writer.flush()
+                self._file.flush()
+                if self._fsync:
+                    os.fsync(self._file.fileno())
             self._dirty = False
 
     def close(self) -> None:
@@ -83,36 +93,26 @@ class McapSink:
             if self._closed:
                 return
             self._closed = True
-            self._writer.finish()
-            self._file.close()
-
-
-class PeriodicFlusher:
-    """A daemon thread calling ``flush()`` every ``interval_s`` until :meth:`stop`.
-
-    An ``OSError`` in a flush (disk full, file removed) stops the thread and is kept in
-    :attr:`error` for the owner to report; ``last_flush_s`` is the duration of the last flush.
-    """
-
-    def __init__(self, flush: Callable[[], None], interval_s: float) -> None:
-        self._flush, self._interval = flush, interval_s
-        self.error: OSError | None = None
-        self.last_flush_s = 0.0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="mimic-runlog-flush", daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        while not self._stop.wait(self._interval):
-            t0 = time.monotonic()
             try:
-                self._flush()
-            except OSError as e:
-                self.error = e
-                return
-            self.last_flush_s = time.monotonic() - t0
+                if self.failed is None:
+                    with self._writing():
+                        self._writer.finish()
+                        self._file.flush()
+            finally:
+                with contextlib.suppress(OSError):  # the buffered tail of a failed file: lost either way
+                    self._file.close()
 
-    def stop(self) -> None:
-        """Stop the thread (waits for a flush in progress)."""
-        self._stop.set()
-        self._thread.join(timeout=5.0)
+
+class _Guard:
+    """Turns an ``OSError`` of the sink's file into a :class:`WriteFailedError` naming it (once)."""
+
+    def __init__(self, sink: McapSink) -> None:
+        self._sink = sink
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
+        if isinstance(exc, OSError):
+            self._sink.failed = WriteFailedError(self._sink.path, exc.strerror or str(exc))
+            raise self._sink.failed from exc

@@ -8,8 +8,9 @@ A :class:`RunLog` owns one run folder ``$MIMIC_RECORDINGS/<YYYYmmdd-HHMMSS>-<com
   logged path; :mod:`mimic.runlog.schemas`), which rerun's MCAP loader and Foxglove decode;
 - ``run.json``: the manifest (:mod:`mimic.runlog.manifest`).
 
-Both recordings are flushed every ``flush_interval_s`` (default 1 s) by a background thread, so a
-``kill -9`` loses at most about that much. Paths are rerun entity paths (``"world/robot"``); in
+Logging calls only snapshot their values and queue them; a writer thread serialises and writes
+both files and flushes them every ``flush_interval_s`` (default 0.5 s), so a ``kill -9`` loses at
+most about the last second (:mod:`mimic.runlog.writer`: the queue, its drop policy, failed writes). Paths are rerun entity paths (``"world/robot"``); in
 MCAP they are topics with a leading ``/``. Positions are metres in the frame of the path's parent
 (``world`` is the world frame), quaternions ``(x, y, z, w)``, joint values rad (or m for prismatic).
 """
@@ -30,18 +31,18 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from mimic.runlog import schemas as msgs
+from mimic.errors import WriteFailedError, disk_full_cause
 from mimic.runlog.blueprints import default_blueprint
-from mimic.runlog.columns import ColumnBuffer
 from mimic.runlog.manifest import (
     git_state,
     host_info,
     now_iso,
     package_versions,
     to_jsonable,
-    write_atomic,
+    write_manifest,
 )
-from mimic.runlog.mcap_sink import McapSink, PeriodicFlusher
+from mimic.runlog.sinks import Sinks
+from mimic.runlog.writer import LogWriter
 
 ENV_VAR = "MIMIC_RECORDINGS"
 
@@ -66,17 +67,18 @@ def _make_run_dir(root: Path, command: str) -> Path:
     raise FileExistsError(f"{root}: no free run folder name for {base!r}")
 
 
-def _topic(path: str) -> str:
-    return "/" + path.strip("/")
+STATUSES_AT_CLOSE = ("ok", "error", "interrupted", "failed")
 
 
 class RunLog:
     """Log a run to rerun + MCAP + ``run.json``; use as a context manager.
 
     Leaving the ``with`` block normally marks the run ``"ok"``, by ``KeyboardInterrupt``
-    ``"interrupted"``, by any other exception ``"error"`` (message stored; the exception propagates).
-    Methods are cheap enough for a 100 Hz loop (see :mod:`mimic.runlog.bench`). After :meth:`close`
-    logging calls are ignored.
+    ``"interrupted"``, by a failed write (disk full, file-size limit, quota) ``"failed"``, by any
+    other exception ``"error"`` (message stored; the exception propagates). A run whose own files
+    could not be written is ``"failed"`` too, and leaving the block then raises the
+    :class:`mimic.errors.WriteFailedError` naming the file. Logging calls only queue (see
+    :mod:`mimic.runlog.writer`); after :meth:`close` they are ignored.
     """
 
     def __init__(
@@ -87,7 +89,8 @@ class RunLog:
         seed: int | None = None,
         argv: Sequence[str] | None = None,
         root: Path | str | None = None,
-        flush_interval_s: float = 1.0,
+        flush_interval_s: float = 0.5,
+        max_queue: int = 20_000,
     ) -> None:
         self.command = command
         self.dir = _make_run_dir(Path(root) if root is not None else recordings_root(), command)
@@ -97,20 +100,17 @@ class RunLog:
         self._frame: int | None = None
         self._sim_time: float | None = None
         self._wall_ns: int | None = None
-        self._static: set[Any] = set()
-        self._tf_msgs: dict[tuple[str, tuple[str, ...]], msgs.FrameTransformsMessage] = {}
         self._kinds: dict[str, str] = {}  # path -> "3d" | "scalar" | "joints" | "image" | "text"
         self._blueprint_sent = False
         self._closed = False
-        self._rr_time_stale = True
         self.rec = rr.RecordingStream(f"mimic-{command}", recording_id=uuid.uuid4())
         self.rec.save(self.rrd_path)
         self.rec.send_recording_name(self.dir.name)
         # pyarrow imports pandas on its first numpy conversion (seconds without cached bytecode);
-        # pay that here, not inside the first periodic flush, where it would delay crash-safe writes
+        # pay that here, not inside the first flush, where it would delay crash-safe writes
         rr.Scalars.columns(scalars=np.zeros((1, 1)))
-        self._cols = ColumnBuffer(self.rec)
-        self.mcap = McapSink(self.mcap_path)
+        self._sinks = Sinks(self.rec, self.rrd_path, self.mcap_path)
+        self.mcap = self._sinks.mcap
         self._manifest: dict[str, Any] = {
             "run_id": self.dir.name,
             "recording_id": self.rec.get_recording_id(),  # the rerun recording's id (shown by the viewer)
@@ -134,8 +134,14 @@ class RunLog:
             "summary": {},
         }
         self._t0 = time.monotonic()
-        write_atomic(self.json_path, self._manifest)
-        self._flusher = PeriodicFlusher(self.flush, flush_interval_s)
+        write_manifest(self.json_path, self._manifest)
+        self._writer = LogWriter(
+            self._sinks.apply,
+            self._sinks.flush,
+            self._sinks.finish,
+            flush_interval_s=flush_interval_s,
+            max_items=max_queue,
+        )
         atexit.register(self._at_exit)
 
     def _at_exit(self) -> None:
@@ -152,48 +158,33 @@ class RunLog:
         if sim_time is not None:
             self._sim_time = float(sim_time)
         self._wall_ns = time.time_ns() if wall_time is None else int(wall_time * 1e9)
-        self._rr_time_stale = True
-
-    def _ns(self) -> int:
-        return self._wall_ns if self._wall_ns is not None else time.time_ns()
 
     def _times(self) -> tuple[int | None, float | None, int]:
-        return self._frame, self._sim_time, self._ns()
+        return self._frame, self._sim_time, self._wall_ns if self._wall_ns is not None else time.time_ns()
 
-    def _rr_time(self) -> None:
-        """Push the current time to the stream before a row-wise ``rec.log`` (lazily: it costs ~10 µs)."""
-        if not self._rr_time_stale:
-            return
-        if self._frame is not None:
-            self.rec.set_time("frame", sequence=self._frame)
-        if self._sim_time is not None:
-            self.rec.set_time("sim_time", duration=self._sim_time)
-        self.rec.set_time("wall_time", timestamp=np.datetime64(self._ns(), "ns"))
-        self._rr_time_stale = self._wall_ns is None
+    def _put(self, kind: str, path: str, payload: Any, nbytes: int = 0) -> None:
+        """Queue one call for the writer thread; a failed writer raises its error here."""
+        if self._writer.error is not None:
+            raise self._failure()
+        self._writer.put((kind, path, self._times(), payload, nbytes))
 
-    def _once(self, key: str, path: str, make: Any) -> None:
-        """Log the static archetype ``make()`` (series names, axes) the first time ``key`` is seen."""
-        if key not in self._static:
-            self._static.add(key)
-            self.rec.log(path, make(), static=True)
+    def _failure(self) -> WriteFailedError:
+        err = self._writer.error
+        if isinstance(err, WriteFailedError):
+            return err
+        return WriteFailedError(self.dir, f"the run log's writer stopped ({type(err).__name__}: {err})")
 
     # ----------------------------------------------------------------------------- logging
     def scalars(self, path: str, values: float | Mapping[str, float]) -> None:
         """Scalar time series: a float at ``path``, or each ``values[name]`` at ``path/name``."""
         if self._closed:
             return
-        times = self._times()
         if isinstance(values, Mapping):
             vals = {str(k): float(v) for k, v in values.items()}
-            self._cols.add(
-                path, "scalars", tuple(vals), times, np.fromiter(vals.values(), float).reshape(-1, 1)
-            )
+            self._put("scalars", path, (tuple(vals), vals))
         else:
-            vals = {"value": float(values)}
-            self._cols.add(path, "scalars", ("",), times, np.array([[vals["value"]]]))
+            self._put("scalars", path, (("",), {"value": float(values)}))
         self._kinds.setdefault(path, "scalar")
-        ns = times[2]
-        self.mcap.write(_topic(path), msgs.scalars(ns, self._frame, self._sim_time, vals), ns)
 
     def joints(
         self,
@@ -206,11 +197,11 @@ class RunLog:
         """Joint plots: ``path/<name>`` holds ``[commanded, achieved]`` (rad or m), each (len(names),)."""
         if self._closed:
             return
-        names = list(names)
+        names = tuple(names)
         cols, labels = [], []
         for label, arr in (("commanded", commanded), ("achieved", achieved)):
             if arr is not None:
-                a = np.asarray(arr, dtype=float).reshape(-1)
+                a = np.array(arr, dtype=float).reshape(-1)  # a copy: the caller may change arr
                 if a.shape[0] != len(names):
                     raise ValueError(
                         f"run log {path!r}: {label} has {a.shape[0]} values for {len(names)} joint names"
@@ -219,21 +210,8 @@ class RunLog:
                 labels.append(label)
         if not cols:
             return
-        table = np.stack(cols, axis=1)  # (n_joints, n_series)
-        key = f"{path}|{','.join(labels)}"
-        times = self._times()
-        if key not in self._static:
-            for name in names:
-                self._once(f"{key}|{name}", f"{path}/{name}", lambda: rr.SeriesLines(names=labels))
-            self._static.add(key)
-        self._cols.add(path, "scalars", tuple(names), times, table)
+        self._put("joints", path, (names, tuple(labels), cols))
         self._kinds.setdefault(path, "joints")
-        ns = times[2]
-        series = dict(zip(labels, cols, strict=True))
-        msg = msgs.joint_state(
-            ns, self._frame, self._sim_time, names, series.get("commanded"), series.get("achieved")
-        )
-        self.mcap.write(_topic(path), msg, ns)
 
     def transforms(
         self, path: str, poses: Mapping[str, tuple[Any, Any]], *, axis_length: float = 0.1
@@ -241,77 +219,48 @@ class RunLog:
         """Link poses: ``poses[name] = (pos_m (3,), quat_xyzw (4,))`` relative to ``path``, logged at ``path/name``."""
         if self._closed:
             return
-        times = self._times()
-        names = tuple(poses)
-        pos = np.array([p for p, _ in poses.values()], dtype=float).reshape(-1, 3)
-        quat = np.array([q for _, q in poses.values()], dtype=float).reshape(-1, 4)
-        if (path, names) not in self._static:
-            for name in names:
-                self._once(f"{path}/{name}", f"{path}/{name}", lambda: rr.TransformAxes3D(axis_length))
-            self._static.add((path, names))
-        self._cols.add(path, "transforms", names, times, pos, quat)
+        values = poses.values()
+        pos = np.array([p for p, _ in values], dtype=float).reshape(-1, 3)
+        quat = np.array([q for _, q in values], dtype=float).reshape(-1, 4)
+        self._put("transforms", path, (tuple(poses), pos, quat, axis_length))
         self._kinds.setdefault(path.split("/")[0], "3d")
-        ns = times[2]
-        make = self._tf_msgs.get((path, names))
-        if make is None:
-            make = self._tf_msgs[(path, names)] = msgs.FrameTransformsMessage(path, names)
-        self.mcap.write(_topic(path), make(ns, pos, quat), ns)
 
     def image(self, path: str, rgb: np.ndarray, *, quality: int = 90) -> None:
-        """A camera image, RGB uint8 (H, W, 3) (or gray (H, W)); JPEG-encoded once for both recordings."""
+        """A camera image, RGB uint8 (H, W, 3) (or gray (H, W)); JPEG-encoded once (on the writer thread) for both recordings."""
         if self._closed:
             return
-        import cv2
-
         arr = np.asarray(rgb)
         if arr.dtype != np.uint8 or arr.ndim not in (2, 3):
             raise ValueError(
                 f"run log {path!r}: expected uint8 (H, W[, 3]) image, got {arr.dtype} {arr.shape}"
             )
-        bgr = arr if arr.ndim == 2 else cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
-        ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-        if not ok:
-            raise ValueError(f"run log {path!r}: OpenCV could not JPEG-encode an image of shape {arr.shape}")
-        jpeg = buf.tobytes()
-        self._rr_time()
-        self.rec.log(path, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+        copy = np.array(arr, order="C")
+        self._put("image", path, (copy, quality), copy.nbytes)
         self._kinds.setdefault(path, "image")
-        ns = self._ns()
-        self.mcap.write(_topic(path), msgs.compressed_image(ns, path, jpeg), ns)
 
     def points(self, path: str, positions: Any, colors: Any = None, radii: Any = None) -> None:
         """3-D points (N, 3) m; ``colors`` (N, 3|4) or (3|4,) RGB(A) 0..255 or 0..1, ``radii`` (N,) or scalar, m."""
         if self._closed:
             return
-        xyz = np.asarray(positions, dtype=float).reshape(-1, 3)
-        self._rr_time()
-        self.rec.log(path, rr.Points3D(xyz, colors=colors, radii=radii))
+        xyz = np.array(positions, dtype=float).reshape(-1, 3)
+        snap = [None if v is None else np.array(v) for v in (colors, radii)]
+        self._put("points", path, (xyz, *snap))
         self._kinds.setdefault(path.split("/")[0], "3d")
-        ns = self._ns()
-        frame_id = path.rpartition("/")[0]
-        self.mcap.write(_topic(path), msgs.scene_points(ns, frame_id or path, path, xyz, colors, radii), ns)
 
     def line_strip(self, path: str, points: Any, *, color: Any = None, width: float = 0.005) -> None:
         """A 3-D polyline through ``points`` (N, 3) m, ``width`` m."""
         if self._closed:
             return
-        xyz = np.asarray(points, dtype=float).reshape(-1, 3)
-        self._rr_time()
-        self.rec.log(path, rr.LineStrips3D([xyz], colors=color, radii=width / 2))
+        xyz = np.array(points, dtype=float).reshape(-1, 3)
+        self._put("line_strip", path, (xyz, None if color is None else np.array(color), float(width)))
         self._kinds.setdefault(path.split("/")[0], "3d")
-        ns = self._ns()
-        frame_id = path.rpartition("/")[0] or path
-        self.mcap.write(_topic(path), msgs.scene_line_strip(ns, frame_id, path, xyz, color, width), ns)
 
     def text(self, path: str, message: str, *, level: str = "INFO") -> None:
         """A log line (``level`` one of DEBUG, INFO, WARN, ERROR, CRITICAL)."""
         if self._closed:
             return
-        self._rr_time()
-        self.rec.log(path, rr.TextLog(message, level=level.upper()))
+        self._put("text", path, (self.command, str(message), level))
         self._kinds.setdefault(path, "text")
-        ns = self._ns()
-        self.mcap.write(_topic(path), msgs.log_message(ns, self.command, message, level), ns)
 
     # ----------------------------------------------------------------------------- manifest
     def add_output(self, path: Path | str, description: str) -> None:
@@ -325,7 +274,7 @@ class RunLog:
         self._manifest["inputs"].append(
             {"path": str(p.absolute()), "description": description, "sha256": digest}
         )
-        write_atomic(self.json_path, self._manifest)
+        write_manifest(self.json_path, self._manifest)
 
     def summary(self, **values: Any) -> None:
         """Add key/values to ``run.json`` ``summary`` (the run's headline numbers)."""
@@ -333,7 +282,9 @@ class RunLog:
 
     def send_blueprint(self, blueprint: Any) -> None:
         """Send a ``rerun.blueprint.Blueprint`` (active and default for this command's app id)."""
-        self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
+        if self._closed:
+            return
+        self._put("blueprint", "", blueprint)
         self._blueprint_sent = True
 
     @property
@@ -342,22 +293,26 @@ class RunLog:
         return dict(self._kinds)
 
     # ----------------------------------------------------------------------------- lifecycle
-    def flush(self) -> None:
-        """Write everything logged so far to ``run.mcap`` (a closed chunk) and ``run.rrd``."""
-        self.mcap.flush()  # first: the rerun half may stall on a first-use import
-        if not self._closed:
-            self._cols.send()
-            self.rec.flush(timeout_sec=5.0)
-
-    def close(self, status: str = "ok", error: str | None = None) -> None:
-        """End the run: default blueprint if none was sent, finish both files, final ``run.json``. Idempotent."""
+    def flush(self, timeout_s: float = 30.0) -> None:
+        """Write everything logged so far to both files now (waits for the writer thread, at most ``timeout_s``)."""
         if self._closed:
             return
-        if status not in ("ok", "error", "interrupted"):
-            raise ValueError(f"run status must be ok, error or interrupted, got {status!r}")
+        self._writer.flush(timeout_s)
+        if self._writer.error is not None:
+            raise self._failure()
+
+    def close(self, status: str = "ok", error: str | None = None, *, raise_on_failure: bool = True) -> None:
+        """End the run: default blueprint if none was sent, finish both files, final ``run.json``. Idempotent.
+
+        When the run's files could not be written the status is ``failed``, and a close meant as
+        ``ok`` raises the :class:`mimic.errors.WriteFailedError`.
+        """
+        if self._closed:
+            return
+        if status not in STATUSES_AT_CLOSE:
+            raise ValueError(f"run status must be one of {', '.join(STATUSES_AT_CLOSE)}, got {status!r}")
         atexit.unregister(self._at_exit)
-        self._flusher.stop()
-        if not self._blueprint_sent:
+        if not self._blueprint_sent and self._writer.error is None:
             timeline = (
                 "sim_time"
                 if self._sim_time is not None
@@ -367,19 +322,43 @@ class RunLog:
             )
             self.send_blueprint(default_blueprint(self._kinds, timeline))
         self._closed = True
-        self._cols.send()
-        self.rec.flush(timeout_sec=30.0)
-        self.rec.disconnect()  # drops the file sink, which writes the rrd footer
-        self.mcap.close()
+        finished = self._writer.stop(timeout_s=_STOP_TIMEOUT_S)
+        failure: WriteFailedError | None = None
+        if self._writer.error is not None:
+            failure = self._failure()
+        elif not finished:
+            failure = WriteFailedError(
+                self.dir, f"the run log's writer did not finish in {_STOP_TIMEOUT_S:.0f} s"
+            )
+        raise_it = failure is not None and status == "ok" and raise_on_failure
+        if failure is not None:
+            if status == "ok" or not error:
+                error = str(failure)
+            elif str(failure) not in error:
+                error = f"{error}; then {failure}"
+            status = "failed"
         self._manifest.update(
             status=status,
             error=error,
             end_time=now_iso(),
             duration_s=round(time.monotonic() - self._t0, 6),
             mcap_messages=dict(self.mcap.counts),
-            flush_error=None if self._flusher.error is None else str(self._flusher.error),
+            runlog=self._writer_stats(),
         )
-        write_atomic(self.json_path, self._manifest)
+        write_manifest(self.json_path, self._manifest)
+        if raise_it and failure is not None:
+            raise failure
+
+    def _writer_stats(self) -> dict[str, Any]:
+        w = self._writer
+        return {
+            "dropped": dict(w.dropped),
+            "dropped_total": sum(w.dropped.values()),
+            "rejected": dict(w.rejected),
+            "flushes": w.flushes,
+            "max_flush_gap_s": round(w.max_flush_gap_s, 3),
+            "drop_policy": "a logging call that finds the queue full drops its own item (the newest)",
+        }
 
     def __enter__(self) -> RunLog:
         return self
@@ -389,7 +368,13 @@ class RunLog:
     ) -> None:
         if exc_type is None or (exc_type is SystemExit and not getattr(exc, "code", 0)):
             self.close("ok")
-        elif issubclass(exc_type, KeyboardInterrupt):
-            self.close("interrupted", "KeyboardInterrupt")
+            return
+        if issubclass(exc_type, KeyboardInterrupt):
+            self.close("interrupted", "KeyboardInterrupt")  # (the exception in flight is the one to report)
+        elif isinstance(exc, WriteFailedError) or disk_full_cause(exc) is not None:
+            self.close("failed", f"{exc_type.__name__}: {exc}")
         else:
             self.close("error", f"{exc_type.__name__}: {exc}")
+
+
+_STOP_TIMEOUT_S = 60.0

@@ -121,7 +121,7 @@ def finished_mcap(tmp_path_factory):
             log.scalars("step", float(i))
             log.joints("j", ["a"], achieved=[float(i)])
             if i % 20 == 19:
-                log.mcap.flush()
+                log.flush()
     return log.mcap_path
 
 
