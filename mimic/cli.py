@@ -13,7 +13,6 @@ import contextlib
 import importlib
 import os
 import sys
-import threading
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -65,8 +64,6 @@ def build_parser(command: str | None = None, argv: list[str] | None = None) -> a
 #: local names that hold the file being written, most telling first (see :func:`_path_of`)
 _PATH_NAMES = ("tmp", "path", "dst", "dest", "target", "filename", "fname", "file", "f", "fp", "where")
 _PATH_ATTRS = ("path", "filename", "name", "where", "root")
-#: a command stopped by a failed write exits within this many seconds, whatever threads it left
-EXIT_GRACE_S = 3.0
 
 
 def _as_path(value: Any) -> Path | None:
@@ -120,18 +117,13 @@ def _write_failed(exc: BaseException) -> WriteFailedError | None:
     return WriteFailedError(_path_of(exc), cause.strerror or str(cause))
 
 
-def _exit_soon(code: int) -> None:
-    """End the process ``EXIT_GRACE_S`` after the command returns even if a thread it left would block exit."""
-
-    def hard_exit() -> None:
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(OSError, ValueError):
-                stream.flush()
-        os._exit(code)
-
-    timer = threading.Timer(EXIT_GRACE_S, hard_exit)
-    timer.daemon = True
-    timer.start()
+def _exit_now(code: int) -> None:
+    """End the process at once: after a failed write every ``with`` block has closed its files
+    already; the interpreter's own teardown (threads a library left, their flushes) could block."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -146,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"mimic: error: {failed}", file=sys.stderr)
         if __name__ == "__main__" or _is_entry_point():
-            _exit_soon(failed.exit_code)
+            _exit_now(failed.exit_code)
         return failed.exit_code
 
 

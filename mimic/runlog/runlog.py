@@ -139,6 +139,7 @@ class RunLog:
             self._sinks.apply,
             self._sinks.flush,
             self._sinks.finish,
+            self._sinks.abort,
             flush_interval_s=flush_interval_s,
             max_items=max_queue,
         )

@@ -12,6 +12,10 @@ the RRD footer.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import resource
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,6 +42,7 @@ class Sinks:
         self.rec, self.rrd_path = rec, rrd_path
         self.cols = ColumnBuffer(rec)
         self.mcap = McapSink(mcap_path)
+        self.rrd_failed = False
         self._static: set[Any] = set()
         self._tf_msgs: dict[tuple[str, tuple[str, ...]], msgs.FrameTransformsMessage] = {}
         self._apply: dict[str, Callable[[str, Any, Any], None]] = {
@@ -140,31 +145,62 @@ class Sinks:
         self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
 
     # ----------------------------------------------------------------------------- files
-    def _rerun_flush(self, timeout_s: float, *, fatal_timeout: bool) -> None:
+    def _rrd_stopped(self) -> str | None:
+        """Why rerun's file writer cannot go on, seen from outside (it reports a failed write only in
+        its own log, and a flush may then block): the file at the process's size limit, or no room left."""
+        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
         try:
-            self.rec.flush(timeout_sec=timeout_s)
-        except RuntimeError as e:  # the file writer thread stopped (a failed write), or a slow flush
-            if "timed out" in str(e).lower() and not fatal_timeout:
-                return
-            raise WriteFailedError(self.rrd_path, f"rerun's file writer stopped ({e})") from e
+            size = os.path.getsize(self.rrd_path)
+            free = shutil.disk_usage(self.rrd_path.parent).free
+        except OSError as e:
+            return e.strerror or str(e)
+        if soft != resource.RLIM_INFINITY and size >= soft:
+            return "File too large"
+        if free == 0:
+            return "No space left on device"
+        return None
+
+    def _check_rrd(self, *, blocking_s: float) -> None:
+        """Start rerun's flush (wait at most ``blocking_s``); a stopped file writer raises :class:`WriteFailedError`."""
+        why = self._rrd_stopped()
+        if why is None:
+            try:
+                self.rec.flush(timeout_sec=blocking_s)
+            except RuntimeError as e:  # "File-writer thread shut down prematurely", or "Flush timed out"
+                why = self._rrd_stopped() or (None if "timed out" in str(e).lower() else str(e))
+        if why is not None:
+            self.rrd_failed = True
+            raise WriteFailedError(self.rrd_path, f"{why} (rerun's file writer stopped)")
 
     def flush(self) -> None:
-        """MCAP first (a closed chunk), then the buffered rerun columns and rerun's file sink."""
+        """MCAP first (a closed chunk), then the buffered rerun columns; rerun's file sink flushes on its own thread."""
         self.mcap.flush()
         self.cols.send()
-        self._rerun_flush(5.0, fatal_timeout=False)
+        self._check_rrd(blocking_s=0.0)
 
     def finish(self) -> None:
-        """The last columns, the MCAP summary and footer, the RRD footer; check that it was written."""
-        try:
-            self.mcap.close()
-            self.cols.send()
-            self._rerun_flush(30.0, fatal_timeout=True)
-        finally:
-            self.rec.disconnect()  # drops the file sink, which writes the RRD footer
+        """The last columns, the MCAP summary and footer, the RRD footer; check that it was written.
+
+        A file writer that stopped is never waited for (its flush or disconnect could block for good).
+        """
+        self.cols.send()
+        self.mcap.close()
+        self._check_rrd(blocking_s=30.0)
+        self.rec.disconnect()  # drops the file sink, which writes the RRD footer
         try:
             footer = bool(rerun_bindings.check_for_rrd_footer(str(self.rrd_path)))
         except (OSError, RuntimeError, ValueError):  # a torn tail
             footer = False
         if not footer:
-            raise WriteFailedError(self.rrd_path, "rerun could not finish the file (no RRD footer)")
+            raise WriteFailedError(
+                self.rrd_path, self._rrd_stopped() or "rerun could not finish the file (no RRD footer)"
+            )
+
+    def abort(self) -> None:
+        """After a failed write: close what can still be closed without waiting on a stopped writer."""
+        with contextlib.suppress(Exception):
+            self.mcap.close()
+        if not self.rrd_failed and self._rrd_stopped() is None:
+            with contextlib.suppress(Exception):
+                self.cols.send()
+                self.rec.disconnect()

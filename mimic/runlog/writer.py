@@ -37,7 +37,8 @@ class LogWriter:
     """A bounded queue of logging calls and the thread that applies them (see the module doc).
 
     ``apply(item)`` serialises and writes one item; ``flush()`` makes everything applied so far
-    durable in the files; ``finish()`` (called once, on the thread, at :meth:`stop`) closes them.
+    durable in the files; ``finish()`` (called once, on the thread, at :meth:`stop`) closes them;
+    ``abort()`` (after a failure, on the thread) closes what still can be, without waiting.
     Each may raise :class:`WriteFailedError` (or any exception, kept as :attr:`error`).
     """
 
@@ -46,13 +47,14 @@ class LogWriter:
         apply: Callable[[Item], None],
         flush: Callable[[], None],
         finish: Callable[[], None],
+        abort: Callable[[], None] | None = None,
         *,
         flush_interval_s: float = 0.5,
         poll_s: float = 0.01,
         max_items: int = 20_000,
         max_bytes: int = 256 << 20,
     ) -> None:
-        self._apply, self._flush, self._finish = apply, flush, finish
+        self._apply, self._flush, self._finish, self._abort = apply, flush, finish, abort
         self._interval, self._poll = flush_interval_s, poll_s
         self._max_items, self._max_bytes = max_items, max_bytes
         self._queue: collections.deque[Item] = collections.deque()
@@ -141,6 +143,8 @@ class LogWriter:
         except BaseException as e:  # kept for the owner: a writer never raises into the void
             self.error = e
             self._queue.clear()
+            if self._abort is not None:
+                self._abort()
         finally:
             with self._flush_done:
                 self._flush_done.notify_all()

@@ -1,0 +1,191 @@
+"""A full disk in every writing command, simulated with a file-size limit on a real process.
+
+Each test starts a real ``mimic`` process (or a Python one for the run log alone) under
+``RLIMIT_FSIZE`` with ``SIGXFSZ`` ignored, so a write past the limit fails with ``EFBIG`` as a
+write to a full disk fails with ``ENOSPC``, instead of killing the process. The failed write is
+timed by watching the output folders for a file that reached the limit; each test then asserts a
+single clear message naming that file, an exit status ≠ 0 within 5 s of the failed write, no
+traceback, ``run.json`` ``failed`` and the data that existed before whole.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from mimic.data.scratch import PREFIX, remove_stale_scratch
+
+REPO = Path(__file__).resolve().parents[1]
+MIMIC = str(REPO / ".venv/bin/mimic")
+
+
+def _limit(nbytes: int):
+    def preexec() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of being killed
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+
+    return preexec
+
+
+def _at_limit(dirs: list[Path], nbytes: int) -> Path | None:
+    for d in dirs:
+        if not d.exists():
+            continue
+        for p in d.rglob("*"):
+            try:
+                if p.is_file() and p.stat().st_size >= nbytes:
+                    return p
+            except OSError:
+                continue
+    return None
+
+
+def run_limited(cmd: list[str], nbytes: int, watch: list[Path], env: dict[str, str], timeout: float = 300):
+    """Run ``cmd`` under a file-size limit of ``nbytes``; returns (rc, stderr, file at the limit, s from it to exit)."""
+    err_path = watch[0].parent / f"stderr-{time.monotonic_ns()}.txt"
+    with open(err_path, "w") as err:
+        proc = subprocess.Popen(
+            cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_limit(nbytes), cwd=REPO
+        )
+        full, t_full, deadline = None, None, time.monotonic() + timeout
+        while proc.poll() is None and time.monotonic() < deadline:
+            if full is None:
+                full = _at_limit(watch, nbytes)
+                t_full = time.monotonic() if full is not None else None
+            time.sleep(0.05)
+        t_exit = time.monotonic()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+            pytest.fail(f"{cmd[1:3]} still running after {timeout} s under a file-size limit")
+    if full is None:
+        full = _at_limit(watch, nbytes)
+    stderr = err_path.read_text()
+    return proc.returncode, stderr, full, (t_exit - t_full) if t_full is not None else None
+
+
+def _env(tmp_path: Path) -> dict[str, str]:
+    return {
+        **os.environ,
+        "MIMIC_RECORDINGS": str(tmp_path / "recordings"),
+        "TMPDIR": str(tmp_path / "tmp"),
+        "OMP_NUM_THREADS": "1",
+    }
+
+
+def _run_json(tmp_path: Path) -> dict:
+    (doc,) = [json.loads(p.read_text()) for p in (tmp_path / "recordings").glob("*/run.json")]
+    return doc
+
+
+def _assert_clean_failure(rc: int, stderr: str, full: Path | None, after_s: float | None, nbytes: int) -> Path:
+    """One ``mimic: error: cannot write <file>: ...`` line, the file one that hit the limit; exit ≠ 0 within 5 s.
+
+    Returns the file named. (A temporary file the command removed on the way out may be gone.)
+    """
+    assert rc is not None and rc > 0, (rc, stderr[-2000:])
+    assert "Traceback" not in stderr, stderr[-3000:]
+    errors = re.findall(r"mimic: error:[^\r\n]*", stderr)  # (after a progress bar's \r, on its line)
+    assert len(errors) == 1, stderr[-3000:]
+    assert full is not None, "no file reached the limit"
+    assert after_s is not None and after_s < 5.0, f"exit {after_s:.1f} s after the failed write"
+    m = re.match(r"mimic: error: cannot write (/\S+): ", errors[0])
+    assert m, errors[0]
+    named = Path(m[1])
+    assert not named.exists() or named.stat().st_size >= nbytes or named.is_dir(), errors[0]
+    assert f"the process's file-size limit is {nbytes:,} bytes" in errors[0]
+    return named
+
+
+RUNLOG_CHILD = textwrap.dedent(
+    """
+    import sys, numpy as np
+    from mimic.cli import main  # noqa: F401  (the CLI's handler is what a command gets)
+    from mimic.errors import WriteFailedError
+    from mimic.runlog import RunLog
+    try:
+        with RunLog("fill", root=sys.argv[1]) as log:
+            rng = np.random.default_rng(0)
+            for i in range(100000):
+                log.set_time(frame=i)
+                log.scalars("x", float(i))
+                log.image("cam", rng.integers(0, 255, (64, 64, 3), dtype=np.uint8))
+    except WriteFailedError as e:
+        print(f"mimic: error: {e}", file=sys.stderr)
+        sys.exit(1)
+    """
+)
+
+
+def test_the_run_log_itself_stops_at_a_failed_write_and_never_blocks_exit(tmp_path):
+    (tmp_path / "tmp").mkdir()
+    script = tmp_path / "child.py"
+    script.write_text(RUNLOG_CHILD)
+    rec = tmp_path / "recordings"
+    rc, stderr, full, after = run_limited(
+        [sys.executable, str(script), str(rec)], 200_000, [rec], _env(tmp_path), timeout=120
+    )
+    named = _assert_clean_failure(rc, stderr, full, after, 200_000)
+    assert named.name in ("run.rrd", "run.mcap") and named.parent.parent == rec
+    doc = _run_json(tmp_path)
+    assert doc["status"] == "failed" and str(named) in doc["error"]
+    assert doc["runlog"]["dropped_total"] == 0
+
+
+def test_a_stale_encoder_scratch_folder_is_removed_by_the_next_recorder(tmp_path, monkeypatch):
+    """D12: the folder of a killed recording (its pid gone) goes; a live process's stays."""
+    import tempfile
+
+    from mimic.data.scratch import new_scratch_dir
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f"{PREFIX}{dead.pid}-abc"
+    (stale / "videos").mkdir(parents=True)
+    (stale / "videos" / "ep.mp4").write_bytes(b"x" * 100)
+    live = tmp_path / f"{PREFIX}1-def"  # pid 1 is always alive
+    live.mkdir()
+    other = tmp_path / "mimic-encoder-notapid"
+    other.mkdir()
+    assert remove_stale_scratch(tmp_path) == [stale]
+    assert not stale.exists() and live.exists() and other.exists()
+    (tmp_path / f"{PREFIX}{dead.pid}-ghi").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    mine = new_scratch_dir()
+    assert mine.name.startswith(f"{PREFIX}{os.getpid()}-") and mine.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([mine.name, live.name, other.name])
+
+
+@pytest.mark.slow  # two recordings with a camera: over a minute on 2 loaded cores
+def test_record_with_a_camera_on_a_full_disk(tmp_path):
+    """D5: `record --camera --resume` onto a dataset: the failed write is named, the episodes recorded before are kept."""
+    from mimic.data.validate import check_dataset
+
+    env = _env(tmp_path)
+    (tmp_path / "tmp").mkdir()
+    root = tmp_path / "bm"
+    argv = ["record", "baxter-motion", "--root", str(root), "--episode-seconds", "0.5", "--camera", "frontview"]
+    first = subprocess.run([MIMIC, *argv, "--episodes", "1"], env=env, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    (before,) = (tmp_path / "recordings").iterdir()
+    before.rename(tmp_path / "first-run")
+    rc, stderr, full, after = run_limited(
+        [MIMIC, *argv, "--episodes", "3", "--resume"], 60_000, [root, tmp_path / "recordings"], env
+    )
+    _assert_clean_failure(rc, stderr, full, after, 60_000)
+    doc = _run_json(tmp_path)
+    assert doc["status"] == "failed" and "cannot write" in doc["error"]
+    kept = check_dataset(root)
+    assert kept.problems == [] and kept.episodes >= 1, kept.problems
+    assert not list((tmp_path / "tmp").glob(f"{PREFIX}*")), "the recorder left its scratch folder"
