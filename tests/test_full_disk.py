@@ -89,7 +89,9 @@ def _run_json(tmp_path: Path) -> dict:
     return doc
 
 
-def _assert_clean_failure(rc: int, stderr: str, full: Path | None, after_s: float | None, nbytes: int) -> Path:
+def _assert_clean_failure(
+    rc: int, stderr: str, full: Path | None, after_s: float | None, nbytes: int
+) -> Path:
     """One ``mimic: error: cannot write <file>: ...`` line, the file one that hit the limit; exit ≠ 0 within 5 s.
 
     Returns the file named. (A temporary file the command removed on the way out may be gone.)
@@ -175,7 +177,16 @@ def test_record_with_a_camera_on_a_full_disk(tmp_path):
     env = _env(tmp_path)
     (tmp_path / "tmp").mkdir()
     root = tmp_path / "bm"
-    argv = ["record", "baxter-motion", "--root", str(root), "--episode-seconds", "0.5", "--camera", "frontview"]
+    argv = [
+        "record",
+        "baxter-motion",
+        "--root",
+        str(root),
+        "--episode-seconds",
+        "0.5",
+        "--camera",
+        "frontview",
+    ]
     first = subprocess.run([MIMIC, *argv, "--episodes", "1"], env=env, capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
     (before,) = (tmp_path / "recordings").iterdir()

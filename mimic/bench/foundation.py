@@ -8,7 +8,7 @@ measured in the same call on the same machine.
 | render 128x128 | adapter "fast" renderer, fps | robosuite's ``sim.render`` with its default settings | ≥ 100 fps |
 | recorder | ``Recorder.add_frame`` + ``save_episode``, frames/s | raw ``LeRobotDataset`` with the same encoder settings | overhead ≤ 10 % (≤ 1.1x its time) |
 | save_episode | one 15 s episode, two 128x128 cameras, s | raw ``save_episode`` + ``finalize`` | ≤ 1 s |
-| run-log overhead | % of a 100 Hz loop (``mimic.runlog.bench``) | (none) | ≤ 5 % |
+| run-log overhead | % of a paced 100 Hz loop's period (``mimic.runlog.bench``) | the same loop without logging | ≤ 1 % idle, ≤ 2 % at load 3 |
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from mimic.data.recorder import Recorder, encoder_config
 from mimic.robots.baxter import BaxterAdapter
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.replay import replay_kinematic
-from mimic.runlog.bench import runlog_overhead
+from mimic.runlog.bench import describe, measure_runlog_overhead
 from mimic.sources.baxter_motion import BaxterMotionConfig, BaxterMotionSource
 
 SUITE = "foundation"
@@ -263,22 +263,20 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
     ]
 
 
-def bench_runlog() -> list[BenchRow]:
-    try:
-        pass
-    except ImportError as e:
-        return [BenchRow(SUITE, "run-log overhead", float("nan"), "%", note=f"left out: {e}")]
-    pct = float(runlog_overhead())
+def bench_runlog(quick: bool = False) -> list[BenchRow]:
+    r = measure_runlog_overhead(steps=300 if quick else 1000, repeats=1 if quick else 2)
+    target = 1.0 if r.load < 1.0 else 2.0  # <= 1 % on an idle machine, <= 2 % under load (to 3)
     return [
         _row(
             "run-log overhead",
-            pct,
+            r.pct_of_period,
             "% of a 100 Hz loop",
-            "",
+            "the same paced loop without logging",
             None,
-            "<= 5 %",
-            pct <= 5.0,
-            "mimic.runlog.bench.runlog_overhead (joints + link poses per step, an image every 10th)",
+            "<= 1 % idle, <= 2 % at load 3",
+            r.pct_of_period <= target,
+            describe(r).removeprefix("run-log overhead: ")
+            + ("" if r.load <= 3.0 else "; the machine was loaded past the target's load 3"),
         )
     ]
 
@@ -299,5 +297,5 @@ def run(quick: bool) -> list[BenchRow]:
         env.close()
     adapter.close()
     rows += bench_recorder(quick)
-    rows += bench_runlog()
+    rows += bench_runlog(quick)
     return rows

@@ -148,7 +148,7 @@ def measure_runlog_overhead(
                 logged.append(_loop(model, data, q_ref, rate_hz, log, image_every))
             finally:
                 log.close()
-            dropped += sum(log._writer.dropped.values())
+            dropped += log.dropped
     period_us = 1e6 / rate_hz
     b_wall, l_wall = (min(t.wall_us for t in x) for x in (bare, logged))
     b_cpu, l_cpu = (min(t.cpu_us for t in x) for x in (bare, logged))

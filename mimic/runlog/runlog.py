@@ -289,6 +289,11 @@ class RunLog:
         self._blueprint_sent = True
 
     @property
+    def dropped(self) -> int:
+        """Logging calls dropped so far because the writer's queue was full (see :mod:`mimic.runlog.writer`)."""
+        return sum(self._writer.dropped.values())
+
+    @property
     def logged_paths(self) -> dict[str, str]:
         """Top-level paths logged so far and their kind (``3d``, ``scalar``, ``joints``, ``image``, ``text``)."""
         return dict(self._kinds)

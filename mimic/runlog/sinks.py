@@ -173,10 +173,12 @@ class Sinks:
             raise WriteFailedError(self.rrd_path, f"{why} (rerun's file writer stopped)")
 
     def flush(self) -> None:
-        """MCAP first (a closed chunk), then the buffered rerun columns; rerun's file sink flushes on its own thread."""
-        self.mcap.flush()
+        """The buffered rerun columns and rerun's file sink first (waited for at most 2 s, and only
+        when it can still write: see :meth:`_rrd_stopped`), then MCAP (a closed chunk). In this
+        order a kill between the two leaves ``run.rrd`` ahead of ``run.mcap``, never behind."""
         self.cols.send()
-        self._check_rrd(blocking_s=0.0)
+        self._check_rrd(blocking_s=2.0)
+        self.mcap.flush()
 
     def finish(self) -> None:
         """The last columns, the MCAP summary and footer, the RRD footer; check that it was written.

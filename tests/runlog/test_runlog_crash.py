@@ -94,8 +94,8 @@ def test_kill_9_leaves_readable_logs_and_a_crashed_status(tmp_path):
     print(
         f"kill -9 after {last_printed + 1} frames: {last_saved + 1} recovered, {lost_s:.2f} s of logging lost"
     )
-    # flushes come every 1 s; the margin is for a loaded machine delaying the flush thread
-    assert lost_s < 2.5, f"lost {lost_s:.2f} s of logging (flush interval 1 s)"
+    # the writer thread flushes every 0.5 s: a killed run keeps all but (at most) its last second
+    assert lost_s < 1.0, f"lost {lost_s:.2f} s of logging (flush interval 0.5 s)"
     assert [m["frame"] for m in contents.on("/robot/joints")] == list(range(len(steps)))
 
     # run.rrd: no footer; verifies without the footer check; the recovered copy verifies fully
