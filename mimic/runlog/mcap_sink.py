@@ -65,6 +65,27 @@ class McapSink:
             self.counts[topic] = self.counts.get(topic, 0) + 1
             self._dirty = True
 
+    def write_encoded(
+        self, topic: str, schema: tuple[str, str, bytes], message_encoding: str, data: bytes, log_time_ns: int
+    ) -> None:
+        """Append already-encoded ``data`` to channel ``topic``; ``schema`` is ``(name, encoding, data)``."""
+        with self._lock:
+            if self._closed or self.failed is not None:
+                return
+            with self._writing():
+                cid = self._channels.get(topic)
+                if cid is None:
+                    sid = self._schemas.get(schema[0])
+                    if sid is None:
+                        sid = self._schemas[schema[0]] = self._writer.register_schema(*schema)
+                    cid = self._writer.register_channel(
+                        topic=topic, message_encoding=message_encoding, schema_id=sid
+                    )
+                    self._channels[topic] = cid
+                self._writer.add_message(cid, log_time=log_time_ns, data=data, publish_time=log_time_ns)
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+            self._dirty = True
+
     def _register(self, topic: str, msg: Message) -> int:
         name = msg.DESCRIPTOR.full_name
         sid = self._schemas.get(name)

@@ -23,6 +23,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 from mcap.summary import Summary
+from mcap_ros2.decoder import DecoderFactory
 
 from mimic.runlog.schemas import to_dict
 
@@ -34,8 +35,9 @@ class McapContents:
     """What an MCAP file holds: schemas and channels by id, messages in file order.
 
     ``messages`` are ``(topic, log_time_ns, decoded)`` with ``decoded`` a dict: a protobuf message
-    decoded with the schema stored in the file (:func:`mimic.runlog.schemas.to_dict`), or parsed
-    JSON (raw bytes for any other encoding). ``complete`` is True when the footer was read (the writer
+    decoded with the schema stored in the file (:func:`mimic.runlog.schemas.to_dict`), a ROS 2 CDR
+    message of a plot channel decoded with its ``ros2msg`` schema, or parsed JSON (raw bytes for any
+    other encoding). ``complete`` is True when the footer was read (the writer
     closed the file); ``skipped_chunks`` counts torn or CRC-failing chunks left out.
     """
 
@@ -47,6 +49,7 @@ class McapContents:
     skipped_chunks: int = 0
     summary: Summary | None = None
     _classes: dict[int, Any] = field(default_factory=dict, repr=False)  # schema id -> message class
+    _ros2: dict[int, Any] = field(default_factory=dict, repr=False)  # schema id -> CDR decoder
 
     def message_class(self, schema_id: int) -> Any:
         """The protobuf message class of schema ``schema_id`` (built from its FileDescriptorSet)."""
@@ -60,6 +63,16 @@ class McapContents:
                 pool.FindMessageTypeByName(schema.name)
             )
         return self._classes[schema_id]
+
+    def decode_cdr(self, schema_id: int, data: bytes) -> Any:
+        """A ROS 2 CDR message (a plot channel) as a dict of its fields, by ``mcap_ros2``'s decoder."""
+        if schema_id not in self._ros2:
+            self._ros2[schema_id] = DecoderFactory().decoder_for("cdr", self.schemas[schema_id])
+        decode = self._ros2[schema_id]
+        try:
+            return _plain(decode(data)) if decode is not None else data
+        except (McapError, struct.error, ValueError, IndexError, UnicodeDecodeError):
+            return data
 
     def counts(self) -> dict[str, int]:
         """Message count per topic."""
@@ -81,6 +94,17 @@ class McapContents:
         return None
 
 
+def _plain(value: Any) -> Any:
+    """A decoded ROS 2 message (``SimpleNamespace``-like, nested) as dicts and lists."""
+    slots = getattr(value, "__slots__", None) or (vars(value) if hasattr(value, "__dict__") else None)
+    if slots is not None and not isinstance(value, (str, bytes)):
+        names = slots if not isinstance(slots, dict) else list(slots)
+        return {n: _plain(getattr(value, n)) for n in names if not n.startswith("_")}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
 def _take(out: McapContents, record: Any) -> None:
     if isinstance(record, Schema):
         out.schemas[record.id] = record
@@ -95,6 +119,8 @@ def _take(out: McapContents, record: Any) -> None:
                 data = to_dict(out.message_class(ch.schema_id).FromString(record.data))
             except DecodeError:
                 data = record.data
+        elif ch is not None and ch.message_encoding == "cdr" and ch.schema_id in out.schemas:
+            data = out.decode_cdr(ch.schema_id, record.data)  # a plot channel (mimic.runlog.plots)
         elif ch is None or ch.message_encoding == "json":  # a channel lost with a torn chunk: try JSON
             try:
                 data = json.loads(record.data)

@@ -16,7 +16,7 @@ import contextlib
 import os
 import resource
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,10 +25,13 @@ import rerun as rr
 import rerun_bindings
 
 from mimic.errors import WriteFailedError
+from mimic.runlog import plots
 from mimic.runlog import schemas as msgs
 from mimic.runlog.columns import ColumnBuffer
 from mimic.runlog.mcap_sink import McapSink
 from mimic.runlog.writer import Item
+
+_PLOT_SCHEMA = (plots.SCHEMA_NAME, plots.SCHEMA_ENCODING, plots.SCHEMA_TEXT)
 
 
 def _topic(path: str) -> str:
@@ -78,6 +81,7 @@ class Sinks:
         names, vals = payload  # names ("",): a lone float logged at ``path`` itself
         self.cols.add(path, "scalars", names, times, np.fromiter(vals.values(), float).reshape(-1, 1))
         self.mcap.write(_topic(path), msgs.scalars(times[2], times[0], times[1], vals), times[2])
+        self._plot(f"{_topic(path)}/plot", times[2], tuple(vals), tuple(vals.values()))
 
     def _joints(self, path: str, times: Any, payload: Any) -> None:
         names, labels, cols = payload
@@ -92,6 +96,13 @@ class Sinks:
             times[2], times[0], times[1], names, series.get("commanded"), series.get("achieved")
         )
         self.mcap.write(_topic(path), msg, times[2])
+        for label, values in series.items():
+            self._plot(f"{_topic(path)}/{label}", times[2], names, values.tolist())
+
+    def _plot(self, topic: str, ns: int, names: Sequence[str], values: Sequence[float]) -> None:
+        """The same series on a ``sensor_msgs/msg/JointState`` channel, which rerun plots (:mod:`mimic.runlog.plots`)."""
+        data = plots.joint_state_cdr(ns, names, values)
+        self.mcap.write_encoded(topic, _PLOT_SCHEMA, plots.MESSAGE_ENCODING, data, ns)
 
     def _transforms(self, path: str, times: Any, payload: Any) -> None:
         names, pos, quat, axis_length = payload

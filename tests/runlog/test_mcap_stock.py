@@ -36,6 +36,10 @@ def _stock_messages(path: Path) -> dict[str, list]:
     classes: dict[int, type] = {}
     with open(path, "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages():
+            if channel.message_encoding == "cdr":  # a plot channel (ROS 2), read by its own test
+                assert schema.encoding == "ros2msg" and schema.name == "sensor_msgs/msg/JointState"
+                out.setdefault(channel.topic, []).append(message.data)
+                continue
             assert channel.message_encoding == "protobuf" and schema.encoding == "protobuf"
             if schema.id not in classes:
                 pool = descriptor_pool.DescriptorPool()
@@ -90,6 +94,40 @@ def test_rerun_mcap_loader_decodes_images_poses_logs_and_plots(finished, tmp_pat
     assert _has(printed, "/world/goals", "foxglove.SceneUpdate:message", 20), printed
 
 
+def test_rerun_plots_the_scalar_and_joint_series_from_the_mcap_alone(finished, tmp_path):
+    """Issue 22 item 7: `rerun mcap convert`, read back with rerun's own reader: Scalars with series names."""
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "from_mcap.rrd"
+    res = subprocess.run(
+        [str(rerun_cli()), "mcap", "convert", str(finished / "run.mcap"), "-o", str(rrd)],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    series: dict[str, tuple[list, list]] = {}
+    for chunk in RrdReader(rrd).stream():
+        batch = chunk.to_record_batch()
+        if "Scalars:scalars" in batch.schema.names:
+            values = batch.column("Scalars:scalars").to_pylist()
+            names = (
+                batch.column("SeriesLines:names").to_pylist()
+                if "SeriesLines:names" in batch.schema.names
+                else []
+            )
+            old = series.setdefault(chunk.entity_path, ([], []))
+            old[0].extend(values)
+            old[1].extend(names)
+    loss, names = series["/train/loss/plot/position"]
+    assert len(loss) == 20 and set(map(tuple, names)) == {("train", "nan")}
+    assert loss[4][0] == pytest.approx(0.2) and math.isnan(loss[3][1])
+    achieved, names = series["/robot/joints/achieved/position"]
+    assert [round(v[0], 9) for v in achieved] == [round(0.1 * i, 9) for i in range(20)]
+    assert set(map(tuple, names)) == {("s0", "s1")}
+    commanded, _ = series["/robot/joints/commanded/position"]
+    assert commanded[5][1] == math.inf
+
+
 def _killed_copy(tmp_path: Path) -> tuple[Path, int]:
     """What kill -9 leaves (files as of the last flush, run.json 'running' with a dead pid)."""
     with RunLog("mcaptest", root=tmp_path / "rec") as log:
@@ -107,12 +145,12 @@ def _killed_copy(tmp_path: Path) -> tuple[Path, int]:
 
 def test_recover_makes_a_killed_run_open_in_stock_readers(tmp_path, capsys):
     run, n = _killed_copy(tmp_path)
-    assert n == 6 * 20  # six channels, 20 steps
+    assert n == 9 * 20  # six channels + three plot channels, 20 steps
     with open(run / "run.mcap", "rb") as f, pytest.raises(McapError):
         list(make_reader(f).iter_messages())  # RecordLengthLimitExceeded before recovery
     assert not has_footer(run / "run.rrd") and not verify_rrd(run / "run.rrd")[0]
     assert main(["runlog", "recover", str(run)]) == 0
-    assert "run.mcap rewritten with 120 message(s)" in capsys.readouterr().out
+    assert f"run.mcap rewritten with {n} message(s)" in capsys.readouterr().out
     assert sum(len(v) for v in _stock_messages(run / "run.mcap").values()) == n
     ok, out = verify_rrd(run / "run.rrd")
     assert ok, out

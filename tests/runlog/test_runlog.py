@@ -64,7 +64,13 @@ EXPECTED = {
     "/world/goals": ("foxglove.SceneUpdate", N_IMAGES),
     "/world/path": ("foxglove.SceneUpdate", N_IMAGES),
     "/log": ("foxglove.Log", N_IMAGES),
+    # plot channels (ROS 2 CDR, which rerun's MCAP loader turns into Scalars)
+    "/train/loss/plot": ("sensor_msgs/msg/JointState", N_STEPS),
+    "/lr/plot": ("sensor_msgs/msg/JointState", N_STEPS),
+    "/robot/joints/commanded": ("sensor_msgs/msg/JointState", N_STEPS),
+    "/robot/joints/achieved": ("sensor_msgs/msg/JointState", N_STEPS),
 }
+PLOTS = {t for t, (s, _) in EXPECTED.items() if s.startswith("sensor_msgs/")}
 
 
 @pytest.fixture(scope="module")
@@ -101,9 +107,10 @@ def test_mcap_reads_back_with_every_channel(run):
         assert set(topics) == set(EXPECTED)
         for topic, (schema, count) in EXPECTED.items():
             ch = topics[topic]
-            assert ch.message_encoding == "protobuf"
+            plot = topic in PLOTS
+            assert ch.message_encoding == ("cdr" if plot else "protobuf")
             assert summary.schemas[ch.schema_id].name == schema
-            assert summary.schemas[ch.schema_id].encoding == "protobuf"
+            assert summary.schemas[ch.schema_id].encoding == ("ros2msg" if plot else "protobuf")
             assert summary.statistics.channel_message_counts[ch.id] == count, topic
         assert summary.statistics.message_count == sum(c for _, c in EXPECTED.values())
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
@@ -133,6 +140,13 @@ def test_mcap_messages_follow_their_schemas_and_carry_the_values(run):
     assert tf[0]["translation"]["z"] == pytest.approx(0.03) and tf[0]["rotation"]["w"] == 1.0
     loss = contents.on("/train/loss")
     assert loss[3]["values"] == {"train": pytest.approx(0.25), "val": pytest.approx(0.5)}
+    plot = contents.on("/train/loss/plot")[3]
+    assert plot["name"] == ["train", "val"] and plot["position"] == [pytest.approx(0.25), pytest.approx(0.5)]
+    assert contents.on("/lr/plot")[0]["name"] == ["value"] and contents.on("/lr/plot")[0]["position"] == [0.1]
+    achieved = contents.on("/robot/joints/achieved")[7]
+    assert achieved["name"] == JOINTS and achieved["position"] == pytest.approx([0.7, 1.4, 2.1])
+    stamp = achieved["header"]["stamp"]
+    assert stamp["sec"] * 10**9 + stamp["nanosec"] == contents.messages[0][1] or stamp["sec"] > 1.7e9
     assert contents.on("/log")[0]["level"] == 3  # WARN in foxglove.Log
     img = contents.on("/camera/front")[2]
     assert img["format"] == "jpeg"

@@ -18,7 +18,13 @@ def test_overhead_bench_logs_every_step_and_reports_consistent_figures(tmp_path)
     assert r.load >= 0 and f"load average {r.load:.1f}" in describe(r)
     (run_dir,) = tmp_path.iterdir()
     contents = read_mcap(run_dir / "run.mcap")
-    assert contents.counts() == {"/robot/joints": 120, "/world/robot": 120, "/camera/front": 12}
+    assert contents.counts() == {
+        "/robot/joints": 120,
+        "/robot/joints/commanded": 120,
+        "/robot/joints/achieved": 120,
+        "/world/robot": 120,
+        "/camera/front": 12,
+    }
     tf = contents.on("/world/robot")[-1]["transforms"]
     assert len(tf) == 25 and all(abs(sum(v**2 for v in t["rotation"].values()) - 1) < 1e-9 for t in tf)
     doc = json.loads((run_dir / "run.json").read_text())

@@ -129,11 +129,17 @@ def test_reader_matches_the_mcap_reader_on_a_complete_file(finished_mcap):
     ours = read_mcap(finished_mcap)
     with open(finished_mcap, "rb") as f:
         theirs = [
-            (ch.topic, m.log_time, to_dict(ours.message_class(s.id).FromString(m.data)))
+            (
+                ch.topic,
+                m.log_time,
+                ours.decode_cdr(s.id, m.data)
+                if ch.message_encoding == "cdr"
+                else to_dict(ours.message_class(s.id).FromString(m.data)),
+            )
             for s, ch, m in make_reader(f).iter_messages(log_time_order=False)
         ]
     assert ours.complete and ours.summary is not None
-    assert ours.messages == theirs and len(theirs) == 600
+    assert ours.messages == theirs and len(theirs) == 1200  # /step, /j and their plot channels
 
 
 @pytest.mark.parametrize("fraction", [0.15, 0.5, 0.85, 0.999])
