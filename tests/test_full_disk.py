@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from mimic.data import hub
 from mimic.data.scratch import PREFIX, remove_stale_scratch
 
 REPO = Path(__file__).resolve().parents[1]
@@ -200,3 +201,151 @@ def test_record_with_a_camera_on_a_full_disk(tmp_path):
     kept = check_dataset(root)
     assert kept.problems == [] and kept.episodes >= 1, kept.problems
     assert not list((tmp_path / "tmp").glob(f"{PREFIX}*")), "the recorder left its scratch folder"
+
+
+def _digests(root: Path) -> dict[str, str]:
+    import hashlib
+
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.fixture(scope="module")
+def pushed(tmp_path_factory) -> tuple[str, Path]:
+    """A small dataset (two episodes of a 3-D state and action) pushed to a file:// hub, in this process."""
+    import numpy as np
+
+    from mimic.data.recorder import Recorder
+    from mimic.data.spec import DatasetSpec, vector
+
+    base = tmp_path_factory.mktemp("hub")
+    src = base / "src"
+    names = ["j0", "j1", "j2"]
+    spec = DatasetSpec("full-disk", 10, {"observation.state": vector(names), "action": vector(names)})
+    with Recorder(src, spec) as rec:
+        for ep in range(2):
+            for i in range(8):
+                state = np.full(3, ep + i / 10, np.float32)
+                rec.add_frame({"observation.state": state, "action": state, "task": "wave"})
+            rec.save_episode({"seed": ep})
+    hub.push(src, f"file://{base / 'hub'}", progress=False)
+    return f"file://{base / 'hub'}", src
+
+
+def test_dataset_pull_on_a_full_disk(tmp_path, pushed):
+    """The file named is the local copy being written (not the source), and a re-pull resumes it."""
+    url, src = pushed
+    (tmp_path / "tmp").mkdir()
+    dest = tmp_path / "ds"
+    rc, stderr, full, after = run_limited(
+        [MIMIC, "dataset", "pull", url, str(dest), "--no-progress"], 20_000, [dest], _env(tmp_path)
+    )
+    named = _assert_clean_failure(rc, stderr, full, after, 20_000)
+    assert named.parent.is_relative_to(dest) and named.name.endswith(".part"), named
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert not (dest / hub.MANIFEST).exists()  # an incomplete pull is not marked complete
+    done = subprocess.run(
+        [MIMIC, "dataset", "pull", url, str(dest), "--no-progress"],
+        env=_env(tmp_path),
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert _digests(dest / "data") == _digests(src / "data")
+
+
+@pytest.fixture(scope="module")
+def vive(tmp_path_factory) -> tuple[Path, Path]:
+    """A small vive-baxter dataset and a linear correspondence checkpoint trained on it (in this process)."""
+    from mimic.cli import main
+
+    base = tmp_path_factory.mktemp("vive")
+    root = base / "vive"
+    argv = ["record", "vive-baxter", "--root", str(root), "--demonstrators", "4", "--session-seconds", "3"]
+    assert main(argv) == 0
+    ckpt = base / "linear"
+    argv = ["train", "correspondence", "--dataset", str(root), "--model", "linear", "--out", str(ckpt)]
+    assert main(argv) == 0
+    return root, ckpt
+
+
+@pytest.mark.slow  # a torch training process: ~30 s on 2 loaded cores
+def test_train_on_a_full_disk_keeps_the_old_checkpoint(tmp_path, vive):
+    """D6: the failed save is named, nothing hangs, the checkpoint already in --out stays loadable."""
+    from mimic.policies.correspondence.model import load_model
+
+    root, ckpt = vive
+    out = tmp_path / "ck"
+    import shutil
+
+    shutil.copytree(ckpt, out)
+    before = _digests(out)
+    (tmp_path / "tmp").mkdir()
+    cfg = tmp_path / "mlp.toml"
+    cfg.write_text('model = "mlp"\n[mlp]\nmax_epochs = 2\nwindow = 3\n')
+    cmd = [MIMIC, "train", "correspondence", "--dataset", str(root), "--config", str(cfg), "--out", str(out)]
+    rc, stderr, full, after = run_limited(cmd, 30_000, [out, tmp_path / "recordings"], _env(tmp_path))
+    _assert_clean_failure(rc, stderr, full, after, 30_000)
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert _digests(out) == before and load_model(out) is not None
+
+
+@pytest.mark.slow  # an evaluation process with plots: ~45 s on 2 loaded cores
+def test_eval_on_a_full_disk(tmp_path, vive):
+    root, ckpt = vive
+    before = _digests(ckpt)
+    (tmp_path / "tmp").mkdir()
+    rep = tmp_path / "rep"
+    cmd = [
+        MIMIC,
+        "eval",
+        "correspondence",
+        "--dataset",
+        str(root),
+        "--policies",
+        str(ckpt),
+        "--out",
+        str(rep),
+    ]
+    rc, stderr, full, after = run_limited(cmd, 8_000, [rep, tmp_path / "recordings"], _env(tmp_path))
+    _assert_clean_failure(rc, stderr, full, after, 8_000)
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert _digests(ckpt) == before
+
+
+@pytest.mark.slow  # writes a LeRobot dataset: ~50 s on 2 loaded cores
+def test_import_on_a_full_disk(tmp_path):
+    import numpy as np
+
+    from mimic.data.importers.cad120 import write_fixture
+
+    src = write_fixture(tmp_path / "cad", np.random.default_rng(1), videos=1, segments=3)
+    before = _digests(src)
+    (tmp_path / "tmp").mkdir()
+    out = tmp_path / "ds"
+    cmd = [MIMIC, "import", "cad120", str(src), "--out", str(out)]
+    rc, stderr, full, after = run_limited(cmd, 20_000, [out, tmp_path / "recordings"], _env(tmp_path))
+    _assert_clean_failure(rc, stderr, full, after, 20_000)
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert _digests(src) == before
+
+
+@pytest.mark.slow  # a simulated teleoperation process: ~40 s on 2 loaded cores
+def test_teleop_on_a_full_disk(tmp_path):
+    from mimic.policies.goal_ioc.model import GoalIOCModel
+    from mimic.policies.goal_ioc.params import initial_params
+
+    model = GoalIOCModel(initial_params(1 / 30), 1 / 30, 4.0, "goal", {"median_length": 100})
+    ckpt = model.save(tmp_path / "goal", {})
+    before = _digests(ckpt)
+    (tmp_path / "tmp").mkdir()
+    cmd = [MIMIC, "teleop", "pointing", "--predictor", str(ckpt), "--operators", "1"]
+    env = _env(tmp_path) | {"NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # its JIT cache: not in the checkout
+    watch = [tmp_path / "recordings", tmp_path / "numba"]
+    rc, stderr, full, after = run_limited(cmd, 10_000, watch, env)
+    _assert_clean_failure(rc, stderr, full, after, 10_000)
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert _digests(ckpt) == before

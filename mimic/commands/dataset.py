@@ -278,7 +278,9 @@ def push(args: argparse.Namespace) -> int:
 
 
 def pull(args: argparse.Namespace) -> int:
-    stats = _hub().pull(args.src, args.dir, **_opts(args))
+    with RunLog("dataset-pull", config={"src": args.src, "dir": str(args.dir)}) as log:
+        stats = _hub().pull(args.src, args.dir, **_opts(args))
+        log.add_output(args.dir, f"dataset pulled from {args.src}")
     if stats.get("moved_aside"):
         print(f"moved the dataset that was in {args.dir} aside to {stats['moved_aside']}")
     print(f"pulled {args.src} -> {args.dir}: {_transfer(stats)}")

@@ -60,7 +60,7 @@ from mimic.data.manifest import (
     sha256_file,
     write_pull_marker,
 )
-from mimic.errors import DatasetError, MimicError
+from mimic.errors import DatasetError, MimicError, WriteFailedError, disk_full_cause
 
 _REPO_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[\w.-]+$")
 __all__ = [  # the manifest's names stay reachable here, where push/pull users look for them
@@ -405,6 +405,9 @@ def _fetch(fs: Any, remote: str, shown: str, dest: Path, e: FileEntry, bar: tqdm
     except FileNotFoundError as err:
         raise DatasetError(f"{shown} is listed in the manifest but missing at the source") from err
     except _transport_errors() as err:
+        full = disk_full_cause(err)
+        if full is not None:  # the local copy could not grow: name it, not the source
+            raise WriteFailedError(part, f"{full.strerror} (downloading {shown})") from err
         raise DatasetError(f"cannot download {shown}: {err}") from err
     size = offset + fetched
     if (size, h.hexdigest()) != (e.size, e.sha256):
