@@ -264,7 +264,7 @@ def vive(tmp_path_factory) -> tuple[Path, Path]:
 
     base = tmp_path_factory.mktemp("vive")
     root = base / "vive"
-    argv = ["record", "vive-baxter", "--root", str(root), "--demonstrators", "4", "--session-seconds", "3"]
+    argv = ["record", "vive-baxter", "--root", str(root), "--demonstrators", "4", "--session-seconds", "5"]
     assert main(argv) == 0
     ckpt = base / "linear"
     argv = ["train", "correspondence", "--dataset", str(root), "--model", "linear", "--out", str(ckpt)]

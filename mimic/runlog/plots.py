@@ -19,6 +19,7 @@ endian, XCDR1 alignment) and checked against ``mcap_ros2``'s own decoder in the 
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Sequence
 
@@ -64,17 +65,31 @@ class _Cdr:
             self.buf += struct.pack(f"<{len(values)}d", *values)
 
 
-def joint_state_cdr(ns: int, names: Sequence[str], position: Sequence[float], frame_id: str = "") -> bytes:
-    """A ``sensor_msgs/msg/JointState`` in CDR: ``names`` with their ``position`` values, stamped ``ns``."""
+@functools.lru_cache(maxsize=256)
+def _names_part(names: tuple[str, ...], frame_id: str) -> bytes:
+    """The CDR of everything between the stamp and the position values (fixed per name list),
+    padded so that the values start 8-aligned."""
     w = _Cdr()
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    w.i32(sec)
-    w.u32(nsec)
+    w.i32(0)
+    w.u32(0)  # the stamp's place (overwritten)
     w.string(frame_id)
     w.u32(len(names))
     for name in names:
         w.string(name)
-    w.f64s(position)
-    w.f64s(())
-    w.f64s(())
-    return bytes(w.buf)
+    w.u32(len(names))  # position: one value per name
+    if names:
+        w._align(8)
+    return bytes(w.buf[12:])
+
+
+_EMPTY_TAIL = struct.pack("<II", 0, 0)  # velocity and effort: empty
+
+
+def joint_state_cdr(ns: int, names: Sequence[str], position: Sequence[float], frame_id: str = "") -> bytes:
+    """A ``sensor_msgs/msg/JointState`` in CDR: ``names`` with their ``position`` values, stamped ``ns``."""
+    names = tuple(names)
+    if len(position) != len(names):
+        raise ValueError(f"JointState: {len(position)} positions for {len(names)} names")
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    values = struct.pack(f"<{len(names)}d", *position)
+    return _CDR_LE + struct.pack("<iI", sec, nsec) + _names_part(names, frame_id) + values + _EMPTY_TAIL
