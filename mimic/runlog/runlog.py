@@ -163,11 +163,11 @@ class RunLog:
     def _times(self) -> tuple[int | None, float | None, int]:
         return self._frame, self._sim_time, self._wall_ns if self._wall_ns is not None else time.time_ns()
 
-    def _put(self, kind: str, path: str, payload: Any, nbytes: int = 0) -> None:
+    def _put(self, kind: str, path: str, payload: Any, nbytes: int = 0, *, always: bool = False) -> None:
         """Queue one call for the writer thread; a failed writer raises its error here."""
         if self._writer.error is not None:
             raise self._failure()
-        self._writer.put((kind, path, self._times(), payload, nbytes))
+        self._writer.put((kind, path, self._times(), payload, nbytes), always=always)
 
     def _failure(self) -> WriteFailedError:
         err = self._writer.error
@@ -285,7 +285,7 @@ class RunLog:
         """Send a ``rerun.blueprint.Blueprint`` (active and default for this command's app id)."""
         if self._closed:
             return
-        self._put("blueprint", "", blueprint)
+        self._put("blueprint", "", blueprint, always=True)
         self._blueprint_sent = True
 
     @property

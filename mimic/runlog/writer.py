@@ -73,14 +73,15 @@ class LogWriter:
         self._thread.start()
 
     # ----------------------------------------------------------------------------- caller's side
-    def put(self, item: Item) -> bool:
-        """Queue ``item``; ``False`` (and a count in :attr:`dropped`) when the queue is full or the writer stopped."""
+    def put(self, item: Item, *, always: bool = False) -> bool:
+        """Queue ``item``; ``False`` (and a count in :attr:`dropped`) when the queue is full or the writer
+        stopped. ``always``: past the bound (a blueprint, sent once)."""
         nbytes = item[4]
         if (
             self.error is not None
             or self._stopping.is_set()
-            or len(self._queue) >= self._max_items
-            or (nbytes and self._queued_bytes + nbytes > self._max_bytes)
+            or (not always and len(self._queue) >= self._max_items)
+            or (not always and nbytes and self._queued_bytes + nbytes > self._max_bytes)
         ):
             if self.error is None:
                 self.dropped[item[1]] = self.dropped.get(item[1], 0) + 1

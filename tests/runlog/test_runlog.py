@@ -235,6 +235,45 @@ def test_bad_input_is_refused(tmp_path):
             log.joints("j", JOINTS, commanded=[1.0, 2.0])
         with pytest.raises(ValueError, match="expected uint8"):
             log.image("cam", np.zeros((4, 4, 3), np.float32))
-        with pytest.raises(ValueError, match="run status must be"):
+        with pytest.raises(ValueError, match="run status must be one of"):
             log.close("weird")
     log.scalars("after", 1.0)  # ignored after close, no error
+
+
+def test_a_full_queue_drops_the_newest_calls_and_counts_them(tmp_path, monkeypatch):
+    """The drop policy: a call that finds the writer's queue full drops its own item, counted per path."""
+    import threading
+
+    from mimic.runlog.sinks import Sinks
+
+    go, apply = threading.Event(), Sinks.apply
+    monkeypatch.setattr(Sinks, "apply", lambda self, item: (go.wait(30), apply(self, item)))
+    n = 100
+    with RunLog("drops", root=tmp_path, max_queue=8) as log:
+        for i in range(n):
+            log.scalars("x", float(i))
+        go.set()  # the writer was held up: at most 8 queued (+ 1 in its hands)
+    doc = json.loads(log.json_path.read_text())
+    kept = read_mcap(log.mcap_path).on("/x")
+    dropped = doc["runlog"]["dropped"]["x"]
+    assert doc["runlog"]["dropped_total"] == dropped == log.dropped >= n - 9
+    assert len(kept) + dropped == n and doc["status"] == "ok"
+    assert ("TimeSeries", "x", "x") in rrd_blueprint_views(log.rrd_path)  # the blueprint is never dropped
+    assert [int(m["values"]["value"]) for m in kept] == list(range(len(kept)))  # the first ones, in order
+
+
+def test_plot_channel_cdr_decodes_with_the_ros2_reader():
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    from mimic.runlog import plots
+
+    schema = Schema(id=1, name=plots.SCHEMA_NAME, encoding=plots.SCHEMA_ENCODING, data=plots.SCHEMA_TEXT)
+    decode = DecoderFactory().decoder_for(plots.MESSAGE_ENCODING, schema)
+    for names, values in ((["a"], [1.5]), (["s0", "s1x", "elbow"], [1.0, -np.inf, 3.25]), ([], [])):
+        m = decode(plots.joint_state_cdr(1_798_047_887_133_297_687, names, values))
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1_798_047_887, 133_297_687)
+        assert list(m.name) == names and list(m.position) == values
+        assert list(m.velocity) == [] and list(m.effort) == []
+    with pytest.raises(ValueError, match="2 positions for 1 names"):
+        plots.joint_state_cdr(0, ["a"], [1.0, 2.0])
