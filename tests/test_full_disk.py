@@ -285,7 +285,7 @@ def test_train_on_a_full_disk_keeps_the_old_checkpoint(tmp_path, vive):
     before = _digests(out)
     (tmp_path / "tmp").mkdir()
     cfg = tmp_path / "mlp.toml"
-    cfg.write_text('model = "mlp"\n[mlp]\nmax_epochs = 2\nwindow = 3\n')
+    cfg.write_text('model = "mlp"\n[mlp]\nmax_epochs = 4\nwindow = 3\n')
     cmd = [MIMIC, "train", "correspondence", "--dataset", str(root), "--config", str(cfg), "--out", str(out)]
     rc, stderr, full, after = run_limited(cmd, 30_000, [out, tmp_path / "recordings"], _env(tmp_path))
     _assert_clean_failure(rc, stderr, full, after, 30_000)
