@@ -4,7 +4,7 @@ A row-wise ``rec.log`` costs ~0.1 ms per entity here (2 shared cores), so 14 joi
 logged at 100 Hz would take most of the loop. Instead each step appends its values to a per-entity
 buffer (a few µs) and :meth:`ColumnBuffer.send` ships every buffer with one ``rec.send_columns``
 per entity (time columns ``frame``/``sim_time``/``wall_time`` + component columns). The run log
-sends at every flush (about once a second) and at close, so a ``kill -9`` loses the same ~1 s in
+sends at every flush (every 0.5 s) and at close, so a ``kill -9`` loses the same (under 1 s) in
 ``run.rrd`` as in ``run.mcap``.
 """
 
