@@ -349,3 +349,15 @@ def test_teleop_on_a_full_disk(tmp_path):
     _assert_clean_failure(rc, stderr, full, after, 10_000)
     assert _run_json(tmp_path)["status"] == "failed"
     assert _digests(ckpt) == before
+
+
+@pytest.mark.slow  # the foundation suite up to its recorder bench: ~60 s on 2 loaded cores
+def test_bench_on_a_full_disk(tmp_path):
+    """The recorder bench's video in the temp folder hits the limit: named, and the bench's scratch folder removed."""
+    (tmp_path / "tmp").mkdir()
+    cmd = [MIMIC, "bench", "--suite", "foundation", "--quick"]
+    watch = [tmp_path / "tmp", tmp_path / "recordings"]
+    rc, stderr, full, after = run_limited(cmd, 100_000, watch, _env(tmp_path))
+    _assert_clean_failure(rc, stderr, full, after, 100_000)
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert not list((tmp_path / "tmp").glob("mimic-bench-*"))
