@@ -64,7 +64,13 @@ EXPECTED = {
     "/world/goals": ("foxglove.SceneUpdate", N_IMAGES),
     "/world/path": ("foxglove.SceneUpdate", N_IMAGES),
     "/log": ("foxglove.Log", N_IMAGES),
+    # plot channels (ROS 2 CDR, which rerun's MCAP loader turns into Scalars)
+    "/train/loss/plot": ("sensor_msgs/msg/JointState", N_STEPS),
+    "/lr/plot": ("sensor_msgs/msg/JointState", N_STEPS),
+    "/robot/joints/commanded": ("sensor_msgs/msg/JointState", N_STEPS),
+    "/robot/joints/achieved": ("sensor_msgs/msg/JointState", N_STEPS),
 }
+PLOTS = {t for t, (s, _) in EXPECTED.items() if s.startswith("sensor_msgs/")}
 
 
 @pytest.fixture(scope="module")
@@ -101,9 +107,10 @@ def test_mcap_reads_back_with_every_channel(run):
         assert set(topics) == set(EXPECTED)
         for topic, (schema, count) in EXPECTED.items():
             ch = topics[topic]
-            assert ch.message_encoding == "protobuf"
+            plot = topic in PLOTS
+            assert ch.message_encoding == ("cdr" if plot else "protobuf")
             assert summary.schemas[ch.schema_id].name == schema
-            assert summary.schemas[ch.schema_id].encoding == "protobuf"
+            assert summary.schemas[ch.schema_id].encoding == ("ros2msg" if plot else "protobuf")
             assert summary.statistics.channel_message_counts[ch.id] == count, topic
         assert summary.statistics.message_count == sum(c for _, c in EXPECTED.values())
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
@@ -133,6 +140,13 @@ def test_mcap_messages_follow_their_schemas_and_carry_the_values(run):
     assert tf[0]["translation"]["z"] == pytest.approx(0.03) and tf[0]["rotation"]["w"] == 1.0
     loss = contents.on("/train/loss")
     assert loss[3]["values"] == {"train": pytest.approx(0.25), "val": pytest.approx(0.5)}
+    plot = contents.on("/train/loss/plot")[3]
+    assert plot["name"] == ["train", "val"] and plot["position"] == [pytest.approx(0.25), pytest.approx(0.5)]
+    assert contents.on("/lr/plot")[0]["name"] == ["value"] and contents.on("/lr/plot")[0]["position"] == [0.1]
+    achieved = contents.on("/robot/joints/achieved")[7]
+    assert achieved["name"] == JOINTS and achieved["position"] == pytest.approx([0.7, 1.4, 2.1])
+    stamp = achieved["header"]["stamp"]
+    assert stamp["sec"] * 10**9 + stamp["nanosec"] == contents.messages[0][1] or stamp["sec"] > 1.7e9
     assert contents.on("/log")[0]["level"] == 3  # WARN in foxglove.Log
     img = contents.on("/camera/front")[2]
     assert img["format"] == "jpeg"
@@ -221,6 +235,45 @@ def test_bad_input_is_refused(tmp_path):
             log.joints("j", JOINTS, commanded=[1.0, 2.0])
         with pytest.raises(ValueError, match="expected uint8"):
             log.image("cam", np.zeros((4, 4, 3), np.float32))
-        with pytest.raises(ValueError, match="run status must be"):
+        with pytest.raises(ValueError, match="run status must be one of"):
             log.close("weird")
     log.scalars("after", 1.0)  # ignored after close, no error
+
+
+def test_a_full_queue_drops_the_newest_calls_and_counts_them(tmp_path, monkeypatch):
+    """The drop policy: a call that finds the writer's queue full drops its own item, counted per path."""
+    import threading
+
+    from mimic.runlog.sinks import Sinks
+
+    go, apply = threading.Event(), Sinks.apply
+    monkeypatch.setattr(Sinks, "apply", lambda self, item: (go.wait(30), apply(self, item)))
+    n = 100
+    with RunLog("drops", root=tmp_path, max_queue=8) as log:
+        for i in range(n):
+            log.scalars("x", float(i))
+        go.set()  # the writer was held up: at most 8 queued (+ 1 in its hands)
+    doc = json.loads(log.json_path.read_text())
+    kept = read_mcap(log.mcap_path).on("/x")
+    dropped = doc["runlog"]["dropped"]["x"]
+    assert doc["runlog"]["dropped_total"] == dropped == log.dropped >= n - 9
+    assert len(kept) + dropped == n and doc["status"] == "ok"
+    assert ("TimeSeries", "x", "x") in rrd_blueprint_views(log.rrd_path)  # the blueprint is never dropped
+    assert [int(m["values"]["value"]) for m in kept] == list(range(len(kept)))  # the first ones, in order
+
+
+def test_plot_channel_cdr_decodes_with_the_ros2_reader():
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    from mimic.runlog import plots
+
+    schema = Schema(id=1, name=plots.SCHEMA_NAME, encoding=plots.SCHEMA_ENCODING, data=plots.SCHEMA_TEXT)
+    decode = DecoderFactory().decoder_for(plots.MESSAGE_ENCODING, schema)
+    for names, values in ((["a"], [1.5]), (["s0", "s1x", "elbow"], [1.0, -np.inf, 3.25]), ([], [])):
+        m = decode(plots.joint_state_cdr(1_798_047_887_133_297_687, names, values))
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1_798_047_887, 133_297_687)
+        assert list(m.name) == names and list(m.position) == values
+        assert list(m.velocity) == [] and list(m.effort) == []
+    with pytest.raises(ValueError, match="2 positions for 1 names"):
+        plots.joint_state_cdr(0, ["a"], [1.0, 2.0])

@@ -94,8 +94,8 @@ def test_kill_9_leaves_readable_logs_and_a_crashed_status(tmp_path):
     print(
         f"kill -9 after {last_printed + 1} frames: {last_saved + 1} recovered, {lost_s:.2f} s of logging lost"
     )
-    # flushes come every 1 s; the margin is for a loaded machine delaying the flush thread
-    assert lost_s < 2.5, f"lost {lost_s:.2f} s of logging (flush interval 1 s)"
+    # the writer thread flushes every 0.5 s: a killed run keeps all but (at most) its last second
+    assert lost_s < 1.0, f"lost {lost_s:.2f} s of logging (flush interval 0.5 s)"
     assert [m["frame"] for m in contents.on("/robot/joints")] == list(range(len(steps)))
 
     # run.rrd: no footer; verifies without the footer check; the recovered copy verifies fully
@@ -121,7 +121,7 @@ def finished_mcap(tmp_path_factory):
             log.scalars("step", float(i))
             log.joints("j", ["a"], achieved=[float(i)])
             if i % 20 == 19:
-                log.mcap.flush()
+                log.flush()
     return log.mcap_path
 
 
@@ -129,11 +129,17 @@ def test_reader_matches_the_mcap_reader_on_a_complete_file(finished_mcap):
     ours = read_mcap(finished_mcap)
     with open(finished_mcap, "rb") as f:
         theirs = [
-            (ch.topic, m.log_time, to_dict(ours.message_class(s.id).FromString(m.data)))
+            (
+                ch.topic,
+                m.log_time,
+                ours.decode_cdr(s.id, m.data)
+                if ch.message_encoding == "cdr"
+                else to_dict(ours.message_class(s.id).FromString(m.data)),
+            )
             for s, ch, m in make_reader(f).iter_messages(log_time_order=False)
         ]
     assert ours.complete and ours.summary is not None
-    assert ours.messages == theirs and len(theirs) == 600
+    assert ours.messages == theirs and len(theirs) == 1200  # /step, /j and their plot channels
 
 
 @pytest.mark.parametrize("fraction", [0.15, 0.5, 0.85, 0.999])
