@@ -84,7 +84,9 @@ def run_tracking(tensors: dict[str, np.ndarray], size: int) -> tuple[Any, np.nda
 def run_pilqr(pilqr_dir: Path, size: int) -> tuple[Any, np.ndarray, int] | None:
     """Method 2: the PILQR controller's noise-free rollout (docs/mop_rl.md), or None without a checkpoint.
 
-    Rollout step ``t`` (the state after action ``t``) pairs with human frame ``human_frame_index[t]``.
+    One clock (docs/mop.md): rollout state ``x_t`` — ``t / control_hz`` s after the lead-in, before
+    action ``t`` — pairs with human frame ``human_frame_index[t]``, as in PILQR's cost; method 1's
+    robot frame ``t`` pairs with human frame ``t`` the same way (:func:`execute`).
     """
     if not (Path(pilqr_dir) / "config.json").is_file():
         return None
@@ -93,9 +95,9 @@ def run_pilqr(pilqr_dir: Path, size: int) -> tuple[Any, np.ndarray, int] | None:
     out = rollout(policy, image_size=size)
     T = len(out["u_rad"])
     run = SimpleNamespace(
-        frames=np.asarray(out["frames"]["third_person"])[1 : T + 1],
-        mop_head_world_m=np.asarray(out["mop_head_pos_m"])[1 : T + 1],
-        q_rad=np.asarray(out["q_rad"])[1 : T + 1],
+        frames=np.asarray(out["frames"]["third_person"])[:T],
+        mop_head_world_m=np.asarray(out["mop_head_pos_m"])[:T],
+        q_rad=np.asarray(out["q_rad"])[:T],
         q_target_rad=np.asarray(out["u_rad"]),
         contact_n=np.full(T, np.nan),
     )

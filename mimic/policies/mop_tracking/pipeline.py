@@ -6,9 +6,10 @@
 2. :func:`waypoints_world` — ``(u, v)`` in the robot's own yellow box: ``x = BOX_NEAR_X_M + u``,
    ``y = v`` (world frame of the robot scene, m).
 3. :func:`~mimic.policies.mop_tracking.ik.solve_waypoints` — the joint trajectory.
-4. :func:`execute` — the UR10e follows it, one waypoint per video frame (30 Hz), after a lead-in
-   from the home posture to the first waypoint; the robot's third-person video and its simulated
-   mop-head positions are recorded for evaluation.
+4. :func:`execute` — the UR10e follows it, one waypoint per video frame (30 Hz), after the lead-in
+   from the home posture to the first waypoint that every mop run shares
+   (:mod:`mimic.robots.ur10e_start`); the robot's third-person video and its simulated mop-head
+   positions are recorded for evaluation, frame t paired with human frame t.
 """
 
 from __future__ import annotations
@@ -21,10 +22,12 @@ import numpy.typing as npt
 
 from mimic.data.io import read_info, repo_id_for
 from mimic.errors import DatasetError, EpisodeIndexError
+from mimic.policies.mop_tracking.ik import solve_waypoints
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_models import scene_xml
 from mimic.robots.ur10e_mop import UR10eMopAdapter
-from mimic.robots.ur10e_scene import BOX_CORNERS_WORLD_M, BOX_NEAR_X_M
+from mimic.robots.ur10e_scene import BOX_CORNERS_WORLD_M, BOX_NEAR_X_M, HOME_Q_RAD
+from mimic.robots.ur10e_start import LEAD_IN_S, lead_in
 from mimic.vision.track import find_mop_box, track_mil
 from mimic.vision.warp import (
     CORNER_UV_RIGHT_SIDE_CAMERA,
@@ -156,22 +159,27 @@ def execute(
     q_traj_rad: np.ndarray,
     *,
     size: int = 128,
-    lead_in_steps: int = 60,
+    lead_in_s: float = LEAD_IN_S,
     robot: UR10eMopAdapter | None = None,
     camera: str = "third_person",
 ) -> RobotRun:
     """Run the UR10e through ``q_traj_rad`` (T, 6) at 30 Hz; record its ``camera`` video (default:
-    the third-person one Table VII scores; ``first_person`` for the TCN's robot view)."""
+    the third-person one Table VII scores; ``first_person`` for the TCN's robot view).
+
+    One start and one clock (:mod:`mimic.robots.ur10e_start`, docs/mop.md): the robot is led in from
+    home to ``q_traj_rad[0]`` for ``lead_in_s`` (not recorded); frame 0 is the state at the end of the
+    lead-in, and frame ``t`` the state after the control step that commanded ``q_traj_rad[t]`` — the
+    target of a step is the pose wanted at its end, so robot frame ``t`` pairs with human frame ``t``.
+    """
 
     own = robot is None
     r = robot if robot is not None else UR10eMopAdapter()
     try:
-        r.reset()
-        for _ in range(lead_in_steps):  # home → first waypoint (velocity-limited), not recorded
-            r.apply_joint_targets(q_traj_rad[0])
+        obs = lead_in(r, q_traj_rad[0], lead_in_s)
         frames, heads, qs, forces = [], [], [], []
-        for q in q_traj_rad:
-            obs = r.apply_joint_targets(q)
+        for t, q in enumerate(q_traj_rad):
+            if t > 0:
+                obs = r.apply_joint_targets(q)
             frames.append(r.render(camera, size, size))
             heads.append(obs["mop_head_pos"])
             qs.append(obs["q_rad"])
@@ -182,6 +190,18 @@ def execute(
     finally:
         if own:
             r.close()
+
+
+def first_pose(root: Path, episode: int) -> np.ndarray:
+    """The take's first joint pose as method 1 sees it: the IK of the mop head found in its first
+    frame (the MIL tracker's start box), ``(6,)`` rad — the end of the lead-in of every run of it."""
+
+    frames, _, _, _ = load_episode(root, episode)
+    corners = detect_box_corners(list(frames), f"{root} episode {episode}")
+    warp = make_warp(corners, CORNER_UV_RIGHT_SIDE_CAMERA, 100.0)
+    x, y, w, h = find_mop_box(warp.warp(frames[0]))
+    uv = warp.ortho_to_uv(np.array([[x + w / 2, y + h / 2]]))
+    return solve_waypoints(waypoints_world(uv), HOME_Q_RAD).q_rad[0]
 
 
 def robot_box_warp(size: int, px_per_m: float = 100.0) -> BoxWarp:

@@ -44,6 +44,7 @@ from mimic.policies.pilqr.lqr import (
     lqr_flm_per_step,
 )
 from mimic.policies.pilqr.pi2 import cost_to_go, pi2_update
+from mimic.policies.pilqr.safeguard import improvement_multiplier, kl_to, project
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,12 @@ class IterationStats:
     residual_fraction: float  # Σ|c̃| / Σ|c|: how much of the cost the LQR model does not explain
     pi2_eta_mean: float  # mean PI² temperature over t
     seconds: dict[str, float] = field(default_factory=dict)  # time split: dynamics, lqr_flm, pi2
+    predicted_improvement: float = float("nan")  # the last step's Σ E[ĉ] drop the model predicted
+    actual_improvement: float = float("nan")  # the drop the rollouts measured (mean total cost)
+    rejected: bool = False  # the last step raised the cost: reverted to the best controller, no update
+    kl_returned: float = float("nan")  # Σ_t KL_t(returned ‖ sampling) under the fitted dynamics (nats)
+    kl_returned_ratio_max: float = float("nan")  # its max_t KL_t / ε_t (per-step) or Σ KL / Σ ε
+    pi2_share: float = float("nan")  # λ of the PI² step kept within the bound (1: all of it)
 
 
 @dataclass(frozen=True)
@@ -145,6 +152,9 @@ class Pilqr:
         self._prev: tuple[LinearGaussianController, LinearGaussianDynamics, QuadraticCost] | None = None
         self.history: list[IterationStats] = []
         self.last_step: StepRecord | None = None
+        # the best controller seen (lowest measured mean cost) and its cost, averaged over its batches
+        self.best_controller, self.best_cost, self._best_batches = controller, float("inf"), 0
+        self._pending: tuple[float, float] | None = None  # (cost measured before the step, predicted drop)
 
     def _adapt_step(
         self, residual: np.ndarray, costs: np.ndarray, dyn: LinearGaussianDynamics, qcost: QuadraticCost
@@ -178,12 +188,73 @@ class Pilqr:
         kl = kl_per_step(tres.controller, self.controller, mu, sigma)
         return tres.controller, kl, float(kl.sum() / eps.sum())
 
+    def _judge(self, cost: float) -> tuple[float, float, bool]:
+        """Compare the measured cost of :attr:`controller`'s samples with the last step's prediction.
+
+        Returns ``(predicted drop, measured drop, rejected)``. The best controller seen is kept (its
+        cost averaged over every batch drawn from it, so one lucky batch does not freeze it); with
+        ``keep_best`` a controller that measures worse than the best is replaced by the best and the
+        step multipliers shrink by GPS's factor (:func:`~.safeguard.improvement_multiplier`).
+        """
+        pred, actual = (float("nan"), float("nan"))
+        if self._pending is not None:
+            before, pred = self._pending
+            actual = before - cost
+        if self.controller is self.best_controller:
+            n = self._best_batches
+            self.best_cost = cost if n == 0 else (n * self.best_cost + cost) / (n + 1)
+            self._best_batches = n + 1
+            return pred, actual, False
+        if cost <= self.best_cost:
+            self.best_controller, self.best_cost, self._best_batches = self.controller, cost, 1
+            return pred, actual, False
+        mult = improvement_multiplier(pred, actual) if np.isfinite(actual) and actual < 0 else 0.5
+        self.step_mult = np.clip(mult * self.step_mult, self.cfg.min_step_mult, self.cfg.max_step_mult)
+        if not self.cfg.keep_best:
+            return pred, actual, False
+        self.controller = self.best_controller
+        return pred, actual, True
+
+    def observe(self, s: Samples) -> tuple[float, float, bool]:
+        """Judge samples of :attr:`controller` without updating it (the run's last batch): keeps the
+        best controller up to date; returns (predicted drop, measured drop, rejected)."""
+        out = self._judge(float(self.cost(s.X, s.U).l.sum(axis=1).mean()))
+        self._pending = None
+        return out
+
+    def _rejected_stats(self, totals: np.ndarray, pred: float, actual: float) -> IterationStats:
+        eps = self.cfg.base_kl_step * self.step_mult
+        return IterationStats(
+            float(totals.mean()), float(totals.std()), float(eps.sum()), float(np.mean(self.eta)), 0.0, 0.0,
+            float(self.step_mult.mean()), float("nan"), float("nan"), {}, pred, actual, True, 0.0, 0.0, 0.0,
+        )  # fmt: skip
+
+    def _predicted_drop(self, old: LinearGaussianController, new: LinearGaussianController,
+                        dyn: LinearGaussianDynamics | None, qcost: QuadraticCost | None) -> float:  # fmt: skip
+        """``Σ_t E[ĉ_t]`` under the fitted model: sampling controller minus returned controller."""
+        if dyn is None or qcost is None:
+            return float("nan")
+        return float(expected_cost(old, dyn, qcost).sum() - expected_cost(new, dyn, qcost).sum())
+
     def iteration(self, s: Samples) -> IterationStats:
-        """Update :attr:`controller` from samples of it; returns the iteration's statistics."""
-        cfg, old, T = self.cfg, self.controller, self.controller.T
-        sec = {"dynamics": 0.0, "lqr_flm": 0.0, "pi2": 0.0}
+        """Update :attr:`controller` from samples of it; returns the iteration's statistics.
+
+        First the samples' measured cost is compared with what the last step predicted
+        (:meth:`_judge`); a step that made the controller worse than the best seen is undone (the
+        next samples are drawn from the best controller again) and nothing is fitted to its samples.
+        """
+        cfg, T = self.cfg, self.controller.T
         d = self.cost(s.X, s.U)
-        residual, dyn, lqr = d.l, None, old
+        totals = d.l.sum(axis=1)
+        pred, actual, rejected = self._judge(float(totals.mean()))
+        if rejected:
+            stats = self._rejected_stats(totals, pred, actual)
+            self.history.append(stats)
+            self._pending = (self.best_cost, 0.0)
+            return stats
+        old = self.controller
+        sec = {"dynamics": 0.0, "lqr_flm": 0.0, "pi2": 0.0}
+        residual, dyn, lqr, qcost = d.l, None, old, None
         kl, ratio, eps = np.zeros(T), 0.0, cfg.base_kl_step * self.step_mult
         if cfg.use_lqr:
             t0 = time.perf_counter()
@@ -207,13 +278,24 @@ class Pilqr:
             sec["pi2"] = time.perf_counter() - t0
         if dyn is not None and cfg.exploration_snr > 0:
             new = exploration_floor(new, dyn, cfg.exploration_snr, cfg.init_variance)
-        totals = d.l.sum(axis=1)
+        kl_ret, ratio_ret, share = float("nan"), float("nan"), float("nan")
+        if dyn is not None:
+            per_step = cfg.kl_constraint == "per_step"
+            if cfg.bound_pi2 and cfg.use_pi2:
+                proj = project(lqr, new, old, dyn, eps, per_step)
+                new, share = proj.controller, proj.lam
+                kl_t = proj.kl
+            else:
+                kl_t = kl_to(new, old, dyn)
+            kl_ret = float(kl_t.sum())
+            ratio_ret = float(np.max(kl_t / eps)) if per_step else float(kl_t.sum() / eps.sum())
         stats = IterationStats(
             float(totals.mean()), float(totals.std()), float(eps.sum()), float(np.mean(self.eta)),
             float(kl.sum()), ratio, float(self.step_mult.mean()),
             float(np.abs(residual).sum() / max(np.abs(d.l).sum(), 1e-12)) if cfg.use_lqr else 1.0,
-            float(etas.mean()), sec,
+            float(etas.mean()), sec, pred, actual, False, kl_ret, ratio_ret, share,
         )  # fmt: skip
+        self._pending = (float(totals.mean()), self._predicted_drop(old, new, dyn, qcost))
         self.last_step = StepRecord(old, lqr, new, eps, dyn)
         self.controller = new
         self.history.append(stats)

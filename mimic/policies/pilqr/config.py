@@ -42,6 +42,8 @@ class AlgorithmConfig:
     pi2_centered: bool = True  # PI² mean update on noise minus its sample mean (False: the reference's)
     use_lqr: bool = True  # the model-based LQR-FLM step (False: PI² alone)
     use_pi2: bool = True  # the model-free PI² step on the residual (False: LQR-FLM alone)
+    keep_best: bool = True  # a step that measures worse than the best controller seen is undone (ours)
+    bound_pi2: bool = True  # keep the returned (post-PI²) controller within LQR-FLM's KL bound (ours)
     seed: int = 0  # noise and mixture seed
 
     def __post_init__(self) -> None:

@@ -28,6 +28,7 @@ from mimic.policies.tcn.data import THIRD
 from mimic.policies.tcn.embed import embed_frames, load_tcn, tcn_config
 from mimic.robots.ur10e_mop import UR10eMopAdapter
 from mimic.robots.ur10e_scene import HOME_Q_RAD
+from mimic.robots.ur10e_start import start_q_or_home, start_state
 
 LAYOUT = MopState(n_joints=6, embed_dim=32)
 
@@ -36,14 +37,18 @@ class MopSim:
     """UR10e + mop stepped at ``control_hz``; every state carries the TCN embedding of the first-person view.
 
     ``timing`` accumulates seconds spent in physics (``physics``) and in rendering + embedding
-    (``render``) since construction.
+    (``render``) since construction. Every rollout starts where every mop run of the take starts:
+    after the lead-in from home to ``start_q`` (the take's first pose; None: home), step 0 is the
+    state at its end (:mod:`mimic.robots.ur10e_start`).
     """
 
-    def __init__(self, tcn_dir: str | Path, control_hz: float, image_size: int) -> None:
+    def __init__(self, tcn_dir: str | Path, control_hz: float, image_size: int, start_q: Any = None) -> None:
         import torch
 
         torch.set_num_threads(1)
         self.robot = UR10eMopAdapter(control_freq_hz=control_hz)
+        self.start_q = start_q_or_home(start_q)
+        self._start = start_state(self.start_q)
         self.tcn = load_tcn(tcn_dir, image_size=image_size)  # the TCN must embed frames of this size
         self.image_size = image_size
         self.timing = {"physics": 0.0, "render": 0.0}
@@ -63,7 +68,8 @@ class MopSim:
         return np.concatenate([obs["q_rad"], obs["qd_rad_s"], w.astype(float), obs["mop_height_m"]])
 
     def reset(self, rng: np.random.Generator | None = None) -> np.ndarray:
-        return self._state(self.robot.reset())
+        self.robot.reset()
+        return self._state(self.robot.reset_to(self._start))
 
     def step(self, u: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         t0 = time.perf_counter()
@@ -85,6 +91,7 @@ class MopEnvFactory:
     control_hz: float
     image_size: int
     seed: int = 0  # the env's exploration-noise seed (worker i gets seed + i)
+    start_q: tuple[float, ...] | None = None  # the take's first pose (end of the lead-in); None: home
 
     def with_seed(self, seed: int) -> MopEnvFactory:
         return dataclasses.replace(self, seed=seed)
@@ -95,7 +102,7 @@ class MopEnvFactory:
 
     def __call__(self):  # -> StepEnv
 
-        sim = MopSim(self.tcn_dir, self.control_hz, self.image_size)
+        sim = MopSim(self.tcn_dir, self.control_hz, self.image_size, self.start_q)
         return StepEnv(sim, LAYOUT.dim, LAYOUT.n_joints, self.horizon, seed=self.seed)
 
 

@@ -10,8 +10,11 @@ out["q_rad"], out["u_rad"]          # (T+1, 6) joints, (T, 6) joint targets
 out["cost"]                         # (T,) eq. 4.2 + 4.3 (+ action term) per step; out["cost_terms"]
 ```
 
-Step ``t`` of the rollout corresponds to human frame ``policy.human_frame_index[t]`` (video frame of
-the reference episode ``policy.human_episode``) so that evaluation can pair robot and human frames.
+One clock (docs/mop.md): state ``x_t`` — the state *before* action ``u_t``, ``t / control_hz`` s after
+the end of the lead-in — pairs with human frame ``policy.human_frame_index[t]`` (the video frame of
+the same instant of the reference episode ``policy.human_episode``); the cost, PILQR's samples and
+``mimic eval mop`` all use this pairing. ``x_0`` is the state after the lead-in from home to
+``policy.start_q``; ``u_t`` is the target wanted at the end of step t, i.e. for frame t + 1.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ class MopPolicy:
     human_episode: int  # reference episode in the dataset
     human_frame_index: np.ndarray  # (T,) its video frame per control step
     meta: dict[str, Any]  # dataset, motion, demonstrator, training summary
+    start_q: np.ndarray | None = None  # (6,) the take's first pose, end of the lead-in (None: home)
 
 
 def make_cost(cfg: PilqrConfig, v: np.ndarray, z_const: float = 0.0) -> MopCost:
@@ -70,6 +74,8 @@ def policy_tensors(policy: MopPolicy) -> dict[str, np.ndarray]:
 def policy_document(policy: MopPolicy) -> dict[str, Any]:
     """``config`` and ``extra`` of the checkpoint's ``config.json``."""
     extra = {"tcn_dir": policy.tcn_dir, "human_episode": policy.human_episode, **policy.meta}
+    if policy.start_q is not None:
+        extra["start_q_rad"] = [float(v) for v in policy.start_q]
     return {"type": KIND, "config": to_dict(policy.config), "extra": extra}
 
 
@@ -86,9 +92,10 @@ def policy_from_arrays(doc: dict[str, Any], t: dict[str, np.ndarray], where: obj
     if "tcn_dir" not in extra or "human_episode" not in extra:
         raise CheckpointError(f"{where}: config.json extra lacks 'tcn_dir' or 'human_episode'")
     pol = LinearGaussianController(t["K"].astype(float), t["k"].astype(float), t["Sigma"].astype(float))
+    start = extra.pop("start_q_rad", None)
     return MopPolicy(
         pol, cfg, t["human_embedding"].astype(float), str(extra.pop("tcn_dir")), int(extra.pop("human_episode")),
-        t["human_frame_index"].astype(int), extra,
+        t["human_frame_index"].astype(int), extra, None if start is None else np.asarray(start, float),
     )  # fmt: skip
 
 
@@ -111,7 +118,7 @@ def rollout(
 
     cfg, pol = policy.config, policy.controller
     own = sim is None
-    sim = sim or MopSim(policy.tcn_dir, cfg.control_hz, cfg.image_size)
+    sim = sim or MopSim(policy.tcn_dir, cfg.control_hz, cfg.image_size, policy.start_q)
     rng = np.random.default_rng(seed)
     try:
         x = sim.reset(rng)

@@ -26,6 +26,7 @@ import numpy as np
 from mimic.config import to_dict
 from mimic.errors import ConfigError
 from mimic.policies import runtime
+from mimic.policies.mop_tracking.pipeline import first_pose
 from mimic.policies.mop_tracking.policy import TrackingPolicy
 from mimic.policies.pilqr.algorithm import Pilqr
 from mimic.policies.pilqr.config import PilqrConfig
@@ -35,7 +36,6 @@ from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pi
 from mimic.policies.pilqr.policy import PilqrPolicy
 from mimic.policies.pilqr.rollout import MopPolicy, make_cost, rollout
 from mimic.policies.tcn.policy import TcnEmbedder
-from mimic.robots.ur10e_scene import HOME_Q_RAD
 
 DEFAULT_CONFIG = "policies/pilqr.toml"  # shipped with mimic (mimic.resources)
 
@@ -88,8 +88,13 @@ def _log_iteration(log: Any, i: int, stats: Any, terms: dict[str, np.ndarray], r
     log.scalars("train/cost", {"mean": stats.cost_mean, "std": stats.cost_std})
     log.scalars("train/cost_tcn", float(terms["tcn"].sum(axis=1).mean()))
     log.scalars("train/cost_height", float(terms["height"].sum(axis=1).mean()))
-    for key in ("epsilon", "eta", "kl", "step_mult", "residual_fraction", "pi2_eta_mean"):
+    for key in ("epsilon", "eta", "kl", "step_mult", "residual_fraction", "pi2_eta_mean", "kl_returned",
+                "kl_returned_ratio_max", "pi2_share"):  # fmt: skip
         log.scalars(f"train/{key}", float(getattr(stats, key)))
+    log.scalars(
+        "train/improvement", {"predicted": stats.predicted_improvement, "actual": stats.actual_improvement}
+    )
+    log.scalars("train/rejected", float(stats.rejected))
     log.scalars("train/seconds", {"rollouts": rollout_s, **stats.seconds})
     log.scalars("train/kl_ratio_max", float(stats.kl_ratio_max))
 
@@ -136,13 +141,25 @@ def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any
     return samples, history
 
 
+def step_end_frames(frame_index: np.ndarray) -> np.ndarray:
+    """The human frame at the *end* of each control step, (T,): ``frame_index[t + 1]``, the last one
+    extrapolated by the step's frame count. The target commanded during step t is the pose wanted
+    when it ends (one clock, docs/mop.md)."""
+    idx = np.asarray(frame_index, dtype=int)
+    step = int(idx[-1] - idx[-2]) if len(idx) > 1 else 1
+    return np.append(idx[1:], idx[-1] + step)
+
+
 def tracking_controller(
     ckpt: Path, episode: int, frame_index: np.ndarray, variance: float
-) -> LinearGaussianController:
-    """The open-loop controller that replays method 1's joint targets at PILQR's control steps.
+) -> tuple[LinearGaussianController, np.ndarray]:
+    """The open-loop controller that replays method 1's joint targets at PILQR's control steps, and
+    its start pose.
 
-    ``k_t = q_rad[frame_index[t]]`` of a mop-tracking checkpoint of the same take (its targets are per
-    video frame, PILQR's steps sample the video at ``frame_index``), ``K_t = 0``, ``Σ_t = variance·I``.
+    ``k_t = q_rad[step_end_frames(frame_index)[t]]`` of a mop-tracking checkpoint of the same take
+    (its targets are per video frame; the target of step t is the pose for the frame at the step's
+    end), ``K_t = 0``, ``Σ_t = variance·I``; the start pose (end of the lead-in) is
+    ``q_rad[frame_index[0]]``, as method 1's execution starts.
     """
     track = TrackingPolicy.from_pretrained(ckpt)
     if track.config.episode != episode:
@@ -151,16 +168,58 @@ def tracking_controller(
             f"imitates episode {episode} (give --episode {track.config.episode} or that take's checkpoint)"
         )
     q = track.q_rad
-    if int(frame_index[-1]) >= len(q):
+    ends = step_end_frames(frame_index)
+    if int(ends[-1]) >= len(q):
         raise ConfigError(
             f"--init-tracking {ckpt}: {len(q)} frames of joint targets, PILQR's horizon needs frame "
-            f"{int(frame_index[-1])} (is it from another dataset?)"
+            f"{int(ends[-1])} (is it from another dataset?)"
         )
     T, dU = len(frame_index), q.shape[1]
-    return LinearGaussianController(
-        np.zeros((T, dU, LAYOUT.dim)), q[np.asarray(frame_index, int)].astype(float),
-        np.tile(variance * np.eye(dU), (T, 1, 1)),
-    )  # fmt: skip
+    pol = LinearGaussianController(
+        np.zeros((T, dU, LAYOUT.dim)), q[ends].astype(float), np.tile(variance * np.eye(dU), (T, 1, 1))
+    )
+    return pol, q[int(frame_index[0])].astype(float)
+
+
+def initial_controller(
+    args: argparse.Namespace, cfg: PilqrConfig, episode: int, frame_index: np.ndarray
+) -> tuple[LinearGaussianController, np.ndarray]:
+    """(controller, start pose): method 1's targets (``--init-tracking``), or holding the take's first
+    pose (the IK of the mop head in its first frame, :func:`first_pose`) where the lead-in ends."""
+    alg = cfg.algorithm
+    if args.init_tracking is not None:
+        return tracking_controller(args.init_tracking, episode, frame_index, alg.init_variance)
+    q0 = first_pose(Path(args.dataset), episode)
+    return LinearGaussianController.constant(cfg.horizon, LAYOUT.dim, q0, alg.init_variance), q0
+
+
+def _finish_summary(pilqr: Pilqr, pol0: LinearGaussianController, make_policy: Any, history: list[dict],
+                    t_start: float) -> dict[str, Any]:  # fmt: skip
+    """Pick the returned controller and summarise the run.
+
+    The controller returned is the best one the rollouts measured (:attr:`Pilqr.best_controller`)
+    unless its noise-free rollout costs more than the start's: a run never ends above its start.
+    """
+    pol0_policy = dataclasses.replace(make_policy({}), controller=pol0)
+    c0 = float(rollout(pol0_policy, cameras=())["cost"].sum())
+    best = make_policy({})
+    c1 = float(rollout(best, cameras=())["cost"].sum())
+    if c1 > c0:
+        pilqr.best_controller, c1, returned = pol0, c0, "start"
+    else:
+        returned = "best" if pilqr.best_controller is not pol0 else "start"
+    alg = pilqr.cfg
+    ratios = [h["kl_returned_ratio_max"] for h in history if np.isfinite(h["kl_returned_ratio_max"])]
+    return {
+        "initial_cost": c0, "final_cost": c1, "returned": returned,
+        "initial_cost_mean": history[0]["cost_mean"], "best_cost_mean": float(pilqr.best_cost),
+        "rejected_steps": int(sum(h["rejected"] for h in history)),
+        "kl_returned_ratio_max": float(max(ratios)) if ratios else float("nan"),
+        "predicted_improvement": [h["predicted_improvement"] for h in history],
+        "actual_improvement": [h["actual_improvement"] for h in history],
+        "kl_returned": [h["kl_returned"] for h in history],
+        "rollouts": alg.samples * (alg.iterations + 1), "seconds": time.perf_counter() - t_start,
+    }  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -175,19 +234,20 @@ def run(args: argparse.Namespace) -> int:
     )
     human = human_embeddings(args.dataset, episode, tcn, cfg.horizon, cfg.control_hz)
     cost = make_cost(cfg, human.v)
-    if args.init_tracking is None:
-        pol0 = LinearGaussianController.constant(cfg.horizon, LAYOUT.dim, HOME_Q_RAD, alg.init_variance)
-    else:
-        pol0 = tracking_controller(args.init_tracking, episode, human.frame_index, alg.init_variance)
+    pol0, start_q = initial_controller(args, cfg, episode, human.frame_index)
     pilqr = Pilqr(alg, cost, pol0)
-    factory = MopEnvFactory(str(Path(args.tcn).resolve()), cfg.horizon, cfg.control_hz, cfg.image_size)
+    factory = MopEnvFactory(
+        str(Path(args.tcn).resolve()), cfg.horizon, cfg.control_hz, cfg.image_size,
+        start_q=tuple(float(v) for v in start_q),
+    )  # fmt: skip
     meta = {"dataset": str(args.dataset), "motion": args.motion, "demonstrator": human.demonstrator,
-            "init": "home" if args.init_tracking is None else str(args.init_tracking)}  # fmt: skip
+            "init": "first-pose" if args.init_tracking is None else str(args.init_tracking)}  # fmt: skip
 
     def make_policy(extra: dict) -> MopPolicy:
         return MopPolicy(
-            pilqr.controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index, {**meta, **extra}
-        )
+            pilqr.best_controller, cfg, human.v, factory.tcn_dir, episode, human.frame_index,
+            {**meta, **extra}, start_q,
+        )  # fmt: skip
 
     config = {"pilqr": to_dict(cfg), **meta, "tcn": str(args.tcn), "episode": episode, "out": str(args.out)}
     t_start = time.perf_counter()
@@ -201,13 +261,14 @@ def run(args: argparse.Namespace) -> int:
             samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)
         finally:
             collector.shutdown()
-        final = cost(samples.X, samples.U).l.sum(axis=1)
-        summary = {"final_cost_mean": float(final.mean()), "initial_cost_mean": history[0]["cost_mean"],
-                   "rollouts": alg.samples * (alg.iterations + 1), "seconds": time.perf_counter() - t_start}  # fmt: skip
+        pilqr.observe(samples)  # the last batch can make the last controller the best
+        summary = _finish_summary(pilqr, pol0, make_policy, history, t_start)
         policy = PilqrPolicy(make_policy({**summary, "history": history}))
         out = runtime.finish(log, policy, args.out, "PILQR controller checkpoint (model.safetensors + config.json)",
-                             **summary)  # fmt: skip
+                             **{k: v for k, v in summary.items() if not isinstance(v, list)})  # fmt: skip
     text = (f"{args.motion} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
-            f"with {cfg.workers} worker(s) ({cfg.backend}); cost {summary['initial_cost_mean']:.2f} → {summary['final_cost_mean']:.2f}")  # fmt: skip
+            f"with {cfg.workers} worker(s) ({cfg.backend}); noise-free cost {summary['initial_cost']:.2f} → "
+            f"{summary['final_cost']:.2f} (returned: {summary['returned']}; {summary['rejected_steps']} step(s) undone, "
+            f"max KL/ε of a returned step {summary['kl_returned_ratio_max']:.2f})")  # fmt: skip
     print(runtime.summary_line("pilqr", text, out, log))
     return 0

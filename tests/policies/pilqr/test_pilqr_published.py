@@ -134,13 +134,15 @@ def test_default_pilqr_near_the_riccati_optimum_with_process_noise(seed):
 
 def test_reference_pi2_update_drifts_where_the_centred_one_does_not():
     """With the *exact* dynamics (so the model cannot be blamed) the reference code's PI² mean update
-    moves k by ``L ξ̄`` each iteration; on seed 0 that alone keeps J above 1.1 J* (docs/mop_rl.md)."""
+    moves k by ``L ξ̄`` each iteration; on seed 0 that alone keeps J above 1.1 J* (docs/mop_rl.md) —
+    without our safeguards. With them (the PI² step kept within the KL bound, a worse step undone)
+    the reference update stays within 1.05 J* too."""
     sys, Q, R = random_lq_problem(0)
     J_star = expected_mean_cost(sys, riccati_controller(sys, Q, R, T), Q, R)
     exact = true_dynamics(sys, T)
     worst = {}
-    for centred in (True, False):
-        cfg = AlgorithmConfig(pi2_centered=centred)
+    for centred, guarded in ((True, False), (False, False), (False, True)):
+        cfg = AlgorithmConfig(pi2_centered=centred, keep_best=guarded, bound_pi2=guarded)
         pilqr = Pilqr(
             cfg,
             StateActionQuadratic(Q, R),
@@ -153,8 +155,9 @@ def test_reference_pi2_update_drifts_where_the_centred_one_does_not():
                 mp.setattr("mimic.policies.pilqr.algorithm.fit_dynamics", lambda X, U, prior=None: exact)
                 pilqr.iteration(sys.rollouts(pilqr.controller, cfg.samples, rng))
             ratios.append(expected_mean_cost(sys, pilqr.controller, Q, R) / J_star)
-        worst[centred] = max(ratios[20:])
-    assert worst[True] <= 1.05 < 1.1 <= worst[False], worst
+        worst[centred, guarded] = max(ratios[20:])
+    assert worst[True, False] <= 1.05 < 1.1 <= worst[False, False], worst
+    assert worst[False, True] <= 1.05, worst
 
 
 def test_lqr_flm_step_meets_its_per_step_bound_against_the_true_dynamics_early_on():
