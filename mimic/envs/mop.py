@@ -3,10 +3,11 @@
 The robot is the UR10e with a mop (:class:`~mimic.robots.ur10e_mop.UR10eMopAdapter`, through the
 :class:`~mimic.robots.adapter.RobotAdapter` protocol) in the yellow-box scene. Each episode has a
 *reference*: the mop-head path of a human demonstration in the box frame ``(u, v)`` (m; u forward
-from the box's near edge, v left; :mod:`mimic.sources.mop_motions`). ``reset(seed=s)`` draws one
-demonstrator and take style from ``np.random.default_rng(s)`` as the simulated footage does
-(:func:`mimic.sources.mop_video.take_style`), or ``options={"reference_uv_m": (T, 2)}`` hands in a
-path (e.g. one tracked in real footage). The episode lasts as many steps as the reference has frames.
+from the box's near edge, v left; :mod:`mimic.data.kinds.mop`). ``reset(seed=s)`` draws one
+person's speed and stroke and a take style from ``np.random.default_rng(s)`` from the ranges the
+simulated footage uses (:func:`mimic.data.kinds.mop.sample_reference`), or
+``options={"reference_uv_m": (T, 2)}`` hands in a path (e.g. one tracked in real footage, or a
+dataset episode's ``observation.environment_state``). The episode lasts as many steps as the reference has frames.
 
 * **action** (6,): UR10e joint targets (rad); one step = ``1 / fps`` s (the adapter's PD loop).
 * **observation**: ``agent_pos`` (12,) = joint positions (rad) and velocities (rad/s);
@@ -26,13 +27,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from mimic.data.kinds.mop import MOTIONS, sample_reference
 from mimic.envs.base import RewardFn, dataset_features, observation_space
 from mimic.errors import ConfigError
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_mop import UR10eMopAdapter
 from mimic.robots.ur10e_scene import BOX_NEAR_X_M
-from mimic.sources.mop_motions import MOTIONS, make_path
-from mimic.sources.mop_video import sample_demonstrators, take_style
 
 ENV_ID = "mimic/UR10eMop-v0"
 TASK = "mop the floor along the demonstrated path"
@@ -105,12 +105,9 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         )
 
     def sample_reference(self, rng: np.random.Generator) -> np.ndarray:
-        """A demonstration's mop-head path ``(T, 2)`` (box frame, m) sampled at ``fps``."""
-        person = sample_demonstrators(1, rng)[0]
-        motion = self.motion or MOTIONS[int(rng.integers(len(MOTIONS)))]
-        path = make_path(motion, take_style(person, motion, rng))
-        n = int(np.ceil(path.duration_s * self.fps)) + 1
-        return path.position(np.arange(n) / self.fps)
+        """A demonstration's mop-head path ``(T, 2)`` (box frame, m) sampled at ``fps``
+        (:func:`mimic.data.kinds.mop.sample_reference`)."""
+        return sample_reference(self.motion, rng, self.fps)
 
     # -- gymnasium --------------------------------------------------------------------------
 

@@ -55,15 +55,8 @@ def _robosuite() -> Any:
     return robosuite
 
 
-@lru_cache(maxsize=1)
-def model_classes() -> dict[str, type]:
-    """Define (once) and return the robosuite classes ``UR10e``, ``MopGripper``, ``MopArena``.
-
-    Defined lazily so that importing mimic does not import robosuite (slow, noisy).
-    """
-    _robosuite()
-    from robosuite.models.arenas import Arena
-    from robosuite.models.grippers.gripper_model import GripperModel
+def _robot_class() -> type:
+    """robosuite's ``ManipulatorModel`` of the UR10e (defined on first use)."""
     from robosuite.models.robots.manipulators.manipulator_model import ManipulatorModel
 
     class UR10e(ManipulatorModel):
@@ -111,6 +104,13 @@ def model_classes() -> dict[str, type]:
         def arm_type(self) -> str:
             return "single"
 
+    return UR10e
+
+
+def _gripper_class() -> type:
+    """robosuite's ``GripperModel`` of the passive mop (defined on first use)."""
+    from robosuite.models.grippers.gripper_model import GripperModel
+
     class MopGripper(GripperModel):
         """A floor mop: handle fixed to the flange, head on a passive damped 2-DoF joint (no actuators)."""
 
@@ -134,6 +134,13 @@ def model_classes() -> dict[str, type]:
                 "mop_pad": ["head_pad"],
             }
 
+    return MopGripper
+
+
+def _arena_class() -> type:
+    """robosuite's ``Arena`` of the mopping room (defined on first use)."""
+    from robosuite.models.arenas import Arena
+
     class MopArena(Arena):
         """The robot's pedestal in the shared mopping room (robots/scene/mop_room.xml: floor, the
         yellow 3 ft x 4 ft outline, wall, light, third-person camera), placed with the box's near
@@ -148,7 +155,17 @@ def model_classes() -> dict[str, type]:
                 self.worldbody.append(e)
             self.floor = self.worldbody.find("./geom[@name='floor']")
 
-    return {"UR10e": UR10e, "MopGripper": MopGripper, "MopArena": MopArena}
+    return MopArena
+
+
+@lru_cache(maxsize=1)
+def model_classes() -> dict[str, type]:
+    """Define (once) and return the robosuite classes ``UR10e``, ``MopGripper``, ``MopArena``.
+
+    Defined lazily so that importing mimic does not import robosuite (slow, noisy).
+    """
+    _robosuite()
+    return {"UR10e": _robot_class(), "MopGripper": _gripper_class(), "MopArena": _arena_class()}
 
 
 def register_with_robosuite() -> None:

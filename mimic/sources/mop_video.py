@@ -33,11 +33,19 @@ from typing import Any
 import numpy as np
 
 from mimic.config import from_dict, require, to_dict
+from mimic.data.kinds.mop import (
+    MOTIONS,
+    SPEED_RANGE_M_S,
+    STROKE_RANGE_M,
+    MopPath,
+    Style,
+    make_path,
+    style_for,
+)
 from mimic.errors import ConfigError
 from mimic.robots.render_env import setup_rendering
 from mimic.runlog import RunLog
 from mimic.sources.mop_human import Demonstrator, HumanPoser, scene_xml, sheet_position
-from mimic.sources.mop_motions import MOTIONS, Style, make_path
 from mimic.vision.video import Mp4Writer
 
 CAMERAS = ("third_person", "first_person")
@@ -110,8 +118,8 @@ def sample_demonstrators(n: int, rng: np.random.Generator) -> list[Demonstrator]
                 trousers_rgb=TROUSERS[int(rng.integers(len(TROUSERS)))],
                 skin_rgb=SKIN[int(rng.integers(len(SKIN)))],
                 right_handed=bool(rng.random() < 0.85),
-                speed_m_s=float(rng.uniform(0.35, 0.75)),
-                stroke_m=float(rng.uniform(0.40, 0.65)),
+                speed_m_s=float(rng.uniform(*SPEED_RANGE_M_S)),
+                stroke_m=float(rng.uniform(*STROKE_RANGE_M)),
             )
         )
     return people
@@ -119,76 +127,81 @@ def sample_demonstrators(n: int, rng: np.random.Generator) -> list[Demonstrator]
 
 def take_style(person: Demonstrator, motion: str, rng: np.random.Generator, repeats: int = 0) -> Style:
     """A take's style: the person's speed and stroke with take-to-take variation (±8 %)."""
-    return Style(
-        speed_m_s=person.speed_m_s * float(rng.uniform(0.92, 1.08)),
-        stroke_m=person.stroke_m * float(rng.uniform(0.92, 1.08)),
-        start_uv_m=(float(rng.uniform(0.12, 0.22)), float(rng.uniform(-0.12, 0.12))),
-        dwell_s=float(rng.uniform(0.08, 0.2)),
-        repeats=repeats or (3 if motion in ("sawtooth", "scrub") else 2),
-    )
+    return style_for(person.speed_m_s, person.stroke_m, motion, rng, repeats)
+
+
+@dataclass(frozen=True)
+class _TakeTiming:
+    """When a take's events happen (world s): the clapper sheet's reversal, the motion's start, the end."""
+
+    half_s: float  # sheet in (and out) time
+    t_rev: float
+    t_start: float
+    t_end: float
+    phase: float  # the sheet's wobble phase
+
+
+def _take_timing(path: MopPath, cfg: MopVideoConfig, rng: np.random.Generator) -> _TakeTiming:
+    half_s = float(rng.uniform(0.55, 0.85))
+    t_rev = cfg.max_start_offset_s + 0.3 + half_s  # every camera is running before the sheet comes in
+    t_start = t_rev + half_s + float(rng.uniform(0.3, 0.7))
+    return _TakeTiming(half_s, t_rev, t_start, t_start + path.duration_s + 0.5, 0.0)
+
+
+def _record_camera(
+    cam: str, scene: tuple[Any, Any, Any], person: Demonstrator, path: MopPath, timing: _TakeTiming,
+    cfg: MopVideoConfig, out: Path, rng: np.random.Generator,
+) -> dict[str, Any]:  # fmt: skip
+    """Render and write one camera's video of the take; returns its truth entry."""
+    import mujoco
+
+    model, data, renderer = scene
+    t0 = cfg.max_start_offset_s - float(rng.uniform(0.0, cfg.max_start_offset_s))  # camera start (world s)
+    n = int((timing.t_end + float(rng.uniform(0.2, 1.2)) - t0) * cfg.fps)
+    gain = rng.uniform(0.93, 1.07, 3)
+    noise = rng.normal(0.0, cfg.noise_std, (8, cfg.height, cfg.width, 3)).astype(np.float32)  # a bank
+    poser = HumanPoser(model, data, person, np.random.default_rng(rng.integers(1 << 31)))
+    heads = []
+    with Mp4Writer(out / f"{cam}.mp4", cfg.fps, cfg.width, cfg.height) as w:
+        for k in range(n):
+            t = t0 + k / cfg.fps
+            uv = path.position(t - timing.t_start)
+            poser.pose(uv, sheet_position(t, timing.t_rev, timing.half_s, timing.phase), 1.0 / cfg.fps)
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=cam)
+            img = renderer.render().astype(np.float32) * gain
+            img += noise[int(rng.integers(len(noise)))]
+            w.write(np.clip(img, 0, 255).astype(np.uint8))
+            heads.append([float(uv[0]), float(uv[1]), 0.0])
+    return {"start_s": t0, "n_frames": n, "clapper_frame": round((timing.t_rev - t0) * cfg.fps),
+            "mop_head_box_m": np.round(np.array(heads), 5).tolist()}  # fmt: skip
 
 
 def record_take(
     person: Demonstrator, motion: str, take: int, cfg: MopVideoConfig, out: Path, rng: np.random.Generator
 ) -> dict[str, Any]:
     """Render and write one take (two mp4 files, take.json, truth.json); return the truth document."""
+    import dataclasses
+
     import mujoco
 
     path = make_path(motion, take_style(person, motion, rng, cfg.repeats))
-    half_s = float(rng.uniform(0.55, 0.85))  # sheet in (and out) time
-    t_rev = cfg.max_start_offset_s + 0.3 + half_s  # every camera is running before the sheet comes in
-    t_start = t_rev + half_s + float(rng.uniform(0.3, 0.7))
-    t_end = t_start + path.duration_s + 0.5
+    timing = _take_timing(path, cfg, rng)
     model = mujoco.MjModel.from_xml_string(scene_xml(person))  # the one lab room (robots/scene/mop_room.xml)
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, height=cfg.height, width=cfg.width)
     out.mkdir(parents=True, exist_ok=True)
-    truth: dict[str, Any] = {
-        "evaluation_only": True,
-        "fps": cfg.fps,
-        "t_clapper_s": t_rev,
-        "t_motion_start_s": t_start,
-        "cameras": {},
-    }
-    phase = float(rng.uniform(0, 6.28))
+    truth: dict[str, Any] = {"evaluation_only": True, "fps": cfg.fps, "t_clapper_s": timing.t_rev,
+                             "t_motion_start_s": timing.t_start, "cameras": {}}  # fmt: skip
+    timing = dataclasses.replace(timing, phase=float(rng.uniform(0, 6.28)))
     for cam in CAMERAS:
-        t0 = cfg.max_start_offset_s - float(
-            rng.uniform(0.0, cfg.max_start_offset_s)
-        )  # camera start (world s)
-        t1 = t_end + float(rng.uniform(0.2, 1.2))
-        n = int((t1 - t0) * cfg.fps)
-        gain = rng.uniform(0.93, 1.07, 3)
-        noise = rng.normal(0.0, cfg.noise_std, (8, cfg.height, cfg.width, 3)).astype(
-            np.float32
-        )  # a bank, drawn from per frame
-        poser = HumanPoser(model, data, person, np.random.default_rng(rng.integers(1 << 31)))
-        heads = []
-        with Mp4Writer(out / f"{cam}.mp4", cfg.fps, cfg.width, cfg.height) as w:
-            for k in range(n):
-                t = t0 + k / cfg.fps
-                uv = path.position(t - t_start)
-                poser.pose(uv, sheet_position(t, t_rev, half_s, phase), 1.0 / cfg.fps)
-                mujoco.mj_forward(model, data)
-                renderer.update_scene(data, camera=cam)
-                img = renderer.render().astype(np.float32) * gain
-                img += noise[int(rng.integers(len(noise)))]
-                w.write(np.clip(img, 0, 255).astype(np.uint8))
-                heads.append([float(uv[0]), float(uv[1]), 0.0])
-        truth["cameras"][cam] = {
-            "start_s": t0,
-            "n_frames": n,
-            "clapper_frame": round((t_rev - t0) * cfg.fps),
-            "mop_head_box_m": np.round(np.array(heads), 5).tolist(),
-        }
+        truth["cameras"][cam] = _record_camera(
+            cam, (model, data, renderer), person, path, timing, cfg, out, rng
+        )
     renderer.close()
-    meta = {
-        "demonstrator": person.ident,
-        "motion": motion,
-        "take": take,
-        "fps": cfg.fps,
-        "cameras": {c: f"{c}.mp4" for c in CAMERAS},
-        "person": {k: v for k, v in asdict(person).items() if k != "ident"},
-    }
+    meta = {"demonstrator": person.ident, "motion": motion, "take": take, "fps": cfg.fps,
+            "cameras": {c: f"{c}.mp4" for c in CAMERAS},
+            "person": {k: v for k, v in asdict(person).items() if k != "ident"}}  # fmt: skip
     (out / "take.json").write_text(json.dumps(meta, indent=1))
     (out / "truth.json").write_text(json.dumps(truth))
     return truth

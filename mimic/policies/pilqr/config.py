@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 from mimic.config import require
@@ -85,10 +87,18 @@ class MopCostConfig:
     action_weight: float = 0.01  # λ of λ‖u − q‖² (not in the thesis; keeps targets near the joints)
 
     def __post_init__(self) -> None:
-        require(self.alpha >= 0 and self.beta >= 0, "alpha and beta must be >= 0")
-        require(self.gamma > 0, f"gamma must be > 0, got {self.gamma}")
-        require(self.a1 >= 0 and self.a2 >= 0, "a1 and a2 must be >= 0")
-        require(self.action_weight >= 0, f"action_weight must be >= 0, got {self.action_weight}")
+        problems = [f"cost.{k} must be a finite number, got {v}" for k, v in dataclasses.asdict(self).items()
+                    if not math.isfinite(v)]  # fmt: skip
+        problems += [
+            f"cost.{k} must be >= 0 (a weight), got {getattr(self, k)}"
+            for k in ("alpha", "beta", "a1", "a2", "action_weight")
+            if getattr(self, k) < 0
+        ]
+        if self.gamma <= 0:
+            problems.append(f"cost.gamma must be > 0, got {self.gamma}")
+        if self.alpha == 0 and self.beta == 0:
+            problems.append("cost.alpha and cost.beta are both 0: the cost would not see the TCN")
+        require(not problems, "; ".join(problems))
 
 
 @dataclass(frozen=True)
