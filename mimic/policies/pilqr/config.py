@@ -85,10 +85,13 @@ class MopCostConfig:
     a2: float = 10000.0  # eq. 4.3 weight below the floor level, per m²
     z_offset: float = 0.0  # b = −(z_const + z_offset); 0 puts both parabolas' minimum at z_const
     action_weight: float = 0.01  # λ of λ‖u − q‖² (not in the thesis; keeps targets near the joints)
+    burn_in_steps: int = 0  # the first steps carry no TCN/height cost (0: every step)
 
     def __post_init__(self) -> None:
         problems = [f"cost.{k} must be a finite number, got {v}" for k, v in dataclasses.asdict(self).items()
                     if not math.isfinite(v)]  # fmt: skip
+        if self.burn_in_steps < 0:
+            problems.append(f"cost.burn_in_steps must be >= 0, got {self.burn_in_steps}")
         problems += [
             f"cost.{k} must be >= 0 (a weight), got {getattr(self, k)}"
             for k in ("alpha", "beta", "a1", "a2", "action_weight")
@@ -102,11 +105,35 @@ class MopCostConfig:
 
 
 @dataclass(frozen=True)
+class SelectConfig:
+    """The grid of ``mimic train pilqr --select-weights`` (criterion: mimic.policies.pilqr.weights)."""
+
+    alpha: list[float] = field(default_factory=lambda: [1.0])
+    beta: list[float] = field(default_factory=lambda: [0.0, 1.0])
+    gamma: list[float] = field(default_factory=lambda: [1e-3])
+    a1: list[float] = field(default_factory=lambda: [0.0, 10.0, 100.0, 1000.0])
+    a2: list[float] = field(default_factory=lambda: [1000.0, 10000.0])
+    z_offset: list[float] = field(default_factory=lambda: [0.0, 0.01])
+    burn_in_steps: list[int] = field(default_factory=lambda: [0, 5, 10])
+
+    def __post_init__(self) -> None:
+        problems = []
+        for k, xs in dataclasses.asdict(self).items():
+            if not xs:
+                problems.append(f"select.{k} must list at least one value")
+            problems += [f"select.{k} must hold finite numbers >= 0, got {x}" for x in xs
+                         if not math.isfinite(x) or x < 0]  # fmt: skip
+        problems += [f"select.gamma must be > 0, got {g}" for g in self.gamma if g == 0]
+        require(not problems, "; ".join(problems))
+
+
+@dataclass(frozen=True)
 class PilqrConfig:
     """Everything ``mimic train pilqr`` needs besides the paths."""
 
     algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
     cost: MopCostConfig = field(default_factory=MopCostConfig)
+    select: SelectConfig = field(default_factory=SelectConfig)
     horizon: int = 40  # control steps per rollout (the human video is resampled to this length)
     control_hz: float = 10.0  # control rate of the rollouts (joint targets per second)
     image_size: int = 64  # first-person render size fed to the TCN (square, pixels)

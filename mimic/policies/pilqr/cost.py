@@ -132,6 +132,11 @@ class MopCost:
     b2: float
     z_const: float
     action_weight: float = 0.0
+    burn_in_steps: int = 0  # the first steps carry no state cost (eqs. 4.2, 4.3): the arm settling in
+
+    def mask(self, T: int) -> np.ndarray:
+        """(T,) 0 for the burn-in steps, 1 after."""
+        return (np.arange(T) >= self.burn_in_steps).astype(float)
 
     def __post_init__(self) -> None:
         if self.v.ndim != 2 or self.v.shape[1] != self.layout.embed_dim:
@@ -146,7 +151,8 @@ class MopCost:
         z = X[..., self.layout.z]
         above = z >= self.z_const
         height = np.where(above, self.a1 * (self.b1 + z) ** 2, self.a2 * (self.b2 + z) ** 2)
-        return {"tcn": self.alpha * r2 + self.beta * np.sqrt(self.gamma + r2), "height": height}
+        m = self.mask(X.shape[1])
+        return {"tcn": m * (self.alpha * r2 + self.beta * np.sqrt(self.gamma + r2)), "height": m * height}
 
     def __call__(self, X: np.ndarray, U: np.ndarray) -> CostDerivatives:
         N, T, dX = X.shape
@@ -165,6 +171,8 @@ class MopCost:
         a, b = np.where(z >= self.z_const, self.a1, self.a2), np.where(z >= self.z_const, self.b1, self.b2)
         lx[..., lay.z] = 2 * a * (b + z)
         lxx[..., lay.z, lay.z] = 2 * a
+        m = self.mask(T)
+        lx, lxx = lx * m[None, :, None], lxx * m[None, :, None, None]
         e = U - X[..., lay.q]
         lam = self.action_weight
         l = terms["tcn"] + terms["height"] + lam * np.sum(e * e, axis=-1)

@@ -54,6 +54,11 @@ class MopSim:
         self.timing = {"physics": 0.0, "render": 0.0}
         self.steps = 0
 
+    def set_start(self, start_q: Any) -> None:
+        """Start later rollouts after the lead-in to ``start_q`` (None: home)."""
+        self.start_q = start_q_or_home(start_q)
+        self._start = start_state(self.start_q)
+
     @property
     def q_home(self) -> np.ndarray:
 

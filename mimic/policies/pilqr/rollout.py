@@ -55,7 +55,9 @@ def make_cost(cfg: PilqrConfig, v: np.ndarray, z_const: float = 0.0) -> MopCost:
     """Eqs. 4.2 + 4.3 from the config; ``b1 = b2 = −(z_const + z_offset)``."""
     c = cfg.cost
     b = -(z_const + c.z_offset)
-    return MopCost(v, LAYOUT, c.alpha, c.beta, c.gamma, c.a1, b, c.a2, b, z_const, c.action_weight)
+    return MopCost(
+        v, LAYOUT, c.alpha, c.beta, c.gamma, c.a1, b, c.a2, b, z_const, c.action_weight, c.burn_in_steps
+    )
 
 
 def policy_shapes(T: int) -> dict[str, tuple[int, ...]]:

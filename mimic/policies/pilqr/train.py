@@ -28,6 +28,7 @@ from mimic.errors import ConfigError
 from mimic.policies import runtime
 from mimic.policies.mop_tracking.pipeline import first_pose
 from mimic.policies.mop_tracking.policy import TrackingPolicy
+from mimic.policies.pilqr import weights
 from mimic.policies.pilqr.algorithm import Pilqr
 from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.envs import collect_samples, make_collector
@@ -70,7 +71,34 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         help="start from method 1's joint targets for the same take (a `mimic train mop-tracking` "
         "checkpoint of --episode) instead of holding the home posture (beyond the thesis)",
     )  # fmt: skip
+    parser.add_argument(
+        "--select-weights", action="store_true",
+        help="choose the cost weights (α, β, γ, a1, a2, b, burn-in) by the recipe's [select] criterion on the "
+        "TCN's training takes only and write OUT/weights.json + OUT/pilqr.toml (no training)",
+    )  # fmt: skip
     runtime.add_threads_argument(parser)
+
+
+def run_select(args: argparse.Namespace, cfg: PilqrConfig) -> int:
+    """``--select-weights``: the grid search of :mod:`mimic.policies.pilqr.weights`."""
+    t0 = time.perf_counter()
+    embedder = TcnEmbedder.from_pretrained(args.tcn)
+    held_out = [str(p) for p in embedder.extra.get("val_demonstrators", [])]
+    config = {"pilqr": to_dict(cfg), "tcn": str(args.tcn), "dataset": str(args.dataset), "select": True}
+    with runtime.train_log("pilqr-select", config, cfg.algorithm.seed) as log:
+        takes = weights.collect(args, cfg, embedder.model, held_out)
+        result = weights.select(cfg, takes)
+        n = len(weights.grid(cfg.select))
+        weights.write_selection(Path(args.out), cfg, result, n)
+        log.add_output(Path(args.out) / "weights.json", "selected cost weights and the criterion")
+        log.summary(
+            criterion=result["criterion"], takes=len(takes), grid_points=n, seconds=time.perf_counter() - t0
+        )
+    w = ", ".join(f"{k} = {v:g}" for k, v in result["weights"].items())
+    text = (f"weights by the [select] rule on {len(takes)} training takes ({n} grid points, {time.perf_counter() - t0:.0f} s): "
+            f"{w}; criterion (mean imitation AUC) {result['criterion']:.3f}; train with --config {Path(args.out) / 'pilqr.toml'}")  # fmt: skip
+    print(runtime.summary_line("pilqr", text, Path(args.out), log))
+    return 0
 
 
 def load_config(args: argparse.Namespace) -> PilqrConfig:
@@ -226,6 +254,8 @@ def run(args: argparse.Namespace) -> int:
 
     runtime.set_threads(getattr(args, "threads", 1))
     cfg = load_config(args)
+    if getattr(args, "select_weights", False):
+        return run_select(args, cfg)
     alg = cfg.algorithm
     embedder = TcnEmbedder.from_pretrained(args.tcn)
     held_out, tcn = embedder.extra.get("val_demonstrators", []), embedder.model
