@@ -166,6 +166,49 @@ def specificity(dataset: Path, tcn: Path, episodes: str | None, n: int, out: Pat
             for r in rows]}, indent=1))  # fmt: skip
 
 
+def perturb(dataset: Path, tcn: Path, config: Path, episodes: str | None, out: Path | None) -> None:
+    """Per take: every declared perturbation's cost under a recipe's weights and its distance to the
+    human's true path; whether the imitation is the lowest-cost candidate (default: held-out takes)."""
+    from mimic.config import load_toml
+    from mimic.data.io import read_info
+    from mimic.eval.mop_resolution import take_resolution
+    from mimic.policies.pilqr import weights as sel
+    from mimic.policies.pilqr.config import PilqrConfig
+    from mimic.policies.pilqr.mop import MopSim, human_embeddings
+    from mimic.policies.pilqr.perturb import candidate_runs, human_uv_at_steps
+    from mimic.policies.tcn.policy import TcnEmbedder
+    from mimic.robots.ur10e_scene import BOX_NEAR_X_M
+
+    cfg = load_toml(PilqrConfig, config)
+    emb = TcnEmbedder.from_pretrained(tcn)
+    held = [str(p) for p in emb.extra.get("val_demonstrators", [])]
+    train = set(sel.training_episodes(dataset, held))
+    n_eps = int(read_info(dataset)["total_episodes"])
+    eps = [int(k) for k in episodes.split(",")] if episodes else [k for k in range(n_eps) if k not in train]
+    sim, rows = MopSim(str(tcn.resolve()), cfg.control_hz, cfg.image_size), []
+    for k in eps:
+        human = human_embeddings(dataset, k, emb.model, cfg.horizon, cfg.control_hz)
+        uv_frames, ok = sel.take_path(dataset, k)
+        uv = human_uv_at_steps(uv_frames, ok, human.frame_index, f"{dataset} episode {k}")
+        runs = candidate_runs(sim, uv, cfg.horizon)
+        costs = sel.total_costs(cfg, human.v, {n: (X, U) for n, (X, U, _) in runs.items()})
+        dist = {n: float(np.linalg.norm(h[:, :2] - np.stack([uv[:-1, 0] + BOX_NEAR_X_M, uv[:-1, 1]], 1), axis=1).mean())
+                for n, (_, _, h) in runs.items()}  # fmt: skip
+        low = min(costs, key=lambda n: costs[n])
+        res = take_resolution(runs, human.v, uv)
+        rows.append({"episode": k, "task": human.task, "lowest": low, "imitation_lowest": low == "imitation",
+                     "auc": sel.imitation_auc(costs), "costs": costs, "distance_m": dist,
+                     "kendall_tau": res["kendall_tau"], "curve": res["curve"], "measures": res["measures"]})  # fmt: skip
+        print(json.dumps({kk: v for kk, v in rows[-1].items() if kk not in ("costs", "distance_m", "measures", "curve")}
+                         | {"lowest_distance_m": round(dist[low], 4)}), flush=True)  # fmt: skip
+    sim.close()
+    share = float(np.mean([r["imitation_lowest"] for r in rows])) if rows else float("nan")
+    print(json.dumps({"takes": len(rows), "imitation_lowest_share": share,
+                      "mean_auc": float(np.mean([r["auc"] for r in rows])) if rows else float("nan")}))  # fmt: skip
+    if out is not None:
+        out.write_text(json.dumps(rows, indent=1))
+
+
 def table7(reports: list[Path]) -> None:
     from mimic.eval.mop_metrics import mean_interval
 
@@ -221,6 +264,12 @@ def main() -> None:
     sub.add_parser("reward").add_argument("ckpts", nargs="+", type=Path)
     sub.add_parser("sync").add_argument("raw", type=Path)
     sub.add_parser("table7").add_argument("reports", nargs="+", type=Path)
+    pp = sub.add_parser("perturb")
+    pp.add_argument("--dataset", type=Path, required=True)
+    pp.add_argument("--tcn", type=Path, required=True)
+    pp.add_argument("--config", type=Path, required=True, help="PILQR recipe (e.g. the --select-weights one)")
+    pp.add_argument("--episodes", default=None, help="comma-separated (default: the TCN's held-out people)")
+    pp.add_argument("--out", type=Path, default=None)
     sp = sub.add_parser("specificity")
     sp.add_argument("--dataset", type=Path, required=True)
     sp.add_argument("--tcn", type=Path, required=True)
@@ -236,6 +285,8 @@ def main() -> None:
         sync(a.raw)
     elif a.what == "table7":
         table7(a.reports)
+    elif a.what == "perturb":
+        perturb(a.dataset, a.tcn, a.config, a.episodes, a.out)
     elif a.what == "specificity":
         specificity(a.dataset, a.tcn, a.episodes, a.n, a.out)
     else:

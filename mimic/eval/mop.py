@@ -17,6 +17,7 @@ rollouts to the run log (rerun + MCAP).
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,10 +25,12 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from mimic.errors import ConfigError
 from mimic.eval.mop_metrics import score
 from mimic.eval.mop_report import write_mop_report
+from mimic.eval.mop_resolution import take_resolution
 from mimic.eval.report import markdown_table
 from mimic.policies.mop_tracking.pipeline import (
     execute,
@@ -37,8 +40,16 @@ from mimic.policies.mop_tracking.pipeline import (
     world_to_uv,
 )
 from mimic.policies.mop_tracking.policy import TrackingPolicy
+from mimic.policies.pilqr.mop import MopSim
+from mimic.policies.pilqr.perturb import (
+    candidate_targets,
+    declared_perturbations,
+    human_uv_at_steps,
+    run_open_loop,
+)
 from mimic.policies.pilqr.policy import PilqrPolicy
 from mimic.policies.pilqr.rollout import rollout
+from mimic.policies.pilqr.weights import take_path
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_scene import ARM_JOINTS
 from mimic.runlog import RunLog
@@ -72,6 +83,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--out", type=Path, default=Path("reports/mop"), help="report folder (default reports/mop)"
     )
     parser.add_argument("--size", type=int, default=128, help="robot video size (default 128)")
+    parser.add_argument(
+        "--resolution", action="store_true",
+        help="with --pilqr: also roll out the take's imitation and declared perturbations through PILQR's "
+        "simulator and report the TCN's embedding distance vs mop displacement per axis and Kendall's tau "
+        "of its reward vs the distance to the human's path (resolution.json)",
+    )  # fmt: skip
 
 
 def run_tracking(tensors: dict[str, np.ndarray], size: int) -> tuple[Any, np.ndarray, int | None]:
@@ -187,6 +204,27 @@ def _log_run(log: Any, method: str, run: Any, fps: int) -> None:
     log.line_strip(f"world/{method}/mop_path", run.mop_head_world_m)
 
 
+def reward_resolution(pilqr_dir: Path, out: Path) -> dict[str, Any]:
+    """``--resolution``: :mod:`mimic.eval.mop_resolution` on the PILQR checkpoint's take; writes
+    ``resolution.json`` in ``out``."""
+    if not (Path(pilqr_dir) / "config.json").is_file():
+        raise ConfigError(f"--resolution needs a PILQR checkpoint (--pilqr), none at {pilqr_dir}")
+    policy = PilqrPolicy.from_pretrained(pilqr_dir).mop
+    cfg, root = policy.config, Path(str(policy.meta.get("dataset", "")))
+    uv_frames, ok = take_path(root, policy.human_episode)
+    uv = human_uv_at_steps(uv_frames, ok, policy.human_frame_index, f"{root} episode {policy.human_episode}")
+    sim = MopSim(policy.tcn_dir, cfg.control_hz, cfg.image_size)
+    try:
+        runs = {c.name: run_open_loop(sim, candidate_targets(c), cfg.horizon)
+                for c in tqdm(declared_perturbations(uv), desc="perturbations", unit="run")}  # fmt: skip
+    finally:
+        sim.close()
+    res = take_resolution(runs, policy.v, uv)
+    Path(out).mkdir(parents=True, exist_ok=True)
+    (Path(out) / "resolution.json").write_text(json.dumps({"episode": policy.human_episode, **res}, indent=1))
+    return res
+
+
 def table_rows(results: dict[str, Any]) -> list[list[Any]]:
     rows = []
     for m, r in results.items():
@@ -235,6 +273,14 @@ def run(args: argparse.Namespace) -> int:
         }
         log.summary(**summ, seconds=round(time.monotonic() - t0, 2))
     print(markdown_table(HEADER, rows))
+    if getattr(args, "resolution", False):
+        res = reward_resolution(args.pilqr, args.out)
+        tau, curve = res["kendall_tau"], res["curve"]
+        for axis, pts in curve.items():
+            print(f"TCN resolution along {axis}: " + ", ".join(
+                f"{p['offset_m'] * 100:.0f} cm: embedding {p['embedding_distance']:.3f}, TCN term +{p['tcn_increase']:.2f}"
+                for p in pts))  # fmt: skip
+        print(f"Kendall's tau of the TCN term vs the distance to the human's path: {tau:.3f}")
     print(
         f"Table VII for episode {ctx['episode']} ({ctx['task']}) in {time.monotonic() - t0:.1f} s -> {report}; run log {log.dir}"
     )

@@ -95,8 +95,9 @@ def candidate_targets(c: Candidate) -> np.ndarray:
     return solve_waypoints(waypoints_world(c.uv), HOME_Q_RAD, height_m=MOP_JOINT_HEIGHT_M + c.dz_m).q_rad
 
 
-def run_open_loop(sim: MopSim, q: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray]:
-    """States X (T, dX) and actions U (T, dU) of the open-loop run: start q[0], step t's target q[t+1]."""
+def run_open_loop(sim: MopSim, q: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """States X (T, dX), actions U (T, dU) and the pad's world position at each state (T, 3) of the
+    open-loop run: start q[0], step t's target q[t+1]."""
     q = np.asarray(q, float)
     if len(q) == 1:
         q = np.repeat(q, T + 1, axis=0)
@@ -105,14 +106,22 @@ def run_open_loop(sim: MopSim, q: np.ndarray, T: int) -> tuple[np.ndarray, np.nd
     )
     sim.set_start(q[0])
     x = sim.reset()
-    X, U = [], []
+    X, U, heads = [], [], []
     for t in range(T):
         X.append(x)
+        heads.append(sim.robot.observe()["mop_head_pos"].copy())
         U.append(pol.act(t, x, np.zeros(6)))
         x = sim.step(U[-1])
-    return np.array(X), np.array(U)
+    return np.array(X), np.array(U), np.array(heads)
+
+
+def candidate_runs(
+    sim: MopSim, uv: np.ndarray, T: int
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``name → (X, U, pad positions)`` for the imitation and every declared perturbation of ``uv``."""
+    return {c.name: run_open_loop(sim, candidate_targets(c), T) for c in declared_perturbations(uv)}
 
 
 def candidate_rollouts(sim: MopSim, uv: np.ndarray, T: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """``name → (X, U)`` for the imitation and every declared perturbation of ``uv`` (T + 1, 2)."""
-    return {c.name: run_open_loop(sim, candidate_targets(c), T) for c in declared_perturbations(uv)}
+    return {k: (X, U) for k, (X, U, _) in candidate_runs(sim, uv, T).items()}

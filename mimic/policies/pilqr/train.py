@@ -37,6 +37,7 @@ from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pi
 from mimic.policies.pilqr.policy import PilqrPolicy
 from mimic.policies.pilqr.rollout import MopPolicy, make_cost, rollout
 from mimic.policies.tcn.policy import TcnEmbedder
+from mimic.robots.ur10e_scene import HOME_Q_RAD
 
 DEFAULT_CONFIG = "policies/pilqr.toml"  # shipped with mimic (mimic.resources)
 
@@ -70,6 +71,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--init-tracking", type=Path, default=None, metavar="CKPT",
         help="start from method 1's joint targets for the same take (a `mimic train mop-tracking` "
         "checkpoint of --episode) instead of holding the home posture (beyond the thesis)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--start", choices=("first-pose", "home"), default="first-pose",
+        help="without --init-tracking: hold the take's first pose (the IK of the mop head in its first frame, "
+        "where every run's lead-in ends; default) or the home posture (the thesis's start; no lead-in)",
     )  # fmt: skip
     parser.add_argument(
         "--select-weights", action="store_true",
@@ -217,7 +223,11 @@ def initial_controller(
     alg = cfg.algorithm
     if args.init_tracking is not None:
         return tracking_controller(args.init_tracking, episode, frame_index, alg.init_variance)
-    q0 = first_pose(Path(args.dataset), episode)
+    q0 = (
+        HOME_Q_RAD.copy()
+        if getattr(args, "start", "first-pose") == "home"
+        else first_pose(Path(args.dataset), episode)
+    )
     return LinearGaussianController.constant(cfg.horizon, LAYOUT.dim, q0, alg.init_variance), q0
 
 
@@ -270,8 +280,8 @@ def run(args: argparse.Namespace) -> int:
         str(Path(args.tcn).resolve()), cfg.horizon, cfg.control_hz, cfg.image_size,
         start_q=tuple(float(v) for v in start_q),
     )  # fmt: skip
-    meta = {"dataset": str(args.dataset), "motion": args.motion, "demonstrator": human.demonstrator,
-            "init": "first-pose" if args.init_tracking is None else str(args.init_tracking)}  # fmt: skip
+    meta = {"dataset": str(args.dataset), "motion": human.task, "demonstrator": human.demonstrator,
+            "init": getattr(args, "start", "first-pose") if args.init_tracking is None else str(args.init_tracking)}  # fmt: skip
 
     def make_policy(extra: dict) -> MopPolicy:
         return MopPolicy(

@@ -60,9 +60,13 @@ def test_train_tcn_then_pilqr_through_the_cli(tmp_path, capsys):
     )
     out = tmp_path / "pilqr"
     argv = ["train", "pilqr", "--dataset", str(ds), "--tcn", str(tmp_path / "tcn"), "--motion", "scrub",
-            "--out", str(out), "--config", str(pilqr_toml)]  # fmt: skip
+            "--out", str(out), "--config", str(pilqr_toml), "--start", "home"]  # fmt: skip
     assert main(argv) == 0
-    assert "pilqr: scrub" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "pilqr: scrub" in printed and "noise-free cost" in printed
+    summary = json.loads((out / "config.json").read_text())["extra"]
+    assert summary["final_cost"] <= summary["initial_cost"]  # never ends above its start
+    assert len(summary["predicted_improvement"]) == 1 and len(summary["kl_returned"]) == 1
     policy = load_controller(out)
     assert policy.controller.T == 4 and len(policy.meta["history"]) == 1
     assert str(policy.meta["demonstrator"]) == doc["extra"]["val_demonstrators"][0]  # the held-out person
@@ -70,6 +74,20 @@ def test_train_tcn_then_pilqr_through_the_cli(tmp_path, capsys):
     assert rollout(policy, image_size=32)["frames"]["third_person"].shape == (5, 32, 32, 3)
     run = json.loads(next((tmp_path / "recordings").glob("*-train-pilqr/run.json")).read_text())
     assert run["status"] == "ok" and run["summary"]["rollouts"] == 4
+    grid = (
+        pilqr_toml.read_text()
+        + "[select]\nbeta = [0.0]\na1 = [0.0, 100.0]\na2 = [1000.0]\nz_offset = [0.0]\nburn_in_steps = [0]\n"
+    )
+    (tmp_path / "sel.toml").write_text(grid)
+    argv = ["train", "pilqr", "--select-weights", "--dataset", str(ds), "--tcn", str(tmp_path / "tcn"),
+            "--out", str(tmp_path / "w"), "--config", str(tmp_path / "sel.toml")]  # fmt: skip
+    assert main(argv) == 0
+    chosen = json.loads((tmp_path / "w" / "weights.json").read_text())
+    assert set(chosen["auc_per_take"]) == {str(k) for k in range(3)} - {
+        str(3 * 0 + int(doc["extra"]["val_demonstrators"][0]))
+    }
+    assert chosen["weights"]["a1"] in (0.0, 100.0) and 0 <= chosen["criterion"] <= 1
+    assert "train with --config" in capsys.readouterr().out
 
 
 def test_train_pilqr_names_a_missing_motion(tmp_path):

@@ -1,0 +1,43 @@
+"""The TCN's spatial resolution measures of ``mimic eval mop --resolution`` on known embeddings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mimic.eval.mop_resolution import candidate_measures, kendall_tau, resolution_curve
+from mimic.policies.pilqr.mop import LAYOUT
+from mimic.policies.pilqr.perturb import OFFSETS_M
+from mimic.robots.ur10e_scene import BOX_NEAR_X_M
+
+T = 5
+
+
+def _run(shift_uv: tuple[float, float], w_scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A candidate whose pad is offset by ``shift_uv`` and whose embedding moves w_scale · |offset|."""
+    X = np.zeros((T, LAYOUT.dim))
+    X[:, LAYOUT.w.start] = w_scale * np.hypot(*shift_uv)
+    heads = np.zeros((T, 3))
+    heads[:, 0] = BOX_NEAR_X_M + 0.3 + shift_uv[0]
+    heads[:, 1] = shift_uv[1]
+    return X, np.zeros((T, 6)), heads
+
+
+def test_curve_and_rank_correlation_of_an_embedding_blind_sideways():
+    """u offsets move the embedding by 2·d, v offsets not at all: the curve says so, τ is below 1."""
+    runs = {"imitation": _run((0.0, 0.0), 2.0)}
+    for d in OFFSETS_M:
+        for s in (1, -1):
+            runs[f"u{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((s * d, 0.0), 2.0)
+            runs[f"v{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((0.0, s * d), 0.0)
+    uv = np.tile([0.3, 0.0], (T + 1, 1))
+    m = candidate_measures(runs, np.zeros((T, LAYOUT.embed_dim)), uv)
+    assert m["u+10cm"]["path_distance_m"] == pytest.approx(0.10)
+    curve = resolution_curve(m)
+    assert [p["embedding_distance"] for p in curve["u"]] == pytest.approx([2 * d for d in OFFSETS_M])
+    assert [p["embedding_distance"] for p in curve["v"]] == pytest.approx([0.0] * 4)
+    assert curve["u"][3]["tcn_increase"] == pytest.approx(T * 0.4**2)
+    tau = kendall_tau(m)
+    assert 0.0 < tau < 1.0
+    u_only = {k: v for k, v in m.items() if not k.startswith("v")}
+    assert kendall_tau(u_only) == pytest.approx(1.0)
