@@ -223,6 +223,12 @@ def table7(reports: list[Path]) -> None:
             summary = {k: [round(x, 4) for x in mean_interval([r[k] for r in rows])]
                        for k in ("cosine", "distance_m", "distance_truth_m")}  # fmt: skip
             print(json.dumps({"method": m, "takes": len(rows), **summary}))
+    pairs = [(d["methods"]["tcn-pilqr"]["distance_m"], d["methods"]["tracking-window"]["distance_m"])
+             for d in docs if "tcn-pilqr" in d["methods"] and "tracking-window" in d["methods"]]  # fmt: skip
+    if pairs:  # paired: method 2's distance minus method 1's on the same frames (< 0: method 2 closer)
+        diff = [a - b for a, b in pairs]
+        print(json.dumps({"paired": "tcn-pilqr - tracking-window distance_m", "takes": len(diff),
+                          "mean_interval": [round(x, 4) for x in mean_interval(diff)]}))  # fmt: skip
 
 
 def sync(raw: Path, search_s: float = 8.0) -> None:
