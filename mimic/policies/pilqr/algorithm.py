@@ -194,7 +194,8 @@ class Pilqr:
         Returns ``(predicted drop, measured drop, rejected)``. The best controller seen is kept (its
         cost averaged over every batch drawn from it, so one lucky batch does not freeze it); with
         ``keep_best`` a controller that measures worse than the best is replaced by the best and the
-        step multipliers shrink by GPS's factor (:func:`~.safeguard.improvement_multiplier`).
+        step multipliers shrink by GPS's factor (:func:`~.safeguard.improvement_multiplier`); without
+        it nothing changes (the published algorithm).
         """
         pred, actual = (float("nan"), float("nan"))
         if self._pending is not None:
@@ -208,10 +209,10 @@ class Pilqr:
         if cost <= self.best_cost:
             self.best_controller, self.best_cost, self._best_batches = self.controller, cost, 1
             return pred, actual, False
+        if not self.cfg.keep_best:  # the published algorithm: no step change, the worse controller kept
+            return pred, actual, False
         mult = improvement_multiplier(pred, actual) if np.isfinite(actual) and actual < 0 else 0.5
         self.step_mult = np.clip(mult * self.step_mult, self.cfg.min_step_mult, self.cfg.max_step_mult)
-        if not self.cfg.keep_best:
-            return pred, actual, False
         self.controller = self.best_controller
         return pred, actual, True
 

@@ -6,7 +6,9 @@
    measures the KL of the PI² controller against the sampling controller under the same fitted
    dynamics and, where it exceeds the bound, returns the controller on the segment from LQR-FLM's
    (λ = 0, within the bound) to PI²'s (λ = 1) with the largest λ that is within it (bisection):
-   ``k = k_lqr + λ (k_pi2 − k_lqr)``, ``Σ = Σ_lqr + λ (Σ_pi2 − Σ_lqr)``.
+   ``k = k_lqr + λ (k_pi2 − k_lqr)``, ``Σ = Σ_lqr + λ (Σ_pi2 − Σ_lqr)``. (Shortening the whole step
+   from the sampling controller toward PI²'s instead was measured worse on the LQ problems: 1.06 J*
+   against 1.0006 J* with the reference PI² update, docs/mop_rl.md.)
 2. **The step follows the measured improvement.** :func:`improvement_multiplier` is the GPS
    library's rule (``algorithm.py::_update_step_size``, Levine & Abbeel 2014): with the model's
    predicted improvement ``pred`` of the last step and the improvement the new rollouts measured,
@@ -68,11 +70,9 @@ def project(
     per_step: bool,
     iters: int = 20,
 ) -> Projection:
-    """PI²'s controller if within the KL bound, else the largest step toward it that is (module doc).
-
-    The bound is ``KL_TOLERANCE · ε`` or what LQR-FLM's controller itself reached, whichever is larger
-    (λ = 0 is always feasible).
-    """
+    """PI²'s controller if within the KL bound, else the largest step from LQR-FLM's toward it that is
+    (module doc). The bound is ``KL_TOLERANCE · ε`` or what LQR-FLM's controller itself reached,
+    whichever is larger (λ = 0 is always feasible)."""
     kl = kl_to(pi2, old, dyn)
     limit = max(KL_TOLERANCE, _excess(kl_to(lqr, old, dyn), eps, per_step))
     if _excess(kl, eps, per_step) <= limit:

@@ -306,7 +306,7 @@ def run(args: argparse.Namespace) -> int:
         policy = PilqrPolicy(make_policy({**summary, "history": history}))
         out = runtime.finish(log, policy, args.out, "PILQR controller checkpoint (model.safetensors + config.json)",
                              **{k: v for k, v in summary.items() if not isinstance(v, list)})  # fmt: skip
-    text = (f"{args.motion} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
+    text = (f"{human.task} (episode {episode}), {summary['rollouts']} rollouts in {summary['seconds']:.0f} s "
             f"with {cfg.workers} worker(s) ({cfg.backend}); noise-free cost {summary['initial_cost']:.2f} → "
             f"{summary['final_cost']:.2f} (returned: {summary['returned']}; {summary['rejected_steps']} step(s) undone, "
             f"max KL/ε of a returned step {summary['kl_returned_ratio_max']:.2f})")  # fmt: skip

@@ -65,8 +65,8 @@ def test_projection_keeps_a_pi2_step_that_is_within_the_bound_and_mixes_otherwis
     same = project(step.lqr, step.lqr, step.old, step.dynamics, step.epsilon, True)
     assert same.lam == 1.0 and same.controller is step.lqr
     proj = project(step.lqr, step.new, step.old, step.dynamics, step.epsilon, True)
-    if proj.lam < 1.0:
-        np.testing.assert_allclose(proj.controller.k, mix(step.lqr, step.new, proj.lam).k)
+    assert proj.lam < 1.0  # the unbounded PI² step overshoots: shortened from LQR-FLM's controller
+    np.testing.assert_allclose(proj.controller.k, mix(step.lqr, step.new, proj.lam).k)
 
 
 @dataclasses.dataclass
@@ -101,7 +101,7 @@ def test_a_step_that_raises_the_cost_is_undone_and_shrinks_the_step():
     assert not s4.rejected and pilqr.controller is not best_before
 
 
-def test_without_keep_best_the_worse_controller_is_kept_but_the_step_still_shrinks():
+def test_without_keep_best_the_worse_controller_is_kept_and_the_step_unchanged():
     pilqr, sys, rng = _pilqr(step_rule="constant", keep_best=False)
     pilqr.cost = _Inflated(pilqr.cost, inflate={2})  # type: ignore[assignment]
     for _ in range(2):
@@ -109,7 +109,7 @@ def test_without_keep_best_the_worse_controller_is_kept_but_the_step_still_shrin
     mult, current = pilqr.step_mult.copy(), pilqr.controller
     s3 = pilqr.iteration(sys.rollouts(current, 10, rng))
     assert not s3.rejected and pilqr.controller is not current and pilqr.best_controller is not current
-    np.testing.assert_array_less(pilqr.step_mult, mult)
+    np.testing.assert_array_equal(pilqr.step_mult, mult)  # the published algorithm
 
 
 def test_the_best_controller_is_never_worse_than_the_start_on_a_noisy_run():
