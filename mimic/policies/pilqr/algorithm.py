@@ -237,6 +237,23 @@ class Pilqr:
             return float("nan")
         return float(expected_cost(old, dyn, qcost).sum() - expected_cost(new, dyn, qcost).sum())
 
+    def _bound_returned(
+        self, lqr: LinearGaussianController, new: LinearGaussianController, old: LinearGaussianController,
+        dyn: LinearGaussianDynamics | None, eps: np.ndarray,
+    ) -> tuple[LinearGaussianController, float, float, float]:  # fmt: skip
+        """The returned controller (PI²'s step kept within the bound with ``bound_pi2``), its Σ_t KL_t
+        against the sampling controller, its worst KL/ε ratio and the PI² share λ (NaN without a model)."""
+        if dyn is None:
+            return new, float("nan"), float("nan"), float("nan")
+        per_step, share = self.cfg.kl_constraint == "per_step", float("nan")
+        if self.cfg.bound_pi2 and self.cfg.use_pi2:
+            proj = project(lqr, new, old, dyn, eps, per_step)
+            new, share, kl_t = proj.controller, proj.lam, proj.kl
+        else:
+            kl_t = kl_to(new, old, dyn)
+        ratio = float(np.max(kl_t / eps)) if per_step else float(kl_t.sum() / eps.sum())
+        return new, float(kl_t.sum()), ratio, share
+
     def iteration(self, s: Samples) -> IterationStats:
         """Update :attr:`controller` from samples of it; returns the iteration's statistics.
 
@@ -279,17 +296,7 @@ class Pilqr:
             sec["pi2"] = time.perf_counter() - t0
         if dyn is not None and cfg.exploration_snr > 0:
             new = exploration_floor(new, dyn, cfg.exploration_snr, cfg.init_variance)
-        kl_ret, ratio_ret, share = float("nan"), float("nan"), float("nan")
-        if dyn is not None:
-            per_step = cfg.kl_constraint == "per_step"
-            if cfg.bound_pi2 and cfg.use_pi2:
-                proj = project(lqr, new, old, dyn, eps, per_step)
-                new, share = proj.controller, proj.lam
-                kl_t = proj.kl
-            else:
-                kl_t = kl_to(new, old, dyn)
-            kl_ret = float(kl_t.sum())
-            ratio_ret = float(np.max(kl_t / eps)) if per_step else float(kl_t.sum() / eps.sum())
+        new, kl_ret, ratio_ret, share = self._bound_returned(lqr, new, old, dyn, eps)
         stats = IterationStats(
             float(totals.mean()), float(totals.std()), float(eps.sum()), float(np.mean(self.eta)),
             float(kl.sum()), ratio, float(self.step_mult.mean()),
