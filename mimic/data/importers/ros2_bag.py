@@ -85,6 +85,7 @@ from mimic.runlog import RunLog
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (its spec)
 
+
 def _stamp_ns(msg: Any, log_time: int, stamp: str) -> int:
     if stamp == "log":
         return int(log_time)
