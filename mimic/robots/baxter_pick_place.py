@@ -23,6 +23,12 @@ VIEW_CAMERA = "teleop_view"
 VIEW_POS_M = (1.0, -0.3, 1.5)  # in front of the robot, above the table (the operator's VR viewpoint)
 VIEW_TARGET_M = (-0.1, -0.3, 0.85)
 SCENE_NAME = "pick-place"
+# Where Baxter's kinematic base (``robot0_base``, pinocchio's frame) sits in this scene's world (m, no
+# rotation): robosuite's table-arena offset for the 0.8 m table plus Baxter's mount; and the grip site's
+# distance beyond the hand frame along its z axis (RethinkGripper). Both checked against the compiled
+# scene by tests/teleop/test_pick_place_range.py.
+BASE_IN_WORLD_M = (-0.66, 0.0, 0.924)
+GRIP_BELOW_HAND_M = 0.109
 
 
 @dataclass(frozen=True)

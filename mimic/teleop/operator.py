@@ -32,9 +32,15 @@ never per model):
 * **lifts and retries**: when the box did not come up with the gripper, or the gripper could not be
   settled over the box within :data:`RETRY_S` = 8 s of descending, a person opens the hand, goes back
   up above the box and tries again instead of pressing on the table;
+* **re-targets a pushed box where it lies, and gives up when the box fell off the table**
+  (:mod:`mimic.teleop.pick_place_phases`);
 * **gives up at the time limit** (the trial's ``max_seconds``, 60 s in the thesis);
 * **calibrates first** (:mod:`mimic.sources.vive_calibration`): arms out, arms down, measured by the
   Vive alone, for models trained ``--calibrated``.
+
+The body and the Vive's noise come from the population of the demonstrators' recipe (``population``;
+None: the default population). After each servo step ``at_boundary`` / ``at_wrist_limit`` say whether
+the range stopped the hand / the wrist (for Table IV's per-phase figures).
 """
 
 from __future__ import annotations
@@ -65,6 +71,7 @@ RETRY_S = 8.0  # descending this long without a steady grasp position: lift and 
 RANGE_PERCENTILES = (0.0, 100.0)  # the demonstrators' range (per axis) the operator keeps to: their extremes
 _DEG2, _DEG3 = float(np.deg2rad(2.0)), float(np.deg2rad(3.0))  # head and resting-wrist sway (rad)
 _TORSO_AXES = np.array([1.0, 1.0, 0.3])  # torso sway: mostly horizontal
+_STOPPED_M = 1e-6  # a servo step cut by more than this was stopped by the range (the Vive's noise is 1 mm)
 
 
 @dataclass(frozen=True)
@@ -81,17 +88,27 @@ class HandRange:
     source: str = ""  # the dataset it was read from
 
 
-def hand_range_from_dataset(root: str | Path) -> HandRange:
-    """The right hand's range in a ``vive-baxter`` dataset, from its Vive poses and calibration columns."""
+def demonstrator_hands(root: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """The right hand in every frame of a ``vive-baxter`` dataset, read through its calibration columns.
 
+    Returns ``(u (n, 3), wrist_rad (n,))``: the controller relative to the measured shoulder in units
+    of the measured reach (body frame), and its rotation away from the relaxed grip (rad).
+    """
     d = load_correspondence(root)
     if d.calibration is None:
         raise DatasetError(f"{root}: the operator's range needs the column {CALIBRATION}; record it again")
     d = d.for_arm("right")
     Z = normalise_state(d.X, cast(np.ndarray, d.calibration))  # checked above; for_arm keeps the column
-    lo, hi = np.percentile(Z[:, 7:10], RANGE_PERCENTILES, axis=0)
     R_rel = vb.neutral_controller_rotation("right").inv() * Rotation.from_quat(Z[:, 10:14])
-    wrist = float(np.percentile(np.linalg.norm(R_rel.as_rotvec(), axis=1), RANGE_PERCENTILES[1]))
+    return Z[:, 7:10], np.linalg.norm(R_rel.as_rotvec(), axis=1)
+
+
+def hand_range_from_dataset(root: str | Path) -> HandRange:
+    """The right hand's range in a ``vive-baxter`` dataset, from its Vive poses and calibration columns."""
+
+    u, wrist_rad = demonstrator_hands(root)
+    lo, hi = np.percentile(u, RANGE_PERCENTILES, axis=0)
+    wrist = float(np.percentile(wrist_rad, RANGE_PERCENTILES[1]))
     return HandRange(lo, hi, wrist, str(root))
 
 
@@ -222,12 +239,20 @@ class Operator:
     phase_t: float = 0.0
     gripper_closed: bool = False
     retries: int = 0
+    retargets: int = 0  # descents abandoned because the box was pushed (re-approached where it lies)
+    descent_box: np.ndarray | None = None  # the box as seen when the current descent began
     calibration: np.ndarray = field(init=False)  # (5,) measured from the arms-out / arms-down holds
+    population: vb.Population | None = None  # the Vive's noise (and the calibration's); None: the default
+    at_boundary: bool = False  # the last servo step was stopped by the hand range (or the reach)
+    at_wrist_limit: bool = False  # the last servo step was stopped by the wrist range
 
     def __post_init__(self) -> None:
         self.calibration = measure_calibration(
-            simulate_calibration(self.body, self.rng), source=f"operator {self.body.demonstrator_id}"
+            simulate_calibration(self.body, self.rng, self.population),
+            source=f"operator {self.body.demonstrator_id}",
         )
+        pop = self.population or vb.Population()
+        self._pos_noise, self._rot_noise = pop.vive_pos_noise_m, pop.vive_rot_noise_rad
         b = self.body  # frozen: what depends on the body alone is computed once
         self._shoulder_r, self._reach = b.shoulder_b("right"), b.reach_m
         self._q_neutral = vb.neutral_controller_rotation("right").as_quat()
@@ -293,12 +318,17 @@ class Operator:
             v *= V_MAX_M_S / speed
         # the operator moves the hand in its own body frame as it wants the gripper to move in the
         # robot's frame (the body and base frames are aligned by the workspace map: x forward, z up)
-        self.hand_b = self._clip_reach(self.hand_b + v * self.dt_s)
+        want = self.hand_b + v * self.dt_s
+        self.hand_b = self._clip_reach(want)
+        d = want - self.hand_b
+        self.at_boundary = float(d @ d) > _STOPPED_M**2
         w = K_R * rotation_log(R_goal @ seen.R_grip.T)
         wn = math.sqrt(float(w @ w))
         if wn > W_MAX_RAD_S:
             w *= W_MAX_RAD_S / wn
-        self.q_hand = self._clip_wrist(_qcompose(_qexp(w * self.dt_s), self.q_hand))
+        q_want = _qcompose(_qexp(w * self.dt_s), self.q_hand)
+        self.q_hand = self._clip_wrist(q_want)
+        self.at_wrist_limit = self.q_hand is not q_want
         self._hand_hist.append(self.hand_b.copy())
 
     def _clip_reach(self, p_b: np.ndarray) -> np.ndarray:
@@ -343,8 +373,8 @@ class Operator:
         for i, (k, p, q) in enumerate(
             (("right", self.hand_b, self.q_hand), ("left", rest, q_rest), ("headset", head, q_head))
         ):
-            pos = self._p0 + _qrot(self._q0, p) + vb.VIVE_POS_NOISE_M * z[12 + 6 * i : 15 + 6 * i]
-            noise = _qexp(vb.VIVE_ROT_NOISE_RAD * z[15 + 6 * i : 18 + 6 * i] / np.sqrt(3.0))
+            pos = self._p0 + _qrot(self._q0, p) + self._pos_noise * z[12 + 6 * i : 15 + 6 * i]
+            noise = _qexp(self._rot_noise * z[15 + 6 * i : 18 + 6 * i] / np.sqrt(3.0))
             quat = _qmul(noise, _qmul(self._q0, q))
             out[k] = np.concatenate([pos, quat if quat[3] >= 0 else -quat])
         return relative_state(out["left"], out["right"], out["headset"])

@@ -1,16 +1,23 @@
 """Table IV of ``mimic teleop pick-place``: trial results, Wilson intervals, the report tables.
 
-The trials themselves run in :mod:`mimic.teleop.pick_place`; this module only counts and prints.
+The trials themselves run in :mod:`mimic.teleop.pick_place_trial`; this module only counts and prints:
+success with its Wilson interval and mean time, each failure's cause (the box fell off the table, the
+box was pushed before the grasp, or the time limit in a phase), and per phase what it cost — time
+spent, closest approach of the gripper to the phase's goal, time with the hand at the demonstrators'
+range boundary and with the wrist at its range limit.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from mimic.eval.report import markdown_table
+
+REPORT_PHASES = ("reach", "descend", "lift", "carry", "lower")  # the phases the per-phase table shows
+THESIS = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}  # Table IV: success (%), time (s)
 
 
 @dataclass
@@ -19,10 +26,16 @@ class TrialResult:
     operator: int
     trial: int
     success: bool
-    time_s: float  # completion time (or the time limit)
+    time_s: float  # completion time (or the time limit, or when the operator gave up)
     phase: str  # last phase reached (for a failure: the phase it failed in)
     box_error_m: float  # final horizontal distance box → B
     retries: int = 0  # lift-and-retry attempts
+    cause: str = ""  # failure cause: "box off table", "box pushed", "time limit" ("" for a success)
+    pushed_m: float = 0.0  # largest horizontal displacement of the box from A before the first grasp
+    retargets: int = 0  # descents abandoned because the box was pushed
+    phases: dict[str, dict[str, float | None]] = field(default_factory=dict)  # PhaseStats.to_json per phase
+    u_grasp: list[float] | None = None  # operator's hand (shoulder-relative, / reach) at the first close
+    u_release: list[float] | None = None  # ... at the release
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -36,17 +49,29 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def _failures(rs: list[TrialResult]) -> tuple[dict[str, int], dict[str, int]]:
+    """Failed trials counted by last phase and by cause (a time-limit failure names its phase)."""
+    phase: dict[str, int] = {}
+    cause: dict[str, int] = {}
+    for r in rs:
+        if r.success:
+            continue
+        phase[r.phase] = phase.get(r.phase, 0) + 1
+        c = r.cause or "time limit"
+        c = f"{c} ({r.phase})" if c == "time limit" else c
+        cause[c] = cause.get(c, 0) + 1
+    return phase, cause
+
+
 def table4_rows(results: list[TrialResult]) -> list[dict[str, Any]]:
-    """Per policy: successes, trials, rate, Wilson 95 % interval, times, failing phases, retries."""
+    """Per policy: successes, trials, rate, Wilson 95 % interval, times, failure phases and causes."""
     rows = []
     for name in dict.fromkeys(r.policy for r in results):
         rs = [r for r in results if r.policy == name]
         ok = [r.time_s for r in rs if r.success]
         lo, hi = wilson_interval(len(ok), len(rs))
-        failed: dict[str, int] = {}
-        for r in rs:
-            if not r.success:
-                failed[r.phase] = failed.get(r.phase, 0) + 1
+        failed, causes = _failures(rs)
+        pushed = [r.pushed_m for r in rs]
         rows.append(
             {
                 "policy": name,
@@ -57,33 +82,61 @@ def table4_rows(results: list[TrialResult]) -> list[dict[str, Any]]:
                 "mean_time_s": float(np.mean(ok)) if ok else None,
                 "sd_time_s": float(np.std(ok)) if len(ok) > 1 else None,
                 "failed_in": failed,
+                "causes": causes,
                 "retries": int(sum(r.retries for r in rs)),
+                "retargets": int(sum(r.retargets for r in rs)),
+                "pushed_median_m": float(np.median(pushed)),
+                "pushed_max_m": float(np.max(pushed)),
+                "phases": phase_rows(rs),
             }
         )
     return rows
 
 
-def table4(results: list[TrialResult]) -> str:
-    """Success rate (Wilson 95 % interval), mean completion time (successful trials), failing phases."""
+def phase_rows(rs: list[TrialResult]) -> dict[str, dict[str, float | None]]:
+    """Per phase over trials: mean seconds, median closest approach, share of time at the range / wrist limit."""
+    out: dict[str, dict[str, float | None]] = {}
+    for p in dict.fromkeys(k for r in rs for k in r.phases):
+        stats = [r.phases[p] for r in rs if p in r.phases]
+        secs = float(sum(float(s["seconds"] or 0.0) for s in stats))
+        closest = [float(c) for s in stats if (c := s.get("closest_m")) is not None]
+        out[p] = {
+            "trials": float(len(stats)),
+            "mean_s": secs / len(stats),
+            "closest_median_m": float(np.median(closest)) if closest else None,
+            "boundary_share": float(sum(float(s["boundary_s"] or 0.0) for s in stats)) / secs
+            if secs
+            else None,
+            "wrist_share": float(sum(float(s["wrist_limit_s"] or 0.0) for s in stats)) / secs
+            if secs
+            else None,
+        }
+    return out
 
-    thesis = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}
+
+def _time(r: dict[str, Any]) -> str:
+    if r["mean_time_s"] is None:
+        return "n/a"
+    return f"{r['mean_time_s']:.1f}" + (f" ± {r['sd_time_s']:.1f}" if r["sd_time_s"] is not None else "")
+
+
+def table4(results: list[TrialResult]) -> str:
+    """Success rate (Wilson 95 % interval), mean completion time (successful trials), failure causes."""
+
     rows = []
     for r in table4_rows(results):
-        th = thesis.get(r["policy"])
+        th = THESIS.get(r["policy"])
         lo, hi = r["wilson95"]
-        time = "n/a"
-        if r["mean_time_s"] is not None:
-            time = f"{r['mean_time_s']:.1f}" + (
-                f" ± {r['sd_time_s']:.1f}" if r["sd_time_s"] is not None else ""
-            )
         rows.append(
             [
                 r["policy"],
                 f"{100.0 * r['rate']:.0f} ({r['successes']}/{r['trials']})",
                 f"{100 * lo:.0f}–{100 * hi:.0f}",
-                time,
-                ", ".join(f"{k} {v}" for k, v in r["failed_in"].items()) or "—",
+                _time(r),
+                ", ".join(f"{k} {v}" for k, v in r["causes"].items()) or "—",
+                f"{100 * r['pushed_median_m']:.1f} / {100 * r['pushed_max_m']:.1f}",
                 r["retries"],
+                r["retargets"],
                 f"{th[0]}" if th else "",
                 f"{th[1]}" if th else "",
             ]
@@ -93,12 +146,50 @@ def table4(results: list[TrialResult]) -> str:
         "Success rate (%)",
         "Wilson 95 % (%)",
         "Mean time (s)",
-        "failed in phase",
+        "failure causes",
+        "box pushed before grasp, median / max (cm)",
         "retries",
+        "re-targets",
         "thesis (%)",
         "thesis (s)",
     ]
     return markdown_table(head, rows)
+
+
+def phase_table(results: list[TrialResult]) -> str:
+    """Per policy and phase: mean time in the phase, median closest approach, time at the range / wrist limit."""
+
+    def pct(v: float | None) -> str:
+        return "—" if v is None else f"{100 * v:.0f}"
+
+    rows = []
+    for r in table4_rows(results):
+        for p in REPORT_PHASES:
+            s = r["phases"].get(p)
+            if s is None:
+                continue
+            closest = s["closest_median_m"]
+            rows.append(
+                [
+                    r["policy"],
+                    p,
+                    f"{s['mean_s']:.1f}",
+                    "—" if closest is None else f"{100 * closest:.1f}",
+                    pct(s["boundary_share"]),
+                    pct(s["wrist_share"]),
+                    int(s["trials"]),
+                ]
+            )
+    head = [
+        "Policy",
+        "phase",
+        "mean time in phase (s)",
+        "closest approach to the phase's goal, median (cm)",
+        "time at the hand-range boundary (%)",
+        "time at the wrist limit (%)",
+        "trials reaching it",
+    ]
+    return "Per phase (all visits of a phase in a trial together):\n\n" + markdown_table(head, rows)
 
 
 def jitter_table(jitter: dict[str, list[dict[str, float]]]) -> str:

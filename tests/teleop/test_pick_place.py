@@ -7,7 +7,7 @@ import pytest
 
 from mimic.teleop.operator import DWELL_S, HandRange, Operator, Seen
 from mimic.teleop.pick_place import operator_bodies, run_trial, true_ik_policy
-from mimic.teleop.pick_place_report import TrialResult, table4, table4_rows, wilson_interval
+from mimic.teleop.pick_place_report import TrialResult, phase_table, table4, table4_rows, wilson_interval
 
 
 def test_operator_sees_the_scene_200_ms_late():
@@ -28,15 +28,39 @@ def test_operator_servo_moves_the_hand_toward_the_goal():
     assert step[0] > 0 and abs(step[1]) < 1e-9 and abs(step[2]) < 1e-9
 
 
-def test_table4_counts_successes_times_wilson_intervals_and_failing_phases():
+def test_table4_counts_successes_times_wilson_intervals_and_failure_causes():
     rs = [
-        TrialResult("mlp", 0, t, t < 4, 40.0 + t, "retreat" if t < 4 else "descend", 0.01, t)
+        TrialResult(
+            "mlp", 0, t, t < 4, 40.0 + t, "retreat" if t < 4 else "descend", 0.01, t, pushed_m=0.01 * t
+        )
         for t in range(5)
     ]
+    rs += [TrialResult("linear", 0, 0, False, 12.0, "gave-up", 0.3, 0, "box off table", 0.08, 2)]
     md = table4(rs)
-    assert "| mlp | 80 (4/5) | 38–96 | 41.5 ± 1.1 | descend 1 | 10 | 80 | 41 |" in md
+    assert (
+        "| mlp | 80 (4/5) | 38–96 | 41.5 ± 1.1 | time limit (descend) 1 | 2.0 / 4.0 | 10 | 0 | 80 | 41 |"
+        in md
+    )
+    assert "| linear | 0 (0/1) | 0–79 | n/a | box off table 1 | 8.0 / 8.0 | 0 | 2 | 60 | 56 |" in md
     row = table4_rows(rs)[0]
     assert row["failed_in"] == {"descend": 1} and row["wilson95"][0] == pytest.approx(0.3755, abs=1e-3)
+    assert row["causes"] == {"time limit (descend)": 1} and row["pushed_max_m"] == pytest.approx(0.04)
+
+
+def test_phase_table_pools_the_visits_of_a_phase_over_trials():
+    def ph(seconds: float, closest: float, boundary: float) -> dict[str, float | None]:
+        return {"seconds": seconds, "closest_m": closest, "boundary_s": boundary, "wrist_limit_s": 0.5}
+
+    rs = [
+        TrialResult("mlp", 0, 0, False, 60.0, "reach", 0.2, phases={"reach": ph(50.0, 0.04, 40.0)}),
+        TrialResult("mlp", 0, 1, False, 60.0, "reach", 0.2, phases={"reach": ph(10.0, 0.02, 5.0)}),
+    ]
+    row = table4_rows(rs)[0]["phases"]["reach"]
+    assert row["mean_s"] == 30.0 and row["closest_median_m"] == pytest.approx(0.03)
+    assert row["boundary_share"] == pytest.approx(45.0 / 60.0) and row["wrist_share"] == pytest.approx(
+        1.0 / 60
+    )
+    assert "| mlp | reach | 30.0 | 3.0 | 75 | 2 | 2 |" in phase_table(rs)
 
 
 def test_wilson_interval_matches_the_closed_form_at_the_extremes():
@@ -97,3 +121,8 @@ def test_true_ik_trial_succeeds():
     r = run_trial(true_ik_policy(), body, seed=1, max_seconds=25.0, name="true-ik")
     assert r.success, r
     assert r.time_s < 25.0 and r.box_error_m < 0.04
+    assert r.cause == "" and r.u_grasp is not None and r.u_release is not None
+    assert set(r.phases) >= {"reach", "descend", "grasp", "lift", "carry", "lower", "release"}
+    reach = r.phases["reach"]
+    assert reach["closest_m"] is not None and reach["closest_m"] < 0.025  # it met the criterion
+    assert r.pushed_m < 0.01  # the oracle does not push the box before grasping it
