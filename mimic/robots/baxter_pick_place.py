@@ -17,11 +17,11 @@ from mimic.errors import UnknownNameError
 from mimic.robots.baxter_scene import ARENAS, CameraSpec, SceneSpec
 
 BOX_HALF_M = 0.02
-TABLE_TOP_Z_M = 0.8
+TABLE_TOP_Z_M = 0.9  # table top (m): see the module docstring for why 0.90
 BOX_JOINT = "box_joint0"
 VIEW_CAMERA = "teleop_view"
 VIEW_POS_M = (1.0, -0.3, 1.5)  # in front of the robot, above the table (the operator's VR viewpoint)
-VIEW_TARGET_M = (-0.1, -0.3, 0.85)
+VIEW_TARGET_M = (-0.1, -0.35, 0.95)
 SCENE_NAME = "pick-place"
 # Where Baxter's kinematic base (``robot0_base``, pinocchio's frame) sits in this scene's world (m, no
 # rotation): robosuite's table-arena offset for the 0.8 m table plus Baxter's mount; and the grip site's
@@ -41,8 +41,8 @@ class PickPlaceLayout:
 
 def sample_layout(rng: np.random.Generator) -> PickPlaceLayout:
     z = TABLE_TOP_Z_M + BOX_HALF_M
-    A = np.array([rng.uniform(-0.12, 0.04), rng.uniform(-0.50, -0.38), z])
-    B = np.array([rng.uniform(-0.12, 0.04), A[1] + rng.uniform(0.2, 0.35), z])
+    A = np.array([rng.uniform(-0.15, -0.05), rng.uniform(-0.52, -0.46), z])
+    B = np.array([rng.uniform(-0.15, -0.05), A[1] + rng.uniform(0.20, 0.26), z])
     return PickPlaceLayout(A, B)
 
 
@@ -63,6 +63,7 @@ def pick_place_scene(layout: PickPlaceLayout) -> SceneSpec:
         arena="table",
         name=SCENE_NAME,
         table_full_size=(0.8, 1.2, 0.05),
+        table_offset=(0.0, 0.0, TABLE_TOP_Z_M),
         grippers=True,
         objects=(box,),
         object_poses={BOX_JOINT: (tuple(layout.A_m), (1.0, 0.0, 0.0, 0.0))},
