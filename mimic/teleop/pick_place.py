@@ -27,9 +27,10 @@ from mimic.runlog import RunLog
 from mimic.sources.vive_body import Population
 from mimic.teleop.one_euro import OneEuroConfig
 from mimic.teleop.operator import HandRange, demonstrator_hands, hand_range_from_dataset
+from mimic.teleop.pick_place_output import Table4Doc, combine, load_table4, write_table4
 from mimic.teleop.pick_place_phases import advance, phase_goal
 from mimic.teleop.pick_place_range import range_report, range_rows, recipe_population
-from mimic.teleop.pick_place_report import TrialResult, jitter_table, phase_table, table4, table4_rows
+from mimic.teleop.pick_place_report import TrialResult
 from mimic.teleop.pick_place_trial import (
     JOINT_SPEED_RAD_S,
     VIVE_HZ,
@@ -97,6 +98,14 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--filter-min-cutoff", type=float, default=d.min_cutoff_hz, help="One Euro min cutoff (Hz)"
     )
     parser.add_argument("--filter-beta", type=float, default=d.beta, help="One Euro beta (Hz per rad/s)")
+    parser.add_argument(
+        "--combine",
+        type=Path,
+        nargs="+",
+        default=None,
+        metavar="RUN_DIR",
+        help="run no trials: one Table IV of these runs' results.json (paired: same --seed, operators, population)",
+    )
     parser.add_argument(
         "--jitter-seconds",
         type=float,
@@ -243,37 +252,56 @@ def _range_section(args: argparse.Namespace, plan: _Plan) -> tuple[str, list[dic
     return range_report(rows, demo_u, str(src)), rows
 
 
-def _write(
-    args: argparse.Namespace, plan: _Plan, log: RunLog, results: list[TrialResult], jitter: dict[str, Any]
-) -> str:
-    """``table4.md`` and ``results.json`` in the run log; returns the markdown."""
+def _control(plan: _Plan, jitter: dict[str, list[dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """Controllability per row: the hand-still jitter measured here (filtered, mean over operators)."""
+    return {name: {"jitter_m": float(np.mean([j["filtered_m"] for j in js]))} for name, js in jitter.items()}
+
+
+def _doc(
+    args: argparse.Namespace, plan: _Plan, results: list[TrialResult], jitter: dict[str, Any]
+) -> Table4Doc:
     range_md, range_json = _range_section(args, plan)
-    parts = [table4(results), phase_table(results)]
-    if jitter:
-        parts.append(jitter_table(jitter))
-    parts += [range_md, f"Operators: {len(plan.bodies)} drawn from the {plan.population_source}."]
-    md = "\n\n".join(parts)
-    (log.dir / "table4.md").write_text(md + "\n")
-    doc = {
-        "table4": table4_rows(results),
-        "jitter": jitter,
+    context = {
+        "seed": args.seed,
         "filter": asdict(plan.filt),
         "population": asdict(plan.population),
         "population_source": plan.population_source,
         "operators": [b.to_json() for b in plan.bodies],
         "task_in_range": range_json,
+        "task_in_range_md": range_md,
         "hand_range": {
             str(k): {"u_lo": v.u_lo.tolist(), "u_hi": v.u_hi.tolist(), "wrist_max_rad": v.wrist_max_rad}
             for k, v in plan.ranges.items()
         },
-        "trials": [asdict(r) for r in results],
     }
-    (log.dir / "results.json").write_text(json.dumps(doc, indent=2))
-    log.add_output(log.dir / "table4.md", "Table IV")
-    return md
+    return Table4Doc(results, jitter, _control(plan, jitter), context)
+
+
+def _finish(log: RunLog, doc: Table4Doc) -> str:
+    """Write the files to the run log, print the table, return the one-line summary."""
+    for f in write_table4(log.dir, doc):
+        log.add_output(f, "Table IV" if f.suffix == ".md" else f.name)
+    names = dict.fromkeys(r.policy for r in doc.results)
+    rates = {n: float(np.mean([r.success for r in doc.results if r.policy == n])) for n in names}
+    log.summary(**{f"{n}_success": v for n, v in rates.items()})
+    print(doc.markdown())
+    return "teleop pick-place: " + ", ".join(f"{n} {100 * v:.0f}% success" for n, v in rates.items())
+
+
+def _combine(args: argparse.Namespace) -> int:
+    docs = [load_table4(p) for p in args.combine]
+    doc = combine(docs, [str(p) for p in args.combine])
+    with RunLog(
+        "teleop-pick-place", config={"combine": [str(p) for p in args.combine]}, seed=args.seed
+    ) as log:
+        line = _finish(log, doc)
+    print(f"{line}; {len(doc.results)} trials from {len(docs)} runs; run log {log.dir}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.combine:
+        return _combine(args)
     setup_rendering()
     plan = _plan(args)
     cfg = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
@@ -281,15 +309,6 @@ def run(args: argparse.Namespace) -> int:
         "teleop-pick-place", config=cfg | {"policy": [str(p) for p in args.policy]}, seed=args.seed
     ) as log:
         results, jitter = _run_all(args, plan, log)
-        md = _write(args, plan, log, results, jitter)
-        rates = {
-            e.name: float(np.mean([r.success for r in results if r.policy == e.name])) for e in plan.entries
-        }
-        log.summary(**{f"{n}_success": v for n, v in rates.items()})
-    print(md)
-    print(
-        "teleop pick-place: "
-        + ", ".join(f"{n} {100 * v:.0f}% success" for n, v in rates.items())
-        + f"; operators from the {plan.population_source}; run log {log.dir}"
-    )
+        line = _finish(log, _doc(args, plan, results, jitter))
+    print(f"{line}; operators from the {plan.population_source}; run log {log.dir}")
     return 0
