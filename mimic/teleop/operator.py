@@ -331,6 +331,12 @@ class Operator:
         self.at_wrist_limit = self.q_hand is not q_want
         self._hand_hist.append(self.hand_b.copy())
 
+    def place_hand(self, u: np.ndarray) -> None:
+        """Put the controlling hand at ``u`` (shoulder-relative, / reach), kept inside the range; wrist relaxed."""
+        self.hand_b = self._clip_reach(self._shoulder_r + self._reach * np.asarray(u, dtype=float))
+        self.q_hand = self._clip_wrist(self._q_neutral.copy())
+        self._hand_hist.extend([self.hand_b.copy()] * len(self._hand_hist))
+
     def _clip_reach(self, p_b: np.ndarray) -> np.ndarray:
         """The hand kept within the arm's reach and, given a :class:`HandRange`, inside it."""
         s, L = self._shoulder_r, self._reach

@@ -101,3 +101,14 @@ def test_operators_come_from_the_given_population_and_its_vive():
     b = Operator(bodies[0], 0.01, np.random.default_rng(5), population=Population(vive_pos_noise_m=0.01))
     sa, sb = a.vive_state(), b.vive_state()
     assert 0.003 < np.abs(sa[7:10] - sb[7:10]).max() < 0.06  # same sway, 1 cm of Vive noise in one
+
+
+def test_place_hand_puts_the_hand_inside_the_range_with_the_wrist_relaxed():
+    hr = HandRange(np.array([0.2, -0.3, -0.4]), np.array([0.6, 0.1, 0.2]), 0.3)
+    op = Operator(operator_bodies(1, 0)[0], 0.01, np.random.default_rng(0), hand_range=hr)
+    op.place_hand(np.array([0.5, 0.0, -0.1]))
+    u = (op.hand_b - op.body.shoulder_b("right")) / op.body.reach_m
+    assert u == pytest.approx([0.5, 0.0, -0.1])
+    op.place_hand(np.array([0.9, 0.5, -0.1]))  # outside: kept at the range's faces
+    u = (op.hand_b - op.body.shoulder_b("right")) / op.body.reach_m
+    assert u == pytest.approx([0.6, 0.1, -0.1])
