@@ -20,6 +20,14 @@ REPORT_PHASES = ("reach", "descend", "lift", "carry", "lower")  # the phases the
 THESIS = {"linear": (60, 56), "svr-rbf": (70, 50), "mlp": (80, 41)}  # Table IV: success (%), time (s)
 
 
+def thesis_row(policy: str) -> tuple[int, int] | None:
+    """The thesis's Table IV figures of the policy's model family (``mlp-joint`` → ``mlp``), if any."""
+    for family, th in THESIS.items():
+        if policy == family or policy.startswith(family + "-"):
+            return th
+    return None
+
+
 @dataclass
 class TrialResult:
     policy: str
@@ -125,7 +133,7 @@ def table4(results: list[TrialResult]) -> str:
 
     rows = []
     for r in table4_rows(results):
-        th = THESIS.get(r["policy"])
+        th = thesis_row(r["policy"])
         lo, hi = r["wilson95"]
         rows.append(
             [
@@ -150,7 +158,7 @@ def table4(results: list[TrialResult]) -> str:
         "box pushed before grasp, median / max (cm)",
         "retries",
         "re-targets",
-        "thesis (%)",
+        "thesis, same family (%)",
         "thesis (s)",
     ]
     return markdown_table(head, rows)
