@@ -18,6 +18,7 @@ from mimic.robots.baxter_scene import ARENAS, CameraSpec, SceneSpec
 
 BOX_HALF_M = 0.02
 TABLE_TOP_Z_M = 0.9  # table top (m): see the module docstring for why 0.90
+TABLE_FULL_SIZE_M = (0.8, 1.2, 0.05)  # table length (x), width (y), thickness; centred on the world origin
 BOX_JOINT = "box_joint0"
 VIEW_CAMERA = "teleop_view"
 VIEW_POS_M = (1.0, -0.3, 1.5)  # in front of the robot, above the table (the operator's VR viewpoint)
@@ -62,7 +63,7 @@ def pick_place_scene(layout: PickPlaceLayout) -> SceneSpec:
     return SceneSpec(
         arena="table",
         name=SCENE_NAME,
-        table_full_size=(0.8, 1.2, 0.05),
+        table_full_size=TABLE_FULL_SIZE_M,
         table_offset=(0.0, 0.0, TABLE_TOP_Z_M),
         grippers=True,
         objects=(box,),

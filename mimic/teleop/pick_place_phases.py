@@ -10,8 +10,9 @@ Beyond the behaviours of :mod:`mimic.teleop.operator` (dwell, lift-and-retry, ti
   and when the box moves more than :data:`PUSHED_M` = 1 cm during the descent (the gripper pushed
   it: a quarter of the 4 cm box, plainly visible in the headset) the person goes back up above the
   box where it now lies and comes down again rather than pushing on (counted as a re-target);
-* **gives up when the box fell off the table** (its centre seen below the table top): nothing in the
-  task can bring it back, so the trial ends there and says so (failure cause ``box off table``).
+* **gives up when the box fell off the table** (its centre seen beyond the table's edge or more than
+  half its side below the top): nothing in the task can bring it back, so the trial ends there and
+  says so (failure cause ``box off table``).
 
 Each parameter is set once, from what people do, never per model.
 """
@@ -55,8 +56,13 @@ def phase_goal(op: Operator, seen: Seen, B: np.ndarray, grasp_box: np.ndarray) -
 
 
 def box_off_table(box_m: np.ndarray) -> bool:
-    """Whether a box centre lies below the table top (the box fell off the table)."""
-    return bool(box_m[2] < scene.TABLE_TOP_Z_M)
+    """Whether the box fell off the table: its centre beyond the table's edge, or a half side below its top.
+
+    (Not merely below the top: a gripper pressing the box down sinks it a few mm into the soft contact.)
+    """
+    half_x, half_y = scene.TABLE_FULL_SIZE_M[0] / 2, scene.TABLE_FULL_SIZE_M[1] / 2
+    beyond = abs(float(box_m[0])) > half_x or abs(float(box_m[1])) > half_y
+    return bool(beyond or box_m[2] < scene.TABLE_TOP_Z_M - scene.BOX_HALF_M)
 
 
 def advance(op: Operator, seen: Seen, err_m: float, rot_err: float, dt: float) -> str | None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mimic.sources.vive_body import neutral_controller_rotation
 from mimic.teleop.operator import DWELL_S, HandRange, Operator, Seen
 from mimic.teleop.pick_place import operator_bodies, run_trial, true_ik_policy
 from mimic.teleop.pick_place_report import TrialResult, phase_table, table4, table4_rows, wilson_interval
@@ -82,8 +83,6 @@ def test_operator_keeps_hand_and_wrist_inside_the_demonstrators_range():
     u = (op.hand_b - body.shoulder_b("right")) / body.reach_m
     assert np.all(u >= hr.u_lo - 1e-9) and np.all(u <= hr.u_hi + 1e-9)
     assert u[1] == pytest.approx(hr.u_hi[1]) and u[2] == pytest.approx(hr.u_hi[2])
-    from mimic.sources.vive_body import neutral_controller_rotation
-
     turned = (neutral_controller_rotation("right").inv() * op.R_hand).magnitude()
     assert turned == pytest.approx(0.5, abs=1e-6)
 

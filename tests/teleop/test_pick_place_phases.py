@@ -16,6 +16,7 @@ from mimic.teleop.pick_place_phases import (
     PUSHED_M,
     TrialAccount,
     advance,
+    box_off_table,
     phase_goal,
 )
 
@@ -112,3 +113,11 @@ def test_place_hand_puts_the_hand_inside_the_range_with_the_wrist_relaxed():
     op.place_hand(np.array([0.9, 0.5, -0.1]))  # outside: kept at the range's faces
     u = (op.hand_b - op.body.shoulder_b("right")) / op.body.reach_m
     assert u == pytest.approx([0.6, 0.1, -0.1])
+
+
+def test_a_box_pressed_into_the_table_is_not_off_it_but_one_past_the_edge_is():
+    top = scene.TABLE_TOP_Z_M
+    assert not box_off_table(np.array([-0.12, -0.49, top - 0.004]))  # pressed 2.4 cm down by the gripper
+    assert box_off_table(np.array([-0.12, -0.49, top - 0.03]))
+    assert box_off_table(np.array([-0.12, -0.61, top + 0.02]))  # centre past the table's right edge
+    assert not box_off_table(np.array([0.39, 0.59, top + 0.02]))
