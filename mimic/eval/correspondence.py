@@ -187,7 +187,7 @@ def evaluate_policies(
         res["t1"].setdefault(name, {})[arm] = [r["rmse"]]
         res["offline"].setdefault(name, {})[arm] = r
         res["withheld"][arm] = {"demonstrator": held, "n_test": len(test.X), "eef_true": test.eef[:frames]}
-        res["info"].setdefault(name, {})[arm] = policy.model.params() | {"checkpoint": str(ckpt)}
+        res["info"].setdefault(name, {})[arm] = policy.model.info | {"checkpoint": str(ckpt)}
     return res
 
 

@@ -159,6 +159,23 @@ class Kinematics:
             null_tol_rad=null_tol_rad,
         )
         best = self._ik_once(target, frame, q0_rad, **kwargs)
+        if restarts > 0 and not best.success:
+            best = self._restart(best, target, frame, q0_rad, kwargs, restarts, rng)
+        return best
+
+    def _restart(
+        self,
+        best: IKResult,
+        target: Pose | pin.SE3,
+        frame: str,
+        q0_rad: np.ndarray,
+        kwargs: _DLSOptions,
+        restarts: int,
+        rng: np.random.Generator | None,
+    ) -> IKResult:
+        """Retry a failed solve from up to ``restarts`` random configurations of the ``joints`` subset
+        (the others keep ``q0``); the first success, else the smallest error (see :meth:`ik`)."""
+        joints = kwargs["joints"]
         idx = np.arange(self.nq) if joints is None else np.asarray(joints)
         rng = rng if rng is not None else np.random.default_rng(0)
         for _ in range(restarts):
@@ -167,14 +184,11 @@ class Kinematics:
             q_start = np.asarray(q0_rad, dtype=float).copy()
             q_start[idx] = rng.uniform(self.lower_rad[idx], self.upper_rad[idx])
             res = self._ik_once(target, frame, q_start, **kwargs)
+            its = best.iterations + res.iterations
             if res.success or res.pos_err_m + res.rot_err_rad < best.pos_err_m + best.rot_err_rad:
-                best = IKResult(
-                    res.q_rad, res.success, res.pos_err_m, res.rot_err_rad, best.iterations + res.iterations
-                )
+                best = IKResult(res.q_rad, res.success, res.pos_err_m, res.rot_err_rad, its)
             else:
-                best = IKResult(
-                    best.q_rad, False, best.pos_err_m, best.rot_err_rad, best.iterations + res.iterations
-                )
+                best = IKResult(best.q_rad, False, best.pos_err_m, best.rot_err_rad, its)
         return best
 
     def _ik_once(

@@ -43,9 +43,10 @@ from typing import Any
 import numpy as np
 
 from mimic.config import from_dict, load_toml, require, to_dict
-from mimic.data.spec import DatasetSpec, pose_names, scalar, vector
+from mimic.data.kinds.vive_baxter import FPS, KIND, STATE_NAMES, check_quaternions, features
+from mimic.data.spec import DatasetSpec
 from mimic.errors import MimicError
-from mimic.robots.baxter_model import ARM_JOINTS, baxter_kinematics, hand_frame, joint_names, neutral_q
+from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
 from mimic.sources import vive_body as vb
 from mimic.sources import vive_trainer as vt
 from mimic.sources.vive_body import Population, sample_body
@@ -58,10 +59,17 @@ from mimic.sources.vive_calibration import (
 from mimic.sources.vive_lag import session_lags
 from mimic.sources.vive_trainer import TrainerParams
 
-KIND = "vive-baxter"
-FPS = 40
+__all__ = [
+    "FPS",
+    "KIND",
+    "STATE_NAMES",
+    "ViveBaxterConfig",
+    "ViveBaxterSource",
+    "features",
+    "fk_eef",
+    "relative_state",
+]
 ARM_ORDER = ("right", "left")  # episode i uses ARM_ORDER[i % 2]
-STATE_NAMES = tuple(pose_names("left.") + pose_names("right."))  # layout of observation.state
 PAPER_SAMPLES = {"right": 44_941, "left": 36_155}  # thesis §2.4.2 totals over 11 demonstrators
 SCALES = ("small", "paper")
 
@@ -99,19 +107,6 @@ class ViveBaxterConfig:
             counts[: total - counts.sum()] += 1
             out[arm] = counts
         return out
-
-
-def features() -> dict[str, dict[str, Any]]:
-    return {
-        "observation.vive.headset": vector(pose_names("headset.")),
-        "observation.vive.left": vector(pose_names("left.")),
-        "observation.vive.right": vector(pose_names("right.")),
-        "observation.state": vector(list(STATE_NAMES)),
-        "action": vector(list(ARM_JOINTS)),
-        "observation.eef": vector(pose_names("hand.")),
-        "observation.calibration": vector(list(CALIBRATION_NAMES)),
-        "demonstrator": scalar("demonstrator_id"),
-    }
 
 
 def relative_state(left_w: np.ndarray, right_w: np.ndarray, headset_w: np.ndarray) -> np.ndarray:
@@ -177,6 +172,9 @@ def simulate_session(
         vive[key], g = vb.vive_measure(true_w[key], dt, rng, population)
         glitches += g
     targets = vt.trainer_targets(vt.WorkspaceMap(body, arm), hand_p, hand_r, dt, rng, trainer)
+    for key in ("headset", "left", "right"):  # a clear error, not a crash deep in scipy or pinocchio
+        vive[key][:, 3:] = check_quaternions(vive[key][:, 3:], f"simulated Vive {key} pose")
+    targets.target_quat_xyzw = check_quaternions(targets.target_quat_xyzw, "trainer hand target")
     q_arm = vt.solve_arm(arm, targets)
     eef = fk_eef(arm, q_arm.astype(np.float32))
     return Session(arm, body, vive, q_arm, eef, targets.lag_s, glitches, calibration)

@@ -44,6 +44,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mimic.config import require
+from mimic.data.kinds.vive_baxter import neutral_controller_rotation, side_sign
 
 # Drillis & Contini fractions of stature H (see module docstring).
 SHOULDER_HEIGHT_H = 0.818
@@ -103,11 +104,6 @@ class Population:
     @property
     def vive_rot_noise_rad(self) -> float:
         return float(np.deg2rad(self.vive_rot_noise_deg))
-
-
-def side_sign(arm: str) -> float:
-    """+1 for the left side (body +y), −1 for the right."""
-    return 1.0 if arm == "left" else -1.0
 
 
 @dataclass(frozen=True)
@@ -200,13 +196,6 @@ def min_jerk_path(waypoints: np.ndarray, durations_s: np.ndarray, n: int, dt_s: 
     tau = np.clip((t - starts[k]) / durations_s[k], 0.0, 1.0)
     s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
     return waypoints[k] + s[:, None] * (waypoints[k + 1] - waypoints[k])
-
-
-def neutral_controller_rotation(arm: str) -> Rotation:
-    """Body-frame orientation of a controller held in a relaxed grip: pointing forward, tilted 30° down."""
-    return Rotation.from_euler("y", np.deg2rad(30.0)) * Rotation.from_euler(
-        "x", side_sign(arm) * np.deg2rad(-10.0)
-    )
 
 
 def random_hand_waypoints(

@@ -21,7 +21,7 @@ measures, with no knowledge of the body:
 
 These five numbers are the dataset columns ``observation.calibration`` (:data:`CALIBRATION_NAMES`),
 constant over an episode, so a real Vive session that records the two poses carries them too.
-:func:`normalise_state` turns ``observation.state`` into body-normalised inputs: each controller's
+:func:`~mimic.data.kinds.vive_baxter.normalise_state` (in the kind module, re-exported here) turns ``observation.state`` into body-normalised inputs: each controller's
 position relative to its own (estimated) shoulder in units of the operator's reach, rotated into the
 body-aligned frame, and its orientation rotated likewise. Models trained ``--calibrated`` take these.
 
@@ -35,16 +35,22 @@ glitches. Each hold lasts :data:`HOLD_S` = 1.5 s (40 Hz).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mimic.data.kinds.vive_baxter import CALIBRATION_NAMES, normalise_state
 from mimic.errors import MimicError
 from mimic.sources import vive_body as vb
 
-CALIBRATION_NAMES = ("shoulder_x_m", "shoulder_half_width_m", "shoulder_z_m", "reach_m", "facing_yaw_rad")
 POSES = ("arms_out", "arms_down")
+__all__ = [
+    "CALIBRATION_NAMES",
+    "CalibrationError",
+    "measure_calibration",
+    "normalise_state",
+    "simulate_calibration",
+    "true_calibration",
+]
 DEVICES = ("headset", "left", "right")
 HOLD_S = 1.5
 MIN_DROP_M = 0.25  # the hands must drop at least this far between the poses (a reach is >= 0.5 m)
@@ -141,55 +147,3 @@ def simulate_calibration(
         poses_w["headset"] = vb.body_to_world(body, head, R_head.as_rotvec())
         holds[pose] = {d: vb.vive_measure(poses_w[d], dt, rng, population)[0] for d in DEVICES}
     return holds
-
-
-def normalise_state(state: np.ndarray, calibration: np.ndarray) -> np.ndarray:
-    """Body-normalised inputs ``(n, 14)`` (or ``(14,)``) from ``observation.state`` and the calibration.
-
-    Per controller ``h`` (layout ``[left 7, right 7]``, position then quaternion xyzw):
-    ``u_h = (R_yawᵀ p_h − s_h) / reach`` with ``s_h = (shoulder_x, ±half_width, shoulder_z)`` (+ left),
-    and ``q_h ← R_yawᵀ q_h`` (w ≥ 0). ``calibration`` is ``(5,)`` or one row per state.
-    """
-    X = np.asarray(state, dtype=np.float64)
-    single = X.ndim == 1
-    if single and np.ndim(calibration) == 1:
-        return _normalise_row(X, np.asarray(calibration, dtype=np.float64))
-    X = np.atleast_2d(X)
-    C = np.broadcast_to(np.atleast_2d(np.asarray(calibration, dtype=np.float64)), (len(X), 5))
-    out = np.empty_like(X)
-    # R_yawᵀ in plain numpy (a z rotation by −yaw): positions by cos/sin, quaternions by the product
-    # q_z ⊗ q with q_z = (0, 0, sin(−yaw/2), cos(−yaw/2)) (xyzw)
-    c, s_ = np.cos(C[:, 4]), np.sin(C[:, 4])
-    qz, qw = np.sin(-0.5 * C[:, 4]), np.cos(-0.5 * C[:, 4])
-    for k, sign in ((0, 1.0), (7, -1.0)):
-        px, py, pz = X[:, k], X[:, k + 1], X[:, k + 2]
-        out[:, k] = (c * px + s_ * py - C[:, 0]) / C[:, 3]
-        out[:, k + 1] = (-s_ * px + c * py - sign * C[:, 1]) / C[:, 3]
-        out[:, k + 2] = (pz - C[:, 2]) / C[:, 3]
-        x, y, z, w = X[:, k + 3], X[:, k + 4], X[:, k + 5], X[:, k + 6]
-        q = np.stack([qw * x - qz * y, qw * y + qz * x, qw * z + qz * w, qw * w - qz * z], axis=1)
-        out[:, k + 3 : k + 7] = q * np.where(q[:, 3:4] < 0, -1.0, 1.0)
-    return out[0] if single else out
-
-
-def _normalise_row(x: np.ndarray, cal: np.ndarray) -> np.ndarray:
-    """:func:`normalise_state` of one row in plain float arithmetic (the teleop loop's per-frame call).
-
-    The same formulas as the batch path; on one row numpy's per-call overhead is most of the cost
-    (~70 µs there against a few µs here). ``tests/sources/test_vive_calibration.py`` checks both agree.
-    """
-    sx, hw, sz, reach, yaw = (float(v) for v in cal)
-    c, s_ = math.cos(yaw), math.sin(yaw)
-    qz, qw = math.sin(-0.5 * yaw), math.cos(-0.5 * yaw)
-    v = x.tolist()
-    out = [0.0] * len(v)
-    for k, sign in ((0, 1.0), (7, -1.0)):
-        px, py, pz = v[k], v[k + 1], v[k + 2]
-        out[k] = (c * px + s_ * py - sx) / reach
-        out[k + 1] = (-s_ * px + c * py - sign * hw) / reach
-        out[k + 2] = (pz - sz) / reach
-        qx, qy, qzz, qww = v[k + 3], v[k + 4], v[k + 5], v[k + 6]
-        q = (qw * qx - qz * qy, qw * qy + qz * qx, qw * qzz + qz * qww, qw * qww - qz * qzz)
-        f = -1.0 if q[3] < 0 else 1.0
-        out[k + 3 : k + 7] = [f * e for e in q]
-    return np.array(out)

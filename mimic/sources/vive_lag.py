@@ -2,7 +2,7 @@
 
 Beyond the thesis: the trainer reproduces the demonstrator's hand pose after a reaction lag and a
 heavy arm's smoothing (:mod:`mimic.sources.vive_trainer`), so frame ``t`` pairs the controllers *now*
-with joints that answer the hand of ``τ`` seconds ago. The estimator reads only what a real session
+with joints that answer the hand of ``τ`` seconds ago. The estimator (:func:`~mimic.data.kinds.vive_baxter.estimate_lag`, in the kind module and re-exported here) reads only what a real session
 records — the controlling controller's positions (``observation.vive.<arm>``, room frame) and the
 arm's end effector (``observation.eef``, Baxter base frame) — and finds the delay ``τ̂`` that
 maximises the normalised cross-correlation of their velocities summed over the three axes,
@@ -32,89 +32,28 @@ from pathlib import Path
 from typing import TypedDict
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
-from mimic.data.io import _to_numpy, load_dataset, read_info
+from mimic.data.io import read_info
+from mimic.data.kinds.vive_baxter import (
+    MAX_HAND_SPEED_M_S,
+    MAX_LAG_S,
+    SMOOTH_S,
+    align_pairs,
+    estimate_lag,
+    read_columns,
+)
 from mimic.data.spec import read_episode_meta
-from mimic.errors import DatasetError
 
-MAX_HAND_SPEED_M_S = 1.5
-MAX_LAG_S = 1.0
-SMOOTH_S = 0.15  # SD of the Gaussian smoothing of both velocity tracks (zero phase)
-
-
-def estimate_lag(
-    hand_pos: np.ndarray, eef_pos: np.ndarray, fps: float, max_lag_s: float = MAX_LAG_S
-) -> float:
-    """Delay ``τ̂`` (s) of ``eef_pos (n, 3)`` behind ``hand_pos (n, 3)`` (module docstring)."""
-    n = len(hand_pos)
-    K = round(max_lag_s * fps)
-    if n < 4 * K or len(eef_pos) != n:
-        raise DatasetError(
-            f"lag estimation needs two tracks of equal length of at least {4 * K} frames "
-            f"({4 * max_lag_s:g} s); got {n} and {len(eef_pos)}"
-        )
-    v_h = np.clip(
-        np.gradient(np.asarray(hand_pos, float), axis=0) * fps, -MAX_HAND_SPEED_M_S, MAX_HAND_SPEED_M_S
-    )
-    v_e = np.gradient(np.asarray(eef_pos, float), axis=0) * fps
-    # the same zero-phase smoothing of both (no shift): keeps the < 1 Hz motion, drops the frame-rate
-    # noise of the Vive and of the trainer's by-eye error
-    v_h = gaussian_filter1d(v_h, SMOOTH_S * fps, axis=0, mode="nearest")
-    v_e = gaussian_filter1d(v_e, SMOOTH_S * fps, axis=0, mode="nearest")
-    v_h -= v_h.mean(0)
-    v_e -= v_e.mean(0)
-    m = n - K
-    a = v_h[:m]
-    rho = np.array(
-        [
-            np.sum(a * v_e[k : k + m]) / np.sqrt(np.sum(a * a) * np.sum(v_e[k : k + m] ** 2) + 1e-300)
-            for k in range(K + 1)
-        ]
-    )
-    k = int(np.argmax(rho))
-    frac = 0.0
-    if 0 < k < K:
-        y0, y1, y2 = rho[k - 1], rho[k], rho[k + 1]
-        den = y0 - 2 * y1 + y2
-        frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-    return float((k + frac) / fps)
-
-
-def align_pairs(Y: np.ndarray, lag_s: float, fps: float) -> tuple[np.ndarray, int]:
-    """``Y(t + lag)`` for the first ``m`` frames of one episode (linear interpolation) and ``m``."""
-    n = len(Y)
-    t = np.arange(n) / fps
-    m = int(np.sum(t + lag_s <= t[-1] + 1e-9))
-    tq = t[:m] + lag_s
-    return np.stack([np.interp(tq, t, Y[:, j]) for j in range(Y.shape[1])], axis=1), m
-
-
-def read_columns(root: str | Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Columns of a LeRobot dataset as numpy (from its Arrow table, through ``lerobot``), plus the task names.
-
-    Always returns ``episode_index`` and ``task`` (the episode's task string per frame); a missing
-    key is a :class:`DatasetError` naming the dataset and every missing column.
-    """
-
-    root = Path(root)
-    ds = load_dataset(root)
-    cols = set(ds.hf_dataset.column_names)
-    missing = [k for k in keys if k not in cols]
-    if missing:
-        raise DatasetError(f"{root}: columns missing: {', '.join(missing)}")
-    table = ds.hf_dataset.data.table if hasattr(ds.hf_dataset.data, "table") else ds.hf_dataset.data
-    feats = ds.meta.features
-
-    def col(key: str) -> np.ndarray:
-        ft = feats.get(key, {"dtype": "int64", "shape": [1]})
-        return _to_numpy(table.column(key).combine_chunks(), ft)
-
-    tasks = {int(i): str(t) for t, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"], strict=True)}
-    out = {k: col(k) for k in keys}
-    out["episode_index"] = col("episode_index").reshape(-1).astype(int)
-    out["task"] = np.array([tasks[int(i)] for i in col("task_index").reshape(-1)])
-    return out
+__all__ = [
+    "MAX_HAND_SPEED_M_S",
+    "MAX_LAG_S",
+    "SMOOTH_S",
+    "SessionLag",
+    "align_pairs",
+    "estimate_lag",
+    "read_columns",
+    "session_lags",
+]
 
 
 class SessionLag(TypedDict):

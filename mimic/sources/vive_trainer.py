@@ -39,28 +39,28 @@ as non-linear as the real arm's.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from mimic.config import require
-from mimic.robots.baxter_model import baxter_kinematics, hand_frame, joint_names, neutral_q
+from mimic.robots.baxter_model import (
+    R_MAX,
+    REST_RAD,
+    BaxterArmGeometry,
+    baxter_arm_geometry,
+    baxter_kinematics,
+    hand_frame,
+    hand_target_position,
+    joint_names,
+    posture_ik_options,
+    rest_q,
+)
 from mimic.robots.kinematics import IKResult
 from mimic.sources.vive_body import OperatorBody, neutral_controller_rotation, ou_process, side_sign
 
-# The trainer's habitual elbow posture (rad, s0 s1 e0 e1 w0 w1 w2): Baxter SDK's "untucked" arm
-# pose (``tuck_arms.py``), elbow raised and out, which keeps the upper arm clear of the torso and
-# pedestal when the hand works low in front of the robot. It is the IK nullspace rest posture.
-REST_RAD = {
-    "right": np.array([-0.08, -1.0, 1.19, 1.94, -0.67, 1.03, 0.50]),
-    "left": np.array([0.08, -1.0, -1.19, 1.94, 0.67, 1.03, -0.50]),
-}
-R_MAX = 0.92  # softest-saturation limit of Baxter's reach fraction (see module docstring)
-IK_REST_GAIN = 0.3  # nullspace gain per DLS step (the settled posture does not depend on it)
-IK_MAX_ITERS = 150
-IK_SETTLE_RAD = 1e-4  # a step smaller than this ends the solve: the posture has settled
+__all__ = ["REST_RAD", "R_MAX", "BaxterArmGeometry", "baxter_arm_geometry", "rest_q"]  # re-exported
 # Baxter's joint speed limits (rad/s, s0 s1 e0 e1 w0 w1 w2; Rethink hardware specification).
 JOINT_SPEED_RAD_S = np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0])
 
@@ -101,27 +101,6 @@ class TrainerParams:
         return 2.0 / (2.0 * np.pi * self.smoothing_hz)
 
 
-@dataclass(frozen=True)
-class BaxterArmGeometry:
-    """Baxter's shoulder (``s1`` joint, base frame), reach and starting hand orientation, per arm."""
-
-    shoulder_m: np.ndarray  # (3,)
-    reach_m: float  # s1 → hand with the arm straight
-    R_hand0: np.ndarray  # (3, 3) hand orientation at the neutral posture
-
-
-@lru_cache(maxsize=2)
-def baxter_arm_geometry(arm: str) -> BaxterArmGeometry:
-    kin = baxter_kinematics()
-    q = neutral_q()
-    shoulder = kin.fk(q, f"{arm}_lower_shoulder")[0]
-    q_straight = q.copy()
-    q_straight[kin.joint_indices(joint_names(arm))] = 0.0
-    reach = float(np.linalg.norm(kin.fk(q_straight, hand_frame(arm))[0] - shoulder))
-    R0 = kin.fk_se3(q, hand_frame(arm)).rotation.copy()
-    return BaxterArmGeometry(shoulder, reach, R0)
-
-
 def human_start_b(body: OperatorBody, arm: str) -> np.ndarray:
     """The common starting hand position (body frame): elbow at 90°, forearm forward and slightly out."""
     L1, L2 = body.upper_arm_m, body.forearm_m + 0.5 * body.hand_m
@@ -137,11 +116,8 @@ class WorkspaceMap:
 
     def position(self, hand_pos_b: np.ndarray) -> np.ndarray:
         """``(n, 3)`` hand positions → ``(n, 3)`` Baxter hand targets (m)."""
-        g = baxter_arm_geometry(self.arm)
         u = (np.atleast_2d(hand_pos_b) - self.body.shoulder_b(self.arm)) / self.body.reach_m
-        r_h = np.linalg.norm(u, axis=1, keepdims=True)
-        r_b = r_h / (1.0 + (r_h / R_MAX) ** 4) ** 0.25
-        return g.shoulder_m + g.reach_m * r_b * u / np.maximum(r_h, 1e-9)
+        return hand_target_position(self.arm, u, R_MAX)
 
     def rotation(self, hand_rotvec_b: np.ndarray) -> Rotation:
         """Hand orientations (rotation vectors, body frame) → Baxter hand orientations."""
@@ -153,13 +129,23 @@ class WorkspaceMap:
 
 
 def critically_damped(x: np.ndarray, omega: float, dt_s: float) -> np.ndarray:
-    """Second-order critically damped follower of the signal ``x (n, d)`` (semi-implicit Euler)."""
-    y, v = x[0].copy(), np.zeros(x.shape[1])
-    out = np.empty_like(x)
+    """Second-order critically damped follower ``ÿ = ω² (x − y) − 2ω ẏ`` of the signal ``x (n, d)``.
+
+    Discretised exactly for an input held over each frame (zero-order hold): with the error
+    ``e = y − x`` and ``h = ω·dt``, one frame maps ``(e, ẏ)`` to
+    ``e' = (e (1 + h) + ẏ dt) e^{−h}``, ``ẏ' = (ẏ (1 − h) − ω² dt e) e^{−h}`` — the closed-form
+    solution of the critically damped system, whose eigenvalue ``e^{−h}`` lies inside the unit circle
+    for every ``ω > 0`` and frame period. (A semi-implicit Euler step is stable only for
+    ``h < 2√2 − 2 ≈ 0.83``, i.e. ``smoothing_hz`` below ≈ 5.3 Hz at 40 Hz, and diverged above.)
+    """
+    y, v = x[0].astype(float).copy(), np.zeros(x.shape[1])
+    h = omega * dt_s
+    decay = np.exp(-h)
+    out = np.empty_like(x, dtype=float)
     for i in range(len(x)):
-        a = omega * omega * (x[i] - y) - 2.0 * omega * v
-        v = v + a * dt_s
-        y = y + v * dt_s
+        e = y - x[i]
+        e, v = (e * (1.0 + h) + v * dt_s) * decay, (v * (1.0 - h) - omega * omega * dt_s * e) * decay
+        y = x[i] + e
         out[i] = y
     return out
 
@@ -204,27 +190,6 @@ def trainer_targets(
     return TrainerSession(lag, dt_s, p_b, quat)
 
 
-def rest_q(arm: str) -> np.ndarray:
-    """Full 14-joint rest posture: :data:`REST_RAD` on ``arm``, Baxter's neutral on the other."""
-    kin = baxter_kinematics()
-    q = neutral_q()
-    q[kin.joint_indices(joint_names(arm))] = REST_RAD[arm]
-    return q
-
-
-def _ik_kwargs(arm: str) -> dict:
-    kin = baxter_kinematics()
-    return {
-        "joints": kin.joint_indices(joint_names(arm)),
-        "q_rest_rad": rest_q(arm),
-        "rest_gain": IK_REST_GAIN,
-        "max_iters": IK_MAX_ITERS,
-        "tol_pos_m": 1e-3,
-        "tol_rot_rad": 1e-2,
-        "null_tol_rad": IK_SETTLE_RAD,
-    }
-
-
 def comfortable_posture(arm: str, target: pin.SE3 | tuple, q_warm: np.ndarray) -> IKResult:
     """The trainer's posture for one hand target: settled IK from the habit, else from ``q_warm``.
 
@@ -233,7 +198,7 @@ def comfortable_posture(arm: str, target: pin.SE3 | tuple, q_warm: np.ndarray) -
     posture is tried and the better of the two kept (reaching the target first, then nearer the habit).
     """
     kin = baxter_kinematics()
-    kw = _ik_kwargs(arm)
+    kw = posture_ik_options(arm)
     idx, q_rest = kw["joints"], kw["q_rest_rad"]
     res = kin.ik(target, hand_frame(arm), q_rest, **kw)
     if res.success:

@@ -17,10 +17,10 @@ from mimic.errors import CheckpointError
 class Standardiser:
     """z-scores of inputs and targets: ``z = (x − μ) / σ`` (σ floored at 1e-8)."""
 
-    x_mean: np.ndarray  # (14,)
-    x_std: np.ndarray  # (14,)
-    y_mean: np.ndarray  # (7,)
-    y_std: np.ndarray  # (7,)
+    x_mean: np.ndarray  # (n_in,): 14 for both controllers, 6 for one arm's features
+    x_std: np.ndarray  # (n_in,)
+    y_mean: np.ndarray  # (n_out,): 7 joints, or 6 for a hand pose
+    y_std: np.ndarray  # (n_out,)
 
     @classmethod
     def fit(cls, X: np.ndarray, Y: np.ndarray) -> Standardiser:
@@ -43,13 +43,30 @@ class Standardiser:
         return cls(*(t[k].astype(np.float64) for k in ("x_mean", "x_std", "y_mean", "y_std")))
 
 
-STANDARDISER_SHAPES = {"x_mean": (14,), "x_std": (14,), "y_mean": (7,), "y_std": (7,)}
+STANDARDISER_SHAPES = {"x_mean": (14,), "x_std": (14,), "y_mean": (7,), "y_std": (7,)}  # the thesis layout
+
+
+def standardiser_shapes(n_in: int, n_out: int) -> dict[str, tuple[int, ...]]:
+    """Tensor shapes of a :class:`Standardiser` for ``n_in`` inputs and ``n_out`` targets."""
+    return {"x_mean": (n_in,), "x_std": (n_in,), "y_mean": (n_out,), "y_std": (n_out,)}
+
+
+def dims_of(t: dict[str, np.ndarray], where: object) -> tuple[int, int]:
+    """``(n_in, n_out)`` of a checkpoint's standardiser tensors (a clear error when they are absent)."""
+    if "x_mean" not in t or "y_mean" not in t:
+        raise CheckpointError(f"{where}: missing tensors 'x_mean' / 'y_mean' (the standardiser)")
+    return int(np.size(t["x_mean"])), int(np.size(t["y_mean"]))
 
 
 class CorrespondenceModel(Protocol):
-    """``predict(state) -> joints``; ``tensors()``/``params()`` are what a checkpoint stores."""
+    """``predict(inputs) -> outputs``; ``tensors()``/``params()`` are what a checkpoint stores.
 
-    name: str  # a name of mimic.policies.correspondence.config.MODELS
+    A regressor (linear, kernel, SVR, MLP) maps ``(n, n_in)`` to ``(n, n_out)``; the policy's model
+    (:class:`~.mapping.CorrespondenceMap`) maps ``observation.state`` ``(n, 14)`` to joints ``(n, 7)``.
+    """
+
+    @property
+    def name(self) -> str: ...  # a name of config.MODELS (a map: its row label)
 
     def predict(self, X: np.ndarray) -> np.ndarray: ...
 
@@ -58,13 +75,13 @@ class CorrespondenceModel(Protocol):
     def params(self) -> dict[str, Any]: ...
 
 
-def as_batch(X: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``(n, 14)`` float64 view of ``X`` and whether it was a single sample."""
+def as_batch(X: np.ndarray, n_in: int = 14) -> tuple[np.ndarray, bool]:
+    """``(n, n_in)`` float64 view of ``X`` and whether it was a single sample."""
     X = np.asarray(X, dtype=np.float64)
-    if X.ndim == 1:
+    if X.ndim == 1 and X.shape[0] == n_in:
         return X[None, :], True
-    if X.ndim != 2 or X.shape[1] != 14:
+    if X.ndim != 2 or X.shape[1] != n_in:
         raise CheckpointError(
-            f"correspondence models take (n, 14) or (14,) states, got shape {list(X.shape)}"
+            f"this correspondence model takes (n, {n_in}) or ({n_in},) inputs, got shape {list(X.shape)}"
         )
     return X, False

@@ -20,14 +20,19 @@ from pathlib import Path
 import numpy as np
 
 from mimic.data.io import load_dataset, read_info
+from mimic.data.kinds.vive_baxter import (
+    CALIBRATION,
+    HANDS,
+    REQUIRED,
+    align_pairs,
+    estimate_lag,
+    normalise_state,
+    read_columns,
+)
 from mimic.errors import DatasetError, UnknownNameError
-from mimic.policies.correspondence.config import CorrespondenceConfig
-from mimic.sources.vive_calibration import normalise_state
-from mimic.sources.vive_lag import align_pairs, estimate_lag, read_columns
+from mimic.policies.correspondence.config import IK_BASELINES, CorrespondenceConfig
 
-REQUIRED = ("observation.state", "action", "observation.eef", "demonstrator")
-CALIBRATION = "observation.calibration"
-HANDS = ("observation.vive.left", "observation.vive.right")
+__all__ = ["CALIBRATION", "HANDS", "REQUIRED", "CorrespondenceData", "load_correspondence", "prepare"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,10 @@ def require_columns(data: CorrespondenceData, cfg: CorrespondenceConfig, what: s
     problems = []
     if cfg.calibrated and data.calibration is None:
         problems.append(f"{what} uses calibrated inputs (--calibrated), which need the column {CALIBRATION}")
+    elif cfg.model in IK_BASELINES and data.calibration is None:
+        problems.append(
+            f"{what} is IK on a body from the Vive calibration, which needs the column {CALIBRATION}"
+        )
     if cfg.align_lag and data.hand_pos is None:
         problems.append(
             f"{what} aligns pairs by the trainer lag (--align-lag), which needs the columns {', '.join(HANDS)}"

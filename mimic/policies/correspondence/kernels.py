@@ -23,8 +23,8 @@ import numpy as np
 
 from mimic.errors import CheckpointError, SolverError
 from mimic.policies.checkpoint import check_tensors
-from mimic.policies.correspondence.base import STANDARDISER_SHAPES, Standardiser, as_batch
-from mimic.policies.correspondence.config import CorrespondenceConfig
+from mimic.policies.correspondence.base import Standardiser, as_batch, dims_of, standardiser_shapes
+from mimic.policies.correspondence.config import N_IN, CorrespondenceConfig
 
 KERNELS = {
     "kernel-poly2": ("poly", 2),
@@ -49,12 +49,12 @@ def kernel_matrix(
 class LinearModel:
     """``ŷ = W x + b`` (ordinary least squares; the thesis's state-of-the-art baseline)."""
 
-    W: np.ndarray  # (7, 14)
-    b: np.ndarray  # (7,)
+    W: np.ndarray  # (n_out, n_in): (7, 14) in the thesis layout
+    b: np.ndarray  # (n_out,)
     name: str = "linear"
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        Xb, single = as_batch(X)
+        Xb, single = as_batch(X, self.W.shape[1])
         Y = Xb @ self.W.T + self.b
         return Y[0] if single else Y
 
@@ -68,7 +68,10 @@ class LinearModel:
     def from_checkpoint(
         cls, name: str, params: dict[str, Any], t: dict[str, np.ndarray], where: object
     ) -> LinearModel:
-        check_tensors(where, t, {"W": (7, 14), "b": (7,)})
+        if "W" not in t:
+            raise CheckpointError(f"{where}: missing tensor 'W' (the linear map)")
+        n_out, n_in = t["W"].shape
+        check_tensors(where, t, {"W": (n_out, n_in), "b": (n_out,)})
         return cls(t["W"].astype(np.float64), t["b"].astype(np.float64))
 
 
@@ -81,14 +84,14 @@ class KernelExpansionModel:
     gamma: float
     degree: int
     coef0: float
-    S: np.ndarray  # (m, 14) support points, standardised inputs
-    A: np.ndarray  # (m, 7) dual coefficients
-    c: np.ndarray  # (7,) intercepts (standardised targets)
+    S: np.ndarray  # (m, n_in) support points, standardised inputs
+    A: np.ndarray  # (m, n_out) dual coefficients
+    c: np.ndarray  # (n_out,) intercepts (standardised targets)
     std: Standardiser
     info: dict[str, Any] = field(default_factory=dict)  # subsample size, support vectors
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        Xb, single = as_batch(X)
+        Xb, single = as_batch(X, self.S.shape[1])
         K = kernel_matrix(self.std.zx(Xb), self.S, self.kind, self.gamma, self.degree, self.coef0)
         Y = self.std.unzy(K @ self.A + self.c)
         return Y[0] if single else Y
@@ -112,7 +115,9 @@ class KernelExpansionModel:
         if "S" not in t:
             raise CheckpointError(f"{where}: missing tensor 'S' (support points)")
         m = t["S"].shape[0]
-        check_tensors(where, t, {"S": (m, 14), "A": (m, 7), "c": (7,), **STANDARDISER_SHAPES})
+        n_in, n_out = dims_of(t, where)
+        shapes = {"S": (m, n_in), "A": (m, n_out), "c": (n_out,), **standardiser_shapes(n_in, n_out)}
+        check_tensors(where, t, shapes)
         info = {k: v for k, v in p.items() if k not in ("kernel", "gamma", "degree", "coef0")}
         return cls(
             name,
@@ -139,25 +144,26 @@ def _fit_kernel_ridge(
 
     kind, degree = KERNELS[name]
     k = cfg.kernel
+    gamma = k.gamma * N_IN / X.shape[1]  # the recipe's gamma is for 14 inputs: 1 / n_features
     idx = _subsample(len(X), k.max_train, np.random.default_rng(cfg.seed))
     std = Standardiser.fit(X, Y)
     Z, T = std.zx(X[idx]), std.zy(Y[idx])
     kr = KernelRidge(
         alpha=k.alpha,
         kernel="poly" if kind == "poly" else "rbf",
-        gamma=k.gamma,
+        gamma=gamma,
         degree=max(degree, 1),
         coef0=k.coef0,
     ).fit(Z, T)
     model = KernelExpansionModel(
         name,
         kind,
-        k.gamma,
+        gamma,
         max(degree, 1),
         k.coef0,
         Z,
         np.asarray(kr.dual_coef_),
-        np.zeros(7),
+        np.zeros(Y.shape[1]),
         std,
         {"subsample": len(idx), "support_points": len(idx)},
     )
@@ -171,25 +177,26 @@ def _fit_svr(
 
     kind, degree = KERNELS[name]
     s = cfg.svr
+    gamma = s.gamma * N_IN / X.shape[1]  # the recipe's gamma is for 14 inputs: 1 / n_features
     idx = _subsample(len(X), s.max_train, np.random.default_rng(cfg.seed))
     std = Standardiser.fit(X, Y)
     Z, T = std.zx(X[idx]), std.zy(Y[idx])
     svrs = [
-        SVR(kernel=kind, C=s.C, epsilon=s.epsilon, gamma=s.gamma, degree=max(degree, 1), coef0=s.coef0).fit(
+        SVR(kernel=kind, C=s.C, epsilon=s.epsilon, gamma=gamma, degree=max(degree, 1), coef0=s.coef0).fit(
             Z, T[:, j]
         )
-        for j in range(7)
+        for j in range(Y.shape[1])
     ]
     union = np.unique(np.concatenate([m.support_ for m in svrs]))
     pos = {int(i): r for r, i in enumerate(union)}
-    A = np.zeros((len(union), 7))
+    A = np.zeros((len(union), Y.shape[1]))
     for j, m in enumerate(svrs):
         A[[pos[int(i)] for i in m.support_], j] = m.dual_coef_[0]
     c = np.array([float(m.intercept_[0]) for m in svrs])
     model = KernelExpansionModel(
         name,
         kind,
-        s.gamma,
+        gamma,
         max(degree, 1),
         s.coef0,
         Z[union],
@@ -215,7 +222,7 @@ def _fit_linear(
 def fit_sklearn(
     name: str, X: np.ndarray, Y: np.ndarray, cfg: CorrespondenceConfig, check_n: int = 500
 ) -> Any:
-    """Fit model ``name`` on ``X (n, 14)``, ``Y (n, 7)``; verify numpy == scikit-learn predictions."""
+    """Fit model ``name`` on ``X (n, n_in)``, ``Y (n, n_out)``; verify numpy == scikit-learn predictions."""
     fit = _fit_linear if name == "linear" else _fit_svr if name.startswith("svr-") else _fit_kernel_ridge
     model, sk_predict = fit(name, X, Y, cfg)
     Xc = X[:: max(1, len(X) // check_n)]

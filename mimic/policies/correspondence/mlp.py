@@ -21,18 +21,21 @@ from typing import Any
 import numpy as np
 
 from mimic.policies.checkpoint import check_tensors
-from mimic.policies.correspondence.base import STANDARDISER_SHAPES, Standardiser, as_batch
+from mimic.policies.correspondence.base import Standardiser, as_batch, dims_of, standardiser_shapes
 from mimic.policies.correspondence.config import MLPConfig
 
 
-def build_torch(depth: int, width: int) -> Any:
-    """The torch ``nn.Sequential``: Linear+ReLU, ``depth`` × (Linear+Sigmoid), Linear (Glorot init)."""
+def build_torch(depth: int, width: int, n_in: int = 14, n_out: int = 7, activation: str = "sigmoid") -> Any:
+    """The torch ``nn.Sequential``: Linear+ReLU, ``depth`` × (Linear+activation), Linear (Glorot init).
+
+    ``activation``: ``sigmoid`` (the thesis) or ``tanh`` (a variant, zero-centred)."""
     from torch import nn
 
-    layers: list[Any] = [nn.Linear(14, width), nn.ReLU()]
+    act = {"sigmoid": nn.Sigmoid, "tanh": nn.Tanh}[activation]
+    layers: list[Any] = [nn.Linear(n_in, width), nn.ReLU()]
     for _ in range(depth):
-        layers += [nn.Linear(width, width), nn.Sigmoid()]
-    layers.append(nn.Linear(width, 7))
+        layers += [nn.Linear(width, width), act()]
+    layers.append(nn.Linear(width, n_out))
     net = nn.Sequential(*layers)
     for m in net:  # Keras' defaults (the thesis's 2019 toolkit): Glorot-uniform weights, zero biases
         if isinstance(m, nn.Linear):
@@ -57,12 +60,17 @@ class MLPModel:
     info: dict[str, Any] = field(default_factory=dict)  # epochs, converged, losses
     name: str = "mlp"
 
+    @property
+    def activation(self) -> str:
+        return str(self.info.get("activation", "sigmoid"))
+
     def predict(self, X: np.ndarray) -> np.ndarray:
         """numpy forward pass (float64) of the module docstring's equations."""
-        Xb, single = as_batch(X)
+        Xb, single = as_batch(X, self.W[0].shape[1])
         a = np.maximum(self.std.zx(Xb) @ self.W[0].T + self.b[0], 0.0)
+        f = np.tanh if self.activation == "tanh" else _sigmoid
         for W, b in zip(self.W[1:-1], self.b[1:-1], strict=True):
-            a = _sigmoid(a @ W.T + b)
+            a = f(a @ W.T + b)
         Y = self.std.unzy(a @ self.W[-1].T + self.b[-1])
         return Y[0] if single else Y
 
@@ -78,6 +86,8 @@ class MLPModel:
         activation buffer, so a layer is one ``np.dot`` and one ``np.tanh`` into buffers (no
         allocation); a call is ~2 µs of work and ~1 µs of numpy overhead per layer.
         """
+        if self.activation != "sigmoid":
+            return self.predict
         W0 = self.W[0] / self.std.x_std[None, :]
         b0 = self.b[0] - W0 @ self.std.x_mean
         Wo = self.W[-1] * self.std.y_std[:, None]
@@ -115,7 +125,8 @@ class MLPModel:
     def to_torch(self) -> Any:
         import torch
 
-        net = build_torch(self.depth, self.width).double()
+        n_out, n_in = self.W[-1].shape[0], self.W[0].shape[1]
+        net = build_torch(self.depth, self.width, n_in, n_out, self.activation).double()
         linears = [m for m in net if isinstance(m, torch.nn.Linear)]
         with torch.no_grad():
             for lin, W, b in zip(linears, self.W, self.b, strict=True):
@@ -135,9 +146,10 @@ class MLPModel:
         cls, name: str, p: dict[str, Any], t: dict[str, np.ndarray], where: object
     ) -> MLPModel:
         depth, width = int(p["depth"]), int(p["width"])
-        dims = [14] + [width] * (depth + 1) + [7]
+        n_in, n_out = dims_of(t, where)
+        dims = [n_in] + [width] * (depth + 1) + [n_out]
         shapes: dict[str, tuple[int, ...]] = {f"W{i}": (dims[i + 1], dims[i]) for i in range(depth + 2)}
-        shapes |= {f"b{i}": (dims[i + 1],) for i in range(depth + 2)} | STANDARDISER_SHAPES
+        shapes |= {f"b{i}": (dims[i + 1],) for i in range(depth + 2)} | standardiser_shapes(n_in, n_out)
         check_tensors(where, t, shapes)
         W = [t[f"W{i}"].astype(np.float64) for i in range(depth + 2)]
         b = [t[f"b{i}"].astype(np.float64) for i in range(depth + 2)]
@@ -154,6 +166,9 @@ class MLPModel:
         W = [m.weight.detach().double().numpy().copy() for m in linears]
         b = [m.bias.detach().double().numpy().copy() for m in linears]
         return cls(depth, width, W, b, std, info)
+
+
+SMOOTH_STEP = 0.05  # standardised-input step of the smoothness penalty (a twentieth of a population SD)
 
 
 def converged(losses: list[float], window: int, tol: float) -> bool:
@@ -193,7 +208,7 @@ def train_net(
     import torch
 
     torch.manual_seed(seed)
-    net = build_torch(depth, width)
+    net = build_torch(depth, width, Zx.shape[1], Zy.shape[1], cfg.activation)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, foreach=True)  # one kernel per step, not per tensor
     X, Y = torch.as_tensor(Zx, dtype=torch.float32), torch.as_tensor(Zy, dtype=torch.float32)
     Xv, Yv = (torch.as_tensor(v, dtype=torch.float32) for v in val) if val is not None else (None, None)
@@ -207,11 +222,21 @@ def train_net(
         total = 0.0
         for i in range(0, len(X), cfg.batch_size):
             idx = perm[i : i + cfg.batch_size]
-            loss = torch.mean((net(X[idx]) - Y[idx]) ** 2)
+            xb = X[idx]
+            out = net(xb)
+            loss = torch.mean((out - Y[idx]) ** 2)
+            if (
+                cfg.smoothness > 0
+            ):  # finite-difference Jacobian penalty: E‖f(z + δ) − f(z)‖² / s², δ ~ N(0, s²)
+                d = SMOOTH_STEP * torch.randn(xb.shape, generator=gen)
+                loss = (
+                    loss
+                    + cfg.smoothness * torch.mean(torch.sum((net(xb + d) - out) ** 2, 1)) / SMOOTH_STEP**2
+                )
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss.detach()) * len(idx)
+            total += float(loss.detach()) * len(idx)  # (with the penalty, when set)
         train_loss.append(total / len(X))
         if Xv is not None:
             with torch.inference_mode():
@@ -252,3 +277,35 @@ def search_architecture(
         trials.append({"depth": depth, "width": width, "val_loss": min(r.val_loss)})
     best = min(trials, key=lambda t: t["val_loss"])
     return int(best["depth"]), int(best["width"]), trials
+
+
+@dataclass
+class EnsembleModel:
+    """The mean prediction of several :class:`MLPModel` nets trained from different seeds (a variant:
+    averaging smooths the flat and steep patches each net has in different places)."""
+
+    members: list[MLPModel]
+    name: str = "mlp"
+
+    @property
+    def info(self) -> dict[str, Any]:
+        return {"ensemble": len(self.members), **self.members[0].info}
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return np.mean([m.predict(X) for m in self.members], axis=0)
+
+    def tensors(self) -> dict[str, np.ndarray]:
+        return {f"e{k}.{n}": v for k, m in enumerate(self.members) for n, v in m.tensors().items()}
+
+    def params(self) -> dict[str, Any]:
+        return {"members": [m.params() for m in self.members]}
+
+    @classmethod
+    def from_checkpoint(
+        cls, name: str, p: dict[str, Any], t: dict[str, np.ndarray], where: object
+    ) -> EnsembleModel:
+        members = []
+        for k, mp in enumerate(p["members"]):
+            sub = {n[len(f"e{k}.") :]: v for n, v in t.items() if n.startswith(f"e{k}.")}
+            members.append(MLPModel.from_checkpoint(name, mp, sub, f"{where} (ensemble member {k})"))
+        return cls(members)

@@ -1,7 +1,9 @@
 """The one inference interface of every correspondence model, and their checkpoints.
 
 Every model maps ``observation.state`` to the arm's joints: ``predict(X)`` with ``X`` of shape
-``(n, 14)`` or ``(14,)`` returns ``(n, 7)`` or ``(7,)`` radians. Prediction is numpy code over the
+``(n, 14)`` or ``(14,)`` returns ``(n, 7)`` or ``(7,)`` radians (a
+:class:`~.mapping.CorrespondenceMap`: the regressor, its input layout and target space, and the IK of
+a task-space model). Prediction is numpy code over the
 saved arrays (for the MLP there is also the torch module it was trained as), so a loaded model
 never needs scikit-learn and loading never unpickles: ``model.safetensors`` holds the arrays and
 ``config.json`` the model name, its hyper-parameters and what it was trained on.
@@ -20,8 +22,8 @@ from mimic.policies.correspondence.base import (
     Standardiser,
     as_batch,
 )
-from mimic.policies.correspondence.kernels import KernelExpansionModel, LinearModel
-from mimic.policies.correspondence.mlp import MLPModel
+from mimic.policies.correspondence.config import MODELS
+from mimic.policies.correspondence.mapping import CorrespondenceMap, regressor_from_checkpoint, thesis_map
 
 __all__ = [  # the shared pieces are re-exported: this module is where users find the models
     "KIND",
@@ -41,23 +43,26 @@ def save_model(
     model: CorrespondenceModel, out_dir: str | Path, config: dict[str, Any], extra: dict[str, Any]
 ) -> Path:
     """Write ``model`` with its training config (``config``) and provenance (``extra``)."""
-    doc = {"model": model.name, "params": model.params(), "train": config}
+    name = model.family if isinstance(model, CorrespondenceMap) else model.name
+    doc = {"model": name, "params": model.params(), "train": config}
     return save_checkpoint(out_dir, KIND, doc, model.tensors(), extra)
 
 
-def load_model(ckpt_dir: str | Path) -> CorrespondenceModel:
-    """Load any correspondence checkpoint; the model class comes from ``config.json``."""
+def load_model(ckpt_dir: str | Path) -> CorrespondenceMap:
+    """Load any correspondence checkpoint; the model class comes from ``config.json``.
+
+    A checkpoint written before the input layouts existed holds a bare regressor: it is the thesis's
+    layout (both controllers → joints)."""
     doc, tensors = load_checkpoint(ckpt_dir, KIND)
     cfg = doc["config"]
-    name = cfg.get("model")
-    classes: dict[str, type[LinearModel | MLPModel | KernelExpansionModel]] = {
-        "linear": LinearModel,
-        "mlp": MLPModel,
-    }
-    cls = classes.get(name, KernelExpansionModel if str(name).startswith(("kernel-", "svr-")) else None)
-    if cls is None:
+    name = str(cfg.get("model"))
+    params = cfg.get("params", {})
+    if name not in MODELS:
         raise CheckpointError(f"{ckpt_dir}: unknown correspondence model {name!r} in config.json")
-    return cls.from_checkpoint(name, cfg.get("params", {}), tensors, ckpt_dir)
+    if "map" in params:
+        return CorrespondenceMap.from_checkpoint(name, params, tensors, ckpt_dir)
+    arm = str(cfg.get("train", {}).get("arm", "right"))
+    return thesis_map(regressor_from_checkpoint(name, params, tensors, ckpt_dir), name, arm)
 
 
 def checkpoint_info(ckpt_dir: str | Path) -> dict[str, Any]:

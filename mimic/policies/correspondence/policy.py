@@ -15,6 +15,7 @@ for any of the seven models. :meth:`CorrespondencePolicy.from_pretrained` reads
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ import numpy as np
 import torch
 
 from mimic.config import from_dict, to_dict
+from mimic.data.kinds.vive_baxter import CALIBRATION_NAMES
 from mimic.errors import CheckpointError
 from mimic.policies.base import as_action, observation_array
 from mimic.policies.checkpoint import (
@@ -37,9 +39,9 @@ from mimic.policies.checkpoint import (
 from mimic.policies.correspondence.config import MODELS, N_IN, N_OUT, CorrespondenceConfig
 from mimic.policies.correspondence.data import CALIBRATION, model_inputs
 from mimic.policies.correspondence.kernels import KERNELS, KernelExpansionModel, LinearModel
+from mimic.policies.correspondence.mapping import CorrespondenceMap, thesis_map
 from mimic.policies.correspondence.mlp import MLPModel
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, load_model, save_model
-from mimic.sources.vive_calibration import CALIBRATION_NAMES
 
 STATE = "observation.state"
 LEROBOT_TYPE = "mimic_correspondence"
@@ -52,16 +54,37 @@ class CorrespondencePolicy:
     type: ClassVar[str] = "correspondence"
     input_features: ClassVar[tuple[str, ...]] = (STATE,)
 
-    model: CorrespondenceModel
+    model: CorrespondenceMap  # a bare regressor is wrapped (its shapes say its layout: thesis_map)
     config: CorrespondenceConfig = field(default_factory=CorrespondenceConfig)
     extra: dict[str, Any] = field(default_factory=dict)  # provenance: dataset, arm, demonstrators
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.model, CorrespondenceMap):
+            self.model = thesis_map(self.model, self.config.model, self.arm)
+            m = self.model
+            self.config = dataclasses.replace(self.config, inputs=m.inputs, target=m.target)
+        m = self.model
+        if (m.inputs, m.target) != (self.config.inputs, self.config.target) or (
+            m.target == "task" and m.posture != self.config.posture
+        ):
+            raise CheckpointError(
+                f"correspondence model trained as inputs = {m.inputs!r}, target = {m.target!r}, posture = "
+                f"{m.posture!r} is configured as inputs = {self.config.inputs!r}, target = "
+                f"{self.config.target!r}, posture = {self.config.posture!r}"
+            )
 
     @property
     def arm(self) -> str:
         return str(self.extra.get("arm", self.config.arm))
 
+    @property
+    def label(self) -> str:
+        """The row name of this model (family plus its layout/target suffix, e.g. ``linear-joint``)."""
+        return self.config.label
+
     def reset(self) -> None:
-        """Correspondence is memoryless: nothing to forget."""
+        """A new episode: a task-space model forgets its IK warm start (joint-space: memoryless)."""
+        self.model.reset()
 
     @property
     def input_keys(self) -> tuple[str, ...]:
@@ -85,11 +108,17 @@ class CorrespondencePolicy:
             return _from_lerobot(ckpt_dir)
         model = load_model(ckpt_dir)
         doc = read_config(ckpt_dir)
-        train = doc["config"].get("train", {})
+        train = dict(doc["config"].get("train", {}))
+        # a checkpoint written before the layouts existed is the thesis's layout (both → joints)
+        train.setdefault("inputs", model.inputs)
+        train.setdefault("target", model.target)
         cfg = from_dict(
-            CorrespondenceConfig, {**train, "model": model.name}, source=f"{ckpt_dir}/{CONFIG_FILE}"
+            CorrespondenceConfig, {**train, "model": model.family}, source=f"{ckpt_dir}/{CONFIG_FILE}"
         )
-        return cls(model, cfg, dict(doc["extra"]))
+        try:
+            return cls(model, cfg, dict(doc["extra"]))
+        except CheckpointError as e:
+            raise CheckpointError(f"{ckpt_dir}: {e}") from None
 
 
 def state_dict_shapes(model: str, depth: int, width: int, n_support: int) -> dict[str, tuple[int, ...]]:
@@ -141,7 +170,15 @@ def model_from_state_dict(
 
 def state_dict_of(model: CorrespondenceModel) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """``(config fields, tensors)`` of a mimic model in the LeRobot layout (inverse of
-    :func:`model_from_state_dict`)."""
+    :func:`model_from_state_dict`). The LeRobot layout holds the thesis's models (both controllers →
+    joints); any other layout is a clear error."""
+    if isinstance(model, CorrespondenceMap):
+        if (model.inputs, model.target) != ("both", "joint") or model.regressor is None:
+            raise CheckpointError(
+                f"the LeRobot layout (mimic_correspondence) holds models with inputs = 'both', target = "
+                f"'joint'; this {model.family} model has inputs = {model.inputs!r}, target = {model.target!r}"
+            )
+        model = model.regressor
     if isinstance(model, MLPModel):
         t = {f"net.{2 * i}.weight": W for i, W in enumerate(model.W)}
         t |= {f"net.{2 * i}.bias": b for i, b in enumerate(model.b)}
@@ -161,5 +198,7 @@ def _from_lerobot(ckpt_dir: str | Path) -> CorrespondencePolicy:
     model = model_from_state_dict(cfg, tensors, path)
     arm = str(cfg.get("arm", "right"))
     return CorrespondencePolicy(
-        model, CorrespondenceConfig(model=model.name, arm=arm), {"arm": arm, "layout": "lerobot"}
+        thesis_map(model, model.name, arm),
+        CorrespondenceConfig(model=model.name, arm=arm, inputs="both", target="joint"),
+        {"arm": arm, "layout": "lerobot"},
     )

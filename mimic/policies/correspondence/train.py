@@ -8,6 +8,7 @@ trains on everybody. ``--search`` runs the MLP depth/width search first (budget 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,17 +19,27 @@ import numpy as np
 from mimic.config import to_dict
 from mimic.errors import ConfigError
 from mimic.policies import runtime
-from mimic.policies.correspondence.config import MODELS, CorrespondenceConfig
+from mimic.policies.correspondence.config import (
+    IK_BASELINES,
+    INPUTS,
+    MODELS,
+    POSTURES,
+    TARGETS,
+    CorrespondenceConfig,
+)
 from mimic.policies.correspondence.data import (
     CorrespondenceData,
     load_correspondence,
     prepare,
     withheld_demonstrator,
 )
+from mimic.policies.correspondence.features import arm_pose, input_features, mean_rotation, pose_to_features
 from mimic.policies.correspondence.kernels import fit_sklearn
-from mimic.policies.correspondence.mlp import MLPModel, search_architecture, train_net
-from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser
+from mimic.policies.correspondence.mapping import CorrespondenceMap
+from mimic.policies.correspondence.mlp import EnsembleModel, MLPModel, search_architecture, train_net
+from mimic.policies.correspondence.model import Standardiser
 from mimic.policies.correspondence.policy import CorrespondencePolicy
+from mimic.resources import resources_root
 
 
 def tail_split(episode: np.ndarray, fraction: float) -> np.ndarray:
@@ -43,6 +54,25 @@ def tail_split(episode: np.ndarray, fraction: float) -> np.ndarray:
 
 
 def fit_mlp(
+    X: np.ndarray,
+    Y: np.ndarray,
+    episode: np.ndarray,
+    cfg: CorrespondenceConfig,
+    search: bool = False,
+    log: Any = None,
+    progress: bool = True,
+) -> MLPModel | EnsembleModel:
+    """The MLP (or, with ``mlp.ensemble > 1``, the mean of that many nets of seeds ``seed + k``)."""
+    if cfg.mlp.ensemble == 1:
+        return fit_one_mlp(X, Y, episode, cfg, search, log, progress)
+    members = [
+        fit_one_mlp(X, Y, episode, dataclasses.replace(cfg, seed=cfg.seed + k), search, log, progress)
+        for k in range(cfg.mlp.ensemble)
+    ]
+    return EnsembleModel(members)
+
+
+def fit_one_mlp(
     X: np.ndarray,
     Y: np.ndarray,
     episode: np.ndarray,
@@ -87,8 +117,25 @@ def fit_mlp(
         "final_val_loss": r.val_loss[-1] if r.val_loss else None,
         "train_s": time.perf_counter() - t0,
         "search": trials,
+        "activation": m.activation,
+        "smoothness": m.smoothness,
     }
     return MLPModel.from_torch(r.net, depth, width, std, info)
+
+
+def fit_regressor(
+    X: np.ndarray,
+    Y: np.ndarray,
+    episode: np.ndarray,
+    cfg: CorrespondenceConfig,
+    search: bool = False,
+    log: Any = None,
+    progress: bool = True,
+) -> Any:
+    """One regressor of family ``cfg.model`` from ``X (n, n_in)`` to ``Y (n, n_out)``."""
+    if cfg.model == "mlp":
+        return fit_mlp(X, Y, episode, cfg, search=search, log=log, progress=progress)
+    return fit_sklearn(cfg.model, X, Y, cfg)
 
 
 def fit_model(
@@ -97,15 +144,31 @@ def fit_model(
     search: bool = False,
     log: Any = None,
     progress: bool = True,
-) -> CorrespondenceModel:
-    """Fit ``cfg.model`` on ``data`` (already restricted to one arm and the training demonstrators)."""
+) -> CorrespondenceMap:
+    """Fit ``cfg.model`` on ``data`` (already restricted to one arm and the training demonstrators,
+    prepared by :func:`~.data.prepare`): the regressor of its layout and target (:mod:`.mapping`)."""
     if len(data.X) < 20:
         raise ConfigError(
             f"{data.root}: only {len(data.X)} training frames for arm {cfg.arm!r}; need at least 20"
         )
-    if cfg.model == "mlp":
-        return fit_mlp(data.X, data.Y, data.episode, cfg, search=search, log=log, progress=progress)
-    return fit_sklearn(cfg.model, data.X, data.Y, cfg)
+    if cfg.model in IK_BASELINES:
+        if data.calibration is None:  # prepare/require_columns name the dataset first
+            raise ConfigError(f"{data.root}: {cfg.model} needs the column observation.calibration")
+        fixed = None if cfg.model == "ik-calibrated" else np.mean(data.calibration, axis=0)
+        return CorrespondenceMap(cfg.model, cfg.arm, cfg.inputs, "task", "comfortable", None, cfg.label,
+                                 calibration=fixed)  # fmt: skip
+    in_ref = mean_rotation(arm_pose(data.X, cfg.arm)[:, 3:7]) if cfg.inputs == "per-arm" else None
+    F = input_features(data.X, cfg.inputs, cfg.arm, in_ref)
+    if cfg.target == "joint":
+        reg = fit_regressor(F, data.Y, data.episode, cfg, search, log, progress)
+        return CorrespondenceMap(cfg.model, cfg.arm, cfg.inputs, "joint", cfg.posture, reg, cfg.label, in_ref)
+    out_ref = mean_rotation(data.eef[:, 3:7])
+    reg = fit_regressor(F, pose_to_features(data.eef, out_ref), data.episode, cfg, search, log, progress)
+    prior = None
+    if cfg.posture == "learned":
+        prior = fit_regressor(F, data.Y, data.episode, cfg, search, log, progress)
+    return CorrespondenceMap(cfg.model, cfg.arm, cfg.inputs, "task", cfg.posture, reg, cfg.label, in_ref,
+                             out_ref, prior)  # fmt: skip
 
 
 def training_split(
@@ -136,7 +199,10 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--arm", choices=("right", "left"), default=None, help="which arm (default right)")
     runtime.add_out_argument(parser, "correspondence")
     parser.add_argument(
-        "--config", type=Path, default=None, help="hyper-parameters, e.g. policies/correspondence-mlp.toml"
+        "--config",
+        type=Path,
+        default=None,
+        help="hyper-parameters (default: the shipped policies/correspondence-<model>.toml)",
     )
     parser.add_argument(
         "--seed", type=int, default=None, help="seed (subsampling, init, batches, withheld demonstrator)"
@@ -148,6 +214,25 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--search",
         action="store_true",
         help="MLP: search depth (1-20) and width (x16) by validation loss first",
+    )
+    parser.add_argument(
+        "--inputs",
+        choices=INPUTS,
+        default=None,
+        help="per-arm: the arm's own controller (default); both: both controllers (the thesis's layout)",
+    )
+    parser.add_argument(
+        "--target",
+        choices=TARGETS,
+        default=None,
+        help="task: the Baxter hand pose, joints by IK (default); joint: the joint angles (the thesis)",
+    )
+    parser.add_argument(
+        "--posture",
+        choices=POSTURES[:2],
+        default=None,
+        help="task target, the IK's posture: comfortable (the trainer's habit, default) or learned "
+        "(a joint-space model of the same family as the posture prior: the hybrid)",
     )
     add_variant_arguments(parser)
 
@@ -187,8 +272,26 @@ def variant_overrides(args: argparse.Namespace) -> Variant:
 
 def load_config(args: argparse.Namespace) -> CorrespondenceConfig:
     over: dict[str, Any] = {"model": args.model, "arm": args.arm, "seed": args.seed}
+    over |= {k: getattr(args, k, None) for k in ("inputs", "target", "posture")}
     over |= variant_overrides(args)
-    return runtime.load_recipe(CorrespondenceConfig, args.config, over)
+    if args.model == "ik-calibrated" and over.get("calibrated") is None:
+        over["calibrated"] = True  # it reads the operator's calibration by definition
+    return runtime.load_recipe(CorrespondenceConfig, args.config, over, default=shipped_recipe(args.model))
+
+
+def shipped_recipe(model: str | None) -> str | None:
+    """``policies/correspondence-<model>.toml`` shipped with mimic (the default recipe), if there is one."""
+    name = f"policies/correspondence-{model or CorrespondenceConfig.model}.toml"
+    return name if (resources_root() / name).is_file() else None
+
+
+def train_error(model: CorrespondenceMap, data: CorrespondenceData) -> dict[str, float]:
+    """The fit on its own target: joint RMSE (rad) or, for a hand-pose target, the hand position RMSE
+    (m) of the predicted pose before IK (no IK on every training frame)."""
+    if model.target == "joint":
+        return {"train_rmse_rad": float(np.sqrt(np.mean((model.predict(data.X) - data.Y) ** 2)))}
+    pos, _ = model.hand_targets(data.X)
+    return {"train_hand_rmse_m": float(np.sqrt(np.mean(np.sum((pos - data.eef[:, :3]) ** 2, axis=1))))}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -200,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         model = fit_model(train, cfg, search=args.search, log=log)
         dt = time.perf_counter() - t0
-        rmse = float(np.sqrt(np.mean((model.predict(train.X) - train.Y) ** 2)))
+        err = train_error(model, train)
         extra = {
             "dataset": str(args.dataset),
             "arm": cfg.arm,
@@ -208,13 +311,15 @@ def run(args: argparse.Namespace) -> int:
             "withheld_demonstrator": held,
             "n_train": len(train.X),
             "train_s": dt,
-            "train_rmse_rad": rmse,
+            **err,
+            "label": cfg.label,
             "estimated_lag_s": {str(e): v for e, v in lags.items()},  # per episode, --align-lag only
         }
         policy = CorrespondencePolicy(model, cfg, extra)
-        out = runtime.finish(log, policy, args.out, f"{cfg.model} correspondence checkpoint ({cfg.arm} arm)",
-                             train_rmse_rad=rmse, train_s=dt, n_train=len(train.X))  # fmt: skip
-    text = (f"{cfg.model} ({cfg.arm} arm) on {len(train.X)} frames of demonstrators {train.demonstrators()} "
-            f"in {dt:.1f} s, train RMSE {rmse:.4f} rad")  # fmt: skip
+        out = runtime.finish(log, policy, args.out, f"{cfg.label} correspondence checkpoint ({cfg.arm} arm)",
+                             train_s=dt, n_train=len(train.X), **err)  # fmt: skip
+    fit = ", ".join(f"{k.removeprefix('train_')} {v:.4f}" for k, v in err.items())
+    text = (f"{cfg.label} ({cfg.arm} arm; inputs {cfg.inputs}, target {cfg.target}) on {len(train.X)} frames "
+            f"of demonstrators {train.demonstrators()} in {dt:.1f} s, train {fit}")  # fmt: skip
     print(runtime.summary_line("correspondence", text, out, log))
     return 0

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from mimic.errors import CheckpointError
-from mimic.policies.correspondence.config import MODELS, CorrespondenceConfig, MLPConfig
+from mimic.policies.correspondence.config import LEARNED as MODELS
+from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
 from mimic.policies.correspondence.data import CorrespondenceData, loocv_folds, withheld_demonstrator
 from mimic.policies.correspondence.kernels import kernel_matrix
 from mimic.policies.correspondence.mlp import converged
@@ -33,7 +34,10 @@ def toy(n: int, seed: int) -> CorrespondenceData:
 
 def small_cfg(model: str) -> CorrespondenceConfig:
     # a smaller net than the thesis's 5 x 64 (same code path) so the test trains in seconds
-    return CorrespondenceConfig(model=model, mlp=MLPConfig(depth=2, width=32, lr=1e-2, max_epochs=80))
+    # the regressors on the thesis's layout (14 inputs → 7 joints)
+    return CorrespondenceConfig(
+        model=model, inputs="both", target="joint", mlp=MLPConfig(depth=2, width=32, lr=1e-2, max_epochs=80)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -59,9 +63,9 @@ def test_linear_recovers_an_exact_linear_map():
     d = toy(300, 2)
     W, b = np.random.default_rng(3).normal(size=(7, 14)), np.arange(7.0)
     d = CorrespondenceData(d.X, d.X @ W.T + b, d.eef, d.demonstrator, d.arm, d.episode, d.root)
-    model = fit_model(d, CorrespondenceConfig(model="linear"), progress=False)
-    np.testing.assert_allclose(model.W, W, atol=1e-9)
-    np.testing.assert_allclose(model.b, b, atol=1e-9)
+    model = fit_model(d, CorrespondenceConfig(model="linear", inputs="both", target="joint"), progress=False)
+    np.testing.assert_allclose(model.regressor.W, W, atol=1e-9)
+    np.testing.assert_allclose(model.regressor.b, b, atol=1e-9)
 
 
 @pytest.mark.parametrize("kind,degree", [("rbf", 0), ("poly", 2), ("poly", 3)])
@@ -89,7 +93,7 @@ def test_save_load_round_trip_gives_identical_predictions(fitted, tmp_path):
 
 
 def test_mlp_numpy_forward_equals_torch(fitted):
-    mlp = fitted[0]["mlp"]
+    mlp = fitted[0]["mlp"].regressor
     X = fitted[1].X[:50]
     with torch.inference_mode():
         z = torch.from_numpy(mlp.std.zx(X))
@@ -123,7 +127,7 @@ def test_missing_tensor_is_reported(fitted, tmp_path):
 
     save_model(fitted[0]["svr-rbf"], tmp_path / "m", {}, {})
     t = load_file(str(tmp_path / "m" / "model.safetensors"))
-    del t["A"]
+    del t["reg.A"]
     save_file(t, str(tmp_path / "m" / "model.safetensors"))
     with pytest.raises(CheckpointError, match="changed after it was saved"):
         load_model(tmp_path / "m")
