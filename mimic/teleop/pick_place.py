@@ -27,6 +27,7 @@ from mimic.runlog import RunLog
 from mimic.sources.vive_body import Population
 from mimic.teleop.one_euro import OneEuroConfig
 from mimic.teleop.operator import HandRange, demonstrator_hands, hand_range_from_dataset
+from mimic.teleop.pick_place_control import measure_controllability
 from mimic.teleop.pick_place_output import Table4Doc, combine, load_table4, write_table4
 from mimic.teleop.pick_place_phases import advance, phase_goal
 from mimic.teleop.pick_place_range import range_report, range_rows, recipe_population
@@ -124,7 +125,12 @@ class _Entry:
     dataset: Path | None
 
     def make(self) -> Policy:
-        return true_ik_policy() if self.model is None else model_policy(self.model, self.calibrated)
+        """A fresh policy for one trial (a task-space map forgets its IK warm start)."""
+        if self.model is None:
+            return true_ik_policy()
+        if hasattr(self.model, "reset"):
+            self.model.reset()
+        return model_policy(self.model, self.calibrated)
 
 
 def _policies(args: argparse.Namespace) -> list[_Entry]:
@@ -138,7 +144,7 @@ def _policies(args: argparse.Namespace) -> list[_Entry]:
                 f"{p}: the pick-and-place task uses the right arm; this model is for the {loaded.arm} arm"
             )
         cal = bool(loaded.config.calibrated)
-        name = loaded.model.name + ("-cal" if cal else "") + ("-lag" if loaded.config.align_lag else "")
+        name = loaded.label  # the family with its layout / target suffix, e.g. linear, mlp-2c-joint
         ds = loaded.extra.get("dataset")
         out.append(_Entry(name, loaded.model, cal, Path(ds) if ds else None))
     names = [e.name for e in out]
@@ -252,9 +258,21 @@ def _range_section(args: argparse.Namespace, plan: _Plan) -> tuple[str, list[dic
     return range_report(rows, demo_u, str(src)), rows
 
 
-def _control(plan: _Plan, jitter: dict[str, list[dict[str, float]]]) -> dict[str, dict[str, float]]:
-    """Controllability per row: the hand-still jitter measured here (filtered, mean over operators)."""
-    return {name: {"jitter_m": float(np.mean([j["filtered_m"] for j in js]))} for name, js in jitter.items()}
+def _control(
+    plan: _Plan, jitter: dict[str, list[dict[str, float]]], seed: int
+) -> dict[str, dict[str, float]]:
+    """Controllability per row over its operators' hand range; the offset is from the ``ik-calibrated``
+    row when there is one; the hand-still jitter is the one measured here (filtered, mean over operators)."""
+    ref = next((e for e in plan.entries if e.name == "ik-calibrated"), None)
+    out: dict[str, dict[str, float]] = {}
+    for e, src in zip(plan.entries, plan.sources, strict=True):
+        m = measure_controllability(
+            e.make, plan.bodies, plan.ranges[src], plan.population, None if ref is None else ref.make, seed
+        )
+        if e.name in jitter:
+            m["jitter_m"] = float(np.mean([j["filtered_m"] for j in jitter[e.name]]))
+        out[e.name] = m
+    return out
 
 
 def _doc(
@@ -274,7 +292,7 @@ def _doc(
             for k, v in plan.ranges.items()
         },
     }
-    return Table4Doc(results, jitter, _control(plan, jitter), context)
+    return Table4Doc(results, jitter, _control(plan, jitter, args.seed), context)
 
 
 def _finish(log: RunLog, doc: Table4Doc) -> str:

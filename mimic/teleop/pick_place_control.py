@@ -4,24 +4,35 @@ A visual servo through a correspondence map converges only where the map's local
 Jacobian is well conditioned and keeps the direction of motion: its smallest singular value
 (``sigma_min``: some hand motion that barely moves the gripper) and the share of points where it
 has an eigenvalue with non-positive real part (the gripper moves against the hand) say so; the
-hand-still jitter and the offset from calibrated IK say how still and how near the gripper sits. The
-figures themselves are measured by :func:`mimic.eval.correspondence_control` over the operator's
-hand range; this module only lays them next to Table IV.
+hand-still jitter and the offset from calibrated IK say how still and how near the gripper sits.
+:func:`measure_controllability` takes them with :func:`mimic.eval.correspondence_control.controllability`
+(the same function ``mimic eval correspondence`` reports) at hand positions drawn uniformly in the
+operator's range, through the whole row as the trial runs it (the policy's input handling, its IK,
+Baxter's forward kinematics); the hand-still jitter is the trial's own measurement (the operator
+holding the ready pose, sway and Vive noise, through the One Euro filter). This module lays them next
+to Table IV and plots how they predict its success.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mimic.eval.correspondence_control import controllability, policy_grip
 from mimic.eval.report import markdown_table, new_figure, save_figure
+from mimic.sources.vive_body import Population
+from mimic.teleop.operator import HandRange, Operator
+
+Policy = Callable[[np.ndarray, Operator], np.ndarray]  # as mimic.teleop.pick_place_trial.Policy
 
 # metric key -> (column / axis label, scale for printing, unit)
 METRICS: dict[str, tuple[str, float, str]] = {
     "sigma_min_median": ("Jacobian σ_min, median", 1.0, ""),
     "nonpositive_share": ("points with a non-positive real eigenvalue", 100.0, "%"),
+    "other_gain_median": ("gain from the other controller, median", 1.0, ""),
     "jitter_m": ("hand-still jitter", 100.0, "cm"),
     "offset_from_calibrated_ik_m": ("offset from calibrated IK", 100.0, "cm"),
 }
@@ -99,3 +110,52 @@ def plot_control_vs_success(
         ax.set_ylim(-5, 105)
         ax.set_title(f"Spearman ρ = {rho:+.2f}" if np.isfinite(rho) else "ρ: n/a", fontsize=9)
     return save_figure(fig, path)
+
+
+N_POINTS = 12  # hand positions per operator at which the Jacobian is taken
+N_OPERATORS = 2  # operators measured (the first ones): the map's shape, not the person, is measured
+
+
+def hand_range_states(op: Operator, hand_range: HandRange, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Vive states ``(n, 14)`` with the operator's hand at points drawn uniformly in its range, wrist relaxed."""
+    out = []
+    for _ in range(n):
+        op.place_hand(rng.uniform(hand_range.u_lo, hand_range.u_hi))
+        out.append(op.vive_state())
+    return np.asarray(out)
+
+
+def _bound(policy: Policy, op: Operator) -> Callable[[np.ndarray], np.ndarray]:
+    """``state -> joints`` of a policy for one operator."""
+    return lambda state: policy(state, op)
+
+
+def measure_controllability(
+    make: Callable[[], Policy],
+    bodies: list[Any],
+    hand_range: HandRange,
+    population: Population | None,
+    reference: Callable[[], Policy] | None = None,
+    seed: int = 0,
+) -> dict[str, float]:
+    """:func:`mimic.eval.correspondence_control.controllability` of a row over its operators' hand range.
+
+    The first :data:`N_OPERATORS` operators, :data:`N_POINTS` hand positions each; ``reference``
+    (calibrated IK) gives the offset. Per-operator figures are averaged.
+    """
+    per: list[dict[str, float]] = []
+    for o, body in enumerate(bodies[:N_OPERATORS]):
+        rng = np.random.default_rng([seed, 20_000 + o])
+        op = Operator(body, 0.01, rng, hand_range=hand_range, population=population)
+        states = hand_range_states(op, hand_range, N_POINTS, rng)
+        grip = policy_grip(_bound(make(), op))
+        ref = None if reference is None else policy_grip(_bound(reference(), op))
+        per.append(controllability(grip, states, "right", reference=ref).as_dict())
+    keys = {
+        "sigma_min_median": "sigma_min_median",
+        "nonpositive_share": "nonpositive_eig_share",
+        "other_gain_median": "other_gain_median",
+        "offset_from_calibrated_ik_m": "offset_m",
+    }
+    out = {k: float(np.mean([p[v] for p in per])) for k, v in keys.items()}
+    return {k: v for k, v in out.items() if np.isfinite(v)}

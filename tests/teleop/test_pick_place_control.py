@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
-from mimic.teleop.pick_place_control import controllability_table, plot_control_vs_success, rank_correlation
+from mimic.robots.baxter_model import NEUTRAL_RIGHT_RAD
+from mimic.teleop.operator import HandRange
+from mimic.teleop.pick_place import operator_bodies, true_ik_policy
+from mimic.teleop.pick_place_control import (
+    controllability_table,
+    measure_controllability,
+    plot_control_vs_success,
+    rank_correlation,
+)
 from mimic.teleop.pick_place_report import TrialResult, table4_rows
 
 
@@ -42,3 +51,14 @@ def test_the_plot_is_one_panel_per_metric(tmp_path):
     path = plot_control_vs_success(METRICS, _rows(), tmp_path / "control.png")
     assert path is not None and path.stat().st_size > 5_000
     assert plot_control_vs_success({}, _rows(), tmp_path / "none.png") is None
+
+
+def test_measured_controllability_of_a_frozen_arm_and_of_the_oracle():
+    bodies = operator_bodies(2, 0)
+    hr = HandRange(np.array([0.35, -0.3, -0.4]), np.array([0.6, 0.0, -0.1]), 1.0)
+    frozen = measure_controllability(lambda: lambda s, op: NEUTRAL_RIGHT_RAD.copy(), bodies, hr, None)
+    assert frozen["sigma_min_median"] == 0.0 and frozen["nonpositive_share"] == 1.0
+    assert frozen["other_gain_median"] == 0.0 and "offset_from_calibrated_ik_m" not in frozen
+    oracle = measure_controllability(true_ik_policy, bodies, hr, None, reference=true_ik_policy)
+    assert oracle["sigma_min_median"] > 0.3 and oracle["nonpositive_share"] == 0.0
+    assert oracle["other_gain_median"] < 1e-6 and oracle["offset_from_calibrated_ik_m"] < 0.01
