@@ -174,24 +174,7 @@ def run_trial(
             t = (k + 1) * dt
             if success or op.phase == GAVE_UP:
                 break
-        box = scene.box_position(adapter)
-        acc = loop.account
-        return TrialResult(
-            name,
-            operator_id,
-            trial,
-            success,
-            t,
-            op.phase,
-            float(np.linalg.norm((box - layout.B_m)[:2])),
-            op.retries,
-            cause=acc.cause(success, op.phase),
-            pushed_m=acc.pushed_m,
-            retargets=op.retargets,
-            phases={p: s.to_json() for p, s in acc.phases.items()},
-            u_grasp=acc.u_grasp,
-            u_release=acc.u_release,
-        )
+        return loop.result(name, operator_id, trial, success, t)
     finally:
         adapter.close()
 
@@ -215,6 +198,26 @@ class _Loop:
         self.R_goal = Rotation.align_vectors([[0.0, 0.0, -1.0]], [R0[:, 2]])[0].as_matrix() @ R0
         self.grasp_box = scene.box_position(arm.adapter)
         self.account = TrialAccount(layout.A_m.copy())
+
+    def result(self, name: str, operator_id: int, trial: int, success: bool, t: float) -> TrialResult:
+        """The trial's :class:`TrialResult` (where the box ended, the account's figures)."""
+        box, op, acc = scene.box_position(self.arm.adapter), self.op, self.account
+        return TrialResult(
+            name,
+            operator_id,
+            trial,
+            success,
+            t,
+            op.phase,
+            float(np.linalg.norm((box - self.layout.B_m)[:2])),
+            op.retries,
+            cause=acc.cause(success, op.phase),
+            pushed_m=acc.pushed_m,
+            retargets=op.retargets,
+            phases={p: s.to_json() for p, s in acc.phases.items()},
+            u_grasp=acc.u_grasp,
+            u_release=acc.u_release,
+        )
 
     def step(self, k: int) -> bool:
         """Frame ``k``; whether the box now lies placed at B (success)."""
