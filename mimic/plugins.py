@@ -8,6 +8,8 @@ provide ``run(quick: bool) -> list[mimic.bench.BenchRow]``; demo steps provide
 
 from __future__ import annotations
 
+import importlib
+
 from mimic.registry import Entry, Registry
 
 RECORD_KINDS = Registry(
@@ -109,3 +111,36 @@ DEMO_STEPS = Registry(
         "4-mop": Entry("mimic.demo.mop", "mopping: footage, import, tracking+IK, TCN+PILQR, Table VII"),
     },
 )
+
+# -- mimic inside LeRobot ------------------------------------------------------------------------
+# The modules whose import registers mimic's LeRobot types (``@PreTrainedConfig.register_subclass``,
+# ``@EnvConfig.register_subclass``, ``@RewardModelConfig.register_subclass``). The plug-in
+# distributions ``lerobot_policy_mimic`` and ``lerobot_env_mimic`` (plugins/ in the repository),
+# which LeRobot imports by name, call the two functions below; without them the stock commands
+# take ``--policy.discover_packages_path=mimic.policies.lerobot_plugin`` /
+# ``--env.discover_packages_path=mimic.envs``, which import the same modules.
+
+LEROBOT_POLICY_MODULES = (
+    "mimic.policies.lerobot_plugin.configuration_mimic_correspondence",
+    "mimic.policies.lerobot_plugin.modeling_mimic_correspondence",
+    "mimic.policies.lerobot_plugin.processor_mimic_correspondence",
+    "mimic.policies.lerobot_plugin.configuration_mimic_pilqr",
+    "mimic.policies.lerobot_plugin.modeling_mimic_pilqr",
+    "mimic.policies.lerobot_plugin.processor_mimic_pilqr",
+    "mimic.policies.lerobot_plugin.configuration_mimic_tcn",
+    "mimic.policies.lerobot_plugin.modeling_mimic_tcn",
+    "mimic.policies.lerobot_plugin.processor_mimic_tcn",
+)
+LEROBOT_ENV_MODULES = ("mimic.envs", "mimic.envs.lerobot_env")
+
+
+def register_lerobot_policies() -> None:
+    """Register mimic's LeRobot policy types and reward model (imports their modules)."""
+    for name in LEROBOT_POLICY_MODULES:
+        importlib.import_module(name)
+
+
+def register_lerobot_envs() -> None:
+    """Register mimic's gymnasium ids and LeRobot env types (imports their modules)."""
+    for name in LEROBOT_ENV_MODULES:
+        importlib.import_module(name)

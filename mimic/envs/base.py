@@ -9,6 +9,8 @@ gymnasium key          LeRobot feature key                  content
 ``agent_pos``          ``observation.state``                float32 vector, names in ``state_names``
 ``pixels/<camera>``    ``observation.images.<camera>``      uint8 ``(H, W, 3)`` image
 ``eef.<name>``         ``observation.eef.<name>``           float32 ``[x y z qx qy qz qw]`` (world, m)
+``environment_state``  ``observation.environment_state``    float32 vector of object state (optional,
+                                                            names in ``environment_names``)
 =====================  ===================================  =========================================
 
 :func:`to_features` gives the same observation as one LeRobot frame (dataset keys, numpy), which
@@ -39,13 +41,15 @@ def success_reward(observation: dict[str, Any], info: dict[str, Any]) -> float:
 
 
 def observation_space(
-    n_state: int, cameras: tuple[str, ...], size: int, effectors: tuple[str, ...]
+    n_state: int, cameras: tuple[str, ...], size: int, effectors: tuple[str, ...], n_environment: int = 0
 ) -> gym.spaces.Dict:
     """The gymnasium space of :func:`to_features`' layout (see the module table)."""
     spaces: dict[str, gym.spaces.Space[Any]] = {
         "agent_pos": gym.spaces.Box(-np.inf, np.inf, (n_state,), np.float32),
         **{f"eef.{e}": gym.spaces.Box(-np.inf, np.inf, (7,), np.float32) for e in effectors},
     }
+    if n_environment:
+        spaces["environment_state"] = gym.spaces.Box(-np.inf, np.inf, (n_environment,), np.float32)
     if cameras:
         spaces["pixels"] = gym.spaces.Dict(
             {c: gym.spaces.Box(0, 255, (size, size, 3), np.uint8) for c in cameras}
@@ -59,6 +63,7 @@ def dataset_features(
     cameras: tuple[str, ...],
     size: int,
     effectors: tuple[str, ...],
+    environment_names: list[str] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """The LeRobot features of a dataset recorded in an environment (every dimension named)."""
     feats = {
@@ -66,6 +71,8 @@ def dataset_features(
         "action": vector(action_names),
         **{f"observation.eef.{e}": vector(pose_names(f"{e}.")) for e in effectors},
     }
+    if environment_names:
+        feats["observation.environment_state"] = vector(environment_names)
     for cam in cameras:
         feats[f"observation.images.{cam}"] = image(size, size)
     return feats
@@ -74,6 +81,8 @@ def dataset_features(
 def to_features(observation: dict[str, Any]) -> dict[str, np.ndarray]:
     """One environment observation under the LeRobot dataset keys (the module table)."""
     out: dict[str, np.ndarray] = {"observation.state": np.asarray(observation["agent_pos"], np.float32)}
+    if "environment_state" in observation:
+        out["observation.environment_state"] = np.asarray(observation["environment_state"], np.float32)
     for key, value in observation.items():
         if key.startswith("eef."):
             out[f"observation.{key}"] = np.asarray(value, np.float32)

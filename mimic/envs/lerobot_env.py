@@ -19,20 +19,24 @@ from typing import Any, ClassVar
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 
-from mimic.envs import MOP_ID, MOP_MAX_STEPS, PICK_PLACE_ID, PICK_PLACE_MAX_STEPS
+from mimic.envs import MOP_ID, MOP_MAX_STEPS, PICK_PLACE_ID, PICK_PLACE_MAX_STEPS, PICK_PLACE_TELEOP_ID
 
 PICK_PLACE_STATE, PICK_PLACE_ACTION = 17, 8  # mimic.envs.pick_place: 14 joints, gripper, B; 7 + gripper
+TELEOP_STATE, TELEOP_ACTION = 14, 7  # mimic.teleop.pick_place_env: the Vive state; right-arm joints
 MOP_STATE, MOP_ACTION = 12, 6  # mimic.envs.mop: 6 joints pos + vel; 6 joint targets
 
 
 def _features(
-    n_state: int, n_action: int, cameras: tuple[str, ...], size: int
+    n_state: int, n_action: int, cameras: tuple[str, ...], size: int, n_environment: int = 0
 ) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
     feats = {
         "action": PolicyFeature(type=FeatureType.ACTION, shape=(n_action,)),
         "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(n_state,)),
     }
     fmap = {"action": "action", "agent_pos": "observation.state"}
+    if n_environment:
+        feats["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_environment,))
+        fmap["environment_state"] = "observation.environment_state"
     for cam in cameras:
         feats[f"pixels/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(size, size, 3))
         fmap[f"pixels/{cam}"] = f"observation.images.{cam}"
@@ -76,15 +80,44 @@ class _MimicEnv(EnvConfig):
 @EnvConfig.register_subclass("mimic_pick_place")
 @dataclass
 class PickPlaceEnvConfig(_MimicEnv):
+    """``mimic/BaxterPickPlace-v0``; ``operator=true``: ``mimic/BaxterPickPlaceTeleop-v0`` (a correspondence
+    model in the loop: ``observation.state`` = the operator's Vive state (14), ``action`` = 7 joints)."""
+
     task: str | None = "BaxterPickPlace-v0"
     fps: int = 20
     cameras: tuple[str, ...] = ("teleop_view",)
     episode_length: int = PICK_PLACE_MAX_STEPS
+    box_state: bool = (
+        False  # observation.environment_state = the box centre (x, y, z), for state-only policies
+    )
+    operator: bool = (
+        False  # the simulated VR operator drives: evaluate a correspondence model (mimic_correspondence)
+    )
     n_state: ClassVar[int] = PICK_PLACE_STATE
     n_action: ClassVar[int] = PICK_PLACE_ACTION
     env_id: ClassVar[str] = PICK_PLACE_ID
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.operator and self.box_state:
+            raise ValueError(
+                "mimic_pick_place: --env.operator=true takes no --env.box_state (the operator sees the box)"
+            )
+        n_state, n_action = (TELEOP_STATE, TELEOP_ACTION) if self.operator else (self.n_state, self.n_action)
+        self.features, self.features_map = _features(
+            n_state, n_action, self.cameras, self.image_size, 3 if self.box_state else 0
+        )
+
+    @property
+    def gym_id(self) -> str:
+        return PICK_PLACE_TELEOP_ID if self.operator else self.env_id
+
+    @property
+    def gym_kwargs(self) -> dict[str, Any]:
+        if self.operator:
+            return super().gym_kwargs
+        return {**super().gym_kwargs, "box_state": self.box_state}
 
 
 @EnvConfig.register_subclass("mimic_mop")

@@ -12,7 +12,9 @@ at A, a target B 0.2-0.35 m to its left), reached through the Baxter
   opening (``l − r`` finger joint, m) and the target B's ``(x, y)`` (world, m: the scene has no
   marker at B, so the goal is given as the operator is told it); ``eef.right`` / ``eef.left`` hand
   poses; ``pixels/<camera>`` (default ``teleop_view``, the operator's viewpoint; the box is seen,
-  not given). See :mod:`mimic.envs.base` for the keys.
+  not given). With ``box_state=True`` the box is also given: ``environment_state`` (3,) = the box
+  centre ``(x, y, z)`` (world, m), LeRobot's ``observation.environment_state`` (as gym-pusht gives
+  its keypoints), so a state-only policy can be trained and evaluated. See :mod:`mimic.envs.base`.
 * **success** (``info["is_success"]``, ends the episode): the box rests on the table within
   ``TOLERANCE_M`` = 4 cm (horizontal) of B and the gripper has let go of it (grip site > 3 cm from
   the box centre) — the thesis' criterion, as ``mimic teleop pick-place`` scores Table IV.
@@ -41,6 +43,7 @@ RELEASED_M = 0.03  # grip site at least this far from the box centre: the grippe
 RESTING_M = 0.01  # box centre at most this far above its resting height: it is on the table
 RIGHT = tuple(joint_names("right"))
 ACTION_NAMES = [*RIGHT, "right_gripper"]
+BOX_STATE_NAMES = ("box.x", "box.y", "box.z")  # environment_state with box_state=True (world, m)
 FINGERS = ("gripper0_right_l_finger_joint", "gripper0_right_r_finger_joint")
 
 
@@ -50,6 +53,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
     # gym.Env declares ``metadata`` as an instance attribute; each env copies it with its own fps
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012
     action_space: gym.spaces.Box  # joint targets (rad), within the joint limits
+    observation_space: gym.spaces.Dict  # mimic.envs.base.observation_space
 
     def __init__(
         self,
@@ -58,12 +62,13 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         image_size: int = 96,
         reward_fn: RewardFn | None = None,
         render_mode: str | None = "rgb_array",
+        box_state: bool = False,
     ) -> None:
         if not 16 <= image_size <= 512:
             raise ConfigError(f"image_size must be in 16..512, got {image_size}")
         setup_rendering()
         self.fps, self.cameras, self.image_size = int(fps), tuple(cameras), int(image_size)
-        self.render_mode = render_mode
+        self.render_mode, self.box_state = render_mode, bool(box_state)
         self.metadata = {**self.metadata, "render_fps": self.fps}
         self.reward_fn = reward_fn or success_reward
         self.layout = scene.sample_layout(np.random.default_rng(0))
@@ -71,7 +76,10 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.adapter = BaxterAdapter(scene=spec, control_freq_hz=float(self.fps))
         for cam in self.cameras:
             if cam not in self.adapter.cameras():
-                raise ConfigError(f"unknown camera {cam!r}; known: {', '.join(self.adapter.cameras())}")
+                raise ConfigError(
+                    f"{ENV_ID} has no camera {cam!r} (observation.images.{cam}); "
+                    f"its cameras: {', '.join(self.adapter.cameras())}"
+                )
         names = self.adapter.joint_names
         self.right_index = np.array([names.index(n) for n in RIGHT])
         self._fingers = [self.adapter.model.joint(j).qposadr[0] for j in FINGERS]
@@ -82,7 +90,11 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
             np.append(hi[self.right_index], 1.0).astype(np.float32),
         )
         self.observation_space = observation_space(
-            len(self.state_names()), self.cameras, self.image_size, self.adapter.end_effectors
+            len(self.state_names()),
+            self.cameras,
+            self.image_size,
+            self.adapter.end_effectors,
+            len(self.environment_names()),
         )
         self.task = self.task_description = TASK
 
@@ -97,10 +109,19 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
     def state_names(self) -> list[str]:
         return [f"{n}.pos" for n in self.adapter.joint_names] + ["right_gripper.pos", "target.x", "target.y"]
 
+    def environment_names(self) -> list[str]:
+        """Names of ``environment_state`` (empty unless ``box_state``)."""
+        return list(BOX_STATE_NAMES) if self.box_state else []
+
     def features(self) -> dict[str, dict[str, Any]]:
         """LeRobot features of a dataset recorded in this environment."""
         return dataset_features(
-            self.state_names(), ACTION_NAMES, self.cameras, self.image_size, self.adapter.end_effectors
+            self.state_names(),
+            ACTION_NAMES,
+            self.cameras,
+            self.image_size,
+            self.adapter.end_effectors,
+            self.environment_names(),
         )
 
     # -- gymnasium --------------------------------------------------------------------------
@@ -147,6 +168,8 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
             "agent_pos": np.concatenate([o["q_rad"], [opening], self.layout.B_m[:2]]).astype(np.float32),
             **{f"eef.{e}": o[f"eef.{e}"].astype(np.float32) for e in self.adapter.end_effectors},
         }
+        if self.box_state:
+            obs["environment_state"] = scene.box_position(self.adapter).astype(np.float32)
         if self.cameras:
             obs["pixels"] = {
                 c: self.adapter.render(c, self.image_size, self.image_size) for c in self.cameras

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from mimic.config import load_with_overrides, require, to_dict
 from mimic.data.spec import DatasetSpec
@@ -33,7 +32,7 @@ from mimic.errors import MimicError
 from mimic.robots import baxter_pick_place as scene
 from mimic.sources.vive_body import OperatorBody
 from mimic.teleop import pick_place as teleop
-from mimic.teleop.operator import Operator, Seen
+from mimic.teleop.pick_place_env import OperatorDriver, rate_limited
 
 KIND = "pick-place"
 
@@ -49,10 +48,14 @@ class PickPlaceRecordConfig:
     max_seconds: float = 30.0  # time limit of one trial (s)
     max_attempts: int = 5  # trials (new layouts) per episode before giving up
     hold_s: float = 0.5  # frames kept after success (the arm retreating), so a policy sees the end
+    box_state: bool = False  # also store the box centre as observation.environment_state (x, y, z; m)
 
     def __post_init__(self) -> None:
         require(5 <= self.fps <= 100, f"fps must be in 5..100, got {self.fps}")
-        require(len(self.cameras) >= 1, "cameras must name at least one camera")
+        require(
+            len(self.cameras) >= 1 or self.box_state,
+            "cameras must name at least one camera unless box_state = true (a policy must see the box)",
+        )
         require(16 <= self.image_size <= 512, f"image_size must be in 16..512, got {self.image_size}")
         require(self.operators >= 1, f"operators must be >= 1, got {self.operators}")
         require(self.max_seconds > 0, f"max_seconds must be > 0, got {self.max_seconds}")
@@ -65,7 +68,12 @@ class PickPlaceSource:
 
     def __init__(self, config: PickPlaceRecordConfig, seed: int = 0) -> None:
         self.config = config
-        self.env = PickPlaceEnv(fps=config.fps, cameras=config.cameras, image_size=config.image_size)
+        self.env = PickPlaceEnv(
+            fps=config.fps,
+            cameras=config.cameras,
+            image_size=config.image_size,
+            box_state=config.box_state,
+        )
         self.bodies = teleop.operator_bodies(config.operators, seed)
         self._meta: dict[str, Any] = {}
 
@@ -113,32 +121,17 @@ class PickPlaceSource:
             "A_m": env.layout.A_m.tolist(),
             "B_m": env.layout.B_m.tolist(),
         }
-        op = Operator(body, dt, np.random.default_rng([seed, 1]))
+        driver = OperatorDriver(env, body, seed)
         oracle = teleop.true_ik_policy()
         q_cmd = env.adapter.joint_positions()[env.right_index]
-        _, R0 = scene.grip_site(env.adapter)
-        R_goal = Rotation.align_vectors([[0.0, 0.0, -1.0]], [R0[:, 2]])[0].as_matrix() @ R0
-        grasp_box, gripper = env.layout.A_m.copy(), -1.0
         frames: list[dict[str, Any]] = []
         success_at: int | None = None
         hold = round(self.config.hold_s * self.config.fps)
         lo, hi = env.action_space.low[:7].astype(float), env.action_space.high[:7].astype(float)
         for k in range(round(self.config.max_seconds * self.config.fps)):
-            grip, R_grip = scene.grip_site(env.adapter)
-            seen = op.see(Seen(grip, R_grip, scene.box_position(env.adapter)))
-            goal = teleop._goal(op, seen, env.layout.B_m, grasp_box)
-            err = float(np.linalg.norm(goal - seen.grip_m))
-            rot_err = float(np.linalg.norm(Rotation.from_matrix(R_goal @ seen.R_grip.T).as_rotvec()))
-            before = op.phase
-            cmd = teleop._advance(op, seen, err, rot_err, dt)
-            if cmd is not None:
-                gripper = 1.0 if cmd == "close" else -1.0
-            if op.phase == "grasp" and before != "grasp":
-                grasp_box = seen.box_m.copy()
-            op.servo(teleop._goal(op, seen, env.layout.B_m, grasp_box), R_goal, seen)
-            q_want = np.clip(oracle(op.vive_state(), op), lo, hi)
-            step = teleop.JOINT_SPEED_RAD_S * dt
-            q_cmd = q_cmd + np.clip(q_want - q_cmd, -step, step)
+            vive = driver.update()
+            q_cmd = rate_limited(q_cmd, np.clip(oracle(vive, driver.op), lo, hi), dt)
+            gripper = driver.gripper
             action = np.append(q_cmd, gripper).astype(np.float32)
             frames.append({**to_features(obs), "action": action, "task": TASK})
             obs, _, done, _, _ = env.step(action)
@@ -167,14 +160,25 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         metavar="NAME",
         help="store this camera as observation.images.NAME (repeatable; default teleop_view)",
     )
+    parser.add_argument(
+        "--no-cameras", action="store_true", help="store no camera (needs --box-state: a state-only dataset)"
+    )
     parser.add_argument("--image-size", type=int, default=None, help="square image side (pixels)")
+    parser.add_argument(
+        "--box-state",
+        action="store_true",
+        default=None,
+        help="also store the box centre as observation.environment_state (for state-only policies)",
+    )
 
 
 def make_source(args: argparse.Namespace) -> PickPlaceSource:
     camera = getattr(args, "camera", None)
+    cameras = () if getattr(args, "no_cameras", False) else (tuple(camera) if camera else None)
     overrides = {
-        "cameras": tuple(camera) if camera else None,
+        "cameras": cameras,
         "image_size": getattr(args, "image_size", None),
+        "box_state": getattr(args, "box_state", None),
     }
     cfg = load_with_overrides(PickPlaceRecordConfig, getattr(args, "config", None), overrides, table=KIND)
     return PickPlaceSource(cfg, seed=int(getattr(args, "seed", 0)))

@@ -39,6 +39,7 @@ from mimic.policies.correspondence.data import CALIBRATION, model_inputs
 from mimic.policies.correspondence.kernels import KERNELS, KernelExpansionModel, LinearModel
 from mimic.policies.correspondence.mlp import MLPModel
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, load_model, save_model
+from mimic.policies.lerobot_plugin.provenance import lerobot_provenance
 from mimic.sources.vive_calibration import CALIBRATION_NAMES
 
 STATE = "observation.state"
@@ -159,7 +160,5 @@ def _from_lerobot(ckpt_dir: str | Path) -> CorrespondencePolicy:
     cfg = read_json(ckpt_dir)
     path, tensors = read_tensors(ckpt_dir, cfg.get("model_sha256"))
     model = model_from_state_dict(cfg, tensors, path)
-    arm = str(cfg.get("arm", "right"))
-    return CorrespondencePolicy(
-        model, CorrespondenceConfig(model=model.name, arm=arm), {"arm": arm, "layout": "lerobot"}
-    )
+    extra = lerobot_provenance(ckpt_dir, cfg)  # dataset, arm, demonstrators (lerobot-train's record)
+    return CorrespondencePolicy(model, CorrespondenceConfig(model=model.name, arm=extra["arm"]), extra)

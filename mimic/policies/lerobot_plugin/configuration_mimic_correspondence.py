@@ -28,6 +28,10 @@ class MimicCorrespondenceConfig(PreTrainedConfig):
     coef0: float = 1.0  # kernel / svr: polynomial offset
     optimizer_lr: float = MLPConfig.lr  # Adam, as mimic train correspondence
     # z-scores are computed inside the model from the dataset stats: the processors pass through
+    dataset_root: str | None = None  # the training dataset (set by lerobot-train from its metadata)
+    # accepted and ignored: `lerobot-eval --policy.path=DIR --policy.discover_packages_path=...` hands
+    # every --policy.* option to the loaded config (LeRobot 0.6.1 filters it only from the top level)
+    discover_packages_path: str | None = None
     model_sha256: str | None = None  # SHA-256 of model.safetensors, set when saved
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {

@@ -19,6 +19,9 @@ class MimicPilqrConfig(PreTrainedConfig):
 
     horizon: int = 30  # control steps T of the controller
     mimic_config: str = "{}"  # the mimic checkpoint's config.json document (JSON), kept whole
+    # accepted and ignored: `lerobot-eval --policy.path=DIR --policy.discover_packages_path=...` hands
+    # every --policy.* option to the loaded config (LeRobot 0.6.1 filters it only from the top level)
+    discover_packages_path: str | None = None
     model_sha256: str | None = None  # SHA-256 of model.safetensors, set when saved
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {"STATE": NormalizationMode.IDENTITY, "ACTION": NormalizationMode.IDENTITY}

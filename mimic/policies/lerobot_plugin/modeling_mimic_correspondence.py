@@ -46,6 +46,10 @@ class MimicCorrespondencePolicy(HashedWeights, PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.config: MimicCorrespondenceConfig = config
+        meta = kwargs.get("dataset_meta")  # lerobot-train's LeRobotDatasetMetadata (make_policy)
+        root = getattr(meta, "root", None)
+        if config.dataset_root is None and root is not None:
+            config.dataset_root = str(root)
         self.register_buffer("x_mean", _stat(dataset_stats, STATE, "mean", N_IN, 0.0))
         self.register_buffer("x_std", _stat(dataset_stats, STATE, "std", N_IN, 1.0).clamp_min(1e-8))
         self.register_buffer("y_mean", _stat(dataset_stats, ACTION, "mean", N_OUT, 0.0))
