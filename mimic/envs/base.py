@@ -41,20 +41,47 @@ def success_reward(observation: dict[str, Any], info: dict[str, Any]) -> float:
 
 
 def observation_space(
-    n_state: int, cameras: tuple[str, ...], size: int, effectors: tuple[str, ...], n_environment: int = 0
+    n_state: int,
+    cameras: tuple[str, ...],
+    size: int,
+    effectors: tuple[str, ...],
+    n_environment: int = 0,
+    dataset_keys: bool = False,
 ) -> gym.spaces.Dict:
-    """The gymnasium space of :func:`to_features`' layout (see the module table)."""
+    """The gymnasium space of :func:`to_features`' layout (see the module table); ``dataset_keys``:
+    the vectors also under their dataset keys (:func:`with_dataset_keys`)."""
     spaces: dict[str, gym.spaces.Space[Any]] = {
         "agent_pos": gym.spaces.Box(-np.inf, np.inf, (n_state,), np.float32),
         **{f"eef.{e}": gym.spaces.Box(-np.inf, np.inf, (7,), np.float32) for e in effectors},
     }
     if n_environment:
         spaces["environment_state"] = gym.spaces.Box(-np.inf, np.inf, (n_environment,), np.float32)
+    if dataset_keys:
+        spaces |= {dataset_key(k): sp for k, sp in list(spaces.items()) if dataset_key(k) != k}
     if cameras:
         spaces["pixels"] = gym.spaces.Dict(
             {c: gym.spaces.Box(0, 255, (size, size, 3), np.uint8) for c in cameras}
         )
     return gym.spaces.Dict(spaces)
+
+
+# `lerobot-eval --eval.recording=true` stores an env feature from the raw observation under the
+# feature's own key (images only from ``pixels``), so the vectors are also given under the dataset
+# keys: a rollout dataset then has mimic's keys (observation.state, ...) and replays in mimic.
+DATASET_KEYS = {"agent_pos": "observation.state", "environment_state": "observation.environment_state"}
+
+
+def dataset_key(key: str) -> str:
+    """The dataset key of a vector of the observation (``eef.<name>`` → ``observation.eef.<name>``)."""
+    if key.startswith("eef."):
+        return f"observation.{key}"
+    return DATASET_KEYS.get(key, key)
+
+
+def with_dataset_keys(observation: dict[str, Any]) -> dict[str, Any]:
+    """``observation`` plus each vector under its dataset key (:func:`dataset_key`; the same array)."""
+    extra = {dataset_key(k): v for k, v in observation.items() if k != "pixels" and dataset_key(k) != k}
+    return {**observation, **extra}
 
 
 def dataset_features(

@@ -13,6 +13,7 @@ action under the dataset feature keys a policy trained on a mimic dataset expect
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -20,27 +21,40 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 
 from mimic.envs import MOP_ID, MOP_MAX_STEPS, PICK_PLACE_ID, PICK_PLACE_MAX_STEPS, PICK_PLACE_TELEOP_ID
+from mimic.envs.rollouts import recording_root
 
 PICK_PLACE_STATE, PICK_PLACE_ACTION = 17, 8  # mimic.envs.pick_place: 14 joints, gripper, B; 7 + gripper
 TELEOP_STATE, TELEOP_ACTION = 14, 7  # mimic.teleop.pick_place_env: the Vive state; right-arm joints
-MOP_STATE, MOP_ACTION = 12, 6  # mimic.envs.mop: 6 joints pos + vel; 6 joint targets
+MOP_STATE, MOP_ACTION = 12, 6
+BAXTER_EFFECTORS = ("right", "left")  # BaxterAdapter.end_effectors
+STATE, ENV_STATE, IMAGES = (
+    "observation.state",
+    "observation.environment_state",
+    "observation.images",
+)  # mimic.envs.mop: 6 joints pos + vel; 6 joint targets
 
 
 def _features(
-    n_state: int, n_action: int, cameras: tuple[str, ...], size: int, n_environment: int = 0
+    n_state: int,
+    n_action: int,
+    cameras: tuple[str, ...],
+    size: int,
+    n_environment: int = 0,
+    effectors: tuple[str, ...] = (),
 ) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
+    """Env features under their dataset keys (the gymnasium observation carries them: see
+    :func:`mimic.envs.base.with_dataset_keys`), so ``--eval.recording`` stores mimic's keys."""
     feats = {
         "action": PolicyFeature(type=FeatureType.ACTION, shape=(n_action,)),
-        "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(n_state,)),
+        STATE: PolicyFeature(type=FeatureType.STATE, shape=(n_state,)),
     }
-    fmap = {"action": "action", "agent_pos": "observation.state"}
     if n_environment:
-        feats["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_environment,))
-        fmap["environment_state"] = "observation.environment_state"
+        feats[ENV_STATE] = PolicyFeature(type=FeatureType.ENV, shape=(n_environment,))
+    for e in effectors:  # hand poses [x y z qx qy qz qw]: recorded, so a rollout replays in mimic
+        feats[f"observation.eef.{e}"] = PolicyFeature(type=FeatureType.STATE, shape=(7,))
     for cam in cameras:
-        feats[f"pixels/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(size, size, 3))
-        fmap[f"pixels/{cam}"] = f"observation.images.{cam}"
-    return feats, fmap
+        feats[f"{IMAGES}.{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(size, size, 3))
+    return feats, {k: k for k in feats}
 
 
 @dataclass
@@ -106,7 +120,7 @@ class PickPlaceEnvConfig(_MimicEnv):
             )
         n_state, n_action = (TELEOP_STATE, TELEOP_ACTION) if self.operator else (self.n_state, self.n_action)
         self.features, self.features_map = _features(
-            n_state, n_action, self.cameras, self.image_size, 3 if self.box_state else 0
+            n_state, n_action, self.cameras, self.image_size, 3 if self.box_state else 0, BAXTER_EFFECTORS
         )
 
     @property
@@ -117,7 +131,8 @@ class PickPlaceEnvConfig(_MimicEnv):
     def gym_kwargs(self) -> dict[str, Any]:
         if self.operator:
             return super().gym_kwargs
-        return {**super().gym_kwargs, "box_state": self.box_state}
+        root = recording_root(sys.argv[1:])  # lerobot-eval --eval.recording=true --output_dir=OUT
+        return {**super().gym_kwargs, "box_state": self.box_state, "rollout_root": root}
 
 
 @EnvConfig.register_subclass("mimic_mop")

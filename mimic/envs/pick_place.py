@@ -29,7 +29,16 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from mimic.envs.base import RewardFn, dataset_features, observation_space, success_reward
+from mimic.data.kinds.pick_place import ACTION_NAMES, BOX_STATE_NAMES, GOAL_STATE_NAMES, KIND, TASK
+from mimic.data.spec import DatasetSpec
+from mimic.envs.base import (
+    RewardFn,
+    dataset_features,
+    observation_space,
+    success_reward,
+    with_dataset_keys,
+)
+from mimic.envs.rollouts import RolloutMeta
 from mimic.errors import ConfigError
 from mimic.robots import baxter_pick_place as scene
 from mimic.robots.baxter import BaxterAdapter
@@ -37,13 +46,10 @@ from mimic.robots.baxter_model import joint_names, neutral_q
 from mimic.robots.render_env import setup_rendering
 
 ENV_ID = "mimic/BaxterPickPlace-v0"
-TASK = "pick up the white box and place it on the target"
 TOLERANCE_M = 0.04  # thesis §2.4.6.2: the box must end within 4 cm of B
 RELEASED_M = 0.03  # grip site at least this far from the box centre: the gripper has let go
 RESTING_M = 0.01  # box centre at most this far above its resting height: it is on the table
 RIGHT = tuple(joint_names("right"))
-ACTION_NAMES = [*RIGHT, "right_gripper"]
-BOX_STATE_NAMES = ("box.x", "box.y", "box.z")  # environment_state with box_state=True (world, m)
 FINGERS = ("gripper0_right_l_finger_joint", "gripper0_right_r_finger_joint")
 
 
@@ -63,6 +69,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         reward_fn: RewardFn | None = None,
         render_mode: str | None = "rgb_array",
         box_state: bool = False,
+        rollout_root: str | None = None,
     ) -> None:
         if not 16 <= image_size <= 512:
             raise ConfigError(f"image_size must be in 16..512, got {image_size}")
@@ -95,8 +102,10 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
             self.image_size,
             self.adapter.end_effectors,
             len(self.environment_names()),
+            dataset_keys=True,
         )
         self.task = self.task_description = TASK
+        self.rollouts = RolloutMeta(rollout_root)  # mimic's metadata of a lerobot-eval recording
 
     # -- the task's layout ------------------------------------------------------------------
 
@@ -107,7 +116,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         data.qpos[adr : adr + 7] = [*self.layout.A_m, 1.0, 0.0, 0.0, 0.0]
 
     def state_names(self) -> list[str]:
-        return [f"{n}.pos" for n in self.adapter.joint_names] + ["right_gripper.pos", "target.x", "target.y"]
+        return [f"{n}.pos" for n in self.adapter.joint_names] + GOAL_STATE_NAMES
 
     def environment_names(self) -> list[str]:
         """Names of ``environment_state`` (empty unless ``box_state``)."""
@@ -136,6 +145,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.adapter.set_gripper("right", -1.0)
         self._q_hold = self.adapter.joint_positions()
         obs = self._observe()
+        self.rollouts.note_reset(options, obs["agent_pos"], self.episode_meta(seed))
         return obs, self._info()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
@@ -156,7 +166,22 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         return self.adapter.render(scene.VIEW_CAMERA, 256, 256)
 
     def close(self) -> None:
+        self.rollouts.write(self.dataset_spec())
         self.adapter.close()
+
+    def dataset_spec(self) -> DatasetSpec:
+        """The mimic spec of a dataset recorded in this environment."""
+        a = self.adapter
+        return DatasetSpec(KIND, self.fps, self.features(), robot=a.name, meta=a.serialize())
+
+    def episode_meta(self, seed: int) -> dict[str, Any]:
+        """This episode's metadata (call after reset): seed, initial simulator state, layout."""
+        return {
+            "seed": int(seed),
+            "initial_state": self.adapter.get_state().tolist(),
+            "A_m": self.layout.A_m.tolist(),
+            "B_m": self.layout.B_m.tolist(),
+        }
 
     # -- observation and success ------------------------------------------------------------
 
@@ -174,7 +199,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
             obs["pixels"] = {
                 c: self.adapter.render(c, self.image_size, self.image_size) for c in self.cameras
             }
-        return obs
+        return with_dataset_keys(obs)
 
     def _info(self) -> dict[str, Any]:
         box = scene.box_position(self.adapter)

@@ -93,13 +93,15 @@ class TeleopPickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.action_space = gym.spaces.Box(lo, hi)
         spaces = dict(self.inner.observation_space.spaces)
         spaces["agent_pos"] = gym.spaces.Box(-np.inf, np.inf, (N_VIVE,), np.float32)
+        spaces["observation.state"] = spaces["agent_pos"]
         self.observation_space = gym.spaces.Dict(spaces)
         self.task = self.task_description = self.inner.task
         self._driver: OperatorDriver | None = None
         self._q_cmd = np.zeros(N_JOINTS)
 
     def _observe(self, obs: dict[str, Any], vive: np.ndarray) -> dict[str, Any]:
-        return {**obs, "agent_pos": np.asarray(vive, np.float32)}
+        state = np.asarray(vive, np.float32)
+        return {**obs, "agent_pos": state, "observation.state": state}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -25,16 +25,15 @@ from typing import Any
 import numpy as np
 
 from mimic.config import load_with_overrides, require, to_dict
+from mimic.data.kinds.pick_place import KIND, TASK
 from mimic.data.spec import DatasetSpec
 from mimic.envs.base import to_features
-from mimic.envs.pick_place import TASK, PickPlaceEnv
+from mimic.envs.pick_place import PickPlaceEnv
 from mimic.errors import MimicError
 from mimic.robots import baxter_pick_place as scene
 from mimic.sources.vive_body import OperatorBody
 from mimic.teleop import pick_place as teleop
 from mimic.teleop.pick_place_env import OperatorDriver, rate_limited
-
-KIND = "pick-place"
 
 
 @dataclass(frozen=True)
@@ -116,11 +115,8 @@ class PickPlaceSource:
         """One trial in the env: the frames (observation before each action) and whether it succeeded."""
         env, dt = self.env, 1.0 / self.config.fps
         obs, _ = env.reset(seed=seed)
-        self._meta = {
-            "initial_state": env.adapter.get_state().tolist(),
-            "A_m": env.layout.A_m.tolist(),
-            "B_m": env.layout.B_m.tolist(),
-        }
+        meta = env.episode_meta(seed)
+        self._meta = {k: meta[k] for k in ("initial_state", "A_m", "B_m")}
         driver = OperatorDriver(env, body, seed)
         oracle = teleop.true_ik_policy()
         q_cmd = env.adapter.joint_positions()[env.right_index]

@@ -1,5 +1,8 @@
 """End to end with stock LeRobot: `mimic record pick-place` → `lerobot-train --policy.type=act` →
-`lerobot-eval --env.type=mimic_pick_place` in mimic's environment (tiny settings, offline)."""
+`lerobot-eval --env.type=mimic_pick_place --eval.recording=true` in mimic's environment (tiny
+settings, offline), in a clean environment: no PYTHONPATH, no discovery flags (the plug-in
+distributions lerobot_env_mimic / lerobot_policy_mimic are found by name), run from a folder
+outside the repository. The rollout dataset validates and replays in mimic."""
 
 from __future__ import annotations
 
@@ -20,13 +23,15 @@ BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[2]
 
 
+def clean_env() -> dict[str, str]:
+    """A shell's environment with nothing pointing at mimic's sources (no PYTHONPATH)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH" and not k.startswith("PYTEST")}
+    # nothing is downloaded: ACT's backbone starts from random weights
+    return {**env, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1", "WANDB_MODE": "disabled"}
+
+
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {
-        **os.environ,
-        "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
-        "HF_HUB_OFFLINE": "1",  # nothing is downloaded: ACT's backbone starts from random weights
-        "OMP_NUM_THREADS": "1",
-    }
+    env = clean_env()
     out = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     return out
@@ -89,12 +94,13 @@ def test_stock_act_trains_on_it_and_lerobot_eval_runs_it_in_mimics_env(pick_plac
             str(BIN / "lerobot-eval"),
             f"--policy.path={model}",
             "--policy.device=cpu",
-            "--env.discover_packages_path=mimic.envs",
             "--env.type=mimic_pick_place",
             "--env.image_size=32",
             "--env.episode_length=4",
-            "--eval.n_episodes=1",
-            "--eval.batch_size=1",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",  # LeRobot 0.6.1 records one rollout per folder: all episodes in one
+            "--eval.recording=true",
+            "--seed=100000",
             f"--output_dir={out}",
         ],
         tmp_path,
@@ -103,5 +109,20 @@ def test_stock_act_trains_on_it_and_lerobot_eval_runs_it_in_mimics_env(pick_plac
     (task,) = info["per_task"]
     assert task["task_group"] == "mimic_pick_place"
     # 4 steps (0.2 s) cannot carry the box 0.2 m: the env's is_success reaches lerobot as a failure
-    assert task["metrics"]["successes"] == [False] and info["overall"]["n_episodes"] == 1
-    assert Path(task["metrics"]["video_paths"][0]).is_file()  # lerobot rendered the env
+    assert task["metrics"]["successes"] == [False, False] and info["overall"]["n_episodes"] == 2
+    # one dataset per env (LeRobot's layout), each with mimic's metadata: seed, initial state, names
+    recs = sorted((out / "recordings" / "mimic_pick_place_0").glob("env_*"))
+    assert [r.name for r in recs] == ["env_0", "env_1"]
+    seeds = []
+    for rec in recs:
+        spec = read_spec(rec)
+        assert spec is not None and spec.kind == "pick-place" and spec.robot == "baxter"
+        assert {"observation.state", "observation.images.teleop_view", "action"} <= set(spec.features)
+        assert spec.features["observation.state"]["names"][:2] == ["right_s0.pos", "right_s1.pos"]
+        (meta,) = read_episode_meta(rec)
+        seeds.append(meta["seed"])
+        cols = episode_frames(rec, 0)
+        assert cols["observation.state"].shape == (4, 17) and cols["action"].shape == (4, 8)
+        assert main(["dataset", "validate", str(rec)]) == 0
+        assert main(["replay", str(rec), "--episode", "0", "--mode", "kinematic"]) == 0
+    assert sorted(seeds) == [100000, 100001]  # lerobot-eval's seeds
