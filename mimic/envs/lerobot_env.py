@@ -13,15 +13,17 @@ action under the dataset feature keys a policy trained on a mimic dataset expect
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 
 from mimic.envs import MOP_ID, MOP_MAX_STEPS, PICK_PLACE_ID, PICK_PLACE_MAX_STEPS, PICK_PLACE_TELEOP_ID
-from mimic.envs.rollouts import recording_root
+from mimic.envs.rollouts import policy_path, recording_root
 
 PICK_PLACE_STATE, PICK_PLACE_ACTION = 17, 8  # mimic.envs.pick_place: 14 joints, gripper, B; 7 + gripper
 TELEOP_STATE, TELEOP_ACTION = 14, 7  # mimic.teleop.pick_place_env: the Vive state; right-arm joints
@@ -57,6 +59,43 @@ def _features(
     return feats, {k: k for k in feats}
 
 
+CHECKED = ("observation.state", "observation.environment_state", "observation.images.")
+
+
+def feature_mismatches(policy_features: dict[str, Any], env_features: dict[str, PolicyFeature]) -> list[str]:
+    """The policy's inputs (``config.json`` ``input_features``) that the env does not give as they are."""
+    have = {
+        k: tuple(ft.shape[2:] + ft.shape[:2]) if ft.type is FeatureType.VISUAL else tuple(ft.shape)
+        for k, ft in env_features.items()
+    }
+    out = []
+    for key, ft in policy_features.items():
+        if not key.startswith(CHECKED):
+            continue
+        want = tuple(ft["shape"])
+        if key not in have:
+            out.append(f"{key} {list(want)} (the env has none)")
+        elif have[key] != want:
+            out.append(f"{key} {list(want)} (the env gives {list(have[key])})")
+    return out
+
+
+def check_policy(env_type: str, policy_path: str | None, env_features: dict[str, PolicyFeature]) -> None:
+    """Refuse, naming each feature, a ``--policy.path`` checkpoint whose inputs this env does not give."""
+    if not policy_path or not (Path(policy_path) / "config.json").is_file():
+        return
+    doc = json.loads((Path(policy_path) / "config.json").read_text())
+    bad = feature_mismatches(doc.get("input_features") or {}, env_features)
+    if bad:
+        raise ValueError(
+            f"policy {policy_path} (type {doc.get('type')!r}) takes inputs that env {env_type!r} does not "
+            f"give as they are: {'; '.join(bad)}. The env gives: "
+            f"{', '.join(f'{k} {list(v.shape)}' for k, v in env_features.items() if k != 'action')}. "
+            "Options that change them: --env.cameras, --env.image_size, --env.box_state (the box in "
+            "observation.environment_state), --env.operator (a correspondence model's Vive state)"
+        )
+
+
 @dataclass
 class _MimicEnv(EnvConfig):
     """What both mimic env types share: cameras, image size, episode length, the gymnasium id."""
@@ -76,6 +115,12 @@ class _MimicEnv(EnvConfig):
     @property
     def package_name(self) -> str:
         return "mimic.envs"
+
+    def get_env_processors(self) -> Any:
+        """LeRobot's identity pipelines, after checking ``--policy.path``'s inputs against this env's
+        features (``lerobot-eval`` builds them once, before the first episode)."""
+        check_policy(self.type, policy_path(sys.argv[1:]), self.features)
+        return super().get_env_processors()
 
     @property
     def gym_id(self) -> str:

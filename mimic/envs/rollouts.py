@@ -32,9 +32,18 @@ INFO = "meta/info.json"
 STATE = "observation.state"
 
 
+def _options(argv: list[str]) -> dict[str, str]:
+    return dict(a[2:].split("=", 1) for a in argv if a.startswith("--") and "=" in a)
+
+
+def policy_path(argv: list[str]) -> str | None:
+    """``--policy.path`` of a ``lerobot-eval`` command line."""
+    return _options(argv).get("policy.path")
+
+
 def recording_root(argv: list[str]) -> str | None:
     """``OUT/recordings`` of a ``lerobot-eval --eval.recording=true --output_dir=OUT`` command line."""
-    opts = dict(a[2:].split("=", 1) for a in argv if a.startswith("--") and "=" in a)
+    opts = _options(argv)
     if opts.get("eval.recording", "").lower() not in ("true", "1") or not opts.get("output_dir"):
         return None
     return str(Path(opts["output_dir"]) / "recordings")

@@ -132,3 +132,44 @@ class TeleopPickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     def close(self) -> None:
         self.inner.close()
+
+
+def oracle_trial(env: PickPlaceEnv, body: OperatorBody, seed: int, max_steps: int) -> tuple[bool, int]:
+    """The oracle operator (true IK, no model error) on layout ``seed``: (success, steps taken)."""
+    env.reset(seed=seed)
+    driver, oracle = OperatorDriver(env, body, seed), teleop.true_ik_policy()
+    q_cmd = env.adapter.joint_positions()[env.right_index]
+    lo, hi = env.action_space.low[:N_JOINTS].astype(float), env.action_space.high[:N_JOINTS].astype(float)
+    for k in range(max_steps):
+        vive = driver.update()
+        q_cmd = rate_limited(q_cmd, np.clip(oracle(vive, driver.op), lo, hi), driver.dt)
+        _, _, done, _, _ = env.step(np.append(q_cmd, driver.gripper))
+        if done:
+            return True, k + 1
+    return False, max_steps
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m mimic.teleop.pick_place_env``: the oracle operator on the benchmark's fixed seeds."""
+    import argparse
+
+    from tqdm import tqdm
+
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument("--seed", type=int, default=100_000, help="first layout seed (lerobot-eval --seed)")
+    p.add_argument("--episodes", type=int, default=50, help="episodes: seeds seed .. seed+episodes-1")
+    p.add_argument("--episode-length", type=int, default=300, help="steps before an episode fails (20 Hz)")
+    p.add_argument("--operators", type=int, default=4, help="operator bodies, picked by seed % operators")
+    a = p.parse_args(argv)
+    env, bodies = PickPlaceEnv(cameras=()), teleop.operator_bodies(a.operators, BODY_SEED)
+    wins = 0
+    for s in tqdm(range(a.seed, a.seed + a.episodes), unit="episode", desc="oracle"):
+        ok, _ = oracle_trial(env, bodies[s % len(bodies)], s, a.episode_length)
+        wins += ok
+    env.close()
+    print(f"oracle pick-place: {wins}/{a.episodes} successes on seeds {a.seed}..{a.seed + a.episodes - 1}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -122,10 +124,15 @@ def test_gymnasium_makes_both_by_id():
         MopEnv(motion="wax")
 
 
-@pytest.mark.parametrize("env_type", ["mimic_mop", "mimic_pick_place"])
-def test_lerobot_builds_the_env_type_and_its_observation_has_the_declared_features(env_type):
-    """What lerobot-eval does: make_env from the registered type, preprocess_observation, features."""
-    cfg = make_env_config(env_type, image_size=24)
+@pytest.mark.parametrize(
+    ("env_type", "options"),
+    [("mimic_mop", {}), ("mimic_pick_place", {}), ("mimic_pick_place", {"operator": True, "cameras": ()}),
+     ("mimic_pick_place", {"box_state": True, "cameras": ()})],
+)  # fmt: skip
+def test_lerobot_builds_the_env_type_and_its_observation_has_the_declared_features(env_type, options):
+    """What lerobot-eval does: make_env from the registered type, preprocess_observation, features
+    (a policy's inputs from preprocess_observation; what --eval.recording stores from the raw keys)."""
+    cfg = make_env_config(env_type, image_size=24, **options)
     vec = make_env(cfg, n_envs=1)[env_type][0]
     try:
         obs, _ = vec.reset(seed=[0])
@@ -133,8 +140,41 @@ def test_lerobot_builds_the_env_type_and_its_observation_has_the_declared_featur
         declared = env_to_policy_features(cfg)
         for key, ft in declared.items():
             if key != "action":
-                assert tuple(batch[key].shape[1:]) == tuple(ft.shape), key
+                value = batch[key] if key in batch else obs[key]
+                assert tuple(value.shape[1:]) == tuple(ft.shape), key
+        if env_type == "mimic_pick_place":
+            recorded = [k for k in cfg.features if k != "action" and not k.startswith("observation.images.")]
+            assert all(k in obs for k in recorded), recorded  # under the dataset keys, for --eval.recording
+            assert declared["observation.state"].shape == ((14,) if options.get("operator") else (17,))
         assert declared["action"].shape == vec.single_action_space.shape
         assert vec.call("_max_episode_steps")[0] == cfg.episode_length
     finally:
         vec.close()
+
+
+def test_the_env_type_names_a_policy_input_it_does_not_give(tmp_path):
+    """lerobot-eval --policy.path=P: a policy whose inputs the env does not give is refused by feature."""
+    from lerobot.envs.configs import EnvConfig
+
+    from mimic.envs.lerobot_env import check_policy
+
+    doc = {"type": "act", "input_features": {
+        "observation.state": {"type": "STATE", "shape": [17]},
+        "observation.environment_state": {"type": "ENV", "shape": [3]},
+        "observation.eef.right": {"type": "STATE", "shape": [7]}}}  # fmt: skip
+    (tmp_path / "config.json").write_text(json.dumps(doc))
+    plain = EnvConfig.get_choice_class("mimic_pick_place")(cameras=())
+    with pytest.raises(ValueError, match=r"observation\.environment_state \[3\] \(the env has none\)"):
+        check_policy("mimic_pick_place", str(tmp_path), plain.features)
+    boxed = EnvConfig.get_choice_class("mimic_pick_place")(cameras=(), box_state=True)
+    check_policy("mimic_pick_place", str(tmp_path), boxed.features)  # the box in the state: accepted
+    teleop = EnvConfig.get_choice_class("mimic_pick_place")(cameras=(), operator=True)
+    with pytest.raises(ValueError, match=r"observation\.state \[17\] \(the env gives \[14\]\)"):
+        check_policy("mimic_pick_place", str(tmp_path), teleop.features)
+
+
+def test_an_unknown_camera_is_named():
+    with pytest.raises(
+        ConfigError, match=r"has no camera 'wrist' \(observation\.images\.wrist\); its cameras: "
+    ):
+        PickPlaceEnv(cameras=("wrist",), image_size=16)

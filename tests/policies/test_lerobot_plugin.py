@@ -1,6 +1,12 @@
 """mimic policies inside stock LeRobot: ``lerobot-train --policy.type=mimic_correspondence`` trains the
-MLP through LeRobot's own loop on a vive-baxter dataset, the checkpoint loads in mimic (teleop
-included), and exported mimic checkpoints load in LeRobot's factory (mimic.policies.lerobot_plugin)."""
+MLP through LeRobot's own loop on a vive-baxter dataset, the checkpoint loads in mimic (teleop and
+eval included, with the dataset and arm it recorded), exported mimic checkpoints load in LeRobot's
+factory and run in ``lerobot-eval --env.type=mimic_pick_place --env.operator=true``.
+
+The stock commands run as a user runs them after the README's setup: in a clean environment (no
+PYTHONPATH), from a folder outside the repository, with no discovery flags: the plug-in
+distributions ``lerobot_policy_mimic`` / ``lerobot_env_mimic`` are found by name. The discovery
+flags of a plain ``pip install mimic`` are tested too."""
 
 from __future__ import annotations
 
@@ -30,10 +36,13 @@ REPO = Path(__file__).resolve().parents[2]
 torch.set_num_threads(1)
 
 
+ENV_PLUGIN = "--env.discover_packages_path=mimic.envs"
+
+
 def lerobot_cli(name: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    """A stock lerobot command of this environment, with mimic importable."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
-           "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}  # fmt: skip
+    """A stock lerobot command of this environment, in a clean shell's environment (no PYTHONPATH)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH" and not k.startswith("PYTEST")}
+    env |= {"HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
     exe = Path(sys.executable).parent / name
     return subprocess.run([str(exe), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
@@ -47,11 +56,11 @@ def vive(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "--root",
         str(root),
         "--demonstrators",
-        "3",
+        "2",
         "--session-seconds",
         "5",
         "--episodes",
-        "2",
+        "4",
     ]
     assert main(argv) == 0
     return root
@@ -61,11 +70,12 @@ def vive(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def trained(vive: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     from mimic.data.spec import read_episode_meta
 
-    right = [int(m["episode_index"]) for m in read_episode_meta(vive) if m["arm"] == "right"]
-    assert right, "the dataset has right-arm episodes"
+    metas = read_episode_meta(vive)
+    right = [int(m["episode_index"]) for m in metas if m["arm"] == "right" and m["demonstrator"] == 0]
+    assert right, "the dataset has right-arm episodes of demonstrator 0 (1 is withheld)"
     out = tmp_path_factory.mktemp("lr") / "run"
     r = lerobot_cli(
-        "lerobot-train", PLUGIN, "--policy.type=mimic_correspondence", "--policy.depth=2", "--policy.width=16",
+        "lerobot-train", "--policy.type=mimic_correspondence", "--policy.depth=2", "--policy.width=16",
         "--policy.device=cpu", "--policy.push_to_hub=false", "--dataset.repo_id=local/vive",
         f"--dataset.root={vive}", f"--dataset.episodes=[{','.join(map(str, right))}]", "--steps=30", "--batch_size=32",
         "--save_freq=30", "--log_freq=10", "--num_workers=0", "--wandb.enable=false", f"--output_dir={out}",
@@ -100,24 +110,54 @@ def test_lerobot_train_fits_the_mlp_and_mimic_loads_it(trained: Path, vive: Path
     assert len(losses) == 3 and losses[-1] < losses[0], losses
 
 
+def test_the_lerobot_checkpoint_records_its_dataset_arm_and_demonstrators(trained: Path, vive: Path):
+    policy = load_policy(trained)
+    assert Path(policy.extra["dataset"]).resolve() == vive.resolve()
+    assert policy.extra["arm"] == "right" and policy.extra["calibrated"] is False
+    assert policy.extra["train_demonstrators"] == [0] and policy.extra["withheld_demonstrator"] == 1
+    assert json.loads((trained / "config.json").read_text())["dataset_root"] == str(vive)
+
+
 def test_mimic_eval_takes_the_lerobot_checkpoint(trained: Path, vive: Path, tmp_path: Path):
+    # as a mimic checkpoint: the withheld demonstrator comes from the checkpoint (no --test-demonstrator)
     argv = ["eval", "correspondence", "--dataset", str(vive), "--policies", str(trained),
-            "--test-demonstrator", "0", "--out", str(tmp_path / "report")]  # fmt: skip
+            "--out", str(tmp_path / "report")]  # fmt: skip
     assert main(argv) == 0
     results = json.loads((tmp_path / "report" / "results.json").read_text())
     rmse = results["t1"]["mlp"]["right"][0]
     assert np.isfinite(rmse) and rmse > 0
     assert results["info"]["mlp"]["right"]["depth"] == 2  # the lerobot-trained 2 x 16 network
+    assert results["withheld"]["right"]["demonstrator"] == 1
 
 
 @pytest.mark.slow  # builds the robosuite pick-and-place scene (~25 s a trial on 2 cores)
-def test_the_lerobot_checkpoint_runs_in_mimic_teleop(vive: Path, trained: Path, capsys):
-    # a LeRobot checkpoint records no mimic dataset, so the operator's hand range needs --dataset
+def test_the_lerobot_checkpoint_runs_in_mimic_teleop(vive: Path, trained: Path):
+    # the checkpoint records its dataset (the operator's hand range): no --dataset, as for mimic's own
     argv = ["teleop", "pick-place", "--policy", str(trained), "--operators", "1", "--trials", "1",
-            "--max-seconds", "1", "--camera-hz", "0"]  # fmt: skip
-    assert main(argv) == 2
-    assert "no training dataset recorded; give --dataset" in capsys.readouterr().err
-    assert main([*argv, "--dataset", str(vive)]) == 0
+            "--max-seconds", "1", "--camera-hz", "0", "--jitter-seconds", "0"]  # fmt: skip
+    assert main(argv) == 0
+
+
+def _eval_in_teleop_env(export: Path, out: Path, *flags: str) -> dict:
+    r = lerobot_cli(
+        "lerobot-eval", f"--policy.path={export}", *flags, "--policy.device=cpu",
+        "--env.type=mimic_pick_place", "--env.operator=true", "--env.cameras=[]", "--env.episode_length=3",
+        "--eval.n_episodes=1", "--eval.batch_size=1", "--seed=100000", f"--output_dir={out}", cwd=out.parent,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    return json.loads((out / "eval_info.json").read_text())
+
+
+def test_lerobot_eval_runs_an_exported_mimic_policy_in_the_teleop_env(tmp_path: Path):
+    """``lerobot-eval --policy.path=<export> --env.type=mimic_pick_place``: the correspondence model
+    maps the simulated operator's Vive state to the arm (no discovery flags), and the flags of a
+    plain ``pip install mimic`` are accepted with --policy.path (LeRobot hands them to the config)."""
+    fitted_like("mlp").save_pretrained(tmp_path / "mimic")
+    assert main(["policy", "export", str(tmp_path / "mimic"), str(tmp_path / "export")]) == 0
+    info = _eval_in_teleop_env(tmp_path / "export", tmp_path / "eval")
+    assert info["overall"]["n_episodes"] == 1 and info["per_task"][0]["metrics"]["successes"] == [False]
+    info = _eval_in_teleop_env(tmp_path / "export", tmp_path / "eval-flags", PLUGIN, ENV_PLUGIN)
+    assert info["overall"]["n_episodes"] == 1
 
 
 def test_teleop_loads_the_lerobot_checkpoint_and_checks_its_arm(trained: Path, tmp_path: Path, capsys):
