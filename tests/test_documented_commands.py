@@ -14,6 +14,7 @@ is tested without touching this file.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shlex
@@ -93,11 +94,45 @@ def clean_env() -> dict[str, str]:
     return env | {"HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
 
 
-def _help(words: tuple[str, ...]) -> str:
-    exe = [str(BIN / words[0]), *words[1:]]
-    r = subprocess.run([*exe, "--help"], capture_output=True, text=True, timeout=300, env=clean_env())
-    assert r.returncode == 0, f"`{' '.join(words)} --help` failed: {r.stderr[-1500:]}"
-    return r.stdout + r.stderr
+# One interpreter prints every mimic subcommand's --help (a subprocess, as a user's shell runs it;
+# one start instead of one per subcommand keeps the default tier fast).
+_MIMIC_HELPS = """
+import contextlib, io, json, sys
+from mimic.cli import main
+out = {}
+for words in json.loads(sys.argv[1]):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+        try:
+            code = main([*words, "--help"])
+        except SystemExit as e:
+            code = e.code
+    out[" ".join(words)] = [code, buf.getvalue()]
+print(json.dumps(out))
+"""
+
+
+def _helps(subcommands: list[tuple[str, ...]]) -> dict[tuple[str, ...], str]:
+    env, out = clean_env(), {}
+    mimic = [list(w[1:]) for w in subcommands if w[0] == "mimic"]
+    r = subprocess.run(
+        [sys.executable, "-c", _MIMIC_HELPS, json.dumps(mimic)], capture_output=True, text=True,
+        timeout=600, env=env, cwd=REPO.parent,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    for words, (code, text) in json.loads(r.stdout.splitlines()[-1]).items():
+        out[("mimic", *words.split())] = text if code == 0 else f"EXIT {code}: {text}"
+    for w in subcommands:
+        if w[0] != "mimic":
+            p = subprocess.run([str(BIN / w[0]), *w[1:], "--help"], capture_output=True, text=True,
+                               timeout=300, env=env)  # fmt: skip
+            out[w] = p.stdout + p.stderr if p.returncode == 0 else f"EXIT {p.returncode}: {p.stderr}"
+    return out
+
+
+@pytest.fixture(scope="module")
+def helps() -> dict[tuple[str, ...], str]:
+    return _helps(sorted(_BY_SUBCOMMAND))
 
 
 def test_the_docs_show_commands():
@@ -114,9 +149,10 @@ for _c in COMMANDS:
 
 
 @pytest.mark.parametrize("words", sorted(_BY_SUBCOMMAND), ids=lambda w: " ".join(w))
-def test_documented_options_exist(words: tuple[str, ...]):
+def test_documented_options_exist(words: tuple[str, ...], helps: dict[tuple[str, ...], str]):
     """Each documented option is in the command's --help (LeRobot's: its dotted config fields)."""
-    text = _help(words)
+    text = helps[words]
+    assert not text.startswith("EXIT"), f"`{' '.join(words)} --help` failed: {text[-1500:]}"
     missing = []
     for cmd in _BY_SUBCOMMAND[words]:
         for opt in cmd.options():

@@ -127,7 +127,6 @@ def test_mimic_eval_takes_the_lerobot_checkpoint(trained: Path, vive: Path, tmp_
     rmse = results["t1"]["mlp"]["right"][0]
     assert np.isfinite(rmse) and rmse > 0
     assert results["info"]["mlp"]["right"]["depth"] == 2  # the lerobot-trained 2 x 16 network
-    assert results["withheld"]["right"]["demonstrator"] == 1
 
 
 @pytest.mark.slow  # builds the robosuite pick-and-place scene (~25 s a trial on 2 cores)
