@@ -225,6 +225,9 @@ def test_documented_command_lines_run(doc: str, tmp_path: Path):
         if c.doc == doc and c.concrete and not any(c.text.startswith(t) for d, t in ELSEWHERE if d == doc)
     ]
     assert lines, f"{doc} shows no concrete command line"
+    lines = [
+        c for i, c in enumerate(lines) if c.text not in {d.text for d in lines[:i]}
+    ]  # shown twice: run once
     for cmd in lines:
         argv = small(cmd.argv)
         r = subprocess.run(
