@@ -9,6 +9,8 @@ gymnasium key          LeRobot feature key                  content
 ``agent_pos``          ``observation.state``                float32 vector, names in ``state_names``
 ``pixels/<camera>``    ``observation.images.<camera>``      uint8 ``(H, W, 3)`` image
 ``eef.<name>``         ``observation.eef.<name>``           float32 ``[x y z qx qy qz qw]`` (world, m)
+``environment_state``  ``observation.environment_state``    float32 vector of object state (optional,
+                                                            names in ``environment_names``)
 =====================  ===================================  =========================================
 
 :func:`to_features` gives the same observation as one LeRobot frame (dataset keys, numpy), which
@@ -39,18 +41,47 @@ def success_reward(observation: dict[str, Any], info: dict[str, Any]) -> float:
 
 
 def observation_space(
-    n_state: int, cameras: tuple[str, ...], size: int, effectors: tuple[str, ...]
+    n_state: int,
+    cameras: tuple[str, ...],
+    size: int,
+    effectors: tuple[str, ...],
+    n_environment: int = 0,
+    dataset_keys: bool = False,
 ) -> gym.spaces.Dict:
-    """The gymnasium space of :func:`to_features`' layout (see the module table)."""
+    """The gymnasium space of :func:`to_features`' layout (see the module table); ``dataset_keys``:
+    the vectors also under their dataset keys (:func:`with_dataset_keys`)."""
     spaces: dict[str, gym.spaces.Space[Any]] = {
         "agent_pos": gym.spaces.Box(-np.inf, np.inf, (n_state,), np.float32),
         **{f"eef.{e}": gym.spaces.Box(-np.inf, np.inf, (7,), np.float32) for e in effectors},
     }
+    if n_environment:
+        spaces["environment_state"] = gym.spaces.Box(-np.inf, np.inf, (n_environment,), np.float32)
+    if dataset_keys:
+        spaces |= {dataset_key(k): sp for k, sp in list(spaces.items()) if dataset_key(k) != k}
     if cameras:
         spaces["pixels"] = gym.spaces.Dict(
             {c: gym.spaces.Box(0, 255, (size, size, 3), np.uint8) for c in cameras}
         )
     return gym.spaces.Dict(spaces)
+
+
+# `lerobot-eval --eval.recording=true` stores an env feature from the raw observation under the
+# feature's own key (images only from ``pixels``), so the vectors are also given under the dataset
+# keys: a rollout dataset then has mimic's keys (observation.state, ...) and replays in mimic.
+DATASET_KEYS = {"agent_pos": "observation.state", "environment_state": "observation.environment_state"}
+
+
+def dataset_key(key: str) -> str:
+    """The dataset key of a vector of the observation (``eef.<name>`` → ``observation.eef.<name>``)."""
+    if key.startswith("eef."):
+        return f"observation.{key}"
+    return DATASET_KEYS.get(key, key)
+
+
+def with_dataset_keys(observation: dict[str, Any]) -> dict[str, Any]:
+    """``observation`` plus each vector under its dataset key (:func:`dataset_key`; the same array)."""
+    extra = {dataset_key(k): v for k, v in observation.items() if k != "pixels" and dataset_key(k) != k}
+    return {**observation, **extra}
 
 
 def dataset_features(
@@ -59,6 +90,7 @@ def dataset_features(
     cameras: tuple[str, ...],
     size: int,
     effectors: tuple[str, ...],
+    environment_names: list[str] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """The LeRobot features of a dataset recorded in an environment (every dimension named)."""
     feats = {
@@ -66,6 +98,8 @@ def dataset_features(
         "action": vector(action_names),
         **{f"observation.eef.{e}": vector(pose_names(f"{e}.")) for e in effectors},
     }
+    if environment_names:
+        feats["observation.environment_state"] = vector(environment_names)
     for cam in cameras:
         feats[f"observation.images.{cam}"] = image(size, size)
     return feats
@@ -74,6 +108,8 @@ def dataset_features(
 def to_features(observation: dict[str, Any]) -> dict[str, np.ndarray]:
     """One environment observation under the LeRobot dataset keys (the module table)."""
     out: dict[str, np.ndarray] = {"observation.state": np.asarray(observation["agent_pos"], np.float32)}
+    if "environment_state" in observation:
+        out["observation.environment_state"] = np.asarray(observation["environment_state"], np.float32)
     for key, value in observation.items():
         if key.startswith("eef."):
             out[f"observation.{key}"] = np.asarray(value, np.float32)

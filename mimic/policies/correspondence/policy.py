@@ -42,6 +42,7 @@ from mimic.policies.correspondence.kernels import KERNELS, KernelExpansionModel,
 from mimic.policies.correspondence.mapping import CorrespondenceMap, thesis_map
 from mimic.policies.correspondence.mlp import MLPModel
 from mimic.policies.correspondence.model import CorrespondenceModel, Standardiser, load_model, save_model
+from mimic.policies.lerobot_plugin.provenance import lerobot_provenance
 
 STATE = "observation.state"
 LEROBOT_TYPE = "mimic_correspondence"
@@ -196,9 +197,10 @@ def _from_lerobot(ckpt_dir: str | Path) -> CorrespondencePolicy:
     cfg = read_json(ckpt_dir)
     path, tensors = read_tensors(ckpt_dir, cfg.get("model_sha256"))
     model = model_from_state_dict(cfg, tensors, path)
-    arm = str(cfg.get("arm", "right"))
+    extra = lerobot_provenance(ckpt_dir, cfg)  # dataset, arm, demonstrators (lerobot-train's record)
+    arm = str(extra["arm"])
     return CorrespondencePolicy(
         thesis_map(model, model.name, arm),
         CorrespondenceConfig(model=model.name, arm=arm, inputs="both", target="joint"),
-        {"arm": arm, "layout": "lerobot"},
+        {**extra, "arm": arm, "layout": "lerobot"},
     )
