@@ -16,16 +16,21 @@ import argparse
 import json
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mimic.errors import ConfigError
+from mimic.eval import correspondence_control as ctl
 from mimic.eval import correspondence_report as rep
+from mimic.eval import correspondence_rows as rows_mod
 from mimic.eval.correspondence_metrics import eef_distance, quat_cosine, rmse
+from mimic.eval.correspondence_rows import model_config
+from mimic.eval.correspondence_select import select_report, write_select
 from mimic.eval.report import write_report
-from mimic.policies.correspondence.config import MODELS, CorrespondenceConfig
+from mimic.policies.correspondence.config import LEARNED, CorrespondenceConfig
 from mimic.policies.correspondence.data import (
     CorrespondenceData,
     load_correspondence,
@@ -34,33 +39,26 @@ from mimic.policies.correspondence.data import (
     require_columns,
     withheld_demonstrator,
 )
+from mimic.policies.correspondence.mapping import CorrespondenceMap
 from mimic.policies.correspondence.policy import CorrespondencePolicy
 from mimic.policies.correspondence.train import Variant, add_variant_arguments, fit_model, variant_overrides
-from mimic.policies.runtime import add_threads_argument, load_recipe
-from mimic.resources import origin, resource_path, resources_root
+from mimic.policies.runtime import add_threads_argument
+from mimic.resources import origin, resource_path
 from mimic.runlog import RunLog
+from mimic.sources import vive_body as vb
 from mimic.sources.vive import fk_eef
 
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
-
-
-def model_config(
-    model: str, arm: str, seed: int, config_dir: Path | None, variant: Variant | None = None
-) -> CorrespondenceConfig:
-    """``config_dir/correspondence-<model>.toml`` if it exists (else defaults), or mimic's shipped one
-    when ``config_dir`` is None; model/arm/seed (and the ``calibrated`` / ``align_lag`` options in
-    ``variant``) set."""
-
-    name = f"correspondence-{model}.toml"
-    default: str | Path | None = config_dir / name if config_dir else f"policies/{name}"
-    if isinstance(default, str) and not (resources_root() / default).is_file():
-        default = None  # a model without a shipped recipe uses the built-in defaults
-    over = {"model": model, "arm": arm, "seed": seed, **(variant or {})}
-    return load_recipe(CorrespondenceConfig, None, over, default=default)
+FIGURE_ROWS = ("linear", "mlp", "linear-2c-joint", "mlp-2c-joint")  # Figure 7: defaults and the thesis's
 
 
 def offline_metrics(model: Any, test: CorrespondenceData, arm: str, frames: int) -> dict[str, Any]:
-    """RMSE on all test frames; FK distance and cosines on the first ``frames`` (the Figure-7 trajectory)."""
+    """RMSE on all test frames; FK distance and cosines on the first ``frames`` (the Figure-7 trajectory).
+
+    The model starts fresh (a task-space model's IK warm start reset) and runs the test trajectory
+    in order."""
+    if hasattr(model, "reset"):
+        model.reset()
     Y_pred = model.predict(test.X)
     k = min(frames, len(test.X))
     eef_pred = fk_eef(arm, Y_pred[:k])
@@ -72,31 +70,141 @@ def offline_metrics(model: Any, test: CorrespondenceData, arm: str, frames: int)
     }
 
 
-def cross_validate(
-    data: CorrespondenceData,
-    arm: str,
+@dataclass(frozen=True)
+class Row:
+    """One row of the tables: a model family with a layout variant, or a baseline (:mod:`.correspondence_rows`)."""
+
+    name: str  # the row label
+    cfg: CorrespondenceConfig | None  # None: the oracle (not fit)
+
+    @property
+    def prep(self) -> tuple[bool, bool]:
+        """How its pairs are prepared: (calibrated, align_lag)."""
+        c = self.cfg
+        return (False, False) if c is None else (c.calibrated, c.align_lag)
+
+
+def make_rows(
     models: Sequence[str],
-    rest: list[int],
+    variants: Sequence[str],
+    baselines: Sequence[str],
+    arm: str,
     seed: int,
     config_dir: Path | None,
-    max_folds: int | None,
-    bar: Any,
     variant: Variant | None = None,
-) -> dict[str, list[float]]:
-    """Leave-one-demonstrator-out test RMSE of each model on ``rest`` (the withheld one excluded)."""
+) -> list[Row]:
+    """The learned rows (every family × layout variant) and the baselines, in table order."""
+    rows = []
+    for m in models:
+        base = model_config(m, arm, seed, config_dir, variant)
+        for v in variants:
+            cfg = rows_mod.variant_config(base, v)
+            rows.append(Row(cfg.label, cfg))
+    lag = bool((variant or {}).get("align_lag", False))
+    for b in baselines:
+        rows.append(Row(b, None if b == rows_mod.ORACLE else rows_mod.baseline_config(b, arm, seed, lag)))
+    return rows
 
-    out: dict[str, list[float]] = {m: [] for m in models}
+
+class Prepared:
+    """The arm's pairs prepared once per (calibrated, align_lag), raw states kept for the control metrics."""
+
+    def __init__(self, data: CorrespondenceData, arm: str, align_lag: bool) -> None:
+        self.raw = data.for_arm(arm)
+        self.arm = arm
+        self.align_lag = align_lag
+        self.lags: dict[int, float] = {}
+        self._cache: dict[tuple[bool, bool], CorrespondenceData] = {}
+
+    def get(self, row: Row) -> CorrespondenceData:
+        key = row.prep if row.cfg is not None else (False, self.align_lag)
+        if key not in self._cache:
+            cfg = CorrespondenceConfig(arm=self.arm, calibrated=key[0], align_lag=key[1])
+            self._cache[key], lags = prepare(self.raw, cfg, "--cv")
+            self.lags |= lags
+        return self._cache[key]
+
+
+def fit_row(row: Row, train: CorrespondenceData, raw: CorrespondenceData, test_id: int, arm: str) -> Any:
+    """The row's model fit on ``train`` (the oracle: built from the test demonstrator's true body)."""
+    if row.cfg is None:
+        return rows_mod.oracle_for(raw, test_id, arm)
+    return fit_model(train, row.cfg, progress=False)
+
+
+def cross_validate(
+    prep: Prepared, rows: Sequence[Row], rest: list[int], max_folds: int | None, frames: int, bar: Any
+) -> dict[str, dict[str, list[Any]]]:
+    """Leave-one-demonstrator-out scores of each row on ``rest`` (the withheld one excluded):
+    per fold the joint RMSE, the hand distance and the mean quaternion cosine (of ``frames`` frames)."""
+    out: dict[str, dict[str, list[Any]]] = {r.name: {"rmse": [], "eef_m": [], "cos": []} for r in rows}
     for train_ids, test_id in loocv_folds(rest, max_folds):
-        train = data.select(np.isin(data.demonstrator, train_ids))
-        test = data.select(data.demonstrator == test_id)
-        if set(train.demonstrators()) & set(test.demonstrators()):
-            raise AssertionError("LOOCV fold leaks a demonstrator")  # unreachable by construction
-        for m in models:
-            bar.set_description(f"{arm} fold test={test_id} {m}")
-            model = fit_model(train, model_config(m, arm, seed, config_dir, variant), progress=False)
-            out[m].append(rmse(model.predict(test.X), test.Y))
+        for r in rows:
+            d = prep.get(r)
+            train = d.select(np.isin(d.demonstrator, train_ids))
+            test = d.select(d.demonstrator == test_id)
+            if set(train.demonstrators()) & set(test.demonstrators()):
+                raise AssertionError("LOOCV fold leaks a demonstrator")  # unreachable by construction
+            bar.set_description(f"{prep.arm} fold test={test_id} {r.name}")
+            s = offline_metrics(fit_row(r, train, prep.raw, test_id, prep.arm), test, prep.arm, frames)
+            out[r.name]["rmse"].append(s["rmse"])
+            out[r.name]["eef_m"].append(s["eef_m"])
+            out[r.name]["cos"].append(float(np.mean(list(s["cos"].values()))))
             bar.update(1)
     return out
+
+
+def control_metrics(
+    model: Any, row: Row, raw_test: CorrespondenceData, arm: str, points: int
+) -> dict[str, float]:
+    """:func:`~mimic.eval.correspondence_control.controllability` of a fitted row on the withheld
+    demonstrator's hand range: ``points`` states (evenly spaced over their session), the resting-hand
+    drift of :mod:`mimic.sources.vive_body` (OU, σ = 1.5 cm, τ = 2 s; 2.5 s at 40 Hz) on 8 of them, and
+    the offset from IK on their calibrated body (needs observation.calibration; nan without)."""
+    S = raw_test.X[np.linspace(0, len(raw_test.X) - 1, points).astype(int)]
+    cal = None if raw_test.calibration is None else raw_test.calibration[0]
+    calibrated = row.cfg is not None and row.cfg.calibrated
+    grip = ctl.policy_grip(rows_mod.state_predictor(model, calibrated, cal), arm)
+    ref = None
+    if cal is not None:
+        ik = CorrespondenceMap("ik-calibrated", arm, "per-arm", "task", "comfortable", None, "ik-calibrated")
+        ref = ctl.policy_grip(rows_mod.state_predictor(ik, True, cal), arm)
+    drift = vb.ou_process(np.random.default_rng(7), 100, 3, 0.015, 2.0, 1.0 / 40)
+    if hasattr(model, "reset"):
+        model.reset()
+    c = ctl.controllability(grip, S, arm, reference=ref)
+    jit = ctl.controllability(grip, S[:: max(1, len(S) // 8)][:8], arm, drift=drift)
+    return c.as_dict() | {"jitter_own_m": jit.jitter_own_m, "jitter_other_m": jit.jitter_other_m}
+
+
+def _withheld(
+    prep: Prepared,
+    rows: Sequence[Row],
+    held: int,
+    frames: int,
+    points: int,
+    res: dict[str, Any],
+    bar: Any,
+    log: Any,
+) -> None:
+    """Every row trained on all the training demonstrators and tested on the withheld one."""
+    arm = prep.arm
+    for r in rows:
+        d = prep.get(r)
+        train, test = d.select(d.demonstrator != held), d.select(d.demonstrator == held)
+        bar.set_description(f"{arm} withheld={held} {r.name}")
+        t0 = time.perf_counter()
+        model = fit_row(r, train, prep.raw, held, arm)
+        s = offline_metrics(model, test, arm, frames)
+        s["train_s"] = time.perf_counter() - t0
+        res["offline"].setdefault(r.name, {})[arm] = s
+        res["info"].setdefault(r.name, {})[arm] = dict(getattr(model, "info", {})) | {"train_s": s["train_s"]}
+        if points > 0:
+            raw_test = prep.raw.select(prep.raw.demonstrator == held)
+            res["control"].setdefault(r.name, {})[arm] = control_metrics(model, r, raw_test, arm, points)
+        if log is not None:
+            log.text("eval", f"{arm} {r.name}: withheld RMSE {s['rmse']:.4f} rad, eef {s['eef_m']:.4f} m")
+        bar.update(1)
 
 
 def run_protocol(
@@ -109,51 +217,41 @@ def run_protocol(
     frames: int,
     log: Any = None,
     variant: Variant | None = None,
+    variants: Sequence[str] = ("2c-joint",),
+    baselines: Sequence[str] = (),
+    points: int = 0,
 ) -> dict[str, Any]:
-    """The whole protocol; returns the numbers behind Tables I–III and the Figure-7 trajectories.
+    """The whole protocol; returns the numbers behind Tables I–III, the controllability and Figure 7.
 
-    ``variant`` (``calibrated`` / ``align_lag``) applies to every model alike, baselines included;
-    the pairs are prepared once per arm (:func:`~mimic.policies.correspondence.data.prepare`), so
-    test demonstrators are scored on pairs prepared the same way as the training ones.
+    ``variant`` (``calibrated`` / ``align_lag``) applies to every learned row alike; the pairs are
+    prepared once per arm and option set (:class:`Prepared`), so test demonstrators are scored on
+    pairs prepared the same way as the training ones.
     """
     from tqdm import tqdm
 
-    variant = variant or {}
-
-    res: dict[str, Any] = {
-        "t1": {m: {} for m in models},
-        "offline": {},
-        "withheld": {},
-        "traj": {},
-        "info": {},
-    }
+    res: dict[str, Any] = {"t1": {}, "folds": {}, "offline": {}, "withheld": {}, "traj": {}, "info": {},
+                           "control": {}}  # fmt: skip
     for arm in arms:
-        d, lags = prepare(data.for_arm(arm), CorrespondenceConfig(arm=arm, **variant), "--cv")
-        if lags:
-            res.setdefault("lags", {})[arm] = lags
-        held = withheld_demonstrator(d.demonstrators(), seed)
-        rest = [i for i in d.demonstrators() if i != held]
+        prep = Prepared(data, arm, bool((variant or {}).get("align_lag", False)))
+        rows = make_rows(models, variants, baselines, arm, seed, config_dir, variant)
+        ids = prep.raw.demonstrators()
+        held = withheld_demonstrator(ids, seed)
+        rest = [i for i in ids if i != held]
         folds = len(list(loocv_folds(rest, max_folds)))
-        with tqdm(total=folds * len(models) + len(models), unit="fit", desc=arm) as bar:
-            cv = cross_validate(d, arm, models, rest, seed, config_dir, max_folds, bar, variant)
-            for m, vals in cv.items():
-                res["t1"][m][arm] = vals
-            train, test = d.select(d.demonstrator != held), d.select(d.demonstrator == held)
-            for m in models:
-                bar.set_description(f"{arm} withheld={held} {m}")
-                t0 = time.perf_counter()
-                model = fit_model(train, model_config(m, arm, seed, config_dir, variant), progress=False)
-                r = offline_metrics(model, test, arm, frames)
-                r["train_s"] = time.perf_counter() - t0
-                res["offline"].setdefault(m, {})[arm] = r
-                res["info"].setdefault(m, {})[arm] = getattr(model, "info", {}) | {"train_s": r["train_s"]}
-                if log is not None:
-                    log.text("eval", f"{arm} {m}: withheld RMSE {r['rmse']:.4f} rad, eef {r['eef_m']:.4f} m")
-                bar.update(1)
+        with tqdm(total=(folds + 1) * len(rows), unit="fit", desc=arm) as bar:
+            cv = cross_validate(prep, rows, rest, max_folds, frames, bar)
+            for name, by in cv.items():
+                res["t1"].setdefault(name, {})[arm] = by["rmse"]
+                res["folds"].setdefault(name, {})[arm] = by
+            _withheld(prep, rows, held, frames, points, res, bar, log)
+        if prep.lags:
+            res.setdefault("lags", {})[arm] = prep.lags
+        d = prep.get(rows[0])
+        test = d.select(d.demonstrator == held)
         res["withheld"][arm] = {
             "demonstrator": held,
             "n_test": len(test.X),
-            "n_train": len(train.X),
+            "n_train": int(np.sum(d.demonstrator != held)),
             "loocv_on": rest,
             "folds": folds,
             "eef_true": test.eef[:frames],
@@ -162,11 +260,12 @@ def run_protocol(
 
 
 def evaluate_policies(
-    data: CorrespondenceData, dirs: Sequence[Path], test_demo: int | None, frames: int
+    data: CorrespondenceData, dirs: Sequence[Path], test_demo: int | None, frames: int, points: int = 0
 ) -> dict[str, Any]:
-    """Test saved checkpoints on the demonstrator their training withheld (or ``test_demo``)."""
+    """Test saved checkpoints on the demonstrator their training withheld (or ``test_demo``);
+    ``points > 0``: their controllability there too."""
 
-    res: dict[str, Any] = {"t1": {}, "offline": {}, "withheld": {}, "info": {}}
+    res: dict[str, Any] = {"t1": {}, "offline": {}, "withheld": {}, "info": {}, "control": {}}
     # mimic's or lerobot-train's layout; every checkpoint checked before anything is computed or written
     policies = {ckpt: CorrespondencePolicy.from_pretrained(ckpt) for ckpt in dirs}
     for ckpt, pol in policies.items():
@@ -188,6 +287,11 @@ def evaluate_policies(
         res["offline"].setdefault(name, {})[arm] = r
         res["withheld"][arm] = {"demonstrator": held, "n_test": len(test.X), "eef_true": test.eef[:frames]}
         res["info"].setdefault(name, {})[arm] = policy.model.info | {"checkpoint": str(ckpt)}
+        if points > 0:
+            raw = d.select(d.demonstrator == held)
+            res["control"].setdefault(name, {})[arm] = control_metrics(
+                policy.model, Row(name, policy.config), raw, arm, points
+            )
     return res
 
 
@@ -205,18 +309,24 @@ def write_outputs(res: dict[str, Any], out: Path, how: str) -> tuple[Path, list[
                 "'within noise' when the interval contains 0.\n\n" + rep.paired_table(rows),
             )
         )
-    t23 = [m for m in off if m in OFFLINE_MODELS] or list(off)
+    t23 = list(off)  # every measured row (--models picks the families)
     sections.append(
         (
             "Table II: end-effector distance (withheld demonstrator)",
             rep.table2({m: {a: off[m][a]["eef_m"] for a in off[m]} for m in t23}),
         )
     )
+    if res.get("folds"):
+        sections.append(("Tables I–III per fold, 95 % intervals", rep.fold_table(res["folds"])))
+    if res.get("control"):
+        sections.append(
+            ("Controllability (withheld demonstrator's hand range)", rep.control_table(res["control"]))
+        )
     figures = []
     for arm, w in res["withheld"].items():
         cos = {m: {arm: off[m][arm]["cos"]} for m in t23 if arm in off[m]}
         sections.append((f"Table III: quaternion cosine similarity ({arm} arm)", rep.table3(cos, arm)))
-        fig_models = {m: off[m][arm]["eef_pred"] for m in ("linear", "mlp") if m in off and arm in off[m]}
+        fig_models = {m: off[m][arm]["eef_pred"] for m in FIGURE_ROWS if m in off and arm in off[m]}
         path = rep.figure7(
             arm,
             w["eef_true"],
@@ -228,33 +338,23 @@ def write_outputs(res: dict[str, Any], out: Path, how: str) -> tuple[Path, list[
     info = {
         f"{arm} arm": {k: v for k, v in w.items() if k != "eef_true"} for arm, w in res["withheld"].items()
     }
-    sections.append(("How these were measured", rep.notes(info | {"models": _jsonable(res["info"])})))
+    sections.append(("How these were measured", rep.notes(info | {"models": rep.jsonable(res["info"])})))
     report = write_report(out, "Vive → Baxter correspondence (thesis ch. 2, simulated)", sections)
     doc = {
         "t1": res["t1"],
         "t1_paired": paired,
+        "folds": res.get("folds", {}),
+        "control": res.get("control", {}),
         "lags": res.get("lags", {}),
         "offline": {
             m: {a: {k: v for k, v in r.items() if k != "eef_pred"} for a, r in by.items()}
             for m, by in off.items()
         },
-        "withheld": _jsonable(info),
-        "info": _jsonable(res["info"]),
+        "withheld": rep.jsonable(info),
+        "info": rep.jsonable(res["info"]),
     }
-    (out / "results.json").write_text(json.dumps(_jsonable(doc), indent=2))
+    (out / "results.json").write_text(json.dumps(rep.jsonable(doc), indent=2))
     return report, figures
-
-
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -266,11 +366,37 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     g.add_argument(
         "--cv", action="store_true", help="train and evaluate the whole protocol (LOOCV + withheld)"
     )
+    g.add_argument(
+        "--select",
+        action="store_true",
+        help="run the MLP selection rule of the recipe's [select] on the training demonstrators",
+    )
     parser.add_argument(
         "--arm", action="append", choices=("right", "left"), help="arm(s) for --cv (default both)"
     )
     parser.add_argument(
-        "--models", nargs="+", choices=MODELS, default=None, help="models for --cv (default all 7)"
+        "--models", nargs="+", choices=LEARNED, default=None, help="model families for --cv (default all 7)"
+    )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=tuple(rows_mod.VARIANTS),
+        default=list(rows_mod.DEFAULT_VARIANTS),
+        help="--cv layouts per family: task (own controller -> hand pose + IK, the default), hybrid, "
+        "joint, 2c-joint (the thesis), 2c-task (default: task hybrid joint 2c-joint)",
+    )
+    parser.add_argument(
+        "--baselines",
+        nargs="*",
+        choices=rows_mod.BASELINES,
+        default=list(rows_mod.BASELINES),
+        help="--cv IK rows: ik-calibrated, ik-average, oracle (true body) (default all; none: give the flag alone)",
+    )
+    parser.add_argument(
+        "--control-points",
+        type=int,
+        default=30,
+        help="hand-range points per model for the controllability metrics (0: skip)",
     )
     parser.add_argument("--max-folds", type=int, default=None, help="--cv: at most this many LOOCV folds")
     parser.add_argument(
@@ -291,66 +417,75 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     add_variant_arguments(parser)  # --cv: for every model alike
 
 
-def run(args: argparse.Namespace) -> int:
-
+def _check_args(args: argparse.Namespace) -> Variant:
+    """Every bad option reported before anything is read or written; the --calibrated/--align-lag keys."""
     if args.configs is not None and not args.configs.is_dir():
         raise ConfigError(
             f"--configs {args.configs}: not a folder (expected one holding correspondence-<model>.toml)"
         )
     if args.max_folds is not None and args.max_folds < 1:
         raise ConfigError(f"--max-folds must be >= 1, got {args.max_folds}")
-    import torch
-
-    torch.set_num_threads(max(1, args.threads))
-
-    data = load_correspondence(args.dataset)
+    if args.control_points < 0:
+        raise ConfigError(f"--control-points must be >= 0, got {args.control_points}")
     variant = variant_overrides(args)
-    if variant and not args.cv:
+    if variant and args.policies:
         raise ConfigError(
             "--calibrated / --align-lag apply to --cv; a checkpoint (--policies) carries its own options"
         )
+    return variant
+
+
+def _protocol(
+    args: argparse.Namespace, data: CorrespondenceData, variant: Variant, log: Any
+) -> tuple[dict[str, Any], str]:
+    """The results of --cv, --select or --policies and how they were measured."""
+    if args.select:
+        return select_report(data, args, variant), "MLP selection rule, training demonstrators only"
+    if args.cv:
+        res = run_protocol(data, args.arm or ("right", "left"), args.models or LEARNED, args.seed, args.configs,
+                           args.max_folds, args.frames, log, variant, args.variants, args.baselines,
+                           args.control_points)  # fmt: skip
+        how = "leave-one-demonstrator-out CV, mean ± sd over folds" + "".join(
+            f", {k.replace('_', '-')}" for k, v in variant.items() if v
+        )
+        return res, how
+    res = evaluate_policies(data, args.policies, args.test_demonstrator, args.frames, args.control_points)
+    return res, "withheld demonstrator"
+
+
+def run(args: argparse.Namespace) -> int:
+    variant = _check_args(args)
+    import torch
+
+    torch.set_num_threads(max(1, args.threads))
+    data = load_correspondence(args.dataset)
     require_columns(data, CorrespondenceConfig(**variant), "--cv")  # before anything is written
-    cfg = {
-        "dataset": str(args.dataset),
-        "cv": args.cv,
-        "models": args.models,
-        "max_folds": args.max_folds,
-        "seed": args.seed,
-        **variant,
-    }
+    if args.cv and set(args.baselines or ()) & {"ik-calibrated", "ik-average"}:
+        require_columns(
+            data, CorrespondenceConfig(model="ik-average"), "--baselines ik-calibrated/ik-average"
+        )
+    cfg = {"dataset": str(args.dataset), "cv": args.cv, "select": args.select, "models": args.models,
+           "variants": args.variants, "baselines": args.baselines, "max_folds": args.max_folds,
+           "seed": args.seed, **variant}  # fmt: skip
     with RunLog("eval-correspondence", config=cfg, seed=args.seed) as log:
-        for m in args.models or MODELS if args.cv else ():
+        for m in args.models or LEARNED if args.cv else ():
             name = f"correspondence-{m}.toml"
             path = args.configs / name if args.configs else resource_path(f"policies/{name}")
             if path.is_file():
                 log.add_input(path, f"{m} hyper-parameters ({origin(path)})")
-        if args.cv:
-            res = run_protocol(
-                data,
-                args.arm or ("right", "left"),
-                args.models or MODELS,
-                args.seed,
-                args.configs,
-                args.max_folds,
-                args.frames,
-                log,
-                variant,
-            )
-            how = "leave-one-demonstrator-out CV, mean ± sd over folds" + "".join(
-                f", {k.replace('_', '-')}" for k, v in variant.items() if v
-            )
-        else:
-            res = evaluate_policies(data, args.policies, args.test_demonstrator, args.frames)
-            how = "withheld demonstrator"
+        res, how = _protocol(args, data, variant, log)
         out = args.out or log.dir / "report"
-        report, figures = write_outputs(res, out, how)
+        report, figures = write_select(res, out) if args.select else write_outputs(res, out, how)
         for f in [report, *figures]:
             log.add_output(f, "correspondence report")
         summary = {
-            f"{m}_{a}_rmse": float(np.mean(v)) for m, by in res["t1"].items() for a, v in by.items() if v
+            f"{m}_{a}_rmse": float(np.mean(v))
+            for m, by in res.get("t1", {}).items()
+            for a, v in by.items()
+            if v
         }
-        log.summary(**summary)
+        log.summary(**(summary or {"chosen": res.get("chosen", "")}))
     print(report.read_text())
-    best = ", ".join(f"{k} {v:.4f}" for k, v in summary.items())
+    best = ", ".join(f"{k} {v:.4f}" for k, v in summary.items()) or f"chosen {res.get('chosen')}"
     print(f"eval correspondence: {best}; report in {report}")
     return 0

@@ -20,6 +20,50 @@ LABELS = {
     "mlp": "Deep Network",
     "true-ik": "True IK (map + IK, no lag)",
 }
+SUFFIXES = {
+    "-2c-joint": "both controllers → joints, the thesis's layout",
+    "-2c-task": "both controllers → hand pose + IK",
+    "-hybrid": "own controller → hand pose + IK, learned posture",
+    "-joint": "own controller → joints",
+}
+BASELINE_LABELS = {
+    "ik-calibrated": "IK, body from the operator's calibration",
+    "ik-average": "IK, fixed average body",
+    "oracle": "IK, true body (oracle)",
+}
+
+
+def split_row(name: str) -> tuple[str, str]:
+    """``(family, suffix)`` of a row label (suffix "" for the default layout; options like ``-cal`` kept)."""
+    for suf in SUFFIXES:
+        if suf in name:
+            fam, rest = name.split(suf, 1)
+            return fam, suf + rest
+    for fam in sorted(LABELS, key=len, reverse=True):
+        if name.startswith(fam):
+            return fam, name[len(fam) :]
+    return name, ""
+
+
+def row_label(name: str) -> str:
+    """A readable row name: ``Linear Regression (own controller → hand pose + IK)`` etc."""
+    if name in BASELINE_LABELS:
+        return BASELINE_LABELS[name]
+    fam, suf = split_row(name)
+    opts = suf
+    desc = "own controller → hand pose + IK"
+    for k, v in SUFFIXES.items():
+        if suf.startswith(k):
+            desc, opts = v, suf[len(k) :]
+    return f"{LABELS.get(fam, fam)} ({desc}{', ' + opts.strip('-') if opts else ''})"
+
+
+def thesis_key(name: str) -> str | None:
+    """The thesis's figure for a row: its family's, on the thesis's layout only (``<family>-2c-joint``)."""
+    fam, suf = split_row(name)
+    return fam if suf == "-2c-joint" else None
+
+
 # Thesis Tables I–III (left, right arm; Table II/III: right-arm offline experiment).
 THESIS_T1 = {
     "linear": (0.6430, 0.6699),
@@ -48,10 +92,10 @@ def table1(rmse: dict[str, dict[str, list[float]]], how: str) -> str:
     """``rmse[model][arm]`` → RMSE values (one per fold) → markdown (mean ± sd, thesis beside)."""
     rows = []
     for model, by_arm in rmse.items():
-        th = THESIS_T1.get(model)
+        th = THESIS_T1.get(thesis_key(model) or "")
         rows.append(
             [
-                LABELS.get(model, model),
+                row_label(model),
                 _fmt(by_arm.get("left", [])),
                 _fmt(by_arm.get("right", [])),
                 f"{th[0]:.4f}" if th else "",
@@ -98,7 +142,7 @@ def paired_table(rows: list[dict[str, Any]]) -> str:
     """Markdown of :func:`paired_differences`."""
     body = [
         [
-            f"{LABELS.get(r['a'], r['a'])} − {LABELS.get(r['b'], r['b'])}",
+            f"{row_label(r['a'])} − {row_label(r['b'])}",
             r["folds"],
             f"{r['mean']:+.4f}",
             f"[{r['lo']:+.4f}, {r['hi']:+.4f}]" if np.isfinite(r["lo"]) else "n/a",
@@ -113,10 +157,10 @@ def table2(dist: dict[str, dict[str, float]]) -> str:
     """``dist[model][arm]`` (m) → markdown."""
     rows = [
         [
-            LABELS.get(m, m),
+            row_label(m),
             by.get("left", float("nan")),
             by.get("right", float("nan")),
-            THESIS_T2.get(m, float("nan")),
+            THESIS_T2.get(thesis_key(m) or "", float("nan")),
         ]
         for m, by in dist.items()
     ]
@@ -126,18 +170,15 @@ def table2(dist: dict[str, dict[str, float]]) -> str:
 def table3(cos: dict[str, dict[str, dict[str, float]]], arm: str) -> str:
     """``cos[model][arm][component]`` → one markdown table for ``arm`` (components as rows, thesis beside)."""
     models = [m for m in cos if arm in cos[m]]
-    head = [
-        "",
-        *[LABELS.get(m, m) for m in models],
-        *[f"thesis {LABELS[m]}" for m in models if m in THESIS_T3],
-    ]
+    th = [m for m in models if thesis_key(m) in THESIS_T3]
+    head = ["", *[row_label(m) for m in models], *[f"thesis {LABELS[str(thesis_key(m))]}" for m in th]]
     rows = []
     for k, c in enumerate(QUAT_COMPONENTS):
         rows.append(
             [
                 f"{c}_r",
                 *[cos[m][arm][c] for m in models],
-                *[THESIS_T3[m][k] for m in models if m in THESIS_T3],
+                *[THESIS_T3[str(thesis_key(m))][k] for m in th],
             ]
         )
     return markdown_table(head, rows, floatfmt=".3f")
@@ -157,7 +198,7 @@ def figure7(
         for model, eef in preds.items():
             e = eef.copy()
             e[:, 3:] = align_hemisphere(e[:, 3:], eef_true[:, 3:])
-            a.plot(t, e[:, k], lw=0.9, label=LABELS.get(model, model))
+            a.plot(t, e[:, k], lw=0.9, label=row_label(model))
         a.set_title(name)
         a.set_xlabel("time (s)")
     ax.flat[7].axis("off")
@@ -170,3 +211,82 @@ def notes(info: dict[str, Any]) -> str:
     """How the numbers were made (data sizes, subsampling, MLP convergence)."""
     lines = [f"- {k}: {v}" for k, v in info.items()]
     return "\n".join(lines)
+
+
+def _interval(xs: list[float]) -> str:
+    """Mean [Student-t 95 % interval] over folds (the mean alone for one fold)."""
+    from scipy.stats import t as student_t
+
+    x = np.asarray(xs, dtype=float)
+    if len(x) == 0:
+        return "n/a"
+    if len(x) == 1:
+        return f"{x[0]:.4f}"
+    h = float(student_t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
+    return f"{x.mean():.4f} [{x.mean() - h:.4f}, {x.mean() + h:.4f}]"
+
+
+def fold_table(folds: dict[str, dict[str, dict[str, list[float]]]]) -> str:
+    """``folds[row][arm]`` → per-fold joint RMSE, hand distance and mean quaternion cosine, each as the
+    mean and Student-t 95 % interval over the LOOCV folds."""
+    rows = []
+    for name, by_arm in folds.items():
+        for arm, f in by_arm.items():
+            rows.append([row_label(name), arm, _interval(f["rmse"]), _interval(f["eef_m"]),
+                         _interval(f["cos"]), len(f["rmse"])])  # fmt: skip
+    head = ["Row", "Arm", "Table I: joint RMSE (rad)", "Table II: hand distance (m)",
+            "Table III: mean quaternion cosine", "folds"]  # fmt: skip
+    return (
+        "Each fold tests one training demonstrator left out; mean [95 % interval] over folds. Rows: "
+        "`<family>` = own controller → hand pose + comfortable-posture IK, `-hybrid` = with the "
+        "joint-space model as posture prior, `-joint` = own controller → joints, `-2c-joint` = both "
+        "controllers → joints (the thesis); ik-calibrated / ik-average = IK on the body from the "
+        "operator's calibration / a fixed average body; oracle = IK on the true body.\n\n"
+        + markdown_table(head, rows)
+    )
+
+
+def control_table(control: dict[str, dict[str, dict[str, float]]]) -> str:
+    """``control[row][arm]`` (:class:`~mimic.eval.correspondence_control.Controllability` fields) → markdown."""
+    rows = [
+        [row_label(n), arm, c["sigma_min_median"], c["sigma_min_p10"], 100 * c["nonpositive_eig_share"],
+         c["other_gain_median"], 100 * c["jitter_own_m"], 100 * c["jitter_other_m"], 100 * c["offset_m"]]
+        for n, by in control.items() for arm, c in by.items()
+    ]  # fmt: skip
+    head = ["Row", "Arm", "σ_min median (m/m)", "σ_min p10", "Re λ ≤ 0 (%)", "other-hand gain (m/m)",
+            "jitter, own hand (cm)", "jitter, other hand (cm)", "offset from calibrated IK (cm)"]  # fmt: skip
+    return (
+        "Through the whole model (IK and FK included), over the withheld demonstrator's hand range: "
+        "the smallest singular value of ∂gripper/∂hand, the share of points with an eigenvalue of "
+        "non-positive real part, the gripper's motion per metre of the *other* controller, the RMS "
+        "gripper motion while a resting hand drifts (OU, 1.5 cm, 2 s) on the controlling or the "
+        "other controller, and the mean distance from IK on the calibrated body.\n\n"
+        + markdown_table(head, rows, floatfmt=".3f")
+    )
+
+
+def select_table(r: dict[str, Any]) -> str:
+    """The selection rule's criterion values per candidate (:mod:`mimic.eval.correspondence_select`)."""
+    rows = [
+        [c["candidate"], c["hand_err_m"], c["sigma_min_median"], 100 * c["nonpositive_share"],
+         "yes" if c["feasible"] else "no", "**chosen**" if c["chosen"] else ""]
+        for c in r["rows"]
+    ]  # fmt: skip
+    head = ["Candidate", "hand error (m)", "σ_min median (m/m)", "Re λ ≤ 0 (%)", "meets the floor", ""]
+    return (
+        f"Leave-one-demonstrator-out over the training demonstrators {r['train']} (withheld "
+        f"demonstrator {r['withheld']} never used). Chosen: {r['chosen']}.\n\n"
+        + markdown_table(head, rows, floatfmt=".3f")
+    )
+
+
+def jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v

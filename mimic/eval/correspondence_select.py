@@ -19,16 +19,22 @@ singular value is at least ``sigma_floor`` and whose non-positive share is at mo
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mimic.errors import ConfigError
+from mimic.eval import correspondence_report as rep
 from mimic.eval.correspondence_control import jacobians
+from mimic.eval.correspondence_rows import model_config
+from mimic.eval.report import write_report
 from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
-from mimic.policies.correspondence.data import CorrespondenceData, loocv_folds
-from mimic.policies.correspondence.train import fit_model
+from mimic.policies.correspondence.data import CorrespondenceData, loocv_folds, prepare, withheld_demonstrator
+from mimic.policies.correspondence.train import Variant, fit_model
 
 
 def parse_candidate(spec: str, base: MLPConfig) -> MLPConfig:
@@ -101,3 +107,29 @@ def select_mlp(
         r["feasible"] = r in ok
         r["chosen"] = r is best
     return str(best["candidate"]), rows
+
+
+def select_report(data: CorrespondenceData, args: argparse.Namespace, variant: Variant) -> dict[str, Any]:
+    """``--select``: the recipe's rule (:mod:`.correspondence_select`) per arm, training demonstrators only."""
+    from tqdm import tqdm
+
+    out: dict[str, Any] = {"arms": {}}
+    for arm in args.arm or ("right",):
+        cfg = model_config("mlp", arm, args.seed, args.configs, variant)
+        d, _ = prepare(data.for_arm(arm), cfg, "--select")
+        held = withheld_demonstrator(d.demonstrators(), args.seed)
+        train = d.select(d.demonstrator != held)
+        n = len(cfg.select.candidates) * len(train.demonstrators())
+        with tqdm(total=n, unit="fit", desc=f"select {arm}") as bar:
+            chosen, rows = select_mlp(train, cfg, cfg.select.candidates, cfg.select.sigma_floor,
+                                      cfg.select.max_nonpositive, cfg.select.points, bar)  # fmt: skip
+        out["arms"][arm] = {"chosen": chosen, "rows": rows, "withheld": held, "train": train.demonstrators()}
+        out["chosen"] = chosen
+    return out
+
+
+def write_select(res: dict[str, Any], out: Path) -> tuple[Path, list[Path]]:
+    sections = [(f"MLP selection ({arm} arm)", rep.select_table(r)) for arm, r in res["arms"].items()]
+    report = write_report(out, "Vive → Baxter correspondence: the MLP selection rule", sections)
+    (out / "results.json").write_text(json.dumps(rep.jsonable(res), indent=2))
+    return report, []

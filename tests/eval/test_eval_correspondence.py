@@ -125,6 +125,16 @@ def test_cv_protocol_through_the_cli(tiny_dataset, tmp_path):
                 "left",
                 "--max-folds",
                 "2",
+                "--variants",
+                "task",
+                "2c-joint",
+                "--baselines",
+                "ik-average",
+                "oracle",
+                "--control-points",
+                "3",
+                "--frames",
+                "120",
                 "--out",
                 str(out),
             ]
@@ -132,9 +142,17 @@ def test_cv_protocol_through_the_cli(tiny_dataset, tmp_path):
         == 0
     )
     res = json.loads((out / "results.json").read_text())
-    assert len(res["t1"]["linear"]["left"]) == 2  # two LOOCV folds
+    rows = ["linear", "linear-2c-joint", "svr-rbf", "svr-rbf-2c-joint", "ik-average", "oracle"]
+    assert list(res["t1"]) == rows and all(len(res["t1"][r]["left"]) == 2 for r in rows)  # two LOOCV folds
     assert res["withheld"]["left arm"]["demonstrator"] not in res["withheld"]["left arm"]["loocv_on"]
     assert 0 < res["offline"]["svr-rbf"]["left"]["eef_m"] < 1.0
+    assert len(res["folds"]["linear"]["left"]["eef_m"]) == 2
+    ctl = res["control"]
+    assert ctl["linear"]["left"]["other_gain_median"] == 0.0  # the own controller only
+    assert ctl["linear-2c-joint"]["left"]["other_gain_median"] > 0.0  # the thesis layout reads the other hand
+    assert ctl["linear"]["left"]["jitter_other_m"] == 0.0
+    report = (out / "report.md").read_text()
+    assert "Controllability" in report and "IK, true body (oracle)" in report
 
 
 def test_arrays_equal_lerobots_own_rows(tiny_dataset):
@@ -204,7 +222,9 @@ def test_calibrated_and_lag_aligned_models_through_the_cli(tiny_dataset, tmp_pat
     data, _ = prepare(load_correspondence(tiny_dataset).for_arm("right"), cfg)
     held = doc["extra"]["withheld_demonstrator"]
     test = data.select(data.demonstrator == held)
-    assert res["t1"]["linear"]["right"][0] == pytest.approx(rmse(load_model(out).predict(test.X), test.Y))
+    assert res["t1"]["linear-cal-lag"]["right"][0] == pytest.approx(
+        rmse(load_model(out).predict(test.X), test.Y)
+    )
     assert (
         len(test.X) < int((load_correspondence(tiny_dataset).demonstrator == held).sum()) / 2
     )  # tails dropped

@@ -218,26 +218,7 @@ def train_net(
     early = cfg.patience > 0 and Xv is not None and max_epochs is None
     best: tuple[float, int, dict[str, Any]] = (float("inf"), -1, {})
     for epoch in range(max_epochs or cfg.max_epochs):
-        perm = torch.randperm(len(X), generator=gen)
-        total = 0.0
-        for i in range(0, len(X), cfg.batch_size):
-            idx = perm[i : i + cfg.batch_size]
-            xb = X[idx]
-            out = net(xb)
-            loss = torch.mean((out - Y[idx]) ** 2)
-            if (
-                cfg.smoothness > 0
-            ):  # finite-difference Jacobian penalty: E‖f(z + δ) − f(z)‖² / s², δ ~ N(0, s²)
-                d = SMOOTH_STEP * torch.randn(xb.shape, generator=gen)
-                loss = (
-                    loss
-                    + cfg.smoothness * torch.mean(torch.sum((net(xb + d) - out) ** 2, 1)) / SMOOTH_STEP**2
-                )
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)  # (with the penalty, when set)
-        train_loss.append(total / len(X))
+        train_loss.append(_epoch(net, opt, X, Y, cfg, gen))
         if Xv is not None:
             with torch.inference_mode():
                 val_loss.append(float(torch.mean((net(Xv) - Yv) ** 2)))
@@ -252,6 +233,28 @@ def train_net(
                 net.load_state_dict(best[2])
                 return FitResult(net, train_loss, val_loss, False, best_epoch=best[1])
     return FitResult(net, train_loss, val_loss, False)
+
+
+def _epoch(net: Any, opt: Any, X: Any, Y: Any, cfg: MLPConfig, gen: Any) -> float:
+    """One epoch of Adam on shuffled minibatches; the epoch-mean loss (with the smoothness penalty
+    ``E‖f(z + δ) − f(z)‖² / s²``, δ ~ N(0, s²), a finite-difference Jacobian penalty, when set)."""
+    import torch
+
+    perm = torch.randperm(len(X), generator=gen)
+    total = 0.0
+    for i in range(0, len(X), cfg.batch_size):
+        idx = perm[i : i + cfg.batch_size]
+        xb = X[idx]
+        out = net(xb)
+        loss = torch.mean((out - Y[idx]) ** 2)
+        if cfg.smoothness > 0:
+            d = SMOOTH_STEP * torch.randn(xb.shape, generator=gen)
+            loss = loss + cfg.smoothness * torch.mean(torch.sum((net(xb + d) - out) ** 2, 1)) / SMOOTH_STEP**2
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        total += float(loss.detach()) * len(idx)
+    return total / len(X)
 
 
 def search_architecture(
