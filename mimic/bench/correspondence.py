@@ -95,9 +95,13 @@ def _models(X: np.ndarray, Y: np.ndarray, E: np.ndarray) -> tuple[Any, Any]:
     torch.set_num_threads(1)
     d = CorrespondenceData(X, Y, np.zeros((len(X), 7)), E, np.full(len(X), "right"), E, root=None)  # type: ignore[arg-type]
     mlp = fit_model(
-        d, CorrespondenceConfig(model="mlp", mlp=MLPConfig(max_epochs=3, window=2)), progress=False
+        d,
+        CorrespondenceConfig(
+            model="mlp", inputs="both", target="joint", mlp=MLPConfig(max_epochs=3, window=2)
+        ),
+        progress=False,
     )
-    svr = fit_model(d, CorrespondenceConfig(model="svr-rbf"), progress=False)
+    svr = fit_model(d, CorrespondenceConfig(model="svr-rbf", inputs="both", target="joint"), progress=False)
     return mlp, svr
 
 

@@ -16,7 +16,7 @@ from mimic.policies.correspondence.policy import CorrespondencePolicy
 from mimic.teleop.pick_place import model_policy, operator_bodies, run_trial, true_ik_policy
 from mimic.teleop.pick_place_report import table4
 
-MLP_QUICK = 'model = "mlp"\n[mlp]\nmax_epochs = 25\n'
+MLP_QUICK = 'model = "mlp"\n[mlp]\ndepth = 1\nwidth = 128\nbatch_size = 256\npatience = 10\nmax_epochs = 25\n'  # the shipped recipe's net, fewer epochs
 
 
 def _record(ctx: DemoContext, root: Path) -> None:
@@ -73,7 +73,8 @@ def run(ctx: DemoContext) -> DemoSection:
         str(ctx.seed),
     ]
     if ctx.quick:
-        ev += ["--arm", "right", "--max-folds", "2"]
+        ev += ["--arm", "right", "--max-folds", "2", "--variants", "task", "2c-joint", "--baselines",
+               "ik-calibrated", "oracle", "--control-points", "10"]  # fmt: skip
     run_mimic(*ev)
     mlp_dir = out / "policies" / "correspondence-mlp"
     tr = [

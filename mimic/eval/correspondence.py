@@ -132,8 +132,19 @@ def fit_row(row: Row, train: CorrespondenceData, raw: CorrespondenceData, test_i
     return fit_model(train, row.cfg, progress=False)
 
 
+def strided(d: CorrespondenceData, stride: int) -> CorrespondenceData:
+    """Every ``stride``-th frame (the test trajectory, thinned: IK per frame is the cost of a task-space row)."""
+    return d if stride <= 1 else d.select(np.arange(len(d.X)) % stride == 0)
+
+
 def cross_validate(
-    prep: Prepared, rows: Sequence[Row], rest: list[int], max_folds: int | None, frames: int, bar: Any
+    prep: Prepared,
+    rows: Sequence[Row],
+    rest: list[int],
+    max_folds: int | None,
+    frames: int,
+    bar: Any,
+    stride: int = 1,
 ) -> dict[str, dict[str, list[Any]]]:
     """Leave-one-demonstrator-out scores of each row on ``rest`` (the withheld one excluded):
     per fold the joint RMSE, the hand distance and the mean quaternion cosine (of ``frames`` frames)."""
@@ -142,7 +153,7 @@ def cross_validate(
         for r in rows:
             d = prep.get(r)
             train = d.select(np.isin(d.demonstrator, train_ids))
-            test = d.select(d.demonstrator == test_id)
+            test = strided(d.select(d.demonstrator == test_id), stride)
             if set(train.demonstrators()) & set(test.demonstrators()):
                 raise AssertionError("LOOCV fold leaks a demonstrator")  # unreachable by construction
             bar.set_description(f"{prep.arm} fold test={test_id} {r.name}")
@@ -186,12 +197,13 @@ def _withheld(
     res: dict[str, Any],
     bar: Any,
     log: Any,
+    stride: int = 1,
 ) -> None:
     """Every row trained on all the training demonstrators and tested on the withheld one."""
     arm = prep.arm
     for r in rows:
         d = prep.get(r)
-        train, test = d.select(d.demonstrator != held), d.select(d.demonstrator == held)
+        train, test = d.select(d.demonstrator != held), strided(d.select(d.demonstrator == held), stride)
         bar.set_description(f"{arm} withheld={held} {r.name}")
         t0 = time.perf_counter()
         model = fit_row(r, train, prep.raw, held, arm)
@@ -220,6 +232,7 @@ def run_protocol(
     variants: Sequence[str] = ("2c-joint",),
     baselines: Sequence[str] = (),
     points: int = 0,
+    stride: int = 1,
 ) -> dict[str, Any]:
     """The whole protocol; returns the numbers behind Tables I–III, the controllability and Figure 7.
 
@@ -239,11 +252,11 @@ def run_protocol(
         rest = [i for i in ids if i != held]
         folds = len(list(loocv_folds(rest, max_folds)))
         with tqdm(total=(folds + 1) * len(rows), unit="fit", desc=arm) as bar:
-            cv = cross_validate(prep, rows, rest, max_folds, frames, bar)
+            cv = cross_validate(prep, rows, rest, max_folds, frames, bar, stride)
             for name, by in cv.items():
                 res["t1"].setdefault(name, {})[arm] = by["rmse"]
                 res["folds"].setdefault(name, {})[arm] = by
-            _withheld(prep, rows, held, frames, points, res, bar, log)
+            _withheld(prep, rows, held, frames, points, res, bar, log, stride)
         if prep.lags:
             res.setdefault("lags", {})[arm] = prep.lags
         d = prep.get(rows[0])
@@ -254,7 +267,8 @@ def run_protocol(
             "n_train": int(np.sum(d.demonstrator != held)),
             "loocv_on": rest,
             "folds": folds,
-            "eef_true": test.eef[:frames],
+            "test_stride": stride,
+            "eef_true": strided(test, stride).eef[:frames],
         }
     return res
 
@@ -400,6 +414,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     )
     parser.add_argument("--max-folds", type=int, default=None, help="--cv: at most this many LOOCV folds")
     parser.add_argument(
+        "--test-stride",
+        type=int,
+        default=1,
+        help="--cv: score every k-th test frame (a task-space row solves IK per frame; default 1: all)",
+    )
+    parser.add_argument(
         "--configs",
         type=Path,
         default=None,
@@ -425,6 +445,8 @@ def _check_args(args: argparse.Namespace) -> Variant:
         )
     if args.max_folds is not None and args.max_folds < 1:
         raise ConfigError(f"--max-folds must be >= 1, got {args.max_folds}")
+    if args.test_stride < 1:
+        raise ConfigError(f"--test-stride must be >= 1, got {args.test_stride}")
     if args.control_points < 0:
         raise ConfigError(f"--control-points must be >= 0, got {args.control_points}")
     variant = variant_overrides(args)
@@ -444,7 +466,7 @@ def _protocol(
     if args.cv:
         res = run_protocol(data, args.arm or ("right", "left"), args.models or LEARNED, args.seed, args.configs,
                            args.max_folds, args.frames, log, variant, args.variants, args.baselines,
-                           args.control_points)  # fmt: skip
+                           args.control_points, args.test_stride)  # fmt: skip
         how = "leave-one-demonstrator-out CV, mean ± sd over folds" + "".join(
             f", {k.replace('_', '-')}" for k, v in variant.items() if v
         )
