@@ -201,7 +201,8 @@ def training_rows(quick: bool) -> list[BenchRow]:
     X, Y, E = simulated_arrays(frames, seed=1)
     sim_s = time.perf_counter() - t0
     recipe = model_config("mlp", "right", 0, None)  # mimic's shipped policies/correspondence-mlp.toml
-    thesis = dataclasses.replace(recipe, mlp=dataclasses.replace(recipe.mlp, patience=0))
+    # the thesis: its 5 x 64 sigmoid net and its stopping rule alone (no early stopping)
+    thesis = dataclasses.replace(recipe, mlp=dataclasses.replace(recipe.mlp, patience=0, depth=5, width=64))
     if quick:
         recipe, thesis = (
             dataclasses.replace(

@@ -13,7 +13,6 @@ withheld (or ``--test-demonstrator``); Table I then holds that single test RMSE.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,12 +23,11 @@ import numpy as np
 
 from mimic.errors import ConfigError
 from mimic.eval import correspondence_control as ctl
-from mimic.eval import correspondence_report as rep
 from mimic.eval import correspondence_rows as rows_mod
 from mimic.eval.correspondence_metrics import eef_distance, quat_cosine, rmse
+from mimic.eval.correspondence_report import write_outputs
 from mimic.eval.correspondence_rows import model_config
 from mimic.eval.correspondence_select import select_report, write_select
-from mimic.eval.report import write_report
 from mimic.policies.correspondence.config import LEARNED, CorrespondenceConfig
 from mimic.policies.correspondence.data import (
     CorrespondenceData,
@@ -49,7 +47,7 @@ from mimic.sources import vive_body as vb
 from mimic.sources.vive import fk_eef
 
 OFFLINE_MODELS = ("linear", "svr-rbf", "mlp")  # Tables II–III (thesis)
-FIGURE_ROWS = ("linear", "mlp", "linear-2c-joint", "mlp-2c-joint")  # Figure 7: defaults and the thesis's
+JITTER_SAMPLES = 60  # 1.5 s of resting-hand drift at 40 Hz per jitter point
 
 
 def offline_metrics(model: Any, test: CorrespondenceData, arm: str, frames: int) -> dict[str, Any]:
@@ -166,12 +164,13 @@ def cross_validate(
 
 
 def control_metrics(
-    model: Any, row: Row, raw_test: CorrespondenceData, arm: str, points: int
+    model: Any, row: Row, raw_test: CorrespondenceData, arm: str, points: int, jitter_points: int = 4
 ) -> dict[str, float]:
     """:func:`~mimic.eval.correspondence_control.controllability` of a fitted row on the withheld
     demonstrator's hand range: ``points`` states (evenly spaced over their session), the resting-hand
-    drift of :mod:`mimic.sources.vive_body` (OU, σ = 1.5 cm, τ = 2 s; 2.5 s at 40 Hz) on 8 of them, and
-    the offset from IK on their calibrated body (needs observation.calibration; nan without)."""
+    drift of :mod:`mimic.sources.vive_body` (OU, σ = 1.5 cm, τ = 2 s; :data:`JITTER_SAMPLES` frames at
+    40 Hz, the same drift for every row) on ``jitter_points`` of them, and the offset from IK on their
+    calibrated body (needs observation.calibration; nan without)."""
     S = raw_test.X[np.linspace(0, len(raw_test.X) - 1, points).astype(int)]
     cal = None if raw_test.calibration is None else raw_test.calibration[0]
     calibrated = row.cfg is not None and row.cfg.calibrated
@@ -180,11 +179,12 @@ def control_metrics(
     if cal is not None:
         ik = CorrespondenceMap("ik-calibrated", arm, "per-arm", "task", "comfortable", None, "ik-calibrated")
         ref = ctl.policy_grip(rows_mod.state_predictor(ik, True, cal), arm)
-    drift = vb.ou_process(np.random.default_rng(7), 100, 3, 0.015, 2.0, 1.0 / 40)
+    drift = vb.ou_process(np.random.default_rng(7), JITTER_SAMPLES, 3, 0.015, 2.0, 1.0 / 40)
     if hasattr(model, "reset"):
         model.reset()
     c = ctl.controllability(grip, S, arm, reference=ref)
-    jit = ctl.controllability(grip, S[:: max(1, len(S) // 8)][:8], arm, drift=drift)
+    k = max(1, min(jitter_points, len(S)))
+    jit = ctl.controllability(grip, S[np.linspace(0, len(S) - 1, k).astype(int)], arm, drift=drift)
     return c.as_dict() | {"jitter_own_m": jit.jitter_own_m, "jitter_other_m": jit.jitter_other_m}
 
 
@@ -307,68 +307,6 @@ def evaluate_policies(
                 policy.model, Row(name, policy.config), raw, arm, points
             )
     return res
-
-
-def write_outputs(res: dict[str, Any], out: Path, how: str) -> tuple[Path, list[Path]]:
-    """report.md, results.json and one Figure-7 PNG per arm."""
-    off = res["offline"]
-    sections = [("Table I: joint RMSE", rep.table1(res["t1"], how))]
-    arms_t1 = sorted({a for by in res["t1"].values() for a, v in by.items() if len(v) > 1})
-    paired = {arm: rep.paired_differences(res["t1"], arm) for arm in arms_t1}
-    for arm, rows in paired.items():
-        sections.append(
-            (
-                f"Table I, paired differences per fold ({arm} arm)",
-                "Per-fold RMSE differences (same test demonstrators), mean and Student-t 95 % interval; "
-                "'within noise' when the interval contains 0.\n\n" + rep.paired_table(rows),
-            )
-        )
-    t23 = list(off)  # every measured row (--models picks the families)
-    sections.append(
-        (
-            "Table II: end-effector distance (withheld demonstrator)",
-            rep.table2({m: {a: off[m][a]["eef_m"] for a in off[m]} for m in t23}),
-        )
-    )
-    if res.get("folds"):
-        sections.append(("Tables I–III per fold, 95 % intervals", rep.fold_table(res["folds"])))
-    if res.get("control"):
-        sections.append(
-            ("Controllability (withheld demonstrator's hand range)", rep.control_table(res["control"]))
-        )
-    figures = []
-    for arm, w in res["withheld"].items():
-        cos = {m: {arm: off[m][arm]["cos"]} for m in t23 if arm in off[m]}
-        sections.append((f"Table III: quaternion cosine similarity ({arm} arm)", rep.table3(cos, arm)))
-        fig_models = {m: off[m][arm]["eef_pred"] for m in FIGURE_ROWS if m in off and arm in off[m]}
-        path = rep.figure7(
-            arm,
-            w["eef_true"],
-            fig_models or {m: off[m][arm]["eef_pred"] for m in t23 if arm in off[m]},
-            out / f"figure7_{arm}.png",
-        )
-        figures.append(path)
-        sections.append((f"Figure 7 ({arm} arm)", f"![Figure 7 {arm}]({path.name})"))
-    info = {
-        f"{arm} arm": {k: v for k, v in w.items() if k != "eef_true"} for arm, w in res["withheld"].items()
-    }
-    sections.append(("How these were measured", rep.notes(info | {"models": rep.jsonable(res["info"])})))
-    report = write_report(out, "Vive → Baxter correspondence (thesis ch. 2, simulated)", sections)
-    doc = {
-        "t1": res["t1"],
-        "t1_paired": paired,
-        "folds": res.get("folds", {}),
-        "control": res.get("control", {}),
-        "lags": res.get("lags", {}),
-        "offline": {
-            m: {a: {k: v for k, v in r.items() if k != "eef_pred"} for a, r in by.items()}
-            for m, by in off.items()
-        },
-        "withheld": rep.jsonable(info),
-        "info": rep.jsonable(res["info"]),
-    }
-    (out / "results.json").write_text(json.dumps(rep.jsonable(doc), indent=2))
-    return report, figures
 
 
 def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:

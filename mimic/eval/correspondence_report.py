@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mimic.eval.correspondence_metrics import QUAT_COMPONENTS, align_hemisphere
-from mimic.eval.report import markdown_table, new_figure, save_figure
+from mimic.eval.report import markdown_table, new_figure, save_figure, write_report
 
 LABELS = {
     "linear": "Linear Regression",
@@ -64,6 +65,7 @@ def thesis_key(name: str) -> str | None:
     return fam if suf == "-2c-joint" else None
 
 
+FIGURE_ROWS = ("linear", "mlp", "linear-2c-joint", "mlp-2c-joint")  # Figure 7: defaults and the thesis's
 # Thesis Tables I–III (left, right arm; Table II/III: right-arm offline experiment).
 THESIS_T1 = {
     "linear": (0.6430, 0.6699),
@@ -290,3 +292,65 @@ def jsonable(v: Any) -> Any:
     if isinstance(v, np.generic):
         return v.item()
     return v
+
+
+def write_outputs(res: dict[str, Any], out: Path, how: str) -> tuple[Path, list[Path]]:
+    """report.md, results.json and one Figure-7 PNG per arm."""
+    off = res["offline"]
+    sections = [("Table I: joint RMSE", table1(res["t1"], how))]
+    arms_t1 = sorted({a for by in res["t1"].values() for a, v in by.items() if len(v) > 1})
+    paired = {arm: paired_differences(res["t1"], arm) for arm in arms_t1}
+    for arm, rows in paired.items():
+        sections.append(
+            (
+                f"Table I, paired differences per fold ({arm} arm)",
+                "Per-fold RMSE differences (same test demonstrators), mean and Student-t 95 % interval; "
+                "'within noise' when the interval contains 0.\n\n" + paired_table(rows),
+            )
+        )
+    t23 = list(off)  # every measured row (--models picks the families)
+    sections.append(
+        (
+            "Table II: end-effector distance (withheld demonstrator)",
+            table2({m: {a: off[m][a]["eef_m"] for a in off[m]} for m in t23}),
+        )
+    )
+    if res.get("folds"):
+        sections.append(("Tables I–III per fold, 95 % intervals", fold_table(res["folds"])))
+    if res.get("control"):
+        sections.append(
+            ("Controllability (withheld demonstrator's hand range)", control_table(res["control"]))
+        )
+    figures = []
+    for arm, w in res["withheld"].items():
+        cos = {m: {arm: off[m][arm]["cos"]} for m in t23 if arm in off[m]}
+        sections.append((f"Table III: quaternion cosine similarity ({arm} arm)", table3(cos, arm)))
+        fig_models = {m: off[m][arm]["eef_pred"] for m in FIGURE_ROWS if m in off and arm in off[m]}
+        path = figure7(
+            arm,
+            w["eef_true"],
+            fig_models or {m: off[m][arm]["eef_pred"] for m in t23 if arm in off[m]},
+            out / f"figure7_{arm}.png",
+        )
+        figures.append(path)
+        sections.append((f"Figure 7 ({arm} arm)", f"![Figure 7 {arm}]({path.name})"))
+    info = {
+        f"{arm} arm": {k: v for k, v in w.items() if k != "eef_true"} for arm, w in res["withheld"].items()
+    }
+    sections.append(("How these were measured", notes(info | {"models": jsonable(res["info"])})))
+    report = write_report(out, "Vive → Baxter correspondence (thesis ch. 2, simulated)", sections)
+    doc = {
+        "t1": res["t1"],
+        "t1_paired": paired,
+        "folds": res.get("folds", {}),
+        "control": res.get("control", {}),
+        "lags": res.get("lags", {}),
+        "offline": {
+            m: {a: {k: v for k, v in r.items() if k != "eef_pred"} for a, r in by.items()}
+            for m, by in off.items()
+        },
+        "withheld": jsonable(info),
+        "info": jsonable(res["info"]),
+    }
+    (out / "results.json").write_text(json.dumps(jsonable(doc), indent=2))
+    return report, figures
