@@ -148,9 +148,9 @@ def test_cv_protocol_through_the_cli(tiny_dataset, tmp_path):
     assert 0 < res["offline"]["svr-rbf"]["left"]["eef_m"] < 1.0
     assert len(res["folds"]["linear"]["left"]["eef_m"]) == 2
     ctl = res["control"]
-    assert ctl["linear"]["left"]["other_gain_median"] == 0.0  # the own controller only
+    assert ctl["linear"]["left"]["other_gain_median"] < 1e-9  # the own controller only
     assert ctl["linear-2c-joint"]["left"]["other_gain_median"] > 0.0  # the thesis layout reads the other hand
-    assert ctl["linear"]["left"]["jitter_other_m"] == 0.0
+    assert ctl["linear"]["left"]["jitter_other_m"] < 1e-9  # (IK warm starts differ by rounding only)
     report = (out / "report.md").read_text()
     assert "Controllability" in report and "IK, true body (oracle)" in report
 
