@@ -95,9 +95,13 @@ def _models(X: np.ndarray, Y: np.ndarray, E: np.ndarray) -> tuple[Any, Any]:
     torch.set_num_threads(1)
     d = CorrespondenceData(X, Y, np.zeros((len(X), 7)), E, np.full(len(X), "right"), E, root=None)  # type: ignore[arg-type]
     mlp = fit_model(
-        d, CorrespondenceConfig(model="mlp", mlp=MLPConfig(max_epochs=3, window=2)), progress=False
+        d,
+        CorrespondenceConfig(
+            model="mlp", inputs="both", target="joint", mlp=MLPConfig(max_epochs=3, window=2)
+        ),
+        progress=False,
     )
-    svr = fit_model(d, CorrespondenceConfig(model="svr-rbf"), progress=False)
+    svr = fit_model(d, CorrespondenceConfig(model="svr-rbf", inputs="both", target="joint"), progress=False)
     return mlp, svr
 
 
@@ -197,7 +201,8 @@ def training_rows(quick: bool) -> list[BenchRow]:
     X, Y, E = simulated_arrays(frames, seed=1)
     sim_s = time.perf_counter() - t0
     recipe = model_config("mlp", "right", 0, None)  # mimic's shipped policies/correspondence-mlp.toml
-    thesis = dataclasses.replace(recipe, mlp=dataclasses.replace(recipe.mlp, patience=0))
+    # the thesis: its 5 x 64 sigmoid net and its stopping rule alone (no early stopping)
+    thesis = dataclasses.replace(recipe, mlp=dataclasses.replace(recipe.mlp, patience=0, depth=5, width=64))
     if quick:
         recipe, thesis = (
             dataclasses.replace(
