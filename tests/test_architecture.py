@@ -62,27 +62,11 @@ KNOWN_LAYER_EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 # layers that read datasets and must not import the simulators that write them
 READERS, WRITERS = ("policies", "envs"), "sources"
-MOVING = "being moved in issue 23"
 # (importing module, imported module) pairs of a reader importing mimic.sources, with the reason
-KNOWN_SOURCE_IMPORTS: dict[tuple[str, str], str] = {
-    ("mimic.envs.mop", "mimic.sources.mop_motions"): MOVING,
-    ("mimic.envs.mop", "mimic.sources.mop_video"): MOVING,
-    ("mimic.policies.correspondence.data", "mimic.sources.vive_calibration"): MOVING,
-    ("mimic.policies.correspondence.data", "mimic.sources.vive_lag"): MOVING,
-    ("mimic.policies.correspondence.policy", "mimic.sources.vive_calibration"): MOVING,
-    ("mimic.policies.goal_ioc.data", "mimic.sources.pointing"): MOVING,
-}
+KNOWN_SOURCE_IMPORTS: dict[tuple[str, str], str] = {}
 MAX_FUNCTION_LINES = 60  # from the ``def`` line to the last line of the body
 # "file::qualified name" of functions allowed to be longer, with the reason
-KNOWN_LONG_FUNCTIONS: dict[str, str] = {
-    "mimic/eval/correspondence.py::run": MOVING,
-    "mimic/robots/kinematics.py::Kinematics.ik": MOVING,
-    "mimic/robots/ur10e_models.py::model_classes": MOVING,
-    "mimic/sources/mop_video.py::record_take": MOVING,
-    "mimic/sources/pointing_sim.py::simulate_episode": MOVING,
-    "mimic/teleop/pick_place.py::run_trial": MOVING,
-    "mimic/teleop/pick_place.py::run": MOVING,
-}
+KNOWN_LONG_FUNCTIONS: dict[str, str] = {}
 
 
 @dataclass(frozen=True)
@@ -379,6 +363,7 @@ def allow_list_problems(found: dict[Any, Any], allowed: dict[Any, str], what: st
 
 
 def test_allow_list_problems_report_new_and_stale_entries() -> None:
+    MOVING = "being moved"
     found = {"a.py::f": 70, "b.py::g": 61}
     allowed = {"a.py::f": MOVING, "c.py::h": MOVING}
     assert allow_list_problems(found, allowed, "too long") == [

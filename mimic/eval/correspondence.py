@@ -344,6 +344,12 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         default=list(rows_mod.BASELINES),
         help="--cv IK rows: ik-calibrated, ik-average, oracle (true body) (default all; none: give the flag alone)",
     )
+    _add_protocol_arguments(parser)
+    add_variant_arguments(parser)  # --cv: for every model alike
+
+
+def _add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
+    """Sizes, seeds and outputs of the protocol (folds, strides, frames, hyper-parameter files)."""
     parser.add_argument(
         "--control-points",
         type=int,
@@ -371,8 +377,6 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--frames", type=int, default=2500, help="frames of the withheld trajectory for Tables II-III, Fig. 7"
     )
     parser.add_argument("--out", type=Path, default=None, help="report folder (default: the run-log folder)")
-
-    add_variant_arguments(parser)  # --cv: for every model alike
 
 
 def _check_args(args: argparse.Namespace) -> Variant:

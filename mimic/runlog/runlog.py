@@ -111,7 +111,24 @@ class RunLog:
         rr.Scalars.columns(scalars=np.zeros((1, 1)))
         self._sinks = Sinks(self.rec, self.rrd_path, self.mcap_path)
         self.mcap = self._sinks.mcap
-        self._manifest: dict[str, Any] = {
+        self._manifest = self._new_manifest(command, config, seed, argv)
+        self._t0 = time.monotonic()
+        write_manifest(self.json_path, self._manifest)
+        self._writer = LogWriter(
+            self._sinks.apply,
+            self._sinks.flush,
+            self._sinks.finish,
+            self._sinks.abort,
+            flush_interval_s=flush_interval_s,
+            max_items=max_queue,
+        )
+        atexit.register(self._at_exit)
+
+    def _new_manifest(
+        self, command: str, config: Any, seed: int | None, argv: Sequence[str] | None
+    ) -> dict[str, Any]:
+        """run.json as the run starts: what ran, where, with what; status ``running``."""
+        return {
             "run_id": self.dir.name,
             "recording_id": self.rec.get_recording_id(),  # the rerun recording's id (shown by the viewer)
             "command": command,
@@ -133,17 +150,6 @@ class RunLog:
             "outputs": [],
             "summary": {},
         }
-        self._t0 = time.monotonic()
-        write_manifest(self.json_path, self._manifest)
-        self._writer = LogWriter(
-            self._sinks.apply,
-            self._sinks.flush,
-            self._sinks.finish,
-            self._sinks.abort,
-            flush_interval_s=flush_interval_s,
-            max_items=max_queue,
-        )
-        atexit.register(self._at_exit)
 
     def _at_exit(self) -> None:
         """A run never closed when the interpreter exits normally: close it as an error."""
