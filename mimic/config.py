@@ -171,15 +171,24 @@ def to_dict(cfg: DataclassInstance) -> dict[str, Any]:
     return {k: conv(v) for k, v in dataclasses.asdict(cfg).items()}
 
 
-def non_negative_int(text: str) -> int:
-    """An argparse type for seeds and counts that may be 0: an integer >= 0, refused by name otherwise."""
+def _int_at_least(text: str, minimum: int, what: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {value}")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    """An argparse type for seeds and counts that may be 0: an integer >= 0, refused by name otherwise."""
+    return _int_at_least(text, 0, "a non-negative integer")
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (``--threads 0`` is refused, not clamped)."""
+    return _int_at_least(text, 1, "an integer >= 1")
 
 
 def require(cond: bool, message: str) -> None:

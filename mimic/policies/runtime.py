@@ -22,23 +22,12 @@ from typing import Any
 
 import torch
 
-from mimic.config import DataclassInstance, load_with_overrides
+from mimic.config import DataclassInstance, load_with_overrides, positive_int
 from mimic.policies.base import Policy
 from mimic.resources import origin, resource_path
 from mimic.runlog import RunLog
 
 POLICIES_DIR = Path("policies")  # checkpoints (git-ignored) and recipes of the repository layout
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1 (``--threads 0`` is refused, not clamped)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
 
 
 def add_threads_argument(parser: argparse.ArgumentParser, default: int = 1) -> None:
