@@ -223,7 +223,7 @@ CASES: list[Case] = [
     Case("record-pointing-operators-zero", "record pointing --root {new} --operators 0", "operators must be 1..100, got 0"),
     Case("record-pointing-goals-used", "record pointing --root {new} --goals-used 99", "goals_used must be 1..10, got 99"),
     Case("record-pick-place-image-size", "record pick-place --root {new} --image-size 3", "image_size must be in 16..512, got 3"),
-    Case("record-pick-place-camera", "record pick-place --root {new} --camera nosuchcam --episodes 1", "unknown camera 'nosuchcam'; known: frontview"),
+    Case("record-pick-place-camera", "record pick-place --root {new} --camera nosuchcam --episodes 1", "has no camera 'nosuchcam' (observation.images.nosuchcam); its cameras: frontview"),
     # -- import ------------------------------------------------------------------------------------------
     Case("import-unknown", "import nosuch", "invalid choice: 'nosuch'"),
     Case("import-cad120-missing-dir", "import cad120 {tmp}/none --out {new}", "{tmp}/none: no activityLabel.txt found"),
@@ -348,7 +348,7 @@ CASES: list[Case] = [
     Case("teleop-nothing-to-run", "teleop pick-place", "give --policy DIR... and/or --true-ik"),
     Case("teleop-operators-zero", "teleop pick-place --true-ik --operators 0", "--operators and --trials must be >= 1"),
     Case("teleop-missing-policy", "teleop pick-place --policy {tmp}/none --trials 1 --operators 1", "{tmp}/none: config.json is missing"),
-    Case("teleop-wrong-policy-tensors", "teleop pick-place --policy {ckpt} --trials 1 --operators 1", "missing tensor 'W' (expected shape [7, 14])"),
+    Case("teleop-wrong-policy-tensors", "teleop pick-place --policy {ckpt} --trials 1 --operators 1", "missing tensor 'W' (the linear map)"),
     Case("teleop-true-ik-no-dataset", "teleop pick-place --true-ik --camera-hz 0", "true-ik: no training dataset recorded; give --dataset"),
     Case("teleop-pointing-missing", "teleop pointing --predictor {tmp}/none", "{tmp}/none: config.json is missing"),
     Case("teleop-pointing-threshold", "teleop pointing --predictor {ckpt} --threshold nan", "--threshold must be a finite number, got nan"),

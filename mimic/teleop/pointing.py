@@ -168,14 +168,18 @@ def run(args: argparse.Namespace) -> int:
         return _run(args)
 
 
-def _check_args(args: argparse.Namespace, model: object) -> list[str]:
-    """The modes to run (the chosen ones, then ``none``); a clear error for bad options."""
+def _check_options(args: argparse.Namespace) -> None:
+    """A clear error for bad sizes, before the checkpoint is read."""
     if args.operators < 1:
         raise ConfigError(f"--operators must be >= 1, got {args.operators}")
     if args.repeats < 1:
         raise ConfigError(f"--repeats must be >= 1, got {args.repeats}")
     if args.threshold is not None and not 0 < args.threshold < 1:
         raise ConfigError(f"--threshold must be in (0, 1), got {args.threshold}")
+
+
+def _check_modes(args: argparse.Namespace, model: object) -> list[str]:
+    """The modes to run (the chosen ones, then ``none``); assistance needs the predictor's goal layout."""
     modes = [m for m in dict.fromkeys(args.assist) if m != "none"]
     if modes and not getattr(model, "goal_layouts", None):
         raise CheckpointError(
@@ -188,9 +192,9 @@ def _check_args(args: argparse.Namespace, model: object) -> list[str]:
 
 
 def _run(args: argparse.Namespace) -> int:
-
+    _check_options(args)
     model = GoalIOCPolicy.from_pretrained(args.predictor).model
-    modes = _check_args(args, model)
+    modes = _check_modes(args, model)
     t0 = time.perf_counter()
     config = {
         "predictor": str(args.predictor),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -124,8 +125,8 @@ def test_the_best_controller_is_never_worse_than_the_start_on_a_noisy_run():
 
 @pytest.mark.parametrize(
     ("key", "value", "expected"),
-    [("a1", -1.0, "cost.a1 must be >= 0 (a weight), got -1.0"), ("alpha", float("nan"), "cost.alpha must be a finite number, got nan"),
-     ("beta", float("inf"), "cost.beta must be a finite number, got inf"), ("gamma", 0.0, "cost.gamma must be > 0, got 0.0"),
+    [("a1", -1.0, "cost.a1 must be >= 0 (a weight), got -1.0"), ("alpha", float("nan"), "[cost]: key 'alpha' must be a finite number, got nan"),
+     ("beta", float("inf"), "[cost]: key 'beta' must be a finite number, got inf"), ("gamma", 0.0, "cost.gamma must be > 0, got 0.0"),
      ("action_weight", -0.5, "cost.action_weight must be >= 0 (a weight), got -0.5")],
 )  # fmt: skip
 def test_negative_or_non_finite_cost_weights_are_named(key, value, expected):
@@ -133,7 +134,7 @@ def test_negative_or_non_finite_cost_weights_are_named(key, value, expected):
     from mimic.errors import ConfigError
     from mimic.policies.pilqr.config import PilqrConfig
 
-    with pytest.raises(ConfigError, match=expected.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ConfigError, match=re.escape(expected)):
         from_dict(PilqrConfig, {"cost": {key: value}}, source="pilqr.toml")
 
 
@@ -146,5 +147,5 @@ def test_a_nan_weight_in_a_toml_fails_the_cli_naming_file_key_and_value(tmp_path
             "--out", str(tmp_path / "o"), "--config", str(toml)]  # fmt: skip
     assert main(argv) != 0
     err = capsys.readouterr().err
-    assert str(toml) in err and "cost.a2 must be a finite number, got nan" in err
+    assert str(toml) in err and "[cost]: key 'a2' must be a finite number, got nan" in err
     assert "Traceback" not in err and not (tmp_path / "o").exists()
