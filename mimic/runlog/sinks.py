@@ -16,6 +16,7 @@ import contextlib
 import os
 import resource
 import shutil
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,8 @@ from mimic.runlog import schemas as msgs
 from mimic.runlog.columns import ColumnBuffer
 from mimic.runlog.mcap_sink import McapSink
 from mimic.runlog.writer import Item
+
+ABORT_WAIT_S = 1.0  # how long a failed run log waits for rerun to close its file (s)
 
 _PLOT_SCHEMA = (plots.SCHEMA_NAME, plots.SCHEMA_ENCODING, plots.SCHEMA_TEXT)
 
@@ -214,6 +217,15 @@ class Sinks:
         with contextlib.suppress(Exception):
             self.mcap.close()
         if not self.rrd_failed and self._rrd_stopped() is None:
-            with contextlib.suppress(Exception):
-                self.cols.send()
-                self.rec.disconnect()
+            # rerun's writer may have failed a moment ago without saying so yet: then its disconnect
+            # blocks for good. Try it on a daemon thread and wait a bounded time, never for good.
+            closer = threading.Thread(target=self._close_rrd_quietly, name="mimic-rrd-close", daemon=True)
+            closer.start()
+            closer.join(timeout=ABORT_WAIT_S)
+            if closer.is_alive():  # stuck: rerun's at-exit shutdown would wait on the same writer
+                rr.unregister_shutdown()
+
+    def _close_rrd_quietly(self) -> None:
+        with contextlib.suppress(Exception):
+            self.cols.send()
+            self.rec.disconnect()
