@@ -22,7 +22,8 @@ from mimic.errors import DatasetError, LockError
 LOCK_NAME = ".mimic.lock"
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (one owned by another user counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -79,7 +80,7 @@ class DatasetLock:
                 f"lock file {self.path}); wait for it to finish or stop it first"
             ) from None
         previous = _read_holder(fd).get("pid")
-        if isinstance(previous, int) and previous != os.getpid() and not _pid_alive(previous):
+        if isinstance(previous, int) and previous != os.getpid() and not pid_alive(previous):
             self.took_over = previous
         record = {"pid": os.getpid(), "purpose": self.purpose, "since": time.strftime("%Y-%m-%d %H:%M:%S")}
         os.ftruncate(fd, 0)

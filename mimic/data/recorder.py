@@ -305,7 +305,7 @@ class Recorder:
             root=tmp,
             use_videos=True,
         )
-        atomic_write_text(tmp / MIMIC_META, json.dumps(_jsonable(self.spec.to_json()), indent=2))
+        atomic_write_text(tmp / MIMIC_META, json.dumps(jsonable(self.spec.to_json()), indent=2))
         os.replace(tmp / "meta", self.root / "meta")
         tmp.rmdir()
         write_checkpoint(self.root)
@@ -390,7 +390,7 @@ class Recorder:
         jsonl = self.root / MIMIC_EPISODES
         with _sigint_deferred() as interrupted:
             offset = jsonl.stat().st_size if jsonl.exists() else 0
-            line = json.dumps({"episode_index": index, **_jsonable(episode_meta or {})})
+            line = json.dumps({"episode_index": index, **jsonable(episode_meta or {})})
             with open(jsonl, "a") as f:
                 f.write(line + "\n")
                 f.flush()
@@ -457,13 +457,14 @@ class Recorder:
             self.remove_if_unused()
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """numpy arrays and scalars inside dicts and lists as plain JSON values (keys as strings)."""
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     return value

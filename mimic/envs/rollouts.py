@@ -25,6 +25,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from mimic.data.checkpoint import atomic_write_text
+from mimic.data.recorder import jsonable
 from mimic.data.spec import MIMIC_EPISODES, MIMIC_META, DatasetSpec
 
 NEW_ROLLOUT_OPTION = "lerobot_new_rollout"  # lerobot.envs.utils.NEW_ROLLOUT_OPTION (0.6.1)
@@ -47,18 +48,6 @@ def recording_root(argv: list[str]) -> str | None:
     if opts.get("eval.recording", "").lower() not in ("true", "1") or not opts.get("output_dir"):
         return None
     return str(Path(opts["output_dir"]) / "recordings")
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    return value
 
 
 def _first_state(root: Path) -> np.ndarray | None:
@@ -108,6 +97,6 @@ class RolloutMeta:
             feats[key] = {**ft, "shape": tuple(ft["shape"]), "names": names}
         meta = {**spec.meta, "source": "lerobot-eval --eval.recording"}
         recorded = DatasetSpec(spec.kind, int(info["fps"]), feats, spec.robot, meta)
-        lines = [json.dumps(_jsonable({**m, "episode_index": i})) + "\n" for i, m in enumerate(episodes)]
+        lines = [json.dumps(jsonable({**m, "episode_index": i})) + "\n" for i, m in enumerate(episodes)]
         atomic_write_text(ds / MIMIC_EPISODES, "".join(lines))
-        atomic_write_text(ds / MIMIC_META, json.dumps(_jsonable(recorded.to_json()), indent=2))
+        atomic_write_text(ds / MIMIC_META, json.dumps(jsonable(recorded.to_json()), indent=2))

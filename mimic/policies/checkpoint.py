@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from safetensors.numpy import load_file, save_file
 
+from mimic.data.lock import pid_alive
 from mimic.errors import CheckpointError
 
 CONFIG_FILE = "config.json"
@@ -127,18 +128,8 @@ def _remove_stale_saves(out: Path) -> None:
     """Folders ``.<out>.saving-<pid>`` left by a save whose process is gone."""
     for folder in out.parent.glob(f".{out.name}.saving-*"):
         pid = folder.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+        if pid.isdigit() and int(pid) != os.getpid() and not pid_alive(int(pid)):
             shutil.rmtree(folder, ignore_errors=True)
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _umask() -> int:
