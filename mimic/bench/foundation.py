@@ -264,21 +264,32 @@ def bench_recorder(quick: bool) -> list[BenchRow]:
 
 
 def bench_runlog(quick: bool = False) -> list[BenchRow]:
-    r = measure_runlog_overhead(steps=300 if quick else 1000, repeats=1 if quick else 2)
-    target = 1.0 if r.load < 1.0 else 2.0  # <= 1 % on an idle machine, <= 2 % under load (to 3)
-    return [
-        _row(
-            "run-log overhead",
-            r.pct_of_period,
-            "% of a 100 Hz loop",
-            "the same paced loop without logging",
-            None,
-            "<= 1 % idle, <= 2 % at load 3",
-            r.pct_of_period <= target,
-            describe(r).removeprefix("run-log overhead: ")
-            + ("" if r.load <= 3.0 else "; the machine was loaded past the target's load 3"),
-        )
-    ]
+    """Two rows: the machine as found (the ≤ 1 % target when it is idle), then with busy processes
+    added to bring it to load 3 (the ≤ 2 % target); each a ratio of two loops measured together."""
+    steps, repeats = (300, 1) if quick else (1000, 2)
+    rows = []
+    idle = measure_runlog_overhead(steps=steps, repeats=repeats)
+    target = 1.0 if idle.load < 1.0 else 2.0  # a machine found busy is held to the loaded target
+    rows.append(_runlog_row("run-log overhead", idle, target, "<= 1 % idle"))
+    busy = 0 if quick else max(0, 3 - round(idle.load))
+    if busy:
+        loaded = measure_runlog_overhead(steps=steps, repeats=repeats, background=busy)
+        rows.append(_runlog_row("run-log overhead at load 3", loaded, 2.0, "<= 2 % at load 3"))
+    return rows
+
+
+def _runlog_row(name: str, r: Any, target: float, target_text: str) -> BenchRow:
+    return _row(
+        name,
+        r.pct_of_period,
+        "% of a 100 Hz loop",
+        "the same paced loop without logging",
+        None,
+        target_text,
+        r.pct_of_period <= target,
+        describe(r).removeprefix("run-log overhead: ")
+        + ("" if r.load + r.background <= 3.5 else "; the machine was loaded past the target's load 3"),
+    )
 
 
 def run(quick: bool) -> list[BenchRow]:

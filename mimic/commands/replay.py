@@ -198,7 +198,7 @@ def _logger(
 
     def hook(t: int, q: np.ndarray, q_cmd: np.ndarray | None) -> None:
         log.set_time(frame=t, sim_time=t / ep.fps)
-        log.transforms("world/robot", adapter.link_poses())
+        log.poses("world/robot", *adapter.link_pose_arrays())
         commanded = q_cmd if q_cmd is not None else (None if ep.actions is None else ep.actions[t])
         log.joints("robot/joints", names, commanded=commanded, achieved=q)
         log.scalars("replay/joint_error_rad", float(np.sqrt(np.mean((q - ep.q_rad[t]) ** 2))))

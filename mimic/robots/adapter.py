@@ -76,6 +76,11 @@ class RobotAdapter(Protocol):
         """World pose of every link body (for the viewer)."""
         ...
 
+    def link_pose_arrays(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """The same poses as :meth:`link_poses` in array form, for per-step logging:
+        ``(names, positions (n, 3) m, quaternions (n, 4) xyzw)``, fresh arrays."""
+        ...
+
     def render(self, camera: str, width: int = 128, height: int = 128) -> np.ndarray:
         """An RGB image ``(height, width, 3)`` uint8 from the named camera (OpenCV convention)."""
         ...

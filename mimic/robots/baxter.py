@@ -130,6 +130,8 @@ class BaxterAdapter:
             for i in range(m.nbody)
             if m.body(i).name.startswith(ROBOT_PREFIX)
         }
+        self._link_names = tuple(self._link_bodies)
+        self._link_ids = np.fromiter(self._link_bodies.values(), dtype=np.intp)
 
     # -- protocol --------------------------------------------------------------------------
 
@@ -303,8 +305,12 @@ class BaxterAdapter:
         return self.data.xpos[b].copy(), _xyzw(self.data.xquat[b])
 
     def link_poses(self) -> dict[str, Pose]:
-        d = self.data
-        return {n: (d.xpos[b].copy(), _xyzw(d.xquat[b])) for n, b in self._link_bodies.items()}
+        names, pos, quat = self.link_pose_arrays()
+        return {n: (pos[i], quat[i]) for i, n in enumerate(names)}
+
+    def link_pose_arrays(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        d, ids = self.data, self._link_ids
+        return self._link_names, d.xpos[ids], d.xquat[ids][:, [1, 2, 3, 0]]
 
     def base_transform(self) -> Pose:
         """World pose of the ``robot.xml`` frame that pinocchio's kinematics are expressed in.

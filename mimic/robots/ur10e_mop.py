@@ -71,6 +71,7 @@ class UR10eMopAdapter:
         self._head_dof = np.array([self.model.joint(j).dofadr[0] for j in HEAD_JOINTS])
         self._bodies = [self.model.body(i).name for i in range(self.model.nbody)]
         self._bodies = [b for b in self._bodies if b.startswith(("robot0_", "gripper0_"))]
+        self._body_ids = np.array([self.model.body(b).id for b in self._bodies], dtype=np.intp)
         self._q_cmd = HOME_Q_RAD.copy()
         self._renderers: dict[tuple[int, int], Any] = {}
         self._vopt = mujoco.MjvOption()
@@ -188,13 +189,13 @@ class UR10eMopAdapter:
         return pose[:3], pose[3:]
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        names, pos, quat = self.link_pose_arrays()
+        return {n: (pos[i], quat[i]) for i, n in enumerate(names)}
+
+    def link_pose_arrays(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
         self._check_ready()
-        out = {}
-        for name in self._bodies:
-            b = self.data.body(name)
-            w, x, y, z = b.xquat
-            out[name] = (b.xpos.copy(), np.array([x, y, z, w]))
-        return out
+        ids = self._body_ids
+        return tuple(self._bodies), self.data.xpos[ids], self.data.xquat[ids][:, [1, 2, 3, 0]]
 
     def render(self, camera: str, width: int = 128, height: int = 128) -> np.ndarray:
         self._check_ready()

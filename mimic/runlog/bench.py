@@ -20,12 +20,19 @@ use. Per step, the loop thread's time is taken around the step (compute + loggin
 
 Bare and logged loops alternate ``repeats`` times; the least disturbed (smallest) of each is kept.
 The run's start and close are not counted. ``load`` is the 1-minute load average at the start.
+
+``background`` busy processes (pure-Python spin loops) run beside both loops for the whole
+measurement when asked: the target's "load 3" on an otherwise idle machine is three of them (three
+runnable processes besides the loop's), so both loops compete for the cores the same way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -54,6 +61,7 @@ class RunLogOverhead:
     joints: int  # joints logged per step
     dropped: int  # logging calls the run log dropped (queue full)
     load: float  # 1-minute load average at the start
+    background: int = 0  # busy processes run beside the loops (see the module doc)
 
     @property
     def pct_of_bare(self) -> float:
@@ -94,7 +102,7 @@ def _loop(
     import mujoco
 
     names = [model.joint(i).name for i in range(model.njnt)]
-    bodies = [model.body(i).name for i in range(1, model.nbody)]
+    bodies = tuple(model.body(i).name for i in range(1, model.nbody))
     img = np.zeros((128, 128, 3), np.uint8)
     period = 1.0 / rate_hz
     wall = cpu = 0.0
@@ -108,8 +116,7 @@ def _loop(
         if log is not None:
             log.set_time(frame=k, sim_time=k / rate_hz)
             log.joints("robot/joints", names, commanded=q_ref[k], achieved=data.qpos)
-            quat_xyzw = quat_wxyz[:, [1, 2, 3, 0]]
-            log.transforms("world/robot", {b: (pos[i], quat_xyzw[i]) for i, b in enumerate(bodies)})
+            log.poses("world/robot", bodies, pos, quat_wxyz[:, [1, 2, 3, 0]])
             if image_every and k % image_every == 0:
                 img[..., 0] = k % 256
                 log.image("camera/front", img)
@@ -125,14 +132,34 @@ def _loop(
     return _Timing(1e6 * wall / n, 1e6 * cpu / n, time.process_time() - p0, time.perf_counter() - t_start)
 
 
+@contextlib.contextmanager
+def busy_processes(n: int):
+    """``n`` pure-Python spin loops beside the caller while the block runs; stopped (by pid) after it."""
+    procs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+        for _ in range(n)
+    ]
+    try:
+        if procs:
+            time.sleep(1.0)  # started and spinning before the first measured step
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait()
+
+
 def measure_runlog_overhead(
     steps: int = 1000,
     rate_hz: float = 100.0,
     image_every: int = 10,
     repeats: int = 2,
     root: Path | None = None,
+    background: int = 0,
 ) -> RunLogOverhead:
-    """Bare vs logged paced replay loop, ``repeats`` times each (alternating; the smallest of each kept)."""
+    """Bare vs logged paced replay loop, ``repeats`` times each (alternating; the smallest of each
+    kept), with ``background`` busy processes beside them."""
 
     model, data = _baxter_model()
     q_ref = _trajectory(steps, model.nq, rate_hz)
@@ -140,7 +167,7 @@ def measure_runlog_overhead(
     bare: list[_Timing] = []
     logged: list[_Timing] = []
     dropped = 0
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, busy_processes(background):
         for _ in range(repeats):
             bare.append(_loop(model, data, q_ref, rate_hz))
             log = RunLog("bench-runlog", root=root or tmp)
@@ -167,6 +194,7 @@ def measure_runlog_overhead(
         joints=model.njnt,
         dropped=dropped,
         load=load,
+        background=background,
     )
 
 
@@ -182,9 +210,11 @@ def describe(r: RunLogOverhead) -> str:
         f"(wall clock, {r.logged_step_us - r.bare_step_us:.0f} µs/step added to a {r.bare_step_us:.0f} µs step; "
         f"loop-thread CPU {r.pct_cpu_of_period:.2f} %; writer and rerun threads {r.writer_pct_of_core:.1f} % "
         f"of a core; {r.joints} joints + {r.links} link poses per step, {r.steps} steps; "
-        f"{r.dropped} dropped; load average {r.load:.1f})"
+        f"{r.dropped} dropped; load average {r.load:.1f}"
+        + (f" + {r.background} busy processes" if r.background else "")
+        + ")"
     )
 
 
-if __name__ == "__main__":  # python -m mimic.runlog.bench
-    print(describe(measure_runlog_overhead()))
+if __name__ == "__main__":  # python -m mimic.runlog.bench [BUSY_PROCESSES]
+    print(describe(measure_runlog_overhead(background=int(sys.argv[1]) if len(sys.argv) > 1 else 0)))

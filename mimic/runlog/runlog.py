@@ -47,6 +47,9 @@ from mimic.runlog.writer import LogWriter
 ENV_VAR = "MIMIC_RECORDINGS"
 
 
+_COMMANDED_ACHIEVED = ("commanded", "achieved")
+
+
 def recordings_root() -> Path:
     """Where run folders go: ``$MIMIC_RECORDINGS`` or ``./recordings`` (absolute)."""
     return Path(os.environ.get(ENV_VAR) or "recordings").expanduser().absolute()
@@ -204,32 +207,68 @@ class RunLog:
         """Joint plots: ``path/<name>`` holds ``[commanded, achieved]`` (rad or m), each (len(names),)."""
         if self._closed:
             return
-        names = tuple(names)
-        cols, labels = [], []
-        for label, arr in (("commanded", commanded), ("achieved", achieved)):
-            if arr is not None:
-                a = np.array(arr, dtype=float).reshape(-1)  # a copy: the caller may change arr
-                if a.shape[0] != len(names):
-                    raise ValueError(
-                        f"run log {path!r}: {label} has {a.shape[0]} values for {len(names)} joint names"
-                    )
-                cols.append(a)
-                labels.append(label)
-        if not cols:
+        names = names if isinstance(names, tuple) else tuple(names)
+        if commanded is not None and achieved is not None:
+            labels, arrs = _COMMANDED_ACHIEVED, (commanded, achieved)
+        elif commanded is not None or achieved is not None:
+            labels, arrs = (
+                (("commanded",), (commanded,)) if achieved is None else (("achieved",), (achieved,))
+            )
+        else:
             return
-        self._put("joints", path, (names, tuple(labels), cols))
+        try:  # one copy of the series (the caller may change its arrays after the call)
+            series = np.array(arrs, dtype=float).reshape(len(arrs), len(names))
+        except ValueError:
+            sizes = " and ".join(
+                f"{lab} has {np.size(a)} values" for lab, a in zip(labels, arrs, strict=True)
+            )
+            raise ValueError(
+                f"run log {path!r}: {sizes} for {len(names)} joint names (expected one value per joint)"
+            ) from None
+        self._put("joints", path, (names, labels, series))
         self._kinds.setdefault(path, "joints")
 
     def transforms(
         self, path: str, poses: Mapping[str, tuple[Any, Any]], *, axis_length: float = 0.1
     ) -> None:
-        """Link poses: ``poses[name] = (pos_m (3,), quat_xyzw (4,))`` relative to ``path``, logged at ``path/name``."""
+        """Link poses: ``poses[name] = (pos_m (3,), quat_xyzw (4,))`` relative to ``path``, logged at ``path/name``.
+
+        :meth:`poses` takes the same in array form and is what a per-step loop should call (a dict of
+        small arrays costs tens of µs to build and to read back)."""
         if self._closed:
             return
         values = poses.values()
         pos = np.array([p for p, _ in values], dtype=float).reshape(-1, 3)
         quat = np.array([q for _, q in values], dtype=float).reshape(-1, 4)
-        self._put("transforms", path, (tuple(poses), pos, quat, axis_length))
+        self._put_poses(path, tuple(poses), pos, quat, axis_length)
+
+    def poses(
+        self,
+        path: str,
+        names: Sequence[str],
+        positions: np.ndarray,
+        quats_xyzw: np.ndarray,
+        *,
+        axis_length: float = 0.1,
+    ) -> None:
+        """Link poses in array form: ``positions`` (n, 3) m and ``quats_xyzw`` (n, 4) of ``names`` (n)
+        relative to ``path``, logged at ``path/<name>``; copied (the caller may reuse its arrays)."""
+        if self._closed:
+            return
+        pos = np.array(positions, dtype=float).reshape(-1, 3)
+        quat = np.array(quats_xyzw, dtype=float).reshape(-1, 4)
+        names = names if isinstance(names, tuple) else tuple(names)
+        if len(names) != pos.shape[0] or pos.shape[0] != quat.shape[0]:
+            raise ValueError(
+                f"run log {path!r}: {len(names)} names, {pos.shape[0]} positions and {quat.shape[0]} "
+                "quaternions (expected one of each per link)"
+            )
+        self._put_poses(path, names, pos, quat, axis_length)
+
+    def _put_poses(
+        self, path: str, names: tuple[str, ...], pos: np.ndarray, quat: np.ndarray, axis_length: float
+    ) -> None:
+        self._put("transforms", path, (names, pos, quat, axis_length))
         self._kinds.setdefault(path.split("/")[0], "3d")
 
     def image(self, path: str, rgb: np.ndarray, *, quality: int = 90) -> None:

@@ -167,6 +167,9 @@ class LogWriter:
                     self._queued_bytes -= item[4]
             try:
                 apply(item)
+                # hand the GIL to a waiting logging thread now, not after the interpreter's switch
+                # interval (5 ms): the loop that logs never waits longer than one item's serialising
+                time.sleep(0)
             except WriteFailedError:
                 raise
             except OSError as e:  # a file write: the owner turns it into a WriteFailedError

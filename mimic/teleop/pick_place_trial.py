@@ -289,7 +289,7 @@ def _log_step(
         return
     log.set_time(frame=k, sim_time=t)
     log.joints("robot/joints", list(adapter.joint_names), commanded=q_cmd, achieved=adapter.joint_positions())
-    log.transforms("world/robot", adapter.link_poses())
+    log.poses("world/robot", *adapter.link_pose_arrays())
     log.scalars("teleop/servo_error_m", err)
     log.text("teleop/phase", phase)
     if camera_hz > 0 and k % int(VIVE_HZ / camera_hz) == 0:

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
-from mimic.data.importers import ros2_bag
+from mimic.data.importers import ros2_bag, ros2_map, ros2_read
 from mimic.data.importers.ros2_map import JOINTS, TopicFeature, TopicSamples
 from mimic.data.importers.ros2_resample import resample
 from mimic.errors import ConfigError, DatasetError, ValidationError
@@ -488,7 +488,7 @@ def test_slerp_is_exact_for_rotations_about_one_axis():
 
 def test_image_cursor_streams_with_bounded_memory(bag):
     d, st = bag
-    c = ros2_bag.ImageCursor(d / "session.mcap", "/camera/side/image_raw")
+    c = ros2_read.ImageCursor(d / "session.mcap", "/camera/side/image_raw")
     held = []
     for j in range(len(st["raw"])):
         _, msg = c.get(j)
@@ -502,19 +502,19 @@ def test_image_cursor_streams_with_bounded_memory(bag):
 def test_raw_image_encodings():
     from types import SimpleNamespace
 
-    feat = ros2_bag.TopicFeature(topic="/c", type="sensor_msgs/Image", height=2, width=3)
+    feat = ros2_map.TopicFeature(topic="/c", type="sensor_msgs/Image", height=2, width=3)
     rgb = np.arange(18, dtype=np.uint8).reshape(2, 3, 3)
     padded = np.zeros((2, 11), np.uint8)
     padded[:, :9] = rgb.reshape(2, 9)
     msg = SimpleNamespace(height=2, width=3, step=11, encoding="rgb8", data=padded.tobytes())
-    np.testing.assert_array_equal(ros2_bag.decode_image(feat, msg, "m"), rgb)
+    np.testing.assert_array_equal(ros2_read.decode_image(feat, msg, "m"), rgb)
     mono = SimpleNamespace(height=2, width=3, step=3, encoding="mono8", data=bytes(range(6)))
-    np.testing.assert_array_equal(ros2_bag.decode_image(feat, mono, "m")[..., 1], np.arange(6).reshape(2, 3))
+    np.testing.assert_array_equal(ros2_read.decode_image(feat, mono, "m")[..., 1], np.arange(6).reshape(2, 3))
     bad = SimpleNamespace(height=2, width=3, step=6, encoding="16UC1", data=bytes(12))
     with pytest.raises(
         DatasetError, match=r"m: Image encoding '16UC1' is not supported \(supported: rgb8, bgr8"
     ):
-        ros2_bag.decode_image(feat, bad, "m")
+        ros2_read.decode_image(feat, bad, "m")
 
 
 def test_bag_cut_short_imports_the_complete_chunks(bag, tmp_path):

@@ -29,3 +29,25 @@ def test_overhead_bench_logs_every_step_and_reports_consistent_figures(tmp_path)
     assert len(tf) == 25 and all(abs(sum(v**2 for v in t["rotation"].values()) - 1) < 1e-9 for t in tf)
     doc = json.loads((run_dir / "run.json").read_text())
     assert doc["runlog"]["dropped_total"] == 0 and doc["runlog"]["flushes"] >= 2  # 1.2 s at 0.5 s
+
+
+def test_busy_processes_spin_beside_the_block_and_are_stopped_after_it():
+    import os
+
+    from mimic.runlog.bench import busy_processes
+
+    with busy_processes(2) as procs:
+        assert len(procs) == 2 and all(p.poll() is None for p in procs)  # running during the block
+        pids = [p.pid for p in procs]
+    assert all(p.returncode is not None for p in procs)  # stopped and reaped
+    for pid in pids:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            continue
+        raise AssertionError(f"busy process {pid} still exists after the block")
+
+
+def test_overhead_bench_names_its_background_load(tmp_path):
+    r = measure_runlog_overhead(steps=30, repeats=1, root=tmp_path, background=1)
+    assert r.background == 1 and "+ 1 busy processes" in describe(r)
