@@ -208,12 +208,14 @@ class RunLog:
         if self._closed:
             return
         names = names if isinstance(names, tuple) else tuple(names)
+        labels: tuple[str, ...]
+        arrs: tuple[Any, ...]
         if commanded is not None and achieved is not None:
             labels, arrs = _COMMANDED_ACHIEVED, (commanded, achieved)
-        elif commanded is not None or achieved is not None:
-            labels, arrs = (
-                (("commanded",), (commanded,)) if achieved is None else (("achieved",), (achieved,))
-            )
+        elif commanded is not None:
+            labels, arrs = ("commanded",), (commanded,)
+        elif achieved is not None:
+            labels, arrs = ("achieved",), (achieved,)
         else:
             return
         try:  # one copy of the series (the caller may change its arrays after the call)
