@@ -361,3 +361,77 @@ def test_bench_on_a_full_disk(tmp_path):
     _assert_clean_failure(rc, stderr, full, after, 100_000)
     assert _run_json(tmp_path)["status"] == "failed"
     assert not list((tmp_path / "tmp").glob("mimic-bench-*"))
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A real full disk: a 512 KiB tmpfs mounted for the test (needs root and mount rights; else skipped)."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(mnt)], capture_output=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({done.stderr.decode().strip() or 'no mount rights'})")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def _assert_no_space(rc: int, stderr: str, after_s: float | None) -> Path:
+    """One ``mimic: error: cannot write <file>: No space left on device ...`` line; exit ≠ 0 within 5 s."""
+    assert rc is not None and rc > 0, (rc, stderr[-2000:])
+    assert "Traceback" not in stderr, stderr[-3000:]
+    errors = re.findall(r"mimic: error:[^\r\n]*", stderr)
+    assert len(errors) == 1, stderr[-3000:]
+    m = re.match(r"mimic: error: cannot write (/\S+): No space left on device", errors[0])
+    assert m, errors[0]
+    assert after_s is not None and after_s < 5.0, f"exit {after_s:.1f} s after the disk filled"
+    return Path(m[1])
+
+
+def _run_until_full(cmd: list[str], disk: Path, env: dict[str, str], timeout: float = 120):
+    """Run ``cmd``; returns (rc, stderr, seconds from the disk's filling to the exit)."""
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO
+    )
+    t_full, deadline = None, time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        if t_full is None and os.statvfs(disk).f_bavail == 0:
+            t_full = time.monotonic()
+        time.sleep(0.05)
+    t_exit = time.monotonic()
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+        pytest.fail(f"{cmd[1:3]} still running {timeout} s after it started on a full disk")
+    return proc.returncode, proc.stderr.read() if proc.stderr else "", (t_exit - t_full) if t_full else None
+
+
+def test_the_run_log_on_a_real_full_disk(tmp_path, tiny_disk):
+    """ENOSPC itself (not a file-size limit): the run log names its file, marks the run failed, exits."""
+    (tmp_path / "tmp").mkdir()
+    script = tmp_path / "child.py"
+    script.write_text(RUNLOG_CHILD)
+    rec = tiny_disk / "recordings"
+    rc, stderr, after = _run_until_full([sys.executable, str(script), str(rec)], tiny_disk, _env(tmp_path))
+    named = _assert_no_space(rc, stderr, after)
+    assert named.name in ("run.rrd", "run.mcap") and named.parent.parent == rec
+    (doc,) = [json.loads(p.read_text()) for p in rec.glob("*/run.json")]
+    assert doc["status"] == "failed" and str(named) in doc["error"]
+
+
+def test_dataset_pull_onto_a_real_full_disk(tmp_path, tiny_disk, pushed):
+    """A pull that fills the disk names the file it was writing and leaves no completed-pull manifest."""
+    url, src = pushed
+    (tmp_path / "tmp").mkdir()
+    filler = tiny_disk / "filler.bin"  # leave the pull less room than the dataset needs
+    free = os.statvfs(tiny_disk).f_bavail * os.statvfs(tiny_disk).f_frsize
+    need = sum(p.stat().st_size for p in src.rglob("*") if p.is_file())
+    filler.write_bytes(b"\0" * max(free - need // 2, 0))
+    dest = tiny_disk / "ds"
+    cmd = [MIMIC, "dataset", "pull", url, str(dest), "--no-progress"]
+    rc, stderr, after = _run_until_full(cmd, tiny_disk, _env(tmp_path))
+    named = _assert_no_space(rc, stderr, after)
+    assert named.is_relative_to(dest), named
+    assert _run_json(tmp_path)["status"] == "failed"
+    assert not (dest / hub.MANIFEST).exists()

@@ -96,6 +96,14 @@ class RobotAdapter(Protocol):
     def close(self) -> None: ...
 
 
+WXYZ_TO_XYZW = np.array([1, 2, 3, 0])  # MuJoCo's quaternion layout -> the adapters' (xyzw)
+
+
+def body_pose_arrays(data: Any, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (n, 3) m and xyzw quaternions (n, 4) of the MuJoCo bodies ``ids`` (fresh arrays)."""
+    return data.xpos.take(ids, axis=0), data.xquat.take(ids, axis=0).take(WXYZ_TO_XYZW, axis=1)
+
+
 def instability_count(mj: Any, data: Any) -> int:
     """How often MuJoCo has flagged a bad position, velocity or acceleration in ``data``.
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import SimulationError, UnknownNameError
-from mimic.robots.adapter import Pose, instability_count
+from mimic.robots.adapter import Pose, body_pose_arrays, instability_count
 from mimic.robots.baxter_model import ARMS, hand_frame, joint_names, neutral_q
 from mimic.robots.baxter_pick_place import named_scene
 from mimic.robots.baxter_scene import ROBOT_PREFIX, SceneSpec, compile_scene, set_render_appearance
@@ -309,8 +309,7 @@ class BaxterAdapter:
         return {n: (pos[i], quat[i]) for i, n in enumerate(names)}
 
     def link_pose_arrays(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
-        d, ids = self.data, self._link_ids
-        return self._link_names, d.xpos[ids], d.xquat[ids][:, [1, 2, 3, 0]]
+        return (self._link_names, *body_pose_arrays(self.data, self._link_ids))
 
     def base_transform(self) -> Pose:
         """World pose of the ``robot.xml`` frame that pinocchio's kinematics are expressed in.

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import SimulationError, UnknownNameError
-from mimic.robots.adapter import instability_count
+from mimic.robots.adapter import body_pose_arrays, instability_count
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_models import PHYSICS_TIMESTEP_S, scene_hash, scene_xml
 from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, VEL_LIMITS_RAD_S
@@ -194,8 +194,7 @@ class UR10eMopAdapter:
 
     def link_pose_arrays(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
         self._check_ready()
-        ids = self._body_ids
-        return tuple(self._bodies), self.data.xpos[ids], self.data.xquat[ids][:, [1, 2, 3, 0]]
+        return (tuple(self._bodies), *body_pose_arrays(self.data, self._body_ids))
 
     def render(self, camera: str, width: int = 128, height: int = 128) -> np.ndarray:
         self._check_ready()

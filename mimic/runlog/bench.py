@@ -116,7 +116,7 @@ def _loop(
         if log is not None:
             log.set_time(frame=k, sim_time=k / rate_hz)
             log.joints("robot/joints", names, commanded=q_ref[k], achieved=data.qpos)
-            log.poses("world/robot", bodies, pos, quat_wxyz[:, [1, 2, 3, 0]])
+            log.poses("world/robot", bodies, pos, quat_wxyz, quat_order="wxyz")
             if image_every and k % image_every == 0:
                 img[..., 0] = k % 256
                 log.image("camera/front", img)

@@ -50,6 +50,13 @@ ENV_VAR = "MIMIC_RECORDINGS"
 _COMMANDED_ACHIEVED = ("commanded", "achieved")
 
 
+def _snapshot(a: Any) -> np.ndarray:
+    """A float64 copy of ``a`` (the cheapest path for what loops log: a float64 ndarray)."""
+    if type(a) is np.ndarray and a.dtype == np.float64:
+        return a.copy()
+    return np.array(a, dtype=float)
+
+
 def recordings_root() -> Path:
     """Where run folders go: ``$MIMIC_RECORDINGS`` or ``./recordings`` (absolute)."""
     return Path(os.environ.get(ENV_VAR) or "recordings").expanduser().absolute()
@@ -249,28 +256,39 @@ class RunLog:
         path: str,
         names: Sequence[str],
         positions: np.ndarray,
-        quats_xyzw: np.ndarray,
+        quats: np.ndarray,
         *,
+        quat_order: str = "xyzw",
         axis_length: float = 0.1,
     ) -> None:
-        """Link poses in array form: ``positions`` (n, 3) m and ``quats_xyzw`` (n, 4) of ``names`` (n)
-        relative to ``path``, logged at ``path/<name>``; copied (the caller may reuse its arrays)."""
+        """Link poses in array form: ``positions`` (n, 3) m and unit quaternions ``quats`` (n, 4) of
+        ``names`` (n) relative to ``path``, logged at ``path/<name>``. ``quat_order="wxyz"`` takes
+        MuJoCo's layout as it is (reordered on the writer thread, not here). Both arrays are copied
+        (the caller may reuse them)."""
         if self._closed:
             return
-        pos = np.array(positions, dtype=float).reshape(-1, 3)
-        quat = np.array(quats_xyzw, dtype=float).reshape(-1, 4)
+        if quat_order not in ("xyzw", "wxyz"):
+            raise ValueError(f"run log {path!r}: quat_order {quat_order!r} is not 'xyzw' or 'wxyz'")
+        pos = _snapshot(positions).reshape(-1, 3)
+        quat = _snapshot(quats).reshape(-1, 4)
         names = names if isinstance(names, tuple) else tuple(names)
         if len(names) != pos.shape[0] or pos.shape[0] != quat.shape[0]:
             raise ValueError(
                 f"run log {path!r}: {len(names)} names, {pos.shape[0]} positions and {quat.shape[0]} "
                 "quaternions (expected one of each per link)"
             )
-        self._put_poses(path, names, pos, quat, axis_length)
+        self._put_poses(path, names, pos, quat, axis_length, quat_order == "wxyz")
 
     def _put_poses(
-        self, path: str, names: tuple[str, ...], pos: np.ndarray, quat: np.ndarray, axis_length: float
+        self,
+        path: str,
+        names: tuple[str, ...],
+        pos: np.ndarray,
+        quat: np.ndarray,
+        axis_length: float,
+        wxyz: bool = False,
     ) -> None:
-        self._put("transforms", path, (names, pos, quat, axis_length))
+        self._put("transforms", path, (names, pos, quat, axis_length, wxyz))
         self._kinds.setdefault(path.split("/")[0], "3d")
 
     def image(self, path: str, rgb: np.ndarray, *, quality: int = 90) -> None:

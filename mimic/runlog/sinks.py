@@ -34,6 +34,8 @@ from mimic.runlog.writer import Item
 
 ABORT_WAIT_S = 1.0  # how long a failed run log waits for rerun to close its file (s)
 
+_XYZW = np.array([1, 2, 3, 0])  # wxyz -> xyzw
+
 _PLOT_SCHEMA = (plots.SCHEMA_NAME, plots.SCHEMA_ENCODING, plots.SCHEMA_TEXT)
 
 
@@ -108,7 +110,9 @@ class Sinks:
         self.mcap.write_encoded(topic, _PLOT_SCHEMA, plots.MESSAGE_ENCODING, data, ns)
 
     def _transforms(self, path: str, times: Any, payload: Any) -> None:
-        names, pos, quat, axis_length = payload
+        names, pos, quat, axis_length, wxyz = payload
+        if wxyz:
+            quat = quat.take(_XYZW, axis=1)
         if (path, names) not in self._static:
             for name in names:
                 self._once(f"{path}/{name}", f"{path}/{name}", lambda: rr.TransformAxes3D(axis_length))
