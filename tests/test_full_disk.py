@@ -19,7 +19,9 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -52,6 +54,24 @@ def _at_limit(dirs: list[Path], nbytes: int) -> Path | None:
     return None
 
 
+def _watch(
+    proc: subprocess.Popen, full: Callable[[], Any], timeout: float, what: str
+) -> tuple[Any, float | None]:
+    """Poll ``proc`` until it exits; returns (the first truthy ``full()``, s from then to the exit)."""
+    found, t_full, deadline = None, None, time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        if not found:
+            found = full()
+            t_full = time.monotonic() if found else None
+        time.sleep(0.05)
+    t_exit = time.monotonic()
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+        pytest.fail(f"{what} still running after {timeout} s")
+    return found or full(), (t_exit - t_full) if t_full is not None else None
+
+
 def run_limited(cmd: list[str], nbytes: int, watch: list[Path], env: dict[str, str], timeout: float = 300):
     """Run ``cmd`` under a file-size limit of ``nbytes``; returns (rc, stderr, file at the limit, s from it to exit)."""
     err_path = watch[0].parent / f"stderr-{time.monotonic_ns()}.txt"
@@ -59,21 +79,10 @@ def run_limited(cmd: list[str], nbytes: int, watch: list[Path], env: dict[str, s
         proc = subprocess.Popen(
             cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_limit(nbytes), cwd=REPO
         )
-        full, t_full, deadline = None, None, time.monotonic() + timeout
-        while proc.poll() is None and time.monotonic() < deadline:
-            if full is None:
-                full = _at_limit(watch, nbytes)
-                t_full = time.monotonic() if full is not None else None
-            time.sleep(0.05)
-        t_exit = time.monotonic()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-            pytest.fail(f"{cmd[1:3]} still running after {timeout} s under a file-size limit")
-    if full is None:
-        full = _at_limit(watch, nbytes)
-    stderr = err_path.read_text()
-    return proc.returncode, stderr, full, (t_exit - t_full) if t_full is not None else None
+        full, after = _watch(
+            proc, lambda: _at_limit(watch, nbytes), timeout, f"{cmd[1:3]} under a file-size limit"
+        )
+    return proc.returncode, err_path.read_text(), full, after
 
 
 def _env(tmp_path: Path) -> dict[str, str]:
@@ -391,20 +400,11 @@ def _assert_no_space(rc: int, stderr: str, after_s: float | None) -> Path:
 
 def _run_until_full(cmd: list[str], disk: Path, env: dict[str, str], timeout: float = 120):
     """Run ``cmd``; returns (rc, stderr, seconds from the disk's filling to the exit)."""
-    proc = subprocess.Popen(
-        cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO
-    )
-    t_full, deadline = None, time.monotonic() + timeout
-    while proc.poll() is None and time.monotonic() < deadline:
-        if t_full is None and os.statvfs(disk).f_bavail == 0:
-            t_full = time.monotonic()
-        time.sleep(0.05)
-    t_exit = time.monotonic()
-    if proc.poll() is None:
-        proc.kill()
-        proc.wait()
-        pytest.fail(f"{cmd[1:3]} still running {timeout} s after it started on a full disk")
-    return proc.returncode, proc.stderr.read() if proc.stderr else "", (t_exit - t_full) if t_full else None
+    err_path = disk.parent / f"stderr-{time.monotonic_ns()}.txt"
+    with open(err_path, "w") as err:
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, cwd=REPO)
+        _, after = _watch(proc, lambda: os.statvfs(disk).f_bavail == 0, timeout, f"{cmd[1:3]} on a full disk")
+    return proc.returncode, err_path.read_text(), after
 
 
 def test_the_run_log_on_a_real_full_disk(tmp_path, tiny_disk):
