@@ -147,10 +147,20 @@ def main(argv: list[str] | None = None) -> int:
         failed = _write_failed(e)
         if failed is None:
             raise
-        print(f"mimic: error: {failed}", file=sys.stderr)
+        _say_error(failed)
         if __name__ == "__main__" or _is_entry_point():
             _exit_now(failed.exit_code)
         return failed.exit_code
+
+
+def _say_error(error: object) -> None:
+    """``mimic: error: ...`` on a line of its own: a progress bar left open by the failure is closed first."""
+    with contextlib.suppress(Exception):
+        from tqdm import tqdm
+
+        for bar in list(getattr(tqdm, "_instances", ())):
+            bar.close()
+    print(f"mimic: error: {error}", file=sys.stderr)
 
 
 def _is_entry_point() -> bool:
@@ -172,7 +182,7 @@ def _main(argv: list[str]) -> int:
     except MimicError as e:
         if _write_failed(e) is not None:
             raise  # reported by main(), naming the file
-        print(f"mimic: error: {e}", file=sys.stderr)
+        _say_error(e)
         return e.exit_code
     except KeyboardInterrupt:
         print("mimic: interrupted", file=sys.stderr)

@@ -55,3 +55,16 @@ def test_plugin_help_does_not_import_other_plugins():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_an_error_after_an_open_progress_bar_starts_its_own_line(capsys):
+    from tqdm import tqdm
+
+    from mimic import cli
+
+    bar = tqdm(total=10, desc="import")  # a failure inside a loop leaves its bar open
+    bar.update(3)
+    cli._say_error("cannot read x.parquet")
+    err = capsys.readouterr().err
+    assert "\nmimic: error: cannot read x.parquet\n" in err
+    assert not list(getattr(tqdm, "_instances", ()))  # the bar was closed
