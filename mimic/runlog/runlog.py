@@ -50,9 +50,12 @@ ENV_VAR = "MIMIC_RECORDINGS"
 _COMMANDED_ACHIEVED = ("commanded", "achieved")
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _snapshot(a: Any) -> np.ndarray:
     """A float64 copy of ``a`` (the cheapest path for what loops log: a float64 ndarray)."""
-    if type(a) is np.ndarray and a.dtype == np.float64:
+    if type(a) is np.ndarray and a.dtype is _F64:
         return a.copy()
     return np.array(a, dtype=float)
 
@@ -110,7 +113,11 @@ class RunLog:
         self._frame: int | None = None
         self._sim_time: float | None = None
         self._wall_ns: int | None = None
+        self._stamp: tuple[int | None, float | None, int] | None = (
+            None  # (frame, sim_time, wall ns) of set_time
+        )
         self._kinds: dict[str, str] = {}  # path -> "3d" | "scalar" | "joints" | "image" | "text"
+        self._pose_paths: set[str] = set()
         self._blueprint_sent = False
         self._closed = False
         self.rec = rr.RecordingStream(f"mimic-{command}", recording_id=uuid.uuid4())
@@ -175,15 +182,18 @@ class RunLog:
         if sim_time is not None:
             self._sim_time = float(sim_time)
         self._wall_ns = time.time_ns() if wall_time is None else int(wall_time * 1e9)
+        self._stamp = (self._frame, self._sim_time, self._wall_ns)
 
     def _times(self) -> tuple[int | None, float | None, int]:
-        return self._frame, self._sim_time, self._wall_ns if self._wall_ns is not None else time.time_ns()
+        """The stamp of what is logged now: the last :meth:`set_time`, or the wall clock if never set."""
+        return self._stamp or (self._frame, self._sim_time, time.time_ns())
 
     def _put(self, kind: str, path: str, payload: Any, nbytes: int = 0, *, always: bool = False) -> None:
         """Queue one call for the writer thread; a failed writer raises its error here."""
-        if self._writer.error is not None:
+        writer = self._writer
+        if writer.error is not None:
             raise self._failure()
-        self._writer.put((kind, path, self._times(), payload, nbytes), always=always)
+        writer.put((kind, path, self._stamp or self._times(), payload, nbytes), always=always)
 
     def _failure(self) -> WriteFailedError:
         err = self._writer.error
@@ -225,15 +235,18 @@ class RunLog:
             labels, arrs = ("achieved",), (achieved,)
         else:
             return
-        try:  # one copy of the series (the caller may change its arrays after the call)
-            series = np.array(arrs, dtype=float).reshape(len(arrs), len(names))
-        except ValueError:
-            sizes = " and ".join(
-                f"{lab} has {np.size(a)} values" for lab, a in zip(labels, arrs, strict=True)
-            )
-            raise ValueError(
-                f"run log {path!r}: {sizes} for {len(names)} joint names (expected one value per joint)"
-            ) from None
+        n = len(names)
+        series = np.empty((len(arrs), n))  # one copy of the series (the caller may change its arrays)
+        for i, arr in enumerate(arrs):
+            a = arr if type(arr) is np.ndarray else np.asarray(arr, dtype=float)
+            if a.size != n:
+                sizes = " and ".join(
+                    f"{lab} has {np.size(x)} values" for lab, x in zip(labels, arrs, strict=True)
+                )
+                raise ValueError(
+                    f"run log {path!r}: {sizes} for {n} joint names (expected one value per joint)"
+                )
+            series[i] = a if a.ndim == 1 else a.reshape(n)
         self._put("joints", path, (names, labels, series))
         self._kinds.setdefault(path, "joints")
 
@@ -267,14 +280,18 @@ class RunLog:
         (the caller may reuse them)."""
         if self._closed:
             return
-        if quat_order not in ("xyzw", "wxyz"):
+        if quat_order != "xyzw" and quat_order != "wxyz":
             raise ValueError(f"run log {path!r}: quat_order {quat_order!r} is not 'xyzw' or 'wxyz'")
-        pos = _snapshot(positions).reshape(-1, 3)
-        quat = _snapshot(quats).reshape(-1, 4)
-        names = names if isinstance(names, tuple) else tuple(names)
-        if len(names) != pos.shape[0] or pos.shape[0] != quat.shape[0]:
+        pos, quat = _snapshot(positions), _snapshot(quats)
+        if pos.ndim != 2 or pos.shape[1] != 3:
+            pos = pos.reshape(-1, 3)
+        if quat.ndim != 2 or quat.shape[1] != 4:
+            quat = quat.reshape(-1, 4)
+        if type(names) is not tuple:
+            names = tuple(names)
+        if len(names) != len(pos) or len(pos) != len(quat):
             raise ValueError(
-                f"run log {path!r}: {len(names)} names, {pos.shape[0]} positions and {quat.shape[0]} "
+                f"run log {path!r}: {len(names)} names, {len(pos)} positions and {len(quat)} "
                 "quaternions (expected one of each per link)"
             )
         self._put_poses(path, names, pos, quat, axis_length, quat_order == "wxyz")
@@ -289,7 +306,9 @@ class RunLog:
         wxyz: bool = False,
     ) -> None:
         self._put("transforms", path, (names, pos, quat, axis_length, wxyz))
-        self._kinds.setdefault(path.split("/")[0], "3d")
+        if path not in self._pose_paths:  # the root's kind, once per path
+            self._pose_paths.add(path)
+            self._kinds.setdefault(path.split("/")[0], "3d")
 
     def image(self, path: str, rgb: np.ndarray, *, quality: int = 90) -> None:
         """A camera image, RGB uint8 (H, W, 3) (or gray (H, W)); JPEG-encoded once (on the writer thread) for both recordings."""
