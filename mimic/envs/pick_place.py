@@ -89,7 +89,6 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
                 )
         names = self.adapter.joint_names
         self.right_index = np.array([names.index(n) for n in RIGHT])
-        self._fingers = [self.adapter.model.joint(j).qposadr[0] for j in FINGERS]
         lo, hi = self.adapter.joint_limits()
         self._q_hold = neutral_q().astype(float)
         self.action_space = gym.spaces.Box(
@@ -116,7 +115,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         data.qpos[adr : adr + 7] = [*self.layout.A_m, 1.0, 0.0, 0.0, 0.0]
 
     def state_names(self) -> list[str]:
-        return [f"{n}.pos" for n in self.adapter.joint_names] + GOAL_STATE_NAMES
+        return state_names(self.adapter)
 
     def environment_names(self) -> list[str]:
         """Names of ``environment_state`` (empty unless ``box_state``)."""
@@ -124,14 +123,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
 
     def features(self) -> dict[str, dict[str, Any]]:
         """LeRobot features of a dataset recorded in this environment."""
-        return dataset_features(
-            self.state_names(),
-            ACTION_NAMES,
-            self.cameras,
-            self.image_size,
-            self.adapter.end_effectors,
-            self.environment_names(),
-        )
+        return features(self.adapter, self.cameras, self.image_size, self.box_state)
 
     # -- gymnasium --------------------------------------------------------------------------
 
@@ -186,20 +178,7 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
     # -- observation and success ------------------------------------------------------------
 
     def _observe(self) -> dict[str, Any]:
-        o = self.adapter.observe()
-        d = self.adapter.data
-        opening = d.qpos[self._fingers[0]] - d.qpos[self._fingers[1]]
-        obs: dict[str, Any] = {
-            "agent_pos": np.concatenate([o["q_rad"], [opening], self.layout.B_m[:2]]).astype(np.float32),
-            **{f"eef.{e}": o[f"eef.{e}"].astype(np.float32) for e in self.adapter.end_effectors},
-        }
-        if self.box_state:
-            obs["environment_state"] = scene.box_position(self.adapter).astype(np.float32)
-        if self.cameras:
-            obs["pixels"] = {
-                c: self.adapter.render(c, self.image_size, self.image_size) for c in self.cameras
-            }
-        return with_dataset_keys(obs)
+        return observe(self.adapter, self.layout.B_m, self.cameras, self.image_size, self.box_state)
 
     def _info(self) -> dict[str, Any]:
         box = scene.box_position(self.adapter)
@@ -208,3 +187,41 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         resting = box[2] < scene.TABLE_TOP_Z_M + scene.BOX_HALF_M + RESTING_M
         released = float(np.linalg.norm(grip - box)) > RELEASED_M
         return {"is_success": bool(resting and released and error < TOLERANCE_M), "box_error_m": error}
+
+
+# -- the observation and features of any Baxter in the pick-and-place scene (the env's, and
+# the teleop trials' of ``mimic teleop pick-place --record``) ----------------------------------
+
+
+def state_names(adapter: BaxterAdapter) -> list[str]:
+    """Names of ``observation.state``: the 14 joint positions, the gripper opening, B's (x, y)."""
+    return [f"{n}.pos" for n in adapter.joint_names] + GOAL_STATE_NAMES
+
+
+def features(
+    adapter: BaxterAdapter, cameras: tuple[str, ...], image_size: int, box_state: bool
+) -> dict[str, dict[str, Any]]:
+    """LeRobot features of a ``pick-place`` dataset recorded with ``adapter`` (module docstring)."""
+    env_names = list(BOX_STATE_NAMES) if box_state else []
+    return dataset_features(
+        state_names(adapter), ACTION_NAMES, cameras, image_size, adapter.end_effectors, env_names
+    )
+
+
+def observe(
+    adapter: BaxterAdapter, B_m: np.ndarray, cameras: tuple[str, ...], image_size: int, box_state: bool
+) -> dict[str, Any]:
+    """The env's observation of ``adapter``'s scene with target ``B_m`` (module docstring), vectors also
+    under their dataset keys (:func:`~mimic.envs.base.with_dataset_keys`)."""
+    o = adapter.observe()
+    qpos = adapter.data.qpos
+    left, right = (adapter.model.joint(j).qposadr[0] for j in FINGERS)
+    obs: dict[str, Any] = {
+        "agent_pos": np.concatenate([o["q_rad"], [qpos[left] - qpos[right]], B_m[:2]]).astype(np.float32),
+        **{f"eef.{e}": o[f"eef.{e}"].astype(np.float32) for e in adapter.end_effectors},
+    }
+    if box_state:
+        obs["environment_state"] = scene.box_position(adapter).astype(np.float32)
+    if cameras:
+        obs["pixels"] = {c: adapter.render(c, image_size, image_size) for c in cameras}
+    return with_dataset_keys(obs)

@@ -5,7 +5,9 @@ phases :mod:`mimic.teleop.pick_place_phases`, the tables :mod:`mimic.teleop.pick
 where the task sits in the demonstrators' range :mod:`mimic.teleop.pick_place_range`. This module is
 the command: it reads the checkpoints and the demonstrators' datasets (their hand range and their
 population, from which the teleoperators are drawn), runs every policy on the same operators and
-layouts, and writes ``table4.md`` and ``results.json`` to the run log.
+layouts, and writes ``table4.md`` and ``results.json`` to the run log. With ``--record DIR`` every
+trial is also saved as one episode of a ``pick-place`` LeRobot dataset
+(:mod:`mimic.teleop.pick_place_dataset`), opened before the first trial.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from mimic.data.kinds.pick_place import KIND
 from mimic.errors import ConfigError
 from mimic.policies.correspondence.policy import CorrespondencePolicy
 from mimic.robots import baxter_pick_place as scene
@@ -28,6 +31,7 @@ from mimic.sources.vive_body import Population
 from mimic.teleop.one_euro import OneEuroConfig
 from mimic.teleop.operator import HandRange, demonstrator_hands, hand_range_from_dataset
 from mimic.teleop.pick_place_control import measure_controllability
+from mimic.teleop.pick_place_dataset import TrialDataset, TrialDatasetConfig
 from mimic.teleop.pick_place_output import Table4Doc, combine, load_table4, write_table4
 from mimic.teleop.pick_place_phases import advance, phase_goal
 from mimic.teleop.pick_place_range import range_report, range_rows, recipe_population
@@ -113,6 +117,41 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         default=5.0,
         help="hand-still jitter measurement per policy and operator, with and without the filter (0: skip)",
     )
+    _add_record_arguments(parser)
+
+
+def _add_record_arguments(parser: argparse.ArgumentParser) -> None:
+    d = TrialDatasetConfig()
+    g = parser.add_argument_group(
+        "recording the trials (a pick-place LeRobot dataset, one episode per trial)"
+    )
+    g.add_argument(
+        "--record", type=Path, default=None, metavar="DIR", help="save every trial to this dataset"
+    )
+    g.add_argument(
+        "--resume", action="store_true", help="with --record: append to an existing dataset of the same spec"
+    )
+    g.add_argument(
+        "--record-camera",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help=f"store this camera as observation.images.NAME (repeatable; default {d.cameras[0]})",
+    )
+    g.add_argument(
+        "--record-no-cameras", action="store_true", help="store no camera (needs --record-box-state)"
+    )
+    g.add_argument(
+        "--record-image-size",
+        type=int,
+        default=None,
+        help=f"square image side (pixels; default {d.image_size})",
+    )
+    g.add_argument(
+        "--record-box-state",
+        action="store_true",
+        help="also store the box centre as observation.environment_state (for state-only policies)",
+    )
 
 
 @dataclass
@@ -165,6 +204,36 @@ def _check_args(args: argparse.Namespace) -> None:
         )
 
 
+def _record_config(args: argparse.Namespace) -> TrialDatasetConfig | None:
+    """The ``--record`` dataset's config (None without ``--record``); record options without it are an error."""
+    options = {
+        "--resume": args.resume,
+        "--record-camera": args.record_camera is not None,
+        "--record-no-cameras": args.record_no_cameras,
+        "--record-image-size": args.record_image_size is not None,
+        "--record-box-state": args.record_box_state,
+    }
+    if args.record is None:
+        given = [o for o, v in options.items() if v]
+        if given:
+            raise ConfigError(f"{', '.join(given)}: only with --record DIR (the dataset of the trials)")
+        return None
+    if args.combine:
+        raise ConfigError("--record: --combine runs no trials, so there is nothing to record")
+    if args.record_no_cameras and args.record_camera:
+        raise ConfigError("--record-camera and --record-no-cameras contradict each other; give one")
+    d = TrialDatasetConfig()
+    cameras = () if args.record_no_cameras else tuple(args.record_camera or d.cameras)
+    size = d.image_size if args.record_image_size is None else args.record_image_size
+    cfg = TrialDatasetConfig(cameras=cameras, image_size=size, box_state=args.record_box_state)
+    if args.max_seconds < 1.0 / cfg.fps:
+        raise ConfigError(
+            f"--record: --max-seconds {args.max_seconds:g} is shorter than one frame of the dataset "
+            f"(1 / {cfg.fps} Hz); give at least {1.0 / cfg.fps:g}"
+        )
+    return cfg
+
+
 def _sources(entries: list[_Entry], dataset: Path | None) -> list[Path]:
     """Each row's demonstrators' dataset (``--dataset`` or the checkpoint's), aligned with ``entries``."""
     out = []
@@ -192,7 +261,6 @@ class _Plan:
 
 
 def _plan(args: argparse.Namespace) -> _Plan:
-    _check_args(args)
     filt = OneEuroConfig(not args.no_filter, args.filter_min_cutoff, args.filter_beta)
     entries = _policies(args)
     sources = _sources(entries, args.dataset)
@@ -206,8 +274,11 @@ def _trial_seed(seed: int, operator: int, trial: int) -> int:
     return 1000 * seed + 10 * operator + trial
 
 
-def _run_all(args: argparse.Namespace, plan: _Plan, log: RunLog) -> tuple[list[TrialResult], dict[str, Any]]:
-    """Every row × operator × trial (trials.json rewritten after each, so an interrupted run keeps them)."""
+def _run_all(
+    args: argparse.Namespace, plan: _Plan, log: RunLog, data: TrialDataset | None = None
+) -> tuple[list[TrialResult], dict[str, Any]]:
+    """Every row × operator × trial (trials.json rewritten after each, so an interrupted run keeps them;
+    with ``data``, each trial saved as an episode once it ended)."""
     from tqdm import tqdm
 
     results: list[TrialResult] = []
@@ -222,6 +293,7 @@ def _run_all(args: argparse.Namespace, plan: _Plan, log: RunLog) -> tuple[list[T
                 jitter.setdefault(e.name, []).append(j)
             for t in range(args.trials):
                 log.text("teleop", f"trial: {e.name}, operator {o}, trial {t}")
+                frames = data.frames() if data is not None else None
                 r = run_trial(
                     e.make(),
                     body,
@@ -235,7 +307,10 @@ def _run_all(args: argparse.Namespace, plan: _Plan, log: RunLog) -> tuple[list[T
                     hand_range=plan.ranges[src],
                     output_filter=plan.filt,
                     population=plan.population,
+                    frames=frames,
                 )
+                if data is not None and frames is not None:
+                    data.save(frames, r)
                 results.append(r)
                 log.text("teleop", f"result: {asdict(r)}")
                 (log.dir / "trials.json").write_text(json.dumps([asdict(x) for x in results], indent=2))
@@ -318,15 +393,26 @@ def _combine(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    record = _record_config(args)
     if args.combine:
         return _combine(args)
     setup_rendering()
-    plan = _plan(args)
+    _check_args(args)
+    if record is None:
+        return _run(args, _plan(args), None)
+    with TrialDataset(args.record, record, resume=args.resume) as data:  # a refused DIR: before any trial
+        return _run(args, _plan(args), data)
+
+
+def _run(args: argparse.Namespace, plan: _Plan, data: TrialDataset | None) -> int:
     cfg = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if not k.startswith("_")}
     with RunLog(
         "teleop-pick-place", config=cfg | {"policy": [str(p) for p in args.policy]}, seed=args.seed
     ) as log:
-        results, jitter = _run_all(args, plan, log)
+        results, jitter = _run_all(args, plan, log, data)
         line = _finish(log, _doc(args, plan, results, jitter))
+        if data is not None:
+            log.add_output(data.root, f"LeRobot dataset ({KIND}): the trials, one episode each")
+            line += f"; {data.saved} trial(s) saved to {data.root} ({data.num_episodes} episodes in all)"
     print(f"{line}; operators from the {plan.population_source}; run log {log.dir}")
     return 0

@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -51,6 +51,21 @@ JOINT_SPEED_RAD_S = np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0])
 ENGAGE_S = 0.5  # the arm settles at the policy's output for the ready pose before the clock starts
 Policy = Callable[[np.ndarray, Operator], np.ndarray]  # (state (14,), operator) -> right-arm joints (7,)
 _RIGHT = tuple(f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
+
+
+class FrameSink(Protocol):
+    """Takes a trial's frames (``--record``: :class:`mimic.teleop.pick_place_dataset.TrialFrames`).
+
+    ``begin`` when the clock starts (arm engaged); per Vive frame ``k``: ``before(k)`` ahead of its
+    command, ``after(k, q_right_rad (7,), gripper)`` with the right arm's joint command and the gripper
+    command (-1 open, 1 closed) it left.
+    """
+
+    def begin(self, adapter: BaxterAdapter, layout: scene.PickPlaceLayout, seed: int) -> None: ...
+
+    def before(self, k: int) -> None: ...
+
+    def after(self, k: int, q_right_rad: np.ndarray, gripper: float) -> None: ...
 
 
 def true_ik_policy() -> Policy:
@@ -144,12 +159,14 @@ def run_trial(
     hand_range: HandRange | None = None,
     output_filter: OneEuroConfig | None = None,
     population: Population | None = None,
+    frames: FrameSink | None = None,
 ) -> TrialResult:
     """One randomised pick-and-place trial; logs joints/poses (10 Hz) and the camera to ``log`` if given.
 
     ``hand_range``: the demonstrators' range the operator keeps to (None: the reach only);
     ``output_filter``: the One Euro filter on the policy's joints (None: the default, on);
-    ``population``: the Vive's noise for the operator (None: the default population's).
+    ``population``: the Vive's noise for the operator (None: the default population's);
+    ``frames``: takes the trial's frames (``--record``; see :class:`FrameSink`).
     """
 
     setup_rendering()  # before robosuite/mujoco are imported (the scene's objects import them)
@@ -168,9 +185,15 @@ def run_trial(
         filt = OneEuroFilter(output_filter or OneEuroConfig(), dt)
         _engage(arm, policy, op, filt)
         loop = _Loop(arm, op, filt, policy, layout, log, camera_hz)
+        if frames is not None:
+            frames.begin(adapter, layout, seed)
         t, success = 0.0, False
         for k in range(int(max_seconds * VIVE_HZ)):
+            if frames is not None:
+                frames.before(k)
             success = loop.step(k)
+            if frames is not None:
+                frames.after(k, arm.q_cmd[arm.right], loop.gripper)
             t = (k + 1) * dt
             if success or op.phase == GAVE_UP:
                 break
@@ -198,6 +221,7 @@ class _Loop:
         self.R_goal = Rotation.align_vectors([[0.0, 0.0, -1.0]], [R0[:, 2]])[0].as_matrix() @ R0
         self.grasp_box = scene.box_position(arm.adapter)
         self.account = TrialAccount(layout.A_m.copy())
+        self.gripper = -1.0  # the gripper command: -1 open (as the trial starts), 1 closed
 
     def result(self, name: str, operator_id: int, trial: int, success: bool, t: float) -> TrialResult:
         """The trial's :class:`TrialResult` (where the box ended, the account's figures)."""
@@ -229,7 +253,8 @@ class _Loop:
         phase_before = op.phase
         cmd = advance(op, seen, err, rot_err, self.dt)
         if cmd is not None:
-            adapter.set_gripper("right", 1.0 if cmd == "close" else -1.0)
+            self.gripper = 1.0 if cmd == "close" else -1.0
+            adapter.set_gripper("right", self.gripper)
             self.account.gripper(op, cmd)
         if op.phase == "grasp" and phase_before != "grasp":
             self.grasp_box = seen.box_m.copy()
