@@ -29,6 +29,7 @@ PICK_PLACE_STATE, PICK_PLACE_ACTION = 17, 8  # mimic.envs.pick_place: 14 joints,
 TELEOP_STATE, TELEOP_ACTION = 14, 7  # mimic.teleop.pick_place_env: the Vive state; right-arm joints
 MOP_STATE, MOP_ACTION = 12, 6
 BAXTER_EFFECTORS = ("right", "left")  # BaxterAdapter.end_effectors
+MOP_EFFECTORS = ("mop_joint",)  # UR10eMopAdapter.end_effectors
 STATE, ENV_STATE, IMAGES = (
     "observation.state",
     "observation.environment_state",
@@ -190,10 +191,16 @@ class MopEnvConfig(_MimicEnv):
     n_state: ClassVar[int] = MOP_STATE
     n_action: ClassVar[int] = MOP_ACTION
     env_id: ClassVar[str] = MOP_ID
-    motion: str | None = None  # one of mimic.sources.mop_motions.MOTIONS, or drawn per episode
+    motion: str | None = None  # one of mimic.data.kinds.mop.MOTIONS, or drawn per episode
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        self.features, self.features_map = _features(
+            self.n_state, self.n_action, self.cameras, self.image_size, effectors=MOP_EFFECTORS
+        )
+
     @property
     def gym_kwargs(self) -> dict[str, Any]:
-        return {**super().gym_kwargs, "motion": self.motion}
+        root = recording_root(sys.argv[1:])  # lerobot-eval --eval.recording=true --output_dir=OUT
+        return {**super().gym_kwargs, "motion": self.motion, "rollout_root": root}

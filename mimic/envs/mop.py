@@ -18,6 +18,13 @@ dataset episode's ``observation.environment_state``). The episode lasts as many 
   ``is_success`` = ``distance_m <= success_distance_m``. The default success distance, 0.10 m, is
   the pad's half length: a robot whose pad covers the demonstrated path on average.
 * **reward** (default): ``−frame_distance_m``; hand in another one (a TCN embedding distance).
+
+The vectors are also given under their dataset keys (``observation.state``,
+``observation.eef.mop_joint``; :func:`~mimic.envs.base.with_dataset_keys`), so a
+``lerobot-eval --eval.recording=true`` rollout stores mimic's keys, and the env writes mimic's
+metadata into it (:mod:`mimic.envs.rollouts`: kind ``mop-rollout``, robot ``ur10e-mop``; per episode
+the seed, the initial simulator state and the reference path): it validates and replays (dynamically:
+the action is the joint targets) like a dataset mimic recorded.
 """
 
 from __future__ import annotations
@@ -27,8 +34,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from mimic.data.kinds.mop import MOTIONS, sample_reference
-from mimic.envs.base import RewardFn, dataset_features, observation_space
+from mimic.data.kinds.mop import MOTIONS, ROLLOUT_KIND, sample_reference
+from mimic.data.spec import DatasetSpec
+from mimic.envs.base import RewardFn, dataset_features, observation_space, with_dataset_keys
+from mimic.envs.rollouts import RolloutMeta
 from mimic.errors import ConfigError
 from mimic.robots.render_env import setup_rendering
 from mimic.robots.ur10e_mop import UR10eMopAdapter
@@ -66,6 +75,7 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         success_distance_m: float = SUCCESS_DISTANCE_M,
         reward_fn: RewardFn | None = None,
         render_mode: str | None = "rgb_array",
+        rollout_root: str | None = None,
     ) -> None:
         if motion is not None and motion not in MOTIONS:
             raise ConfigError(f"unknown mop motion {motion!r}; known: {', '.join(MOTIONS)}")
@@ -84,11 +94,16 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         lo, hi = self.adapter.joint_limits()
         self.action_space = gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32))
         self.observation_space = observation_space(
-            len(self.state_names()), self.cameras, self.image_size, self.adapter.end_effectors
+            len(self.state_names()),
+            self.cameras,
+            self.image_size,
+            self.adapter.end_effectors,
+            dataset_keys=True,
         )
         self.reference_uv_m: np.ndarray = np.zeros((1, 2))
         self._t, self._distances = 0, list[float]()
         self.task = self.task_description = TASK
+        self.rollouts = RolloutMeta(rollout_root)  # mimic's metadata of a lerobot-eval recording
 
     def state_names(self) -> list[str]:
         names = self.adapter.joint_names
@@ -127,6 +142,7 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.adapter.reset(seed)
         self._t, self._distances = 0, []
         obs = self._observe()
+        self.rollouts.note_reset(options, obs["agent_pos"], self.episode_meta(seed))
         return obs, self._info(final=False)
 
     @property
@@ -141,13 +157,29 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
         self._t += 1
         done = self._t >= self.max_steps
         obs, info = self._observe(), self._info(final=done)
-        return obs, self.reward_fn(obs, info), done, False, info
+        reward = self.reward_fn(obs, info)
+        self.rollouts.note_step(reward)
+        return obs, reward, done, False, info
 
     def render(self) -> np.ndarray:
         return self.adapter.render("third_person", 256, 256)
 
     def close(self) -> None:
+        self.rollouts.write(self.dataset_spec())
         self.adapter.close()
+
+    def dataset_spec(self) -> DatasetSpec:
+        """The mimic spec of a dataset recorded in this environment."""
+        a = self.adapter
+        return DatasetSpec(ROLLOUT_KIND, self.fps, self.features(), robot=a.name, meta=a.serialize())
+
+    def episode_meta(self, seed: int | None) -> dict[str, Any]:
+        """This episode's metadata (call after reset): seed, initial simulator state, the reference path."""
+        return {
+            "seed": None if seed is None else int(seed),
+            "initial_state": self.adapter.get_state().tolist(),
+            "reference_uv_m": self.reference_uv_m.tolist(),
+        }
 
     # -- observation and Table VII distance --------------------------------------------------
 
@@ -163,7 +195,7 @@ class MopEnv(gym.Env[dict[str, Any], np.ndarray]):
             }
         self._head_uv = world_to_box_uv(o["mop_head_pos"][:2])
         self._force = float(o["mop_contact_force_n"][0])
-        return obs
+        return with_dataset_keys(obs)
 
     def _info(self, final: bool) -> dict[str, Any]:
         ref = self.reference_uv_m[min(self._t, len(self.reference_uv_m) - 1)]

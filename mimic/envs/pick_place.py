@@ -152,7 +152,9 @@ class PickPlaceEnv(gym.Env[dict[str, Any], np.ndarray]):
         self.adapter.set_gripper("right", float(a[7]))
         self.adapter.apply_joint_targets(q)
         obs, info = self._observe(), self._info()
-        return obs, self.reward_fn(obs, info), bool(info["is_success"]), False, info
+        reward = self.reward_fn(obs, info)
+        self.rollouts.note_step(reward)
+        return obs, reward, bool(info["is_success"]), False, info
 
     def render(self) -> np.ndarray:
         return self.adapter.render(scene.VIEW_CAMERA, 256, 256)

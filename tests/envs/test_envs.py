@@ -142,9 +142,11 @@ def test_lerobot_builds_the_env_type_and_its_observation_has_the_declared_featur
             if key != "action":
                 value = batch[key] if key in batch else obs[key]
                 assert tuple(value.shape[1:]) == tuple(ft.shape), key
-        if env_type == "mimic_pick_place":
-            recorded = [k for k in cfg.features if k != "action" and not k.startswith("observation.images.")]
-            assert all(k in obs for k in recorded), recorded  # under the dataset keys, for --eval.recording
+        recorded = [k for k in cfg.features if k != "action" and not k.startswith("observation.images.")]
+        assert all(k in obs for k in recorded), recorded  # under the dataset keys, for --eval.recording
+        if env_type == "mimic_mop":
+            assert "observation.eef.mop_joint" in recorded
+        else:
             assert declared["observation.state"].shape == ((14,) if options.get("operator") else (17,))
         assert declared["action"].shape == vec.single_action_space.shape
         assert vec.call("_max_episode_steps")[0] == cfg.episode_length
@@ -178,3 +180,52 @@ def test_an_unknown_camera_is_named():
         ConfigError, match=r"has no camera 'wrist' \(observation\.images\.wrist\); its cameras: "
     ):
         PickPlaceEnv(cameras=("wrist",), image_size=16)
+
+
+def _recording(root, state: list[float], reward: float) -> None:
+    """What lerobot-eval --eval.recording leaves of one rollout: info.json and a first data file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    (root / "data/chunk-000").mkdir(parents=True)
+    (root / "meta").mkdir()
+    feats = {"observation.state": {"dtype": "float32", "shape": [len(state)], "names": None},
+             "next.reward": {"dtype": "float32", "shape": [1], "names": None}}  # fmt: skip
+    (root / "meta/info.json").write_text(json.dumps({"fps": 30, "features": feats}))
+    table = pa.table({"observation.state": pa.array([state], pa.list_(pa.float32())),
+                      "next.reward": pa.array([[reward]], pa.list_(pa.float32()))})  # fmt: skip
+    pq.write_table(table, root / "data/chunk-000/file-000.parquet")
+
+
+def test_rollouts_from_the_same_first_state_are_told_apart_by_their_first_reward(tmp_path):
+    """The mop env starts every episode at home: each env's metadata goes to the recording whose
+    first next.reward is its first step's (the distance to its own reference path)."""
+    from mimic.data.spec import DatasetSpec, read_episode_meta, read_spec
+    from mimic.envs.rollouts import NEW_ROLLOUT_OPTION, RolloutMeta
+
+    home = [0.1, -0.2, 0.3]
+    _recording(tmp_path / "env_0", home, -0.25)
+    _recording(tmp_path / "env_1", home, -0.5)
+    (tmp_path / "env_2/data/chunk-000").mkdir(parents=True)  # a rollout cut off mid-write: left alone
+    (tmp_path / "env_2/meta").mkdir()
+    (tmp_path / "env_2/meta/info.json").write_text("{}")
+    (tmp_path / "env_2/data/chunk-000/file-000.parquet").write_bytes(b"PAR1 no footer")
+    spec = DatasetSpec("mop-rollout", 30, {"observation.state": {"dtype": "float32", "shape": (3,),
+                       "names": ["a.pos", "b.pos", "c.pos"]}}, "ur10e-mop")  # fmt: skip
+    written = []
+    for seed, reward in ((7, -0.5), (8, -0.25)):  # each env's RolloutMeta holds its own rollout
+        meta = RolloutMeta(tmp_path)
+        meta.note_reset({NEW_ROLLOUT_OPTION: True}, np.array(home, np.float32), {"seed": seed})
+        meta.note_step(reward)
+        meta.note_step(-1.0)  # a later step: not the first frame's
+        written += meta.write(spec)
+    assert sorted(written) == [tmp_path / "env_0", tmp_path / "env_1"]
+    assert [m["seed"] for m in read_episode_meta(tmp_path / "env_0")] == [8]
+    assert [m["seed"] for m in read_episode_meta(tmp_path / "env_1")] == [7]
+    recorded = read_spec(tmp_path / "env_1")
+    assert recorded is not None and recorded.features["observation.state"]["names"] == [
+        "a.pos",
+        "b.pos",
+        "c.pos",
+    ]
+    assert not (tmp_path / "env_2/meta/mimic.json").exists()

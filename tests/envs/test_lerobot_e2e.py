@@ -2,7 +2,8 @@
 `lerobot-eval --env.type=mimic_pick_place --eval.recording=true` in mimic's environment (tiny
 settings, offline), in a clean environment: no PYTHONPATH, no discovery flags (the plug-in
 distributions lerobot_env_mimic / lerobot_policy_mimic are found by name), run from a folder
-outside the repository. The rollout dataset validates and replays in mimic."""
+outside the repository. The rollout dataset validates and replays in mimic; so do the rollouts of
+a stock ACT in `mimic_mop`."""
 
 from __future__ import annotations
 
@@ -12,11 +13,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mimic.cli import main
 from mimic.data.io import episode_frames
 from mimic.data.spec import read_episode_meta, read_spec
+from mimic.envs.mop import MopEnv
 from mimic.envs.pick_place import PickPlaceEnv
 
 BIN = Path(sys.executable).parent
@@ -126,3 +129,87 @@ def test_stock_act_trains_on_it_and_lerobot_eval_runs_it_in_mimics_env(pick_plac
         assert main(["dataset", "validate", str(rec)]) == 0
         assert main(["replay", str(rec), "--episode", "0", "--mode", "kinematic"]) == 0
     assert sorted(seeds) == [100000, 100001]  # lerobot-eval's seeds
+
+
+def untrained_act(out: Path, size: int) -> Path:
+    """A stock ACT for ``mimic_mop``'s features (state 12, ``third_person``, 6 joint targets), saved as
+    lerobot-train saves one, from random weights: its actions sit near the UR10e's home posture."""
+    import torch
+    from lerobot.configs.types import FeatureType, PolicyFeature
+    from lerobot.policies.act.configuration_act import ACTConfig
+    from lerobot.policies.act.modeling_act import ACTPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from mimic.robots.ur10e_mop import HOME_Q_RAD
+
+    torch.manual_seed(0)
+    inputs = {"observation.state": PolicyFeature(FeatureType.STATE, (12,)),
+              "observation.images.third_person": PolicyFeature(FeatureType.VISUAL, (3, size, size))}  # fmt: skip
+    cfg = ACTConfig(
+        input_features=inputs, output_features={"action": PolicyFeature(FeatureType.ACTION, (6,))},
+        device="cpu", push_to_hub=False, pretrained_backbone_weights=None, chunk_size=5, n_action_steps=5,
+        dim_model=32, dim_feedforward=64, n_heads=2, n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1,
+    )  # fmt: skip
+    stats = {"observation.state": {"mean": np.zeros(12), "std": np.ones(12)},
+             "action": {"mean": HOME_Q_RAD, "std": np.full(6, 0.01)},
+             "observation.images.third_person": {"mean": np.full((3, 1, 1), 0.5), "std": np.full((3, 1, 1), 0.25)}}  # fmt: skip
+    ACTPolicy(cfg).save_pretrained(out)
+    for pipeline in make_pre_post_processors(cfg, dataset_stats=stats):
+        pipeline.save_pretrained(out)
+    return out
+
+
+def test_lerobot_eval_records_mop_rollouts_that_validate_and_replay(tmp_path, capsys):
+    """`--eval.recording=true` on mimic_mop: each env's rollout gets mimic's metadata (its own seed and
+    reference: every episode starts at home, so the first reward tells them apart) and replays
+    dynamically (the action is the joint targets)."""
+    model = untrained_act(tmp_path / "act", 32)
+    out = tmp_path / "eval"
+    _run(
+        [
+            str(BIN / "lerobot-eval"),
+            f"--policy.path={model}",
+            "--policy.device=cpu",
+            "--env.type=mimic_mop",
+            "--env.image_size=32",  # LeRobot's AV1 encoder dies (SIGFPE) on 24 px videos
+            "--env.episode_length=4",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
+            "--eval.recording=true",
+            "--seed=200000",
+            f"--output_dir={out}",
+        ],
+        tmp_path,
+    )
+    recs = sorted((out / "recordings" / "mimic_mop_0").glob("env_*"))
+    assert [r.name for r in recs] == ["env_0", "env_1"]
+    seeds = []
+    for rec in recs:
+        spec = read_spec(rec)
+        assert (
+            spec is not None and spec.kind == "mop-rollout" and spec.robot == "ur10e-mop" and spec.fps == 30
+        )
+        assert spec.features["observation.state"]["names"][:2] == [
+            "shoulder_pan_joint.pos",
+            "shoulder_lift_joint.pos",
+        ]
+        assert {"observation.eef.mop_joint", "observation.images.third_person", "action"} <= set(
+            spec.features
+        )
+        (meta,) = read_episode_meta(rec)
+        seeds.append(meta["seed"])
+        cols = episode_frames(rec, 0)
+        assert cols["observation.state"].shape == (4, 12) and cols["action"].shape == (4, 6)
+        # the recorded reward is the env's: minus the distance to this episode's reference path
+        sim = MopEnv(cameras=())
+        try:
+            sim.reset(seed=meta["seed"])
+            np.testing.assert_allclose(sim.reference_uv_m, meta["reference_uv_m"])
+            _, reward, *_ = sim.step(cols["action"][0])
+        finally:
+            sim.close()
+        assert cols["next.reward"][0] == pytest.approx(reward, abs=1e-6)
+        assert main(["dataset", "validate", str(rec)]) == 0
+        assert main(["replay", str(rec), "--episode", "0"]) == 0  # dynamic: initial state + joint targets
+        assert "replay dynamic" in capsys.readouterr().out
+    assert sorted(seeds) == [200000, 200001]

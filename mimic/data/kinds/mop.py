@@ -126,6 +126,9 @@ def make_path(motion: str, style: Style) -> MopPath:
 
 
 KIND = "mop-video"
+# the UR10e's own mopping in ``mimic/UR10eMop-v0`` (a lerobot-eval --eval.recording rollout): the env's
+# observation (joint positions and velocities, the mop joint's pose, cameras) and its joint targets
+ROLLOUT_KIND = "mop-rollout"
 THIRD = "observation.images.third_person"
 FIRST = "observation.images.first_person"
 ENV = "observation.environment_state"
