@@ -4,17 +4,21 @@
 |---|---|---|
 | TCN embedding (batch) | frames/s, batch 64 at the TCN input size | the same frames one at a time |
 | TCN training | s per 100 triplet steps (batch 32) | (none) |
-| PILQR iteration: rollouts / rendering / dynamics fit / LQR-FLM / PI² | s, one iteration's parts | the whole iteration, s (ratio = share) |
+| PILQR iteration, per-frame path (:mod:`mimic.bench.mop_reference`) and its parts | s | the whole iteration, s (ratio = share) |
+| PILQR iteration, lockstep in 1 and 2 processes (:mod:`mimic.policies.pilqr.lockstep`) | s, target <= 1 s | the per-frame path, same run |
+| lockstep vs per-frame total cost, same noise | max relative difference | (none) |
 | rollout throughput, 2 workers | control steps/s through a torchrl ``MultiSyncCollector`` | the same with 1 worker (``Collector``) |
 | collector start-up, 2 workers | s until the workers are ready | (none) |
 | PILQR run, 4 Ray workers | s for a short PILQR run (rollouts through a torchrl ``RayCollector`` on a local Ray instance) | the same run with 1 worker in this process |
 
 The TCN is untrained (same architecture and cost as a trained one); the scene is the real
-UR10e + mop simulator. ``quick`` shrinks horizons and sample counts.
+UR10e + mop simulator. The iteration rows use the shipped ``policies/pilqr.toml`` (48 px views, its
+cost and algorithm) with the initial controller. ``quick`` shrinks horizons and sample counts.
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -22,12 +26,16 @@ from pathlib import Path
 import numpy as np
 
 from mimic.bench import BenchRow
+from mimic.bench.mop_reference import per_frame_rollouts, reference_sim
 from mimic.policies.pilqr.algorithm import Pilqr, Samples
 from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
 from mimic.policies.pilqr.envs import collect_samples, make_collector
+from mimic.policies.pilqr.lockstep import LockstepSampler, NoiseStreams
 from mimic.policies.pilqr.lqr import LinearGaussianController
 from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, MopSim
 from mimic.policies.pilqr.rollout import make_cost
+from mimic.policies.pilqr.train import DEFAULT_CONFIG
+from mimic.policies.runtime import load_recipe
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take
 from mimic.policies.tcn.embed import embed_frames, load_tcn, save_tcn
@@ -80,38 +88,92 @@ def _algorithm(N: int) -> AlgorithmConfig:
     )
 
 
-def bench_iteration(tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = None) -> list[BenchRow]:
-    """One PILQR iteration on the mop (``sizes`` = (rollouts, steps) overrides) with its time split."""
+def recipe(N: int, T: int) -> PilqrConfig:
+    """The shipped ``policies/pilqr.toml`` (its image size, cost, algorithm) with ``N`` rollouts of ``T`` steps."""
+    alg = {"samples": N, "gmm_max_samples": max(AlgorithmConfig.gmm_max_samples, N)}
+    return load_recipe(PilqrConfig, None, {"horizon": T, "algorithm": alg}, default=DEFAULT_CONFIG)
 
-    N, T = sizes or ((4, 10) if quick else (10, 40))
-    alg = _algorithm(N)
-    cfg = PilqrConfig(horizon=T, algorithm=alg)
-    sim = MopSim(tcn_dir, cfg.control_hz, cfg.image_size)
-    rng = np.random.default_rng(0)
-    pol = LinearGaussianController.constant(T, LAYOUT.dim, sim.q_home, cfg.algorithm.init_variance)
-    t0 = time.perf_counter()
-    X, U, xi = np.zeros((N, T, LAYOUT.dim)), np.zeros((N, T, 6)), rng.standard_normal((N, T, 6))
-    for i in range(N):
-        x = sim.reset()
-        for t in range(T):
-            X[i, t], U[i, t] = x, pol.act(t, x, xi[i, t])
-            if t < T - 1:
-                x = sim.step(U[i, t])
-    rollout_s = time.perf_counter() - t0
-    sim.close()
-    v = np.tile(np.eye(LAYOUT.embed_dim)[0], (T, 1))
+
+def _update(
+    cfg: PilqrConfig, pol: LinearGaussianController, samples: Samples
+) -> tuple[float, dict[str, float]]:
+    """(s, its split) of one PILQR update on ``samples``."""
+    v = np.tile(np.eye(LAYOUT.embed_dim)[0], (cfg.horizon, 1))
     pilqr = Pilqr(cfg.algorithm, make_cost(cfg, v), pol)
     t0 = time.perf_counter()
-    sec = pilqr.iteration(Samples(X, U, xi)).seconds
-    update_s = time.perf_counter() - t0
-    total = rollout_s + update_s
+    sec = pilqr.iteration(samples).seconds
+    return time.perf_counter() - t0, sec
+
+
+def _per_frame_iteration(tcn_dir: Path, cfg: PilqrConfig, pol: LinearGaussianController, noise: np.ndarray):
+    """The baseline: the per-frame rollouts (:mod:`mimic.bench.mop_reference`) + one update."""
+    sim = reference_sim(MopSim(tcn_dir, cfg.control_hz, cfg.image_size))
+    t0 = time.perf_counter()
+    X, U = per_frame_rollouts(sim, pol, noise)
+    rollout_s = time.perf_counter() - t0
+    sim.close()
+    update_s, sec = _update(cfg, pol, Samples(X, U, noise))
     parts = {"physics": sim.timing["physics"], "rendering + TCN": sim.timing["render"], "dynamics fit": sec["dynamics"],
              "LQR-FLM": sec["lqr_flm"], "PI²": sec["pi2"]}  # fmt: skip
+    return rollout_s + update_s, parts, X
+
+
+def _lockstep_iteration(tcn_dir: Path, cfg: PilqrConfig, pol: LinearGaussianController, workers: int):
+    """(iteration s, its split, start-up s, samples) with :class:`LockstepSampler` (second batch timed)."""
+    factory = MopEnvFactory(str(tcn_dir), cfg.horizon, cfg.control_hz, cfg.image_size)
+    t0 = time.perf_counter()
+    sampler = LockstepSampler(factory, cfg.algorithm.samples, workers, seed=0)
+    try:
+        first = sampler.sample(pol)  # workers ready, renderers made
+        startup = time.perf_counter() - t0
+        sampler.local.seconds = dict.fromkeys(sampler.local.seconds, 0.0)
+        t0 = time.perf_counter()
+        samples = sampler.sample(pol)
+        rollout_s = time.perf_counter() - t0
+    finally:
+        sampler.shutdown()
+    update_s, _ = _update(cfg, pol, samples)
+    parts = {**sampler.local.seconds, "update": update_s}
+    return rollout_s + update_s, parts, startup, first
+
+
+def bench_iteration(
+    tcn_dir: Path, quick: bool, sizes: tuple[int, int] | None = None, workers: int = 2
+) -> list[BenchRow]:
+    """One PILQR iteration on the mop (``sizes`` = (rollouts, steps)): the per-frame path, then lockstep
+    in 1 and ``workers`` processes, each timed in this run; the TCN must be at the recipe's image size."""
+    N, T = sizes or ((4, 10) if quick else (10, 40))
+    cfg = recipe(N, T)
+    pol = LinearGaussianController.constant(T, LAYOUT.dim, HOME_Q_RAD, cfg.algorithm.init_variance)
+    noise = NoiseStreams(0, 1, LAYOUT.n_joints).batch(N, T)[0]  # what the 1-process sampler draws first
+    base, base_parts, X_ref = _per_frame_iteration(tcn_dir, cfg, pol, noise)
+    one, one_parts, _, first = _lockstep_iteration(tcn_dir, cfg, pol, 1)
+    many, _, startup, _ = _lockstep_iteration(tcn_dir, cfg, pol, workers)
+    v = np.tile(np.eye(LAYOUT.embed_dim)[0], (T, 1))
+    cost = make_cost(cfg, v)
+    c_ref, c_fast = cost(X_ref, first.U).l.sum(1), cost(first.X, first.U).l.sum(1)
+    rel = float(np.max(np.abs(c_fast - c_ref) / np.abs(c_ref)))
+    load = "load average {:.1f} / {:.1f} / {:.1f}".format(*os.getloadavg())
+    name = f"PILQR iteration ({N} rollouts x {T} steps, {cfg.image_size} px)"
     rows = [
-        BenchRow(SUITE, f"PILQR iteration ({N} rollouts x {T} steps)", total, "s", note="rollouts + update")
+        BenchRow(SUITE, f"{name}, per-frame path", base, "s", note=f"rollouts + update, the baseline; {load}")
     ]
     rows += [
-        BenchRow(SUITE, f"PILQR iteration: {k}", s, "s", "whole iteration", total) for k, s in parts.items()
+        BenchRow(SUITE, f"per-frame iteration: {k}", s, "s", "whole iteration", base)
+        for k, s in base_parts.items()
+    ]
+    rows += [
+        BenchRow(SUITE, f"{name}, lockstep, 1 process", one, "s", "per-frame path", base, "<= 1 s", one <= 1.0, load),
+        BenchRow(SUITE, f"{name}, lockstep, {workers} processes", many, "s", "per-frame path", base, "<= 1 s on 2 cores",
+                 many <= 1.0, f"{load}; other processes on the 2 cores slow the parallel one most"),
+        BenchRow(SUITE, f"lockstep start-up + first batch, {workers} processes", startup, "s"),
+        BenchRow(SUITE, "lockstep vs per-frame, same noise: total cost", rel, "max rel. diff", target="<= 1e-5",
+                 met=rel <= 1e-5, note="the batched TCN rounds in float32 differently; the initial controller has no feedback"),
+    ]  # fmt: skip
+    names = {"physics": "physics", "render": "rendering", "tcn": "TCN", "update": "PILQR update"}
+    rows += [
+        BenchRow(SUITE, f"lockstep iteration: {names[k]}", s, "s", "whole iteration", one)
+        for k, s in one_parts.items()
     ]
     return rows
 
@@ -183,5 +245,8 @@ def run(quick: bool) -> list[BenchRow]:
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory(prefix="mimic-bench-mop-") as tmp:
         tcn_dir = _tcn(Path(tmp), 64)
-        rows = bench_tcn(tcn_dir, quick) + bench_iteration(tcn_dir, quick) + bench_workers(tcn_dir, quick)
+        iteration_tcn = _tcn(Path(tmp) / "recipe", recipe(2, 2).image_size)
+        rows = (
+            bench_tcn(tcn_dir, quick) + bench_iteration(iteration_tcn, quick) + bench_workers(tcn_dir, quick)
+        )
         return rows + bench_ray(tcn_dir, quick)

@@ -89,3 +89,33 @@ class OffscreenRenderer:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+
+
+CULL_MARGIN_M = (
+    0.01  # added to every bounding radius: the test may keep a geom it could drop, never the reverse
+)
+
+
+def outside_view(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, aspect: float) -> np.ndarray:
+    """(ngeom,) bool: geoms whose bounding sphere lies wholly outside the camera's view frustum.
+
+    Such a geom produces no fragment, so leaving it out of the scene changes no pixel (there are no
+    shadows or reflections in the scenes that use this; a plane, ``geom_rbound`` 0, is never
+    outside). Camera frame: MuJoCo looks along −z with y up; the frustum is the perspective one of
+    ``cam_fovy`` (vertical) and ``aspect`` = width / height. For an orthographic camera or one with
+    intrinsics (``cam_sensorsize`` set) nothing is reported outside.
+    """
+    culled = np.zeros(model.ngeom, bool)
+    if model.cam_orthographic[camera_id] or np.any(model.cam_sensorsize[camera_id]):
+        return culled
+    R = data.cam_xmat[camera_id].reshape(3, 3)
+    p = (data.geom_xpos - data.cam_xpos[camera_id]) @ R  # geom centres in the camera frame
+    x, y, depth = p[:, 0], p[:, 1], -p[:, 2]
+    r = model.geom_rbound + CULL_MARGIN_M
+    b = np.tan(np.deg2rad(model.cam_fovy[camera_id]) / 2)  # half-height of the frustum at depth 1
+    a = b * aspect
+    outside = (np.abs(x) - a * depth) / np.sqrt(1 + a * a) > r  # left / right planes through the eye
+    outside |= (np.abs(y) - b * depth) / np.sqrt(1 + b * b) > r  # bottom / top
+    outside |= depth < -r  # wholly behind the eye
+    culled[:] = outside & (model.geom_rbound > 0)
+    return culled

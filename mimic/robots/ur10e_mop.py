@@ -21,13 +21,14 @@ the six arm joints then ``head_pitch``, ``head_roll``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from mimic.errors import SimulationError, UnknownNameError
 from mimic.robots.adapter import instability_count
-from mimic.robots.render_env import setup_rendering
+from mimic.robots.render_env import outside_view, setup_rendering
 from mimic.robots.ur10e_models import PHYSICS_TIMESTEP_S, scene_hash, scene_xml
 from mimic.robots.ur10e_scene import ARM_JOINTS, HOME_Q_RAD, TORQUE_LIMITS_NM, VEL_LIMITS_RAD_S
 
@@ -39,6 +40,13 @@ KP = np.array([4000.0, 4000.0, 2000.0, 500.0, 500.0, 300.0])  # N m / rad
 KD = np.array([200.0, 200.0, 100.0, 25.0, 25.0, 12.0])  # N m s / rad
 HEAD_JOINTS = ("gripper0_head_pitch", "gripper0_head_roll")  # qpos order: pitch, roll
 ARM_LIMIT_RAD = 2 * np.pi  # datasheet joint range ±2π (IK callers restrict to ±π themselves)
+
+
+def _block(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` as a slice when it is a contiguous run (indexing by it then gives a view)."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
 
 
 class UR10eMopAdapter:
@@ -135,17 +143,9 @@ class UR10eMopAdapter:
         """One control step (``n_substeps`` physics steps) toward ``q_target_rad`` (6,)."""
         self._check_ready()
         q_target = self._check_q(q_target_rad)
-        dt = self.model.opt.timestep
-        max_step = VEL_LIMITS_RAD_S * dt
         d = self.data
         resets = instability_count(self._mj, d)
-        for _ in range(self.n_substeps):
-            self._q_cmd = self._q_cmd + np.clip(q_target - self._q_cmd, -max_step, max_step)
-            self._mj.mj_step1(self.model, d)  # kinematics + qfrc_bias of the *current* state
-            q, qd = d.qpos[self._arm_qpos], d.qvel[self._arm_dof]
-            tau = KP * (self._q_cmd - q) - KD * qd + d.qfrc_bias[self._arm_dof]
-            d.ctrl[:] = np.clip(tau, -TORQUE_LIMITS_NM, TORQUE_LIMITS_NM)
-            self._mj.mj_step2(self.model, d)
+        self._substeps(q_target)
         # mj_step2 leaves body/site/camera poses one substep old: recompute them for the new qpos
         # (kinematics only, so the integration state and the next step are unchanged)
         self._mj.mj_kinematics(self.model, d)
@@ -158,6 +158,34 @@ class UR10eMopAdapter:
                 f"ur10e-mop physics became unstable at t={d.time:.3f} s (NaN or huge state; MuJoCo reset it)"
             )
         return self.observe()
+
+    def _substeps(self, q_target: np.ndarray) -> None:
+        """``n_substeps`` physics steps of the rate-limited PD loop of the module docstring.
+
+        Written with preallocated buffers and ``out=`` ufuncs (the loop runs 60 times per 10 Hz
+        control step, so Python overhead was half its time); the arithmetic is the plain form's,
+        operation by operation, so the result is bit-identical to::
+
+            q_cmd = q_cmd + clip(q_target - q_cmd, -v_max dt, v_max dt);  mj_step1
+            ctrl = clip(K_p (q_cmd - q) - K_d qd + qfrc_bias, -tau_max, tau_max);  mj_step2
+        """
+        m, d, mj = self.model, self.data, self._mj
+        step1, step2, minimum, maximum = mj.mj_step1, mj.mj_step2, np.minimum, np.maximum
+        subtract, multiply, add = np.subtract, np.multiply, np.add
+        max_step = VEL_LIMITS_RAD_S * m.opt.timestep
+        lo_step, lo_tau = -max_step, -TORQUE_LIMITS_NM
+        qpos, qvel, bias, ctrl = d.qpos, d.qvel, d.qfrc_bias, d.ctrl
+        iq, iv = _block(self._arm_qpos), _block(self._arm_dof)  # slices read views, not copies
+        q_cmd, a, b = self._q_cmd.copy(), np.empty(6), np.empty(6)
+        for _ in range(self.n_substeps):
+            subtract(q_target, q_cmd, out=a)
+            add(q_cmd, minimum(maximum(a, lo_step, out=a), max_step, out=a), out=q_cmd)
+            step1(m, d)  # kinematics + qfrc_bias of the *current* state
+            multiply(KP, subtract(q_cmd, qpos[iq], out=a), out=a)
+            add(subtract(a, multiply(KD, qvel[iv], out=b), out=a), bias[iv], out=a)
+            ctrl[:] = minimum(maximum(a, lo_tau, out=a), TORQUE_LIMITS_NM, out=a)
+            step2(m, d)
+        self._q_cmd = q_cmd
 
     def observe(self) -> dict[str, np.ndarray]:
         """``q_rad`` (6), ``qd_rad_s`` (6), ``mop_q_rad`` (2: pitch, roll), ``q_cmd_rad`` (6),
@@ -198,14 +226,45 @@ class UR10eMopAdapter:
 
     def render(self, camera: str, width: int = 128, height: int = 128) -> np.ndarray:
         self._check_ready()
+        r = self._renderer(camera, width, height)
+        r.update_scene(self.data, camera=CAMERAS[camera], scene_option=self._vopt)
+        return r.render().copy()
+
+    def render_batch(self, robots: Sequence[UR10eMopAdapter], camera: str, out: np.ndarray) -> np.ndarray:
+        """``out[i]`` = ``robots[i].render(camera, W, H)`` for ``out`` (N, H, W, 3) uint8, all drawn by
+        this adapter's one renderer (one GL context for every robot).
+
+        Geoms wholly outside the camera's view are left out of each scene
+        (:func:`~mimic.robots.render_env.outside_view`; their alpha is 0 while the scene is built,
+        which ``mjv_updateScene`` skips): from the mop's first-person camera most of the arm is out
+        of view, and drawing it was half of a frame's time. The pixels are :meth:`render`'s (tests).
+        """
+        if out.ndim != 4 or out.shape[0] != len(robots) or out.shape[3] != 3 or out.dtype != np.uint8:
+            raise SimulationError(
+                f"render_batch: out must be ({len(robots)}, H, W, 3) uint8, got {out.shape} {out.dtype}"
+            )
+        r = self._renderer(camera, out.shape[2], out.shape[1])
+        cam = self.model.camera(CAMERAS[camera]).id
+        alpha = self.model.geom_rgba[:, 3].copy()
+        try:
+            for robot, frame in zip(robots, out, strict=True):
+                robot._check_ready()
+                self.model.geom_rgba[:, 3] = np.where(
+                    outside_view(self.model, robot.data, cam, out.shape[2] / out.shape[1]), 0.0, alpha
+                )
+                r.update_scene(robot.data, camera=cam, scene_option=self._vopt)
+                r.render(out=frame)
+        finally:
+            self.model.geom_rgba[:, 3] = alpha
+        return out
+
+    def _renderer(self, camera: str, width: int, height: int) -> Any:
         if camera not in CAMERAS:
             raise UnknownNameError("camera", camera, CAMERAS)
         key = (height, width)
         if key not in self._renderers:
             self._renderers[key] = self._mj.Renderer(self.model, height=height, width=width)
-        r = self._renderers[key]
-        r.update_scene(self.data, camera=CAMERAS[camera], scene_option=self._vopt)
-        return r.render().copy()
+        return self._renderers[key]
 
     def cameras(self) -> list[str]:
         return list(CAMERAS)

@@ -9,7 +9,11 @@ from dataclasses import dataclass, field
 from mimic.config import require
 
 KL_CONSTRAINTS = ("per_step", "trajectory")
-BACKENDS = ("process", "ray")
+TORCHRL_BACKENDS = ("process", "ray")  # through a torchrl collector (mimic.policies.pilqr.envs)
+BACKENDS = (
+    *TORCHRL_BACKENDS,
+    "lockstep",
+)  # lockstep: the mop's batched rollouts (mimic.policies.pilqr.lockstep)
 STEP_RULES = ("residual", "improvement", "constant")
 
 
@@ -137,8 +141,10 @@ class PilqrConfig:
     horizon: int = 40  # control steps per rollout (the human video is resampled to this length)
     control_hz: float = 10.0  # control rate of the rollouts (joint targets per second)
     image_size: int = 64  # first-person render size fed to the TCN (square, pixels)
-    workers: int = 1  # rollout workers (torchrl collectors; 1 with "process": in this process)
-    backend: str = "process"  # "process" (torchrl MultiSyncCollector) or "ray" (torchrl RayCollector)
+    workers: int = 1  # rollout workers (1 with "process" or "lockstep": in this process)
+    # "process" (torchrl MultiSyncCollector), "ray" (torchrl RayCollector) or "lockstep" (a batch's rollouts
+    # stepped together, one renderer and one TCN call per step; workers - 1 extra processes)
+    backend: str = "process"
     ray_address: str = "local"  # "local": start a Ray instance with `workers` CPUs; else a cluster address
     log_frames_every: int = 5  # log one rollout's frames every this many iterations
 

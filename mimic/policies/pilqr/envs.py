@@ -43,7 +43,7 @@ from torchrl.envs import EnvBase  # noqa: E402
 
 from mimic.errors import ConfigError, MimicError, SimulationError  # noqa: E402
 from mimic.policies.pilqr.algorithm import Samples  # noqa: E402
-from mimic.policies.pilqr.config import BACKENDS  # noqa: E402
+from mimic.policies.pilqr.config import TORCHRL_BACKENDS  # noqa: E402
 from mimic.policies.pilqr.linear import LinearSystem  # noqa: E402
 from mimic.policies.pilqr.lqr import LinearGaussianController  # noqa: E402
 
@@ -274,8 +274,8 @@ def make_collector(
     """
     from torchrl.collectors import Collector, MultiSyncCollector
 
-    if backend not in BACKENDS:
-        raise ConfigError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend not in TORCHRL_BACKENDS:
+        raise ConfigError(f"backend must be one of {TORCHRL_BACKENDS}, got {backend!r}")
     if workers < 1 or n_samples % workers:
         raise ConfigError(f"samples ({n_samples}) must be a positive multiple of workers ({workers})")
     policy = controller_module(pol)
@@ -384,3 +384,17 @@ def collect_samples(collector: Rollouts, policy: TensorDictModule, pol: LinearGa
     policy.module.set(pol)
     collector.update_policy_weights_(TensorDict.from_module(policy))
     return batch_to_samples(collector.next(), pol.T)
+
+
+@dataclass
+class TorchrlSampler:
+    """``sample(pol) -> Samples`` over a torchrl collector (:func:`make_collector`, :func:`collect_samples`)."""
+
+    collector: Rollouts
+    module: TensorDictModule
+
+    def sample(self, pol: LinearGaussianController) -> Samples:
+        return collect_samples(self.collector, self.module, pol)
+
+    def shutdown(self) -> None:
+        self.collector.shutdown()

@@ -3,7 +3,8 @@
 Run: ``samples`` rollouts of the initial controller (no feedback, joint targets = home posture plus
 exploration noise: the "10 initial random samples"), then ``iterations`` PILQR updates, each followed
 by ``samples`` rollouts of the new controller (10 + 15 × 10 rollouts with the defaults). Rollouts go
-through a torchrl collector (``--workers`` processes).
+through a torchrl collector (``--workers`` processes) or, with ``--backend lockstep``, through
+:mod:`mimic.policies.pilqr.lockstep` (a batch's rollouts stepped together).
 
 Logged per iteration (``train/*``): ``cost`` (mean and std of the samples' total cost), ``cost_tcn``
 and ``cost_height`` (the eq. 4.2 and eq. 4.3 parts), ``epsilon`` (KL bound), ``eta`` (LQR-FLM dual),
@@ -30,8 +31,8 @@ from mimic.policies.mop_tracking.pipeline import first_pose
 from mimic.policies.mop_tracking.policy import TrackingPolicy
 from mimic.policies.pilqr import weights
 from mimic.policies.pilqr.algorithm import Pilqr
-from mimic.policies.pilqr.config import PilqrConfig
-from mimic.policies.pilqr.envs import collect_samples, make_collector
+from mimic.policies.pilqr.config import BACKENDS, PilqrConfig
+from mimic.policies.pilqr.lockstep import make_sampler
 from mimic.policies.pilqr.lqr import LinearGaussianController
 from mimic.policies.pilqr.mop import LAYOUT, MopEnvFactory, human_embeddings, pick_human_episode
 from mimic.policies.pilqr.policy import PilqrPolicy
@@ -54,8 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--samples", type=int, default=None, help="rollouts per iteration (default 10)")
     parser.add_argument("--workers", type=int, default=None, help="rollout workers (default 1)")
     parser.add_argument(
-        "--backend", choices=("process", "ray"), default=None,
-        help="where the workers run: torchrl worker processes or Ray actors (default process)",
+        "--backend", choices=BACKENDS, default=None,
+        help="where the rollouts run: torchrl worker processes, Ray actors, or lockstep (a batch's rollouts "
+        "stepped together with one TCN call per step, in this process and workers - 1 more; default process)",
     )  # fmt: skip
     parser.add_argument(
         "--ray-address",
@@ -144,21 +146,21 @@ def _log_rollout(log: Any, policy: Any, i: int) -> dict[str, Any]:
     return out
 
 
-def _collect(collector: Any, module: Any, controller: Any, i: int) -> Any:
+def _collect(sampler: Any, controller: Any, i: int) -> Any:
     """One batch of rollouts; rollouts that a simulator error ended are reported and left out."""
 
-    samples = collect_samples(collector, module, controller)
+    samples = sampler.sample(controller)
     for f in samples.failures:
         print(f"pilqr: iteration {i}: rollout dropped ({f}); going on with {len(samples.X)} rollouts")
     return samples
 
 
-def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any, cfg: PilqrConfig) -> tuple:
+def _iterate(log: Any, pilqr: Any, sampler: Any, make_policy: Any, cfg: PilqrConfig) -> tuple:
     """Initial samples, then ``iterations`` × (PILQR update + new samples); returns (samples, history)."""
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    samples = _collect(collector, module, pilqr.controller, 0)
+    samples = _collect(sampler, pilqr.controller, 0)
     rollout_s = time.perf_counter() - t0
     history = []
     for i in tqdm(range(1, cfg.algorithm.iterations + 1), desc="pilqr", unit="iter"):
@@ -168,7 +170,7 @@ def _iterate(log: Any, pilqr: Any, collector: Any, module: Any, make_policy: Any
         history.append({"iteration": i, **dataclasses.asdict(stats), "rollout_seconds": rollout_s,
                         "failed_rollouts": list(samples.failures)})  # fmt: skip
         t0 = time.perf_counter()
-        samples = _collect(collector, module, pilqr.controller, i)
+        samples = _collect(sampler, pilqr.controller, i)
         rollout_s = time.perf_counter() - t0
         if i % cfg.log_frames_every == 0 or i == cfg.algorithm.iterations:
             _log_rollout(log, make_policy({}), i)
@@ -294,13 +296,11 @@ def run(args: argparse.Namespace) -> int:
     with runtime.train_log(
         "pilqr", config, alg.seed, recipe=runtime.recipe_file(args.config, DEFAULT_CONFIG)
     ) as log:
-        collector, module = make_collector(
-            factory, pol0, alg.samples, cfg.workers, alg.seed, cfg.backend, cfg.ray_address
-        )
+        sampler = make_sampler(factory, pol0, cfg)
         try:
-            samples, history = _iterate(log, pilqr, collector, module, make_policy, cfg)
+            samples, history = _iterate(log, pilqr, sampler, make_policy, cfg)
         finally:
-            collector.shutdown()
+            sampler.shutdown()
         pilqr.observe(samples)  # the last batch can make the last controller the best
         summary = _finish_summary(pilqr, pol0, make_policy, history, t_start)
         policy = PilqrPolicy(make_policy({**summary, "history": history}))

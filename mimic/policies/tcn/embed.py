@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from mimic.config import from_dict, to_dict
-from mimic.errors import CheckpointError
+from mimic.errors import CheckpointError, SimulationError
 from mimic.policies.checkpoint import load_checkpoint, read_config, save_checkpoint
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, resize_frames, to_tensor
@@ -67,6 +67,24 @@ def embed_frames(model: TCN, frames: np.ndarray, batch: int = 64) -> np.ndarray:
         chunk = resize_frames(np.asarray(frames[i : i + batch]), size)
         out.append(model(to_tensor(chunk)).numpy())
     return np.concatenate(out) if out else np.zeros((0, model.cfg.embed_dim), np.float32)
+
+
+def embed_batch(model: TCN, frames: np.ndarray) -> np.ndarray:
+    """(B, S, S, 3) uint8 frames at the TCN's size → (B, embed_dim) float32, in one forward pass.
+
+    The fast path of :func:`embed_frames` for frames already at ``image_size`` (PILQR's robot views,
+    rendered at that size): no resize, no copy to NCHW (the permuted view of the NHWC frames is
+    channels-last memory, which the convolutions take as it is), under ``torch.inference_mode``.
+    Equal to :func:`embed_frames` to float32 rounding (batched convolutions sum in another order).
+    """
+    size = model.cfg.image_size
+    if frames.ndim != 4 or frames.shape[1:] != (size, size, 3) or frames.dtype != np.uint8:
+        raise SimulationError(
+            f"embed_batch: the TCN takes (B, {size}, {size}, 3) uint8 frames, got {frames.shape} {frames.dtype}"
+        )
+    with torch.inference_mode():
+        x = torch.from_numpy(frames).permute(0, 3, 1, 2).float().div_(255.0)
+        return model(x).numpy()
 
 
 def alignment(e_third: np.ndarray, e_first: np.ndarray, k: int) -> tuple[float, float]:
