@@ -74,6 +74,11 @@ def test_train_tcn_then_pilqr_through_the_cli(tmp_path, capsys):
     assert rollout(policy, image_size=32)["frames"]["third_person"].shape == (5, 32, 32, 3)
     run = json.loads(next((tmp_path / "recordings").glob("*-train-pilqr/run.json")).read_text())
     assert run["status"] == "ok" and run["summary"]["rollouts"] == 4
+    # the lockstep backend draws the torchrl path's noise: the same first batch, so the same first cost
+    assert main([*argv[:-6], "--out", str(tmp_path / "pilqr-ls"), *argv[-4:], "--backend", "lockstep"]) == 0
+    assert "(lockstep)" in capsys.readouterr().out
+    history_ls = json.loads((tmp_path / "pilqr-ls" / "config.json").read_text())["extra"]["history"]
+    np.testing.assert_allclose(history_ls[0]["cost_mean"], summary["history"][0]["cost_mean"], rtol=1e-5)
     grid = (
         pilqr_toml.read_text()
         + "[select]\nbeta = [0.0]\na1 = [0.0, 100.0]\na2 = [1000.0]\nz_offset = [0.0]\nburn_in_steps = [0]\n"
