@@ -140,7 +140,12 @@ class UR10eMopAdapter:
         self._ready = True
 
     def apply_joint_targets(self, q_target_rad: np.ndarray) -> dict[str, np.ndarray]:
-        """One control step (``n_substeps`` physics steps) toward ``q_target_rad`` (6,)."""
+        """One control step (``n_substeps`` physics steps) toward ``q_target_rad`` (6,); :meth:`observe` after it."""
+        self.step_joint_targets(q_target_rad)
+        return self.observe()
+
+    def step_joint_targets(self, q_target_rad: np.ndarray) -> None:
+        """:meth:`apply_joint_targets` without building the observation (read :meth:`proprio`)."""
         self._check_ready()
         q_target = self._check_q(q_target_rad)
         d = self.data
@@ -157,14 +162,22 @@ class UR10eMopAdapter:
             raise SimulationError(
                 f"ur10e-mop physics became unstable at t={d.time:.3f} s (NaN or huge state; MuJoCo reset it)"
             )
-        return self.observe()
+
+    def proprio(self) -> np.ndarray:
+        """``[q_rad (6), qd_rad_s (6), mop_height_m (1)]``: the parts of :meth:`observe` PILQR's state holds."""
+        self._check_ready()
+        d = self.data
+        return np.concatenate(
+            [d.qpos[self._arm_qpos], d.qvel[self._arm_dof], d.site_xpos[self._head_site][2:3]]
+        )
 
     def _substeps(self, q_target: np.ndarray) -> None:
         """``n_substeps`` physics steps of the rate-limited PD loop of the module docstring.
 
-        Written with preallocated buffers and ``out=`` ufuncs (the loop runs 60 times per 10 Hz
-        control step, so Python overhead was half its time); the arithmetic is the plain form's,
-        operation by operation, so the result is bit-identical to::
+        Written with preallocated buffers and ``out=`` ufuncs, the commanded positions computed
+        before the physics (the loop runs 60 times per 10 Hz control step, so Python overhead was
+        half its time); the arithmetic is the plain form's, operation by operation, so the result is
+        bit-identical to (tests: ``mimic.bench.mop_reference.reference_substeps``)::
 
             q_cmd = q_cmd + clip(q_target - q_cmd, -v_max dt, v_max dt);  mj_step1
             ctrl = clip(K_p (q_cmd - q) - K_d qd + qfrc_bias, -tau_max, tau_max);  mj_step2
@@ -176,16 +189,24 @@ class UR10eMopAdapter:
         lo_step, lo_tau = -max_step, -TORQUE_LIMITS_NM
         qpos, qvel, bias, ctrl = d.qpos, d.qvel, d.qfrc_bias, d.ctrl
         iq, iv = _block(self._arm_qpos), _block(self._arm_dof)  # slices read views, not copies
-        q_cmd, a, b = self._q_cmd.copy(), np.empty(6), np.empty(6)
-        for _ in range(self.n_substeps):
-            subtract(q_target, q_cmd, out=a)
-            add(q_cmd, minimum(maximum(a, lo_step, out=a), max_step, out=a), out=q_cmd)
+        a, b = np.empty(6), np.empty(6)
+        # q_cmd depends on q_target and itself only: its n_substeps values first, up to the fixed point
+        # where the rate limiter stops moving it (every later substep commands the same)
+        q_cmd, c = np.empty((self.n_substeps, 6)), self._q_cmd
+        for s in range(self.n_substeps):
+            subtract(q_target, c, out=a)
+            add(c, minimum(maximum(a, lo_step, out=a), max_step, out=a), out=q_cmd[s])
+            if (q_cmd[s] == c).all():
+                q_cmd[s + 1 :] = c
+                break
+            c = q_cmd[s]
+        for s in range(self.n_substeps):
             step1(m, d)  # kinematics + qfrc_bias of the *current* state
-            multiply(KP, subtract(q_cmd, qpos[iq], out=a), out=a)
+            multiply(KP, subtract(q_cmd[s], qpos[iq], out=a), out=a)
             add(subtract(a, multiply(KD, qvel[iv], out=b), out=a), bias[iv], out=a)
             ctrl[:] = minimum(maximum(a, lo_tau, out=a), TORQUE_LIMITS_NM, out=a)
             step2(m, d)
-        self._q_cmd = q_cmd
+        self._q_cmd = q_cmd[-1].copy()
 
     def observe(self) -> dict[str, np.ndarray]:
         """``q_rad`` (6), ``qd_rad_s`` (6), ``mop_q_rad`` (2: pitch, roll), ``q_cmd_rad`` (6),

@@ -78,8 +78,8 @@ class LockstepMop:
         self.frames = np.zeros((n, S, S, 3), np.uint8)
         self.seconds = {"physics": 0.0, "render": 0.0, "tcn": 0.0}
 
-    def _states(self, obs: list[dict[str, np.ndarray]], alive: list[int]) -> np.ndarray:
-        """(len(alive), dX) states of the alive rollouts from their observations and views."""
+    def _states(self, proprio: np.ndarray, alive: list[int]) -> np.ndarray:
+        """(len(alive), dX) states of the alive rollouts from their ``[q, qd, z]`` (len(alive), 13) and views."""
         t0 = time.perf_counter()
         frames = self.frames[: len(alive)]
         self.robots[0].render_batch([self.robots[j] for j in alive], "first_person", frames)
@@ -87,9 +87,8 @@ class LockstepMop:
         w = embed_batch(self.tcn, frames).astype(float)
         self.seconds["render"] += t1 - t0
         self.seconds["tcn"] += time.perf_counter() - t1
-        return np.stack(
-            [np.concatenate([o["q_rad"], o["qd_rad_s"], w[i], o["mop_height_m"]]) for i, o in enumerate(obs)]
-        )
+        n = 2 * LAYOUT.n_joints
+        return np.concatenate([proprio[:, :n], w, proprio[:, n:]], axis=1)
 
     def run(self, pol: LinearGaussianController, noise: np.ndarray) -> ShardResult:
         """Roll ``pol`` out once per row of ``noise`` (n, T, dU) from the start; see :class:`ShardResult`."""
@@ -100,39 +99,41 @@ class LockstepMop:
             )
         X, U = np.zeros((n, T, LAYOUT.dim)), np.zeros((n, T, dU))
         failed_at, errors = np.full(n, -1), [""] * n
-        obs = []
         for robot in self.robots[:n]:
             robot.reset()
-            obs.append(robot.reset_to(self._start))
+            robot.reset_to(self._start)
         alive = list(range(n))
+        proprio = np.stack([self.robots[j].proprio() for j in alive])
         for t in range(T):
-            X[alive, t] = self._states(obs, alive)
+            X[alive, t] = self._states(proprio, alive)
             for j in alive:
                 U[j, t] = pol.act(t, X[j, t], noise[j, t])
             if t < T - 1:
-                obs, alive = self._step(U[:, t], alive, t, failed_at, errors)
+                proprio, alive = self._step(U[:, t], alive, t, failed_at, errors)
             if not alive:
                 break
         return ShardResult(X, U, failed_at, errors, dict(self.seconds))
 
     def _step(
         self, u: np.ndarray, alive: list[int], t: int, failed_at: np.ndarray, errors: list[str]
-    ) -> tuple[list[dict[str, np.ndarray]], list[int]]:
-        """Step each alive rollout by its ``u[j]``; a simulator error ends that rollout (recorded)."""
+    ) -> tuple[np.ndarray, list[int]]:
+        """Step each alive rollout by its ``u[j]``; a simulator error ends that rollout (recorded).
+        Returns the survivors' ``[q, qd, z]`` (n, 13) and indices."""
         t0 = time.perf_counter()
-        obs, still = [], []
+        proprio, still = [], []
         for j in alive:
             try:
-                o = self.robots[j].apply_joint_targets(u[j])
-                if not all(np.all(np.isfinite(o[k])) for k in ("q_rad", "qd_rad_s", "mop_height_m")):
+                self.robots[j].step_joint_targets(u[j])
+                p = self.robots[j].proprio()
+                if not np.all(np.isfinite(p)):
                     raise SimulationError(f"env state became non-finite at step {t}")
             except ROLLOUT_ERRORS as e:
                 failed_at[j], errors[j] = t, str(e)
                 continue
-            obs.append(o)
+            proprio.append(p)
             still.append(j)
         self.seconds["physics"] += time.perf_counter() - t0
-        return obs, still
+        return np.array(proprio).reshape(len(still), 2 * LAYOUT.n_joints + 1), still
 
     def close(self) -> None:
         for robot in self.robots:

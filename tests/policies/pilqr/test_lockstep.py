@@ -208,3 +208,18 @@ def test_a_failed_rollout_is_dropped_and_named(tcn_dir):
     assert s.failures[0].startswith(
         "env seed 0, rollout 1, step 0: ur10e-mop joint vector must be 6 finite values"
     )
+
+
+def test_a_batch_with_fewer_than_two_whole_rollouts_is_an_error_naming_them(tcn_dir):
+    T = 3
+    pol = _controller(T, np.random.default_rng(0), 0.0)
+    sampler = LockstepSampler(MopEnvFactory(str(tcn_dir), T, 10.0, S), 2, seed=4)
+    sampler.noise.batch = lambda n, T: [np.full((n, T, 6), np.nan)]  # every rollout fails at its first step
+    try:
+        with pytest.raises(
+            SimulationError,
+            match=r"only 0 whole rollouts in the batch \(need 2\); failed: env seed 4, rollout 0, step 0",
+        ):
+            sampler.sample(pol)
+    finally:
+        sampler.shutdown()
