@@ -53,13 +53,6 @@ _COMMANDED_ACHIEVED = ("commanded", "achieved")
 _F64 = np.dtype(np.float64)
 
 
-def _snapshot(a: Any) -> np.ndarray:
-    """A float64 copy of ``a`` (the cheapest path for what loops log: a float64 ndarray)."""
-    if type(a) is np.ndarray and a.dtype is _F64:
-        return a.copy()
-    return np.array(a, dtype=float)
-
-
 def recordings_root() -> Path:
     """Where run folders go: ``$MIMIC_RECORDINGS`` or ``./recordings`` (absolute)."""
     return Path(os.environ.get(ENV_VAR) or "recordings").expanduser().absolute()
@@ -190,10 +183,14 @@ class RunLog:
 
     def _put(self, kind: str, path: str, payload: Any, nbytes: int = 0, *, always: bool = False) -> None:
         """Queue one call for the writer thread; a failed writer raises its error here."""
-        writer = self._writer
-        if writer.error is not None:
+        w = self._writer
+        if w.error is not None:
             raise self._failure()
-        writer.put((kind, path, self._stamp or self._times(), payload, nbytes), always=always)
+        item = (kind, path, self._stamp or self._times(), payload, nbytes)
+        if nbytes or always or w.stopping or len(w.queue) >= w.max_items:
+            w.put(item, always=always)  # the bounds, the byte count and the drop count
+        else:
+            w.queue.append(item)  # the common case, inline: what LogWriter.put does for it
 
     def _failure(self) -> WriteFailedError:
         err = self._writer.error
@@ -236,9 +233,9 @@ class RunLog:
         else:
             return
         n = len(names)
-        series = np.empty((len(arrs), n))  # one copy of the series (the caller may change its arrays)
-        for i, arr in enumerate(arrs):
-            a = arr if type(arr) is np.ndarray else np.asarray(arr, dtype=float)
+        series = []  # a copy of each (the caller may change its arrays); stacked on the writer thread
+        for arr in arrs:
+            a = arr.copy() if type(arr) is np.ndarray and arr.dtype is _F64 else np.array(arr, dtype=float)
             if a.size != n:
                 sizes = " and ".join(
                     f"{lab} has {np.size(x)} values" for lab, x in zip(labels, arrs, strict=True)
@@ -246,7 +243,7 @@ class RunLog:
                 raise ValueError(
                     f"run log {path!r}: {sizes} for {n} joint names (expected one value per joint)"
                 )
-            series[i] = a if a.ndim == 1 else a.reshape(n)
+            series.append(a if a.ndim == 1 else a.reshape(n))
         self._put("joints", path, (names, labels, series))
         self._kinds.setdefault(path, "joints")
 
@@ -262,7 +259,7 @@ class RunLog:
         values = poses.values()
         pos = np.array([p for p, _ in values], dtype=float).reshape(-1, 3)
         quat = np.array([q for _, q in values], dtype=float).reshape(-1, 4)
-        self._put_poses(path, tuple(poses), pos, quat, axis_length)
+        self.poses(path, tuple(poses), pos, quat, axis_length=axis_length)
 
     def poses(
         self,
@@ -282,7 +279,16 @@ class RunLog:
             return
         if quat_order != "xyzw" and quat_order != "wxyz":
             raise ValueError(f"run log {path!r}: quat_order {quat_order!r} is not 'xyzw' or 'wxyz'")
-        pos, quat = _snapshot(positions), _snapshot(quats)
+        # the snapshots inline: a per-step call, and on a cold cache each Python frame costs µs
+        if type(positions) is np.ndarray and positions.dtype is _F64:
+            pos = positions.copy()
+        else:
+            pos = np.array(positions, dtype=float)
+        quat = (
+            quats.copy()
+            if type(quats) is np.ndarray and quats.dtype is _F64
+            else np.array(quats, dtype=float)
+        )
         if pos.ndim != 2 or pos.shape[1] != 3:
             pos = pos.reshape(-1, 3)
         if quat.ndim != 2 or quat.shape[1] != 4:
@@ -294,18 +300,7 @@ class RunLog:
                 f"run log {path!r}: {len(names)} names, {len(pos)} positions and {len(quat)} "
                 "quaternions (expected one of each per link)"
             )
-        self._put_poses(path, names, pos, quat, axis_length, quat_order == "wxyz")
-
-    def _put_poses(
-        self,
-        path: str,
-        names: tuple[str, ...],
-        pos: np.ndarray,
-        quat: np.ndarray,
-        axis_length: float,
-        wxyz: bool = False,
-    ) -> None:
-        self._put("transforms", path, (names, pos, quat, axis_length, wxyz))
+        self._put("transforms", path, (names, pos, quat, axis_length, quat_order == "wxyz"))
         if path not in self._pose_paths:  # the root's kind, once per path
             self._pose_paths.add(path)
             self._kinds.setdefault(path.split("/")[0], "3d")

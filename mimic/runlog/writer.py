@@ -69,6 +69,8 @@ class LogWriter:
         self._flush_done = threading.Condition()
         self._flush_wanted = threading.Event()
         self._stopping = threading.Event()
+        self.stopping = False  # = self._stopping.is_set(), read by RunLog's inline append
+        self.queue, self.max_items = self._queue, max_items
         self._thread = threading.Thread(target=self._run, name="mimic-runlog-writer", daemon=True)
         self._thread.start()
 
@@ -109,6 +111,7 @@ class LogWriter:
 
     def stop(self, timeout_s: float = 60.0) -> bool:
         """Drain the queue, flush, ``finish()``; wait at most ``timeout_s``. ``False`` if the thread is still busy."""
+        self.stopping = True
         self._stopping.set()
         self._thread.join(timeout=timeout_s)
         return not self._thread.is_alive()
