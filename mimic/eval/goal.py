@@ -176,6 +176,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     src.add_argument(
         "--simulate", choices=("small", "full"), help="simulate the pointing stand-in in memory instead"
     )
+    parser.add_argument(
+        "--simulate-recipe", type=Path, default=None,
+        help="--simulate: a [pointing] recipe (layout_seed, train_repeats, ...; datasets/pointing.toml)",
+    )  # fmt: skip
+    parser.add_argument("--simulate-seed", type=int, default=0, help="--simulate: the episodes' seed")
     parser.add_argument("--policies", type=Path, nargs="+", required=True, help="goal-ioc checkpoint folders")
     parser.add_argument(
         "--out", type=Path, default=None, help="report folder (default reports/goal-ioc-<dataset>)"
@@ -209,8 +214,8 @@ def _run(args: argparse.Namespace) -> int:
         seed=args.seed,
     ) as log:
         if args.simulate:
-            train, dt = simulated_trajectories(args.simulate, layout=0)
-            test, _ = simulated_trajectories(args.simulate, layout=1)
+            train, dt = simulated_trajectories(args.simulate, args.simulate_seed, 0, args.simulate_recipe)
+            test, _ = simulated_trajectories(args.simulate, args.simulate_seed, 1, args.simulate_recipe)
             fps = round(1.0 / dt)
         else:
             episodes, fps = read_episodes(args.dataset)

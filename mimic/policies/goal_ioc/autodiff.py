@@ -32,6 +32,11 @@ def matrices_t(theta: torch.Tensor, eps: float, eps_f: float) -> tuple[torch.Ten
     return L @ L.T + eps * torch.eye(N_X, dtype=DT), L_f @ L_f.T + eps_f * torch.eye(N_S, dtype=DT)
 
 
+def smooth_abs_t(m: torch.Tensor, delta: float) -> torch.Tensor:
+    """:func:`~mimic.policies.goal_ioc.params.smooth_abs` in torch (the value)."""
+    return m.abs().sum() if delta == 0 else (torch.sqrt(m * m + delta * delta) - delta).sum()
+
+
 def soft_riccati_t(
     M: torch.Tensor, M_f: torch.Tensor, dt: float, T: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -94,6 +99,7 @@ def objective_t(
     fractions: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0),
     horizon: int | None = None,
     ends: list[list[int]] | None = None,
+    l1_delta: float = 0.0,
 ) -> torch.Tensor:
     """The objective of :func:`mimic.policies.goal_ioc.objective.evaluate` (known-length protocol)
     as a differentiable tensor."""
@@ -115,7 +121,7 @@ def objective_t(
         terms.append(logpost[ends_all[i], g].sum())
     norm = (lengths - 1).sum() if objective == "trajectory" else sum(len(e) for e in ends_all)
     J = torch.stack(terms).sum() / float(norm)
-    return J - l1 * (M.abs().sum() + M_f.abs().sum())
+    return J - l1 * (smooth_abs_t(M, l1_delta) + smooth_abs_t(M_f, l1_delta))
 
 
 def value_and_grad(

@@ -7,7 +7,7 @@ from typing import Literal
 
 from mimic.config import require
 
-Optimizer = Literal["lbfgs", "nadam"]
+Optimizer = Literal["lbfgs", "bfgs", "nadam"]
 Protocol = Literal["online", "known-length"]
 
 
@@ -25,7 +25,8 @@ class GoalIOCConfig:
 
     beta: float = 4.0  # 1/m, distance-prior coefficient β of eq. 3.17
     l1: float = 1e-4  # L1 weight on the entries of M and M_f
-    optimizer: Optimizer = "lbfgs"  # full-batch L-BFGS (scipy) or minibatch NAdam (thesis §3.4.3)
+    l1_delta: float = 1e-3  # each |m| of the L1 term smoothed to √(m² + δ²) − δ (0: the exact |m|)
+    optimizer: Optimizer = "bfgs"  # full-batch BFGS or L-BFGS (scipy), or minibatch NAdam (thesis §3.4.3)
     precondition: Literal["features", "none"] = "features"  # L-BFGS on θ scaled by the features' spread
     protocol: Protocol = "online"  # goal objective: horizon marginalised (online) or the true length known
     traj_iters: int = 5000  # cap on trajectory-likelihood iterations (eq. 3.8)
@@ -39,7 +40,9 @@ class GoalIOCConfig:
     prefixes: int = 5  # prefix ends t_i drawn per trajectory (Algorithm 1; L-BFGS draws them once)
     min_fraction: float = 0.1  # prefix ends drawn uniformly from [min_fraction, 1] of each trajectory
     horizon_nodes: int = 16  # online protocol: lengths on which the prior over the horizon is placed
-    gradient: Literal["analytic", "autodiff"] = "analytic"  # Theorem 3.3.2 (numpy) or torch autograd
+    # Theorem 3.3.2 (numpy), torch autograd (known-length only), or "batched": the online goal
+    # objective as one padded torch pass with autograd (other objectives then use "analytic")
+    gradient: Literal["analytic", "autodiff", "batched"] = "batched"
     init_action_std: float = 0.05  # m/s, initial soft-policy spread of the velocity change
     init_goal_std: float = 0.05  # m, initial final-cost scale
     eps: float = 1e-6  # M = LLᵀ + εI
@@ -48,8 +51,10 @@ class GoalIOCConfig:
     def __post_init__(self) -> None:
         require(self.beta >= 0, f"beta must be >= 0, got {self.beta}")
         require(self.l1 >= 0, f"l1 must be >= 0, got {self.l1}")
+        require(self.l1_delta >= 0, f"l1_delta must be >= 0, got {self.l1_delta}")
         require(
-            self.optimizer in ("lbfgs", "nadam"), f"optimizer must be lbfgs|nadam, got {self.optimizer!r}"
+            self.optimizer in ("lbfgs", "bfgs", "nadam"),
+            f"optimizer must be lbfgs|bfgs|nadam, got {self.optimizer!r}",
         )
         require(
             self.precondition in ("features", "none"),
@@ -69,8 +74,8 @@ class GoalIOCConfig:
         require(0 < self.min_fraction <= 1, f"min_fraction must be in (0, 1], got {self.min_fraction}")
         require(self.horizon_nodes >= 1, f"horizon_nodes must be >= 1, got {self.horizon_nodes}")
         require(
-            self.gradient in ("analytic", "autodiff"),
-            f"gradient must be analytic|autodiff, got {self.gradient!r}",
+            self.gradient in ("analytic", "autodiff", "batched"),
+            f"gradient must be analytic|autodiff|batched, got {self.gradient!r}",
         )
         require(self.init_action_std > 0 and self.init_goal_std > 0, "init stds must be > 0")
         require(self.eps > 0, f"eps must be > 0, got {self.eps}")

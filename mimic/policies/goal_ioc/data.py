@@ -158,18 +158,21 @@ def simulate_episodes(source: object, indices: list[int] | range, seed: int = 0)
 
 
 def simulated_trajectories(
-    scale: str, seed: int = 0, layout: int | None = None
+    scale: str, seed: int = 0, layout: int | None = None, recipe: Path | None = None
 ) -> tuple[TrajectorySet, float]:
     """``(trajectories, dt)`` of the pointing stand-in at ``scale``, simulated in memory.
 
     Identical to ``mimic record pointing --scale SCALE --seed SEED --episodes N`` read back
     (same seeds per episode), without the dataset round trip; ``layout`` 0 simulates only the
-    training-layout episodes, 1 only the test ones.
+    training-layout episodes, 1 only the test ones. ``recipe``: a ``[pointing]`` TOML
+    (``datasets/pointing.toml``) whose ``layout_seed`` and other values are used; ``seed`` then
+    seeds only the episodes.
     """
 
     # the pointing source is reached through the record-kind registry, as `mimic record` reaches it:
     # the policies layer imports nothing of mimic.sources
-    src: Any = RECORD_KINDS.load("pointing").make_source(argparse.Namespace(scale=scale, seed=seed))
+    ns = argparse.Namespace(scale=scale, seed=None if recipe else seed, config=recipe)
+    src: Any = RECORD_KINDS.load("pointing").make_source(ns)
     ranges = {0: range(src.n_train), 1: range(src.n_train, src.default_episodes)}
     idx = ranges[layout] if layout is not None else range(src.default_episodes)
     dt = 1.0 / src.config.fps

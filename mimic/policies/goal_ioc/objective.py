@@ -56,7 +56,7 @@ from mimic.policies.goal_ioc.lqr import (
     relative_map,
     solve_goal_lqr,
 )
-from mimic.policies.goal_ioc.params import CostParams
+from mimic.policies.goal_ioc.params import CostParams, smooth_abs
 
 Objective = Literal["trajectory", "goal"]
 
@@ -130,6 +130,7 @@ def evaluate(
     horizon: int | None = None,
     ends: list[list[int]] | None = None,
     prior: HorizonPrior | None = None,
+    l1_delta: float = 0.0,
 ) -> ObjectiveValue:
     """Objective and analytic gradient (Theorem 3.3.2 via eq. 3.9-3.11) on ``data``.
 
@@ -165,8 +166,9 @@ def evaluate(
         _inject(inj, phi_obs, pol, s, goals, ends_all[i], norm * w)
     E_M, E_Mf = aggregated_feature_expectations(pol, inj, augmented_dynamics(dt))
     grad_m, grad_mf = E_M - phi_obs, E_Mf
-    J -= l1 * (np.abs(M).sum() + np.abs(M_f).sum())
-    grad = params.chain(grad_m - l1 * np.sign(M), grad_mf - l1 * np.sign(M_f))
+    (a, da), (a_f, da_f) = smooth_abs(M, l1_delta), smooth_abs(M_f, l1_delta)
+    J -= l1 * (a + a_f)
+    grad = params.chain(grad_m - l1 * da, grad_mf - l1 * da_f)
     return ObjectiveValue(J, grad, grad_m, grad_mf)
 
 

@@ -48,6 +48,18 @@ class CostParams:
         return np.concatenate([dL[TRIL_M], dL_f[TRIL_F]])
 
 
+def smooth_abs(m: np.ndarray, delta: float) -> tuple[float, np.ndarray]:
+    """The L1 term's ``(Σ √(m² + δ²) − δ, its gradient)``; with ``δ = 0`` ``(Σ |m|, sign(m))``.
+
+    Within δ of ``Σ|m|`` and twice differentiable, so that a quasi-Newton curvature model holds
+    where an entry crosses 0 (the kink of ``|m|`` breaks BFGS's line search; measured).
+    """
+    if delta == 0:
+        return float(np.abs(m).sum()), np.sign(m)
+    r = np.sqrt(m * m + delta * delta)
+    return float((r - delta).sum()), m / r
+
+
 def theta_from_factors(L: np.ndarray, L_f: np.ndarray) -> np.ndarray:
     return np.concatenate([np.tril(L)[TRIL_M], np.tril(L_f)[TRIL_F]])
 

@@ -47,6 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         "--simulate", choices=("small", "full"), help="simulate the pointing stand-in in memory instead"
     )
     parser.add_argument(
+        "--simulate-recipe", type=Path, default=None,
+        help="--simulate: a [pointing] recipe (layout_seed, train_repeats, ...; datasets/pointing.toml)",
+    )  # fmt: skip
+    parser.add_argument("--simulate-seed", type=int, default=0, help="--simulate: the episodes' seed")
+    parser.add_argument(
         "--objective", choices=("trajectory", "goal"), required=True, help="training objective"
     )
     runtime.add_out_argument(parser, "goal-ioc")
@@ -60,9 +65,11 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument("--traj-iters", type=int, default=None, help="override traj_iters")
     parser.add_argument("--goal-iters", type=int, default=None, help="override goal_iters")
     parser.add_argument(
-        "--gradient", choices=("analytic", "autodiff"), default=None, help="override gradient"
+        "--gradient", choices=("analytic", "autodiff", "batched"), default=None, help="override gradient"
     )
-    parser.add_argument("--optimizer", choices=("lbfgs", "nadam"), default=None, help="override optimizer")
+    parser.add_argument(
+        "--optimizer", choices=("lbfgs", "bfgs", "nadam"), default=None, help="override optimizer"
+    )
     parser.add_argument(
         "--protocol", choices=("online", "known-length"), default=None,
         help="goal objective: marginalise the unknown length (online, default) or use the true one",
@@ -140,7 +147,7 @@ def _run(args: argparse.Namespace) -> int:
     if (args.out / "config.json").exists() and not args.overwrite:
         raise CheckpointError(f"{args.out} already holds a checkpoint; pass --overwrite to replace it")
     if args.simulate:
-        data, dt = simulated_trajectories(args.simulate, layout=0)
+        data, dt = simulated_trajectories(args.simulate, args.simulate_seed, 0, args.simulate_recipe)
     else:
         data, dt = load_trajectories(args.dataset, layout=0)
     init = GoalIOCPolicy.from_pretrained(args.init).model if args.init else None
@@ -157,9 +164,11 @@ def _run(args: argparse.Namespace) -> int:
                              f"goal-ioc checkpoint ({args.objective} likelihood)", objective=args.objective,
                              trajectories=len(data), final_J=final, seconds=secs, iterations=iters,
                              converged=conv, optimizer=cfg.optimizer, protocol=model.protocol)  # fmt: skip
-    state = "converged" if conv else f"NOT CONVERGED (cap {h.get('cap')})"
+    state = "converged by its rule" if conv else f"NOT CONVERGED (cap {h.get('cap')})"
+    gn, cpu = h.get("grad_norm"), h.get("cpu_seconds")
     text = (f"{args.objective} likelihood, {cfg.optimizer}, {model.protocol}, {len(data)} trajectories "
             f"in {secs:.1f} s: {iters} iterations, final J={final if final is None else round(final, 5)}, "
+            f"|grad|={gn if gn is None else f'{gn:.2e}'}, {cpu if cpu is None else round(cpu, 1)} s CPU, "
             f"{state}")  # fmt: skip
     print(runtime.summary_line("goal-ioc", text, out, log))
     return 0

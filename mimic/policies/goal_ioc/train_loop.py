@@ -26,7 +26,7 @@ import torch
 from scipy.optimize import minimize
 
 from mimic.errors import ConfigError, SolverError
-from mimic.policies.goal_ioc import autodiff, objective
+from mimic.policies.goal_ioc import autodiff, batched, objective
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.horizon import HorizonPrior
 from mimic.policies.goal_ioc.lqr import N_A, ONE, relative_features
@@ -48,10 +48,11 @@ class FitResult:
     converged: bool  # True: the stopping rule fired; False: the cap (or nothing to do) ended the run
     final_objective: float  # objective at the returned parameters (NAdam: mean over the last window)
     grad_norm: float  # ‖∂J/∂θ‖₂ there (NAdam: norm of the window's mean gradient)
+    cpu_seconds: float = 0.0  # CPU time of this process during the run (all threads)
 
     def summary(self) -> dict[str, object]:
         return {"curve": self.curve, "grad_curve": self.grad_curve, "seconds": self.seconds, "iters": self.iters, "converged": self.converged,
-                "final_objective": self.final_objective, "grad_norm": self.grad_norm}  # fmt: skip
+                "final_objective": self.final_objective, "grad_norm": self.grad_norm, "cpu_seconds": self.cpu_seconds}  # fmt: skip
 
     def line(self, name: str, cap: int) -> str:
         if self.converged:
@@ -60,7 +61,8 @@ class FitResult:
             how = f"NOT CONVERGED: hit the cap of {cap} iterations"
         else:
             how = f"NOT CONVERGED: the optimiser stopped before the stopping rule fired (cap {cap})"
-        return f"{name}: {self.iters} iterations, J={self.final_objective:.5f}, |grad|={self.grad_norm:.2e} ({how})"
+        return (f"{name}: {self.iters} iterations, J={self.final_objective:.5f}, |grad|={self.grad_norm:.2e}, "
+                f"{self.seconds:.1f} s wall / {self.cpu_seconds:.1f} s CPU ({how})")  # fmt: skip
 
 
 def stopped(curve: list[float], grad_norm: float, cfg: GoalIOCConfig) -> bool:
@@ -102,8 +104,8 @@ def value_and_grad(
     ends: list[list[int]] | None,
     prior: HorizonPrior | None = None,
 ) -> tuple[float, np.ndarray]:
-    kw = {"dt": dt, "beta": cfg.beta, "l1": cfg.l1, "ends": ends}
-    if cfg.gradient == "autodiff":
+    kw = {"dt": dt, "beta": cfg.beta, "l1": cfg.l1, "ends": ends, "l1_delta": cfg.l1_delta}
+    if cfg.gradient == "autodiff":  # "batched" falls back to analytic here (value_and_grad_fn)
         if prior is not None and obj == "goal":
             raise ConfigError(
                 "gradient = 'autodiff' implements the known-length protocol only; use 'analytic'"
@@ -111,6 +113,29 @@ def value_and_grad(
         return autodiff.value_and_grad(params, data, obj, **kw)
     v = objective.evaluate(params, data, obj, prior=prior, **kw)  # type: ignore[arg-type]
     return v.J, v.grad
+
+
+ValueAndGrad = Callable[[CostParams], tuple[float, np.ndarray]]
+
+
+def value_and_grad_fn(
+    data: TrajectorySet,
+    obj: Objective,
+    cfg: GoalIOCConfig,
+    dt: float,
+    ends: list[list[int]] | None,
+    prior: HorizonPrior | None = None,
+) -> ValueAndGrad:
+    """``θ ↦ (J, ∂J/∂θ)`` on fixed data and prefix ends.
+
+    ``gradient = "batched"`` runs the online goal objective as one padded torch pass
+    (:mod:`~mimic.policies.goal_ioc.batched`, autograd; equal to the analytic gradient, tested);
+    every other case (the trajectory objective, the known-length protocol) uses ``analytic``.
+    """
+    if cfg.gradient == "batched" and obj == "goal" and prior is not None and ends is not None:
+        batch = batched.GoalBatch.build(data, ends, prior, cfg.beta)
+        return lambda p: batched.value_and_grad(p.theta, batch, dt, cfg.l1, p.eps, p.eps_f, cfg.l1_delta)
+    return lambda p: value_and_grad(p, data, obj, cfg, dt, ends, prior)
 
 
 def fit(
@@ -124,10 +149,10 @@ def fit(
     prior: HorizonPrior | None = None,
 ) -> FitResult:
     """Maximise ``obj`` from ``params`` (``prior``: online protocol of the goal objective)."""
-    run = _lbfgs if cfg.optimizer == "lbfgs" else _nadam
-    t0 = time.perf_counter()
+    run = _nadam if cfg.optimizer == "nadam" else _lbfgs
+    t0, c0 = time.perf_counter(), time.process_time()
     res = run(params, data, obj, cfg, dt, iters, on_step, prior)
-    res.seconds = time.perf_counter() - t0
+    res.seconds, res.cpu_seconds = time.perf_counter() - t0, time.process_time() - c0
     return res
 
 
@@ -143,18 +168,18 @@ def _lbfgs(
     gnorm: list[float] = []
     last: dict[bytes, tuple[float, np.ndarray]] = {}
     state = {"converged": False}
+    vg = value_and_grad_fn(data, obj, cfg, dt, ends, prior)
+    name = "BFGS" if cfg.optimizer == "bfgs" else "L-BFGS"
 
     def f(u: np.ndarray) -> tuple[float, np.ndarray]:
         theta = d * u  # L-BFGS works on u = θ / d (module docstring)
         try:
-            J, g = value_and_grad(
-                CostParams(theta.copy(), params.eps, params.eps_f), data, obj, cfg, dt, ends, prior
-            )
+            J, g = vg(CostParams(theta.copy(), params.eps, params.eps_f))
         except SolverError as e:
-            raise SolverError(f"L-BFGS iteration {len(curve)} ({obj} likelihood): {e}") from None
+            raise SolverError(f"{name} iteration {len(curve)} ({obj} likelihood): {e}") from None
         if not (np.isfinite(J) and np.isfinite(g).all()):
             raise SolverError(
-                f"L-BFGS iteration {len(curve)} ({obj} likelihood): objective {J} or its gradient is not "
+                f"{name} iteration {len(curve)} ({obj} likelihood): objective {J} or its gradient is not "
                 f"finite (|θ|max {np.abs(theta).max():.3g}); check the data for NaN/inf or huge values"
             )
         last.clear()
@@ -175,17 +200,21 @@ def _lbfgs(
             raise StopIteration
 
     if iters == 0:
-        J, g = value_and_grad(params, data, obj, cfg, dt, ends, prior)
+        J, g = vg(params)
         return FitResult(params, [], [], 0.0, 0, False, J, float(np.linalg.norm(g)))
-    res = minimize(f, params.theta / d, jac=True, method="L-BFGS-B", callback=callback,
-                   options={"maxiter": iters, "maxfun": 20 * iters, "ftol": 1e-15, "gtol": 0.0, "maxls": 50})  # fmt: skip
+    if cfg.optimizer == "bfgs":  # full-memory BFGS: the whole 146 × 146 inverse-Hessian estimate
+        res = minimize(f, params.theta / d, jac=True, method="BFGS", callback=callback,
+                       options={"maxiter": iters, "gtol": 0.0, "xrtol": 0.0})  # fmt: skip
+    else:
+        res = minimize(f, params.theta / d, jac=True, method="L-BFGS-B", callback=callback,
+                       options={"maxiter": iters, "maxfun": 20 * iters, "ftol": 1e-15, "gtol": 0.0, "maxls": 50})  # fmt: skip
     theta = d * np.asarray(res.x, float)
-    J, g = value_and_grad(CostParams(theta, params.eps, params.eps_f), data, obj, cfg, dt, ends, prior)
+    J, g = vg(CostParams(theta, params.eps, params.eps_f))
     converged = state["converged"] or stopped([*curve, J], float(np.linalg.norm(g)), cfg)
     if not converged and len(curve) < iters:  # neither the rule nor the cap ended it: the line search
         # gave up (scipy's status 2, or 0 when no step reduced the objective at machine precision)
         raise SolverError(
-            f"L-BFGS ({obj} likelihood) stopped at iteration {len(curve)} without meeting the stopping "
+            f"{name} ({obj} likelihood) stopped at iteration {len(curve)} without meeting the stopping "
             f"rule: its line search found no step that raises J (scipy: {res.message}; J={J:.6g}, "
             f"|grad|={np.linalg.norm(g):.3g}); try --optimizer nadam or a larger l1"
         )
@@ -215,7 +244,7 @@ def _nadam(
             else None
         )
         p = CostParams(theta.detach().numpy().copy(), params.eps, params.eps_f)
-        J, g = value_and_grad(p, batch, obj, cfg, dt, ends, prior)
+        J, g = value_and_grad_fn(batch, obj, cfg, dt, ends, prior)(p)
         if not (np.isfinite(J) and np.isfinite(g).all()):
             raise SolverError(
                 f"NAdam iteration {it} ({obj} likelihood): objective {J} or its gradient is not finite"

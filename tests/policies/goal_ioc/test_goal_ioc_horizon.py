@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -156,3 +158,17 @@ def test_non_finite_frames_a_one_goal_layout_and_all_short_trajectories_are_name
         DatasetError, match=f"all 2 trajectories are shorter than the minimum prefix of {MIN_STATES}"
     ):
         to_trajectories([_episode(0, 3, goals), _episode(1, 4, goals)], DT)
+
+
+def test_a_simulation_recipe_sets_the_layout_and_the_seed_only_the_episodes(tmp_path: Path) -> None:
+    from mimic.policies.goal_ioc.data import simulated_trajectories
+
+    recipe = tmp_path / "pop.toml"
+    recipe.write_text("[pointing]\noperators = 1\ngoals_used = 2\ntrain_repeats = 1\nlayout_seed = 7\n")
+    a, _ = simulated_trajectories("small", 5, 0, recipe)
+    b, _ = simulated_trajectories("small", 6, 0, recipe)
+    default, _ = simulated_trajectories("small", 5, 0)  # no recipe: seed 5 is also the layout seed
+    sa, sb = a.states[0], b.states[0]
+    assert len(a) == 2 and (sa.shape != sb.shape or not np.allclose(sa, sb))  # other episode noise
+    np.testing.assert_array_equal(a.goals[0], b.goals[0])  # one layout: the recipe's layout_seed
+    assert not np.allclose(a.goals[0], default.goals[0])

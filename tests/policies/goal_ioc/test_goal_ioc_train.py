@@ -99,14 +99,17 @@ def test_one_nadam_step_is_the_same_with_analytic_and_autodiff_gradients(
     np.testing.assert_allclose(a.theta, b.theta, rtol=1e-9, atol=1e-12)
 
 
-def test_lbfgs_names_the_iteration_when_the_objective_is_not_finite(data: objective.TrajectorySet) -> None:
+@pytest.mark.parametrize(("optimizer", "name"), [("lbfgs", "L-BFGS"), ("bfgs", "BFGS")])
+def test_lbfgs_names_the_iteration_when_the_objective_is_not_finite(
+    data: objective.TrajectorySet, optimizer: str, name: str
+) -> None:
     bad = data.subset(range(len(data)))
     bad.states[3] = bad.states[3].copy()
     bad.states[3][5, lqr.VEL] = np.inf
     with pytest.raises(
-        SolverError, match=r"L-BFGS iteration 0 \(trajectory likelihood\): objective .* not finite"
+        SolverError, match=rf"^{name} iteration 0 \(trajectory likelihood\): objective .* not finite"
     ):
-        fit(params.initial_params(DT), bad, "trajectory", GoalIOCConfig(), DT, 10)
+        fit(params.initial_params(DT), bad, "trajectory", GoalIOCConfig(optimizer=optimizer), DT, 10)
 
 
 def test_checkpoint_round_trip_keeps_the_posteriors(data: objective.TrajectorySet, tmp_path: Path) -> None:
@@ -125,8 +128,9 @@ def test_checkpoint_round_trip_keeps_the_posteriors(data: objective.TrajectorySe
             np.testing.assert_allclose(a, b, rtol=1e-12)
 
 
+@pytest.mark.parametrize(("optimizer", "name"), [("lbfgs", "L-BFGS"), ("bfgs", "BFGS")])
 def test_lbfgs_names_the_iteration_when_its_line_search_fails(
-    data: objective.TrajectorySet, monkeypatch: pytest.MonkeyPatch
+    data: objective.TrajectorySet, monkeypatch: pytest.MonkeyPatch, optimizer: str, name: str
 ) -> None:
     # a gradient that points the wrong way (as a bug or a discontinuous objective would give):
     # no step along it raises J, so scipy's line search gives up before the stopping rule fires
@@ -137,6 +141,6 @@ def test_lbfgs_names_the_iteration_when_its_line_search_fails(
         return J, -g
 
     monkeypatch.setattr(train_loop, "value_and_grad", wrong_way)
-    with pytest.raises(SolverError, match=r"L-BFGS \(trajectory likelihood\) stopped at iteration \d+ without "
+    with pytest.raises(SolverError, match=rf"^{name} \(trajectory likelihood\) stopped at iteration \d+ without "
                        r"meeting the stopping rule"):  # fmt: skip
-        fit(params.initial_params(DT), data, "trajectory", GoalIOCConfig(), DT, 50)
+        fit(params.initial_params(DT), data, "trajectory", GoalIOCConfig(optimizer=optimizer), DT, 50)
