@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from mimic.bench import BenchRow
-from mimic.policies.goal_ioc import autodiff, lqr, objective, params
+from mimic.policies.goal_ioc import autodiff, batched, lqr, objective, params
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.horizon import HorizonPrior
 from mimic.policies.goal_ioc.model import GoalIOCModel
@@ -95,6 +95,15 @@ def _training_rows(quick: bool) -> list[BenchRow]:
     t0 = time.perf_counter()
     autodiff.value_and_grad(model.params, data, "goal", **kw)
     t_ad = time.perf_counter() - t0
+    rng = np.random.default_rng(2)
+    ends = objective.draw_prefix_ends(np.array([len(x) for x in data.states]), 5, 0.1, rng)
+    t0 = time.perf_counter()
+    objective.evaluate(model.params, data, "goal", ends=ends, prior=model.horizon, **kw)  # type: ignore[arg-type]
+    t_on = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    batch = batched.GoalBatch.build(data, ends, model.horizon, 4.0)
+    batched.value_and_grad(model.params.theta, batch, DT, 1e-4, model.params.eps, model.params.eps_f)
+    t_bat = time.perf_counter() - t0
     cfg = GoalIOCConfig()
     iters = (20, 10) if quick else (100, 50)
     t0 = time.perf_counter()
@@ -104,6 +113,8 @@ def _training_rows(quick: bool) -> list[BenchRow]:
     return [
         BenchRow(SUITE, f"goal-likelihood gradient, {n} trajectories", t_an, "s", "torch autograd", t_ad,
                  note="analytic Theorem 3.3.2, known-length protocol, 5 prefixes per trajectory"),
+        BenchRow(SUITE, f"online goal-likelihood gradient, batched, {n} trajectories", t_bat, "s",
+                 "analytic per-trajectory loop", t_on, note="online protocol, 16 length hypotheses, 5 prefixes each"),
         BenchRow(SUITE, f"training {iters[0]}+{iters[1]} iterations, {n} trajectories", t_train, "s",
                  note=f"{cfg.optimizer}, trajectory then goal likelihood (online protocol)"),
     ]  # fmt: skip

@@ -58,10 +58,12 @@ def test_record_train_eval_chain(tmp_path: Path, capsys: pytest.CaptureFixture[s
         "4",
     ]
     assert main(rec) == 0
-    assert main(["train", "goal-ioc", "--dataset", str(root), "--objective", "trajectory",
+    # a few L-BFGS steps from the neutral start: with 2 training reaches a model trained further
+    # (e.g. 40 BFGS iterations) overfits them and misses 1 of the 2 test reaches even at 100 %
+    assert main(["train", "goal-ioc", "--dataset", str(root), "--objective", "trajectory", "--optimizer", "lbfgs",
                  "--out", str(pol / "traj"), "--traj-iters", "4"]) == 0  # fmt: skip
     assert main(["train", "goal-ioc", "--dataset", str(root), "--objective", "goal", "--init", str(pol / "traj"),
-                 "--out", str(pol / "goal"), "--goal-iters", "3"]) == 0  # fmt: skip
+                 "--optimizer", "lbfgs", "--out", str(pol / "goal"), "--goal-iters", "3"]) == 0  # fmt: skip
     before = (pol / "goal" / "model.safetensors").read_bytes()
     again = ["train", "goal-ioc", "--dataset", str(root), "--objective", "goal", "--init", str(pol / "traj"),
              "--out", str(pol / "goal"), "--goal-iters", "1"]  # fmt: skip

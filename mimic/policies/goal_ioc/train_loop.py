@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.optimize import minimize
+from scipy.optimize import OptimizeResult, minimize
 
 from mimic.errors import ConfigError, SolverError
 from mimic.policies.goal_ioc import autodiff, batched, objective
@@ -202,12 +202,7 @@ def _lbfgs(
     if iters == 0:
         J, g = vg(params)
         return FitResult(params, [], [], 0.0, 0, False, J, float(np.linalg.norm(g)))
-    if cfg.optimizer == "bfgs":  # full-memory BFGS: the whole 146 × 146 inverse-Hessian estimate
-        res = minimize(f, params.theta / d, jac=True, method="BFGS", callback=callback,
-                       options={"maxiter": iters, "gtol": 0.0, "xrtol": 0.0})  # fmt: skip
-    else:
-        res = minimize(f, params.theta / d, jac=True, method="L-BFGS-B", callback=callback,
-                       options={"maxiter": iters, "maxfun": 20 * iters, "ftol": 1e-15, "gtol": 0.0, "maxls": 50})  # fmt: skip
+    res = _minimize(f, params.theta / d, callback, cfg.optimizer, iters)
     theta = d * np.asarray(res.x, float)
     J, g = vg(CostParams(theta, params.eps, params.eps_f))
     converged = state["converged"] or stopped([*curve, J], float(np.linalg.norm(g)), cfg)
@@ -220,6 +215,16 @@ def _lbfgs(
         )
     return FitResult(CostParams(theta, params.eps, params.eps_f), curve, gnorm, 0.0, len(curve), converged, J,
                      float(np.linalg.norm(g)))  # fmt: skip
+
+
+def _minimize(f: Callable, u0: np.ndarray, callback: Callable, optimizer: str, iters: int) -> OptimizeResult:
+    """scipy's BFGS (full-memory: the whole 146 × 146 inverse-Hessian estimate) or L-BFGS-B, unbounded;
+    only the stopping rule (the callback) or the cap ends a run."""
+    if optimizer == "bfgs":
+        return minimize(f, u0, jac=True, method="BFGS", callback=callback,
+                        options={"maxiter": iters, "gtol": 0.0, "xrtol": 0.0})  # fmt: skip
+    return minimize(f, u0, jac=True, method="L-BFGS-B", callback=callback,
+                    options={"maxiter": iters, "maxfun": 20 * iters, "ftol": 1e-15, "gtol": 0.0, "maxls": 50})  # fmt: skip
 
 
 def _nadam(

@@ -35,7 +35,7 @@ def data() -> objective.TrajectorySet:
 def test_lbfgs_runs_the_trajectory_objective_to_the_stopping_rule(data: objective.TrajectorySet) -> None:
     cfg = GoalIOCConfig(beta=2.0, prefixes=3, min_fraction=0.2)  # the default stopping rule
     p0 = params.initial_params(DT, action_std=0.1, goal_std=0.1)
-    kw = {"dt": DT, "beta": 2.0, "l1": cfg.l1}
+    kw = {"dt": DT, "beta": 2.0, "l1": cfg.l1, "l1_delta": cfg.l1_delta}  # the objective fit maximises
     J0 = objective.evaluate(p0, data, "trajectory", **kw).J
     r1 = fit(p0, data, "trajectory", cfg, DT, 500)
     assert r1.converged and r1.iters < 500 and r1.grad_norm <= cfg.grad_tol
