@@ -27,9 +27,8 @@ class GoalIOCConfig:
     l1: float = 1e-4  # L1 weight on the entries of M and M_f
     l1_delta: float = 1e-3  # each |m| of the L1 term smoothed to √(m² + δ²) − δ (0: the exact |m|)
     optimizer: Optimizer = "bfgs"  # full-batch BFGS or L-BFGS (scipy), or minibatch NAdam (thesis §3.4.3)
-    precondition: Literal["features", "none"] = (
-        "none"  # "features": (L-)BFGS on θ scaled by the features' spread
-    )
+    # "none": (L-)BFGS on θ itself; "features": on θ scaled by the features' spread
+    precondition: Literal["features", "none"] = "none"
     protocol: Protocol = "online"  # goal objective: horizon marginalised (online) or the true length known
     traj_iters: int = 5000  # cap on trajectory-likelihood iterations (eq. 3.8)
     goal_iters: int = 5000  # cap on goal-likelihood iterations (Algorithm 1), from the traj optimum
