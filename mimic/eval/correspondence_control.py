@@ -11,8 +11,15 @@ oracle — this module measures:
   controlling controller's position, through everything ``grip`` does): its smallest singular value
   (m of gripper per m of hand; 0: some hand motion does not move the gripper) and whether it has an
   eigenvalue with non-positive real part (a hand motion that moves the gripper *against* itself:
-  a visual servo through it diverges along that direction). The hand's frame (relative to the
-  headset, x forward, z up) and Baxter's base frame share their axes for an operator facing the scene;
+  a visual servo through it diverges along that direction). The hand's frame (the room's axes,
+  the headset's position subtracted: x forward, z up) and Baxter's base frame share their axes for
+  an operator facing the scene; a person's facing yaw (``N(0, 5°)``) turns them by a few degrees,
+  which moves no eigenvalue across 0 (on the default operators, undoing the yaw changes no point's
+  sign). An IK map (the oracle, calibrated IK) has non-positive points where the hand pose asks
+  for more than the arm can do: at the far edge of the range neither posture-IK solve reaches the
+  pose (position and orientation together; 0.5–3.7 cm off), the fallback keeps the one nearer the
+  habit posture, not the one nearer the pose, and the two samples of a central difference land on
+  different failed solves — the gripper really does move against the hand there;
 * the **sensitivity to the other controller**: ``‖∂ grip / ∂ other hand‖₂`` (the true map: 0);
 * the **hand-still jitter**: the RMS distance of the gripper from its mean while a resting hand
   drifts (``drift``: a sequence of position offsets added to one controller), separately for the
