@@ -17,7 +17,7 @@ oracle — this module measures:
   which moves no eigenvalue across 0 (on the default operators, undoing the yaw changes no point's
   sign). An IK map (the oracle, calibrated IK) has non-positive points where the hand pose asks
   for more than the arm can do: at the far edge of the range neither posture-IK solve reaches the
-  pose (position and orientation together; 0.5–3.7 cm off), the fallback keeps the one nearer the
+  pose (position and orientation together; 0.4–3.7 cm off), the fallback keeps the one nearer the
   habit posture, not the one nearer the pose, and the two samples of a central difference land on
   different failed solves — the gripper really does move against the hand there;
 * the **sensitivity to the other controller**: ``‖∂ grip / ∂ other hand‖₂`` (the true map: 0);
