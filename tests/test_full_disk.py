@@ -55,7 +55,7 @@ def _at_limit(dirs: list[Path], nbytes: int) -> Path | None:
 
 
 def _watch(
-    proc: subprocess.Popen, full: Callable[[], Any], timeout: float, what: str
+    proc: subprocess.Popen, full: Callable[[], Any], timeout: float, what: str, err: Path | None = None
 ) -> tuple[Any, float | None]:
     """Poll ``proc`` until it exits; returns (the first truthy ``full()``, s from then to the exit)."""
     found, t_full, deadline = None, None, time.monotonic() + timeout
@@ -68,7 +68,8 @@ def _watch(
     if proc.poll() is None:
         proc.kill()
         proc.wait()
-        pytest.fail(f"{what} still running after {timeout} s")
+        tail = err.read_text()[-3000:] if err is not None else ""
+        pytest.fail(f"{what} still running after {timeout} s; its stderr ends:\n{tail}")
     return found or full(), (t_exit - t_full) if t_full is not None else None
 
 
@@ -80,7 +81,7 @@ def run_limited(cmd: list[str], nbytes: int, watch: list[Path], env: dict[str, s
             cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_limit(nbytes), cwd=REPO
         )
         full, after = _watch(
-            proc, lambda: _at_limit(watch, nbytes), timeout, f"{cmd[1:3]} under a file-size limit"
+            proc, lambda: _at_limit(watch, nbytes), timeout, f"{cmd[1:3]} under a file-size limit", err_path
         )
     return proc.returncode, err_path.read_text(), full, after
 
@@ -122,7 +123,8 @@ def _assert_clean_failure(
 
 RUNLOG_CHILD = textwrap.dedent(
     """
-    import sys, numpy as np
+    import faulthandler, sys, numpy as np
+    faulthandler.dump_traceback_later(60, exit=True)  # a hang shows where it is
     from mimic.cli import main  # noqa: F401  (the CLI's handler is what a command gets)
     from mimic.errors import WriteFailedError
     from mimic.runlog import RunLog
@@ -403,7 +405,8 @@ def _run_until_full(cmd: list[str], disk: Path, env: dict[str, str], timeout: fl
     err_path = disk.parent / f"stderr-{time.monotonic_ns()}.txt"
     with open(err_path, "w") as err:
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, cwd=REPO)
-        _, after = _watch(proc, lambda: os.statvfs(disk).f_bavail == 0, timeout, f"{cmd[1:3]} on a full disk")
+        what = f"{cmd[1:3]} on a full disk"
+        _, after = _watch(proc, lambda: os.statvfs(disk).f_bavail == 0, timeout, what, err_path)
     return proc.returncode, err_path.read_text(), after
 
 

@@ -220,14 +220,18 @@ class Sinks:
         """After a failed write: close what can still be closed without waiting on a stopped writer."""
         with contextlib.suppress(Exception):
             self.mcap.close()
+        closed = False
         if not self.rrd_failed and self._rrd_stopped() is None:
             # rerun's writer may have failed a moment ago without saying so yet: then its disconnect
             # blocks for good. Try it on a daemon thread and wait a bounded time, never for good.
             closer = threading.Thread(target=self._close_rrd_quietly, name="mimic-rrd-close", daemon=True)
             closer.start()
             closer.join(timeout=ABORT_WAIT_S)
-            if closer.is_alive():  # stuck: rerun's at-exit shutdown would wait on the same writer
-                rr.unregister_shutdown()
+            closed = not closer.is_alive()
+        if not closed:
+            # A file writer that stopped (or a close that is stuck) is never waited for, and rerun's
+            # at-exit shutdown would wait on it for good: the process could not exit.
+            rr.unregister_shutdown()
 
     def _close_rrd_quietly(self) -> None:
         with contextlib.suppress(Exception):

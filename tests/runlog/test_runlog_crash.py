@@ -189,3 +189,22 @@ def test_a_run_left_open_is_closed_as_an_error_at_exit(tmp_path):
     doc = json.loads((run_dir / "run.json").read_text())
     assert doc["status"] == "error" and doc["error"] == "the process exited without closing the run log"
     assert read_mcap(run_dir / "run.mcap").complete and verify_rrd(run_dir / "run.rrd")[0]
+
+
+@pytest.mark.parametrize("stopped", [True, False])
+def test_a_stopped_rrd_writer_is_not_waited_for_at_exit(tmp_path, monkeypatch, stopped):
+    """After a failed write, rerun's at-exit shutdown must not wait on a file writer that stopped
+    (it would wait for good: the process could not exit); a writer that can still close is closed."""
+    from mimic.runlog import sinks
+
+    calls: list[str] = []
+    monkeypatch.setattr(sinks.rr, "unregister_shutdown", lambda: calls.append("unregistered"))
+    log = RunLog("abort", root=tmp_path)
+    log.scalars("x", 1.0)
+    log.flush()
+    log._sinks.rrd_failed = stopped  # as the flush check leaves it when the file writer stopped
+    log._sinks.abort()
+    assert calls == (["unregistered"] if stopped else [])
+    if not stopped:  # closed: the footer was written
+        assert has_footer(log.rrd_path)
+    log.close("failed", "test", raise_on_failure=False)
