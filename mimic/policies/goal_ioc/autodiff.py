@@ -16,12 +16,15 @@ import torch
 from mimic.errors import SolverError
 from mimic.policies.goal_ioc.lqr import N_A, N_G, N_S, N_X, N_Z, POS, VEL, augmented_dynamics, goal_offset
 from mimic.policies.goal_ioc.objective import Objective, TrajectorySet, prefix_ends
-from mimic.policies.goal_ioc.params import TRIL_F, TRIL_M, CostParams
+from mimic.policies.goal_ioc.params import TRIL_F, TRIL_M, CostParams, free_mask
 
 DT = torch.float64
 
 
-def matrices_t(theta: torch.Tensor, eps: float, eps_f: float) -> tuple[torch.Tensor, torch.Tensor]:
+def matrices_t(
+    theta: torch.Tensor, eps: float, eps_f: float, running_cost: str = "goal-relative"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:meth:`CostParams.matrices` in torch (``running_cost`` as there)."""
     n = len(TRIL_M[0])
     L = torch.zeros(N_X, N_X, dtype=DT).index_put(
         (torch.as_tensor(TRIL_M[0]), torch.as_tensor(TRIL_M[1])), theta[:n]
@@ -29,7 +32,9 @@ def matrices_t(theta: torch.Tensor, eps: float, eps_f: float) -> tuple[torch.Ten
     L_f = torch.zeros(N_S, N_S, dtype=DT).index_put(
         (torch.as_tensor(TRIL_F[0]), torch.as_tensor(TRIL_F[1])), theta[n:]
     )
-    return L @ L.T + eps * torch.eye(N_X, dtype=DT), L_f @ L_f.T + eps_f * torch.eye(N_S, dtype=DT)
+    keep = torch.as_tensor(free_mask(running_cost), dtype=DT)
+    L = L * keep[:, None]
+    return L @ L.T + eps * torch.diag(keep), L_f @ L_f.T + eps_f * torch.eye(N_S, dtype=DT)
 
 
 def smooth_abs_t(m: torch.Tensor, delta: float) -> torch.Tensor:
@@ -103,7 +108,7 @@ def objective_t(
 ) -> torch.Tensor:
     """The objective of :func:`mimic.policies.goal_ioc.objective.evaluate` (known-length protocol)
     as a differentiable tensor."""
-    M, M_f = matrices_t(theta, params.eps, params.eps_f)
+    M, M_f = matrices_t(theta, params.eps, params.eps_f, params.running_cost)
     T_max = (horizon or data.max_len) - 1
     P, v = soft_riccati_t(M, M_f, dt, T_max)
     lengths = np.array([len(s) for s in data.states])

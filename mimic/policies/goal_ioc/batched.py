@@ -45,7 +45,7 @@ from mimic.policies.goal_ioc.lqr import (
     relative_map,
 )
 from mimic.policies.goal_ioc.objective import TrajectorySet
-from mimic.policies.goal_ioc.params import CostParams, smooth_abs
+from mimic.policies.goal_ioc.params import CostParams, RunningCost, smooth_abs
 
 DT = torch.float64
 NEG = -1e300  # log of a masked entry: exp(NEG − max) is exactly 0 and its gradient too
@@ -132,9 +132,10 @@ def residual_maps(
 
 
 def objective_t(theta: torch.Tensor, batch: GoalBatch, dt: float, l1: float, eps: float,
-                eps_f: float, l1_delta: float = 0.0) -> torch.Tensor:  # fmt: skip
+                eps_f: float, l1_delta: float = 0.0,
+                running_cost: RunningCost = "goal-relative") -> torch.Tensor:  # fmt: skip
     """``J(θ)``: mean log posterior of the true goal over the samples, minus ``l1·(|M| + |M_f|)``."""
-    M, M_f = matrices_t(theta, eps, eps_f)
+    M, M_f = matrices_t(theta, eps, eps_f, running_cost)
     R, n = residual_maps(M, M_f, dt, batch.horizon, batch.tau0)
     return posterior_objective(R, n, batch) - l1 * (smooth_abs_t(M, l1_delta) + smooth_abs_t(M_f, l1_delta))
 
@@ -166,13 +167,14 @@ def posterior_objective(R: torch.Tensor, n: torch.Tensor, batch: GoalBatch) -> t
 
 
 def value_and_grad(theta: np.ndarray, batch: GoalBatch, dt: float, l1: float, eps: float,
-                   eps_f: float, l1_delta: float = 0.0) -> tuple[float, np.ndarray]:  # fmt: skip
+                   eps_f: float, l1_delta: float = 0.0,
+                   running_cost: RunningCost = "goal-relative") -> tuple[float, np.ndarray]:  # fmt: skip
     """``(J, ∂J/∂θ)``: the recursion in numpy with its adjoint by hand, the rest by autograd.
 
     ``l1_delta > 0`` replaces each ``|m|`` of the L1 term by ``√(m² + δ²) − δ``
     (:func:`~mimic.policies.goal_ioc.params.smooth_abs`).
     """
-    cp = CostParams(theta, eps, eps_f)
+    cp = CostParams(theta, eps, eps_f, running_cost)
     M, M_f = cp.matrices()
     tape = riccati_forward(M, M_f, dt, batch.horizon, batch.tau0)
     R = torch.tensor(tape.R, dtype=DT, requires_grad=True)

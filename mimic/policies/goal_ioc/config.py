@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from mimic.config import require
+from mimic.policies.goal_ioc.params import RUNNING_COSTS, RunningCost
 
 Optimizer = Literal["lbfgs", "bfgs", "nadam"]
 Protocol = Literal["online", "known-length"]
@@ -47,6 +48,10 @@ class GoalIOCConfig:
     init_action_std: float = 0.05  # m/s, initial soft-policy spread of the velocity change
     init_goal_std: float = 0.05  # m, initial final-cost scale
     eps: float = 1e-6  # M = LLᵀ + εI
+    # "goal-free": the running cost prices action, velocity and acceleration only, the goal enters
+    # through the final cost (the posterior telescopes to the cost-to-go, Dragan & Srinivasa);
+    # "goal-relative": the running cost also prices the hand's position relative to the goal
+    running_cost: RunningCost = "goal-free"
     seed: int = 0  # minibatch and prefix sampling
 
     def __post_init__(self) -> None:
@@ -80,3 +85,7 @@ class GoalIOCConfig:
         )
         require(self.init_action_std > 0 and self.init_goal_std > 0, "init stds must be > 0")
         require(self.eps > 0, f"eps must be > 0, got {self.eps}")
+        require(
+            self.running_cost in RUNNING_COSTS,
+            f"running_cost must be goal-free|goal-relative, got {self.running_cost!r}",
+        )

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from mimic.errors import CheckpointError
 from mimic.policies.checkpoint import load_checkpoint, save_checkpoint
 from mimic.policies.goal_ioc.horizon import HorizonPrior, WhitenedSteps, hypothesis_loglik, marginal_loglik
 from mimic.policies.goal_ioc.lqr import (
@@ -21,7 +22,7 @@ from mimic.policies.goal_ioc.lqr import (
     solve_goal_lqr,
 )
 from mimic.policies.goal_ioc.objective import TrajectorySet
-from mimic.policies.goal_ioc.params import N_THETA, CostParams
+from mimic.policies.goal_ioc.params import N_THETA, RUNNING_COSTS, CostParams
 
 KIND = "goal-ioc"
 
@@ -93,7 +94,7 @@ class GoalIOCModel:
         M, M_f = self.params.matrices()
         tensors = {"theta": self.params.theta, "M": M, "M_f": M_f}
         extra = {"dt": self.dt, "beta": self.beta, "objective": self.objective, "eps": self.params.eps,
-                 "eps_f": self.params.eps_f, "history": self.history, "protocol": self.protocol,
+                 "eps_f": self.params.eps_f, "running_cost": self.params.running_cost, "history": self.history, "protocol": self.protocol,
                  "horizon": None if self.horizon is None else self.horizon.to_json(),
                  "goal_layouts": self.goal_layouts}  # fmt: skip
         return save_checkpoint(out_dir, KIND, config, tensors, extra)
@@ -103,7 +104,12 @@ class GoalIOCModel:
         shapes = {"theta": (N_THETA,), "M": (N_X, N_X), "M_f": (N_S, N_S)}
         doc, t = load_checkpoint(ckpt_dir, KIND, shapes)
         ex = doc["extra"]
-        params = CostParams(t["theta"].astype(float), eps=float(ex["eps"]), eps_f=float(ex["eps_f"]))
+        running = str(ex.get("running_cost", "goal-relative"))  # checkpoints before it had every entry free
+        if running not in RUNNING_COSTS:
+            raise CheckpointError(
+                f"{ckpt_dir}/config.json: running_cost must be one of {RUNNING_COSTS}, got {running!r}"
+            )
+        params = CostParams(t["theta"].astype(float), float(ex["eps"]), float(ex["eps_f"]), running)  # type: ignore[arg-type]
         horizon = ex.get("horizon")
         prior = None if horizon is None else HorizonPrior.from_json(horizon, f"{ckpt_dir}/config.json")
         return cls(params, float(ex["dt"]), float(ex["beta"]), str(ex["objective"]), ex.get("history", {}),

@@ -119,11 +119,18 @@ def train_model(
 
     if objective == "trajectory" or init is None:
         params = run(
-            initial_params(dt, cfg.init_action_std, cfg.init_goal_std, cfg.eps), "trajectory", cfg.traj_iters
+            initial_params(dt, cfg.init_action_std, cfg.init_goal_std, cfg.eps, cfg.running_cost),
+            "trajectory",
+            cfg.traj_iters,
         )
     else:
         if abs(init.dt - dt) > 1e-9:
             raise CheckpointError(f"--init model has dt={init.dt} s, the dataset has dt={dt} s")
+        if init.params.running_cost != cfg.running_cost:
+            raise CheckpointError(
+                f"--init model has running_cost={init.params.running_cost!r}, the config asks for "
+                f"{cfg.running_cost!r}; train its trajectory model with the same running_cost"
+            )
         params = init.params
         history["init"] = init.history
     if objective == "goal":

@@ -134,7 +134,9 @@ def value_and_grad_fn(
     """
     if cfg.gradient == "batched" and obj == "goal" and prior is not None and ends is not None:
         batch = batched.GoalBatch.build(data, ends, prior, cfg.beta)
-        return lambda p: batched.value_and_grad(p.theta, batch, dt, cfg.l1, p.eps, p.eps_f, cfg.l1_delta)
+        return lambda p: batched.value_and_grad(
+            p.theta, batch, dt, cfg.l1, p.eps, p.eps_f, cfg.l1_delta, p.running_cost
+        )
     return lambda p: value_and_grad(p, data, obj, cfg, dt, ends, prior)
 
 
@@ -174,7 +176,7 @@ def _lbfgs(
     def f(u: np.ndarray) -> tuple[float, np.ndarray]:
         theta = d * u  # L-BFGS works on u = θ / d (module docstring)
         try:
-            J, g = vg(CostParams(theta.copy(), params.eps, params.eps_f))
+            J, g = vg(params.with_theta(theta.copy()))
         except SolverError as e:
             raise SolverError(f"{name} iteration {len(curve)} ({obj} likelihood): {e}") from None
         if not (np.isfinite(J) and np.isfinite(g).all()):
@@ -204,7 +206,7 @@ def _lbfgs(
         return FitResult(params, [], [], 0.0, 0, False, J, float(np.linalg.norm(g)))
     res = _minimize(f, params.theta / d, callback, cfg.optimizer, iters)
     theta = d * np.asarray(res.x, float)
-    J, g = vg(CostParams(theta, params.eps, params.eps_f))
+    J, g = vg(params.with_theta(theta))
     converged = state["converged"] or stopped([*curve, J], float(np.linalg.norm(g)), cfg)
     if not converged and len(curve) < iters:  # neither the rule nor the cap ended it: the line search
         # gave up (scipy's status 2, or 0 when no step reduced the objective at machine precision)
@@ -213,7 +215,7 @@ def _lbfgs(
             f"rule: its line search found no step that raises J (scipy: {res.message}; J={J:.6g}, "
             f"|grad|={np.linalg.norm(g):.3g}); try --optimizer nadam or a larger l1"
         )
-    return FitResult(CostParams(theta, params.eps, params.eps_f), curve, gnorm, 0.0, len(curve), converged, J,
+    return FitResult(params.with_theta(theta), curve, gnorm, 0.0, len(curve), converged, J,
                      float(np.linalg.norm(g)))  # fmt: skip
 
 
@@ -248,7 +250,7 @@ def _nadam(
             if obj == "goal"
             else None
         )
-        p = CostParams(theta.detach().numpy().copy(), params.eps, params.eps_f)
+        p = params.with_theta(theta.detach().numpy().copy())
         J, g = value_and_grad_fn(batch, obj, cfg, dt, ends, prior)(p)
         if not (np.isfinite(J) and np.isfinite(g).all()):
             raise SolverError(
@@ -267,7 +269,7 @@ def _nadam(
             if stopped(means, g_mean, cfg):  # window means now vs one window earlier
                 converged = True
                 break
-    final = CostParams(theta.detach().numpy().copy(), params.eps, params.eps_f)
+    final = params.with_theta(theta.detach().numpy().copy())
     w = grads[-cfg.window :] or [np.zeros_like(params.theta)]
     return FitResult(final, curve, [float(np.linalg.norm(g)) for g in grads], 0.0, len(curve), converged, float(np.mean(curve[-cfg.window :] or [np.nan])),
                      float(np.linalg.norm(np.mean(w, axis=0))))  # fmt: skip

@@ -98,3 +98,20 @@ def test_smoothed_abs_is_within_delta_of_abs_and_its_gradient_is_its_slope() -> 
         e[idx] = h
         fd = (params.smooth_abs(m + e, 1e-3)[0] - params.smooth_abs(m - e, 1e-3)[0]) / (2 * h)
         assert da[idx] == pytest.approx(fd, rel=1e-6, abs=1e-9)
+
+
+def test_batched_goal_free_objective_and_gradient_equal_the_analytic_ones() -> None:
+    """The goal-free running cost (no position rows in M) through the batched pass as through
+    Theorem 3.3.2, including held prefixes; the masked entries get no gradient."""
+    data, ends, prior, _ = _setup(held=True)
+    rng = np.random.default_rng(3)
+    p0 = params.initial_params(DT, running_cost="goal-free")
+    p0 = p0.with_theta(p0.theta + rng.normal(0, 0.3, p0.theta.shape))
+    kw = {"dt": DT, "beta": 2.0, "l1": 1e-2, "ends": ends, "prior": prior, "l1_delta": 0.05}
+    v = objective.evaluate(p0, data, "goal", **kw)  # type: ignore[arg-type]
+    batch = batched.GoalBatch.build(data, ends, prior, beta=2.0)
+    value, g = batched.value_and_grad(p0.theta, batch, DT, 1e-2, p0.eps, p0.eps_f, 0.05, "goal-free")
+    assert value == pytest.approx(v.J, rel=1e-12)
+    np.testing.assert_allclose(g, v.grad, rtol=1e-9, atol=1e-10 * np.abs(v.grad).max())
+    n = len(params.TRIL_M[0])
+    assert not g[:n][np.isin(params.TRIL_M[0], params.X_POS)].any()

@@ -182,3 +182,66 @@ def test_posterior_and_objective_move_with_the_layout() -> None:
         a, b = objective.evaluate(cp, data, obj, **kw), objective.evaluate(cp, moved, obj, **kw)
         assert pytest.approx(b.J, rel=1e-9) == a.J
         np.testing.assert_allclose(a.grad, b.grad, rtol=1e-6, atol=1e-8)
+
+
+def _detour_pair(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two reaches from the same start to the same last four positions (so the same state), one
+    straight, one that first heads for another goal; and the goals."""
+    goals = np.array([[0.3, 0.0, 0.0], [0.0, 0.3, 0.0], [-0.2, -0.2, 0.1]])
+    t = np.linspace(0, 1, 40)[:, None]
+    s = t**3 * (10 - 15 * t + 6 * t**2)  # minimum-jerk profile
+    straight = s * goals[0] + rng.normal(0, 1e-3, (40, 3))
+    via = np.concatenate(
+        [s[:20] * 2 * 0.6 * goals[1], 0.6 * goals[1] + s[:20] * 2 * (goals[0] - 0.6 * goals[1])]
+    )
+    detour = via[:40] + rng.normal(0, 1e-3, (40, 3))
+    detour[-4:] = straight[-4:]
+    detour[0] = straight[0]
+    return lqr.states_from_positions(straight, DT), lqr.states_from_positions(detour, DT), goals
+
+
+def test_goal_free_running_cost_telescopes_so_an_early_detour_leaves_no_evidence() -> None:
+    """With the goal only in the final cost the log-likelihood difference between goals is
+    ``−V(z_t; g) + V(z_0; g)``: two paths from one start to one state give one posterior; with the
+    goal-relative running cost the detour toward another goal still counts against the true one."""
+    rng = np.random.default_rng(2)
+    straight, detour, goals = _detour_pair(rng)
+    base = params.initial_params(DT, running_cost="goal-free")
+    theta = base.theta + rng.normal(0, 0.3, base.theta.shape)
+    post = {}
+    for running in ("goal-free", "goal-relative"):
+        cp = params.CostParams(theta, running_cost=running)  # type: ignore[arg-type]
+        M, M_f = cp.matrices()
+        if running == "goal-free":
+            assert not M[3:6].any() and not M[:, 3:6].any()  # no position rows: goal-free
+        pol = lqr.solve_goal_lqr(M, M_f, DT, len(straight) - 1)
+        post[running] = [
+            lqr.goal_posterior(
+                lqr.prefix_loglik(pol, M, s, goals), lqr.log_distance_prior(s[:, lqr.POS], goals, 4.0)
+            )[-1]
+            for s in (straight, detour)
+        ]
+    np.testing.assert_allclose(post["goal-free"][0], post["goal-free"][1], atol=1e-9)
+    assert np.abs(post["goal-relative"][0] - post["goal-relative"][1]).max() > 1e-3
+
+
+def test_goal_free_gradient_matches_finite_differences_and_leaves_the_position_rows_at_zero() -> None:
+    _, data, cp, _ = _model_data(n=5)
+    cp = params.CostParams(
+        params.initial_params(DT, running_cost="goal-free").theta * 1.1, running_cost="goal-free"
+    )
+    kw = {"dt": DT, "beta": 2.0, "l1": 1e-4}
+    v = objective.evaluate(cp, data, "goal", **kw)
+    n = len(params.TRIL_M[0])
+    rows = params.TRIL_M[0]
+    assert not v.grad[:n][np.isin(rows, params.X_POS)].any()
+    rng = np.random.default_rng(1)
+    h = 1e-6
+    for j in rng.choice(np.flatnonzero(v.grad), 8, replace=False):
+        e = np.zeros_like(cp.theta)
+        e[j] = h
+        fd = (
+            objective.evaluate(cp.with_theta(cp.theta + e), data, "goal", **kw).J
+            - objective.evaluate(cp.with_theta(cp.theta - e), data, "goal", **kw).J
+        ) / (2 * h)
+        assert v.grad[j] == pytest.approx(fd, rel=1e-4, abs=1e-7)

@@ -112,11 +112,17 @@ def test_lbfgs_names_the_iteration_when_the_objective_is_not_finite(
         fit(params.initial_params(DT), bad, "trajectory", GoalIOCConfig(optimizer=optimizer), DT, 10)
 
 
-def test_checkpoint_round_trip_keeps_the_posteriors(data: objective.TrajectorySet, tmp_path: Path) -> None:
+@pytest.mark.parametrize("running", ["goal-free", "goal-relative"])
+def test_checkpoint_round_trip_keeps_the_posteriors(
+    data: objective.TrajectorySet, tmp_path: Path, running: str
+) -> None:
     prior = HorizonPrior.from_lengths([len(s) for s in data.states], 5)
-    m = GoalIOCModel(params.initial_params(DT), DT, 2.0, "goal", {"median_length": 25}, prior, "online")
+    p0 = params.initial_params(DT, running_cost=running)  # type: ignore[arg-type]
+    p0 = p0.with_theta(p0.theta * np.random.default_rng(0).uniform(0.5, 1.5, p0.theta.shape))
+    m = GoalIOCModel(p0, DT, 2.0, "goal", {"median_length": 25}, prior, "online")
     m.save(tmp_path / "ck", {"beta": 2.0})
     back = GoalIOCModel.load(tmp_path / "ck")
+    assert back.params.running_cost == running
     assert (back.objective, back.beta, back.history["median_length"], back.protocol) == (
         "goal",
         2.0,
@@ -144,3 +150,12 @@ def test_lbfgs_names_the_iteration_when_its_line_search_fails(
     with pytest.raises(SolverError, match=rf"^{name} \(trajectory likelihood\) stopped at iteration \d+ without "
                        r"meeting the stopping rule"):  # fmt: skip
         fit(params.initial_params(DT), data, "trajectory", GoalIOCConfig(optimizer=optimizer), DT, 50)
+
+
+def test_goal_training_refuses_an_init_of_the_other_running_cost(data: objective.TrajectorySet) -> None:
+    from mimic.errors import CheckpointError
+    from mimic.policies.goal_ioc.train import train_model
+
+    init = GoalIOCModel(params.initial_params(DT, running_cost="goal-relative"), DT, 2.0, "trajectory", {})
+    with pytest.raises(CheckpointError, match=r"running_cost=.goal-relative.*.goal-free."):
+        train_model(data, DT, "goal", GoalIOCConfig(running_cost="goal-free", goal_iters=1), init, None)
