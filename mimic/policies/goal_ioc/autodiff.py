@@ -16,7 +16,7 @@ import torch
 from mimic.errors import SolverError
 from mimic.policies.goal_ioc.lqr import N_A, N_G, N_S, N_X, N_Z, POS, VEL, augmented_dynamics, goal_offset
 from mimic.policies.goal_ioc.objective import Objective, TrajectorySet, prefix_ends
-from mimic.policies.goal_ioc.params import TRIL_F, TRIL_M, CostParams, free_mask
+from mimic.policies.goal_ioc.params import TRIL_F, TRIL_M, CostParams, final_mask, free_mask
 
 DT = torch.float64
 
@@ -34,6 +34,7 @@ def matrices_t(
     )
     keep = torch.as_tensor(free_mask(running_cost), dtype=DT)
     L = L * keep[:, None]
+    L_f = L_f * torch.as_tensor(final_mask(running_cost), dtype=DT)[:, None]
     return L @ L.T + eps * torch.diag(keep), L_f @ L_f.T + eps_f * torch.eye(N_S, dtype=DT)
 
 

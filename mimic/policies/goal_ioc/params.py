@@ -14,8 +14,12 @@ alone. The prefix likelihood then telescopes to
 every goal, the maximum-entropy goal posterior of Dragan & Srinivasa (2013): the evidence for a
 goal is how the *current* state (position, velocity, acceleration) fits it against how the start
 did, and a sub-movement toward another ball earlier in the reach leaves no trace once the hand has
-turned away from it. ``"goal-relative"``: every entry of ``M`` is free (the goal-dependent running
-cost ``(p − g)ᵀ Q (p − g)`` sums evidence over the whole path).
+turned away from it. Its final cost prices where the hand ends relative to the goal and its
+velocity there (arrive and stop), not the acceleration state: the last frame's acceleration is
+the second difference of noisy tracked positions (several m/s² of noise), and a final cost on it
+made the goal objective stiff (measured: at the iteration cap the gradient was almost entirely in
+``L_f``'s acceleration rows). ``"goal-relative"``: every entry of ``M`` and ``M_f`` is free (the
+goal-dependent running cost ``(p − g)ᵀ Q (p − g)`` sums evidence over the whole path).
 """
 
 from __future__ import annotations
@@ -45,6 +49,15 @@ def free_mask(running_cost: str) -> np.ndarray:
     return keep
 
 
+def final_mask(running_cost: str) -> np.ndarray:
+    """``(10,)`` bool: the rows of ``L_f`` (and of ``M_f``) the final cost may use ("goal-free":
+    not the acceleration, module docstring)."""
+    keep = np.ones(N_S, bool)
+    if running_cost == "goal-free":
+        keep[ACC] = False
+    return keep
+
+
 @dataclass(frozen=True)
 class CostParams:
     """``θ`` and the ε floors; ``M``/``M_f`` are derived."""
@@ -60,6 +73,7 @@ class CostParams:
         L[TRIL_M] = self.theta[:n]
         L_f[TRIL_F] = self.theta[n:]
         L[~free_mask(self.running_cost)] = 0.0
+        L_f[~final_mask(self.running_cost)] = 0.0
         return L, L_f
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -74,6 +88,7 @@ class CostParams:
         dL = (G + G.T) @ L
         dL[~free_mask(self.running_cost)] = 0.0
         dL_f = (G_f + G_f.T) @ L_f
+        dL_f[~final_mask(self.running_cost)] = 0.0
         return np.concatenate([dL[TRIL_M], dL_f[TRIL_F]])
 
     def with_theta(self, theta: np.ndarray) -> CostParams:
@@ -123,4 +138,5 @@ def initial_params(
     L = np.linalg.cholesky(M + jitter * np.eye(N_X))
     L_f = np.linalg.cholesky(M_f + 1e-6 * np.eye(N_S))
     L[~free_mask(running_cost)] = 0.0  # the neutral M has no position terms but the jitter
+    L_f[~final_mask(running_cost)] = 0.0
     return CostParams(theta_from_factors(L, L_f), eps=eps, running_cost=running_cost)

@@ -115,3 +115,4 @@ def test_batched_goal_free_objective_and_gradient_equal_the_analytic_ones() -> N
     np.testing.assert_allclose(g, v.grad, rtol=1e-9, atol=1e-10 * np.abs(v.grad).max())
     n = len(params.TRIL_M[0])
     assert not g[:n][np.isin(params.TRIL_M[0], params.X_POS)].any()
+    assert not g[n:][np.isin(params.TRIL_F[0], np.arange(lqr.ACC.start, lqr.ACC.stop))].any()
