@@ -42,6 +42,8 @@ class GoalIOCConfig:
     prefixes: int = 5  # prefix ends t_i drawn per trajectory (Algorithm 1; L-BFGS draws them once)
     min_fraction: float = 0.1  # prefix ends drawn uniformly from [min_fraction, 1] of each trajectory
     horizon_nodes: int = 16  # online protocol: lengths on which the prior over the horizon is placed
+    # "linear": the length prior's kernel density and nodes in frames; "log": in log length
+    horizon_scale: Literal["linear", "log"] = "linear"
     # Theorem 3.3.2 (numpy), torch autograd (known-length only), or "batched": the online goal
     # objective as one padded torch pass with autograd (other objectives then use "analytic")
     gradient: Literal["analytic", "autodiff", "batched"] = "batched"
@@ -79,6 +81,10 @@ class GoalIOCConfig:
         require(self.prefixes >= 1, f"prefixes must be >= 1, got {self.prefixes}")
         require(0 < self.min_fraction <= 1, f"min_fraction must be in (0, 1], got {self.min_fraction}")
         require(self.horizon_nodes >= 1, f"horizon_nodes must be >= 1, got {self.horizon_nodes}")
+        require(
+            self.horizon_scale in ("linear", "log"),
+            f"horizon_scale must be linear|log, got {self.horizon_scale!r}",
+        )
         require(
             self.gradient in ("analytic", "autodiff", "batched"),
             f"gradient must be analytic|autodiff|batched, got {self.gradient!r}",

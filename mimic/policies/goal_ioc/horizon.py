@@ -23,8 +23,10 @@ stopped on its goal, then cost 2.5-8.4 points of accuracy at 80-100 % of a re-hu
 
 The prior ``P(T_h)`` is a Gaussian kernel density of the *training* lengths (Silverman's
 bandwidth ``h = 1.06 σ n^(−1/5)``, at least 1 frame) evaluated on ``nodes`` evenly spaced integer
-lengths from ``min − 3h`` to ``max + 3h``. ``known-length`` is the special case of one
-hypothesis, the true length (which a prefix never outlasts).
+lengths from ``min − 3h`` to ``max + 3h``; with ``scale = "log"`` the same in log length (nodes
+evenly spaced in ``log T`` from ``log min − 3h`` to ``log max + 3h``, Silverman's bandwidth of the
+log lengths), for durations whose spread is multiplicative. ``known-length`` is the special case
+of one hypothesis, the true length (which a prefix never outlasts).
 """
 
 from __future__ import annotations
@@ -46,11 +48,22 @@ class HorizonPrior:
     log_w: np.ndarray  # (H,) log P(T = lengths[h]), normalised
 
     @classmethod
-    def from_lengths(cls, lengths: np.ndarray | list[int], nodes: int) -> HorizonPrior:
-        """Kernel density of training lengths on ``nodes`` integer lengths (module docstring)."""
+    def from_lengths(cls, lengths: np.ndarray | list[int], nodes: int, scale: str = "linear") -> HorizonPrior:
+        """Kernel density of training lengths on ``nodes`` integer lengths (module docstring);
+        ``scale = "log"``: the same in log length (multiplicative spread of durations)."""
         L = np.asarray(lengths, dtype=float)
         if L.size == 0 or (L < 2).any():
             raise DatasetError(f"horizon prior needs training lengths >= 2 states, got {sorted(L)[:5]}")
+        if scale == "log":
+            u = np.log(L)
+            h = 1.06 * float(u.std()) * u.size ** (-0.2)
+            h = max(h, 1.0 / float(L.max()))  # at least about one frame at the longest length
+            grid = np.unique(np.round(np.exp(np.linspace(u.min() - 3 * h, u.max() + 3 * h, nodes))))
+            grid = grid[grid >= 2]
+            dens = np.exp(-0.5 * ((np.log(grid)[:, None] - u[None]) / h) ** 2).sum(
+                1
+            )  # nodes evenly spaced in u
+            return cls(grid.astype(int), np.log(dens / dens.sum()))
         h = max(1.0, 1.06 * float(L.std()) * L.size ** (-0.2))
         grid = np.unique(np.round(np.linspace(max(2.0, L.min() - 3 * h), L.max() + 3 * h, nodes)))
         dens = np.exp(-0.5 * ((grid[:, None] - L[None]) / h) ** 2).sum(1)

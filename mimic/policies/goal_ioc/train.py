@@ -97,7 +97,7 @@ def train_model(
 
     lengths = [len(s) for s in data.states]
     history: dict[str, Any] = {"median_length": int(np.median(lengths))}
-    prior = HorizonPrior.from_lengths(lengths, cfg.horizon_nodes)
+    prior = HorizonPrior.from_lengths(lengths, cfg.horizon_nodes, cfg.horizon_scale)
 
     def run(params: Any, obj: str, iters: int) -> Any:
         bar = tqdm(total=iters, desc=f"goal-ioc {obj} ({cfg.optimizer})", unit="it", dynamic_ncols=True)

@@ -172,3 +172,16 @@ def test_a_simulation_recipe_sets_the_layout_and_the_seed_only_the_episodes(tmp_
     assert len(a) == 2 and (sa.shape != sb.shape or not np.allclose(sa, sb))  # other episode noise
     np.testing.assert_array_equal(a.goals[0], b.goals[0])  # one layout: the recipe's layout_seed
     assert not np.allclose(a.goals[0], default.goals[0])
+
+
+def test_log_scale_length_prior_spaces_its_nodes_evenly_in_log_length() -> None:
+    L = np.array([60, 70, 70, 80, 90, 120, 160])
+    prior = HorizonPrior.from_lengths(L, 16, "log")
+    u = np.log(L)
+    h = 1.06 * u.std() * len(u) ** (-0.2)
+    assert prior.lengths[-1] == round(float(np.exp(u.max() + 3 * h)))  # reaches beyond the longest
+    assert prior.lengths[-1] > HorizonPrior.from_lengths(L, 16).lengths[-1]  # ... further than in frames
+    steps = np.diff(np.log(prior.lengths))
+    np.testing.assert_allclose(steps, steps.mean(), rtol=0.15)  # even in log length (up to rounding)
+    assert np.exp(prior.log_w).sum() == pytest.approx(1.0)
+    assert prior.lengths[np.argmax(prior.log_w)] in range(60, 100)
