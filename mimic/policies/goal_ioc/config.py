@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from mimic.config import require
+from mimic.policies.goal_ioc.params import RUNNING_COSTS, RunningCost
 
 Optimizer = Literal["lbfgs", "bfgs", "nadam"]
 Protocol = Literal["online", "known-length"]
@@ -41,12 +42,18 @@ class GoalIOCConfig:
     prefixes: int = 5  # prefix ends t_i drawn per trajectory (Algorithm 1; L-BFGS draws them once)
     min_fraction: float = 0.1  # prefix ends drawn uniformly from [min_fraction, 1] of each trajectory
     horizon_nodes: int = 16  # online protocol: lengths on which the prior over the horizon is placed
+    # "linear": the length prior's kernel density and nodes in frames; "log": in log length
+    horizon_scale: Literal["linear", "log"] = "linear"
     # Theorem 3.3.2 (numpy), torch autograd (known-length only), or "batched": the online goal
     # objective as one padded torch pass with autograd (other objectives then use "analytic")
     gradient: Literal["analytic", "autodiff", "batched"] = "batched"
     init_action_std: float = 0.05  # m/s, initial soft-policy spread of the velocity change
     init_goal_std: float = 0.05  # m, initial final-cost scale
     eps: float = 1e-6  # M = LLᵀ + εI
+    # "goal-free": the running cost prices action, velocity and acceleration only, the goal enters
+    # through the final cost (the posterior telescopes to the cost-to-go, Dragan & Srinivasa);
+    # "goal-relative": the running cost also prices the hand's position relative to the goal
+    running_cost: RunningCost = "goal-free"
     seed: int = 0  # minibatch and prefix sampling
 
     def __post_init__(self) -> None:
@@ -75,8 +82,16 @@ class GoalIOCConfig:
         require(0 < self.min_fraction <= 1, f"min_fraction must be in (0, 1], got {self.min_fraction}")
         require(self.horizon_nodes >= 1, f"horizon_nodes must be >= 1, got {self.horizon_nodes}")
         require(
+            self.horizon_scale in ("linear", "log"),
+            f"horizon_scale must be linear|log, got {self.horizon_scale!r}",
+        )
+        require(
             self.gradient in ("analytic", "autodiff", "batched"),
             f"gradient must be analytic|autodiff|batched, got {self.gradient!r}",
         )
         require(self.init_action_std > 0 and self.init_goal_std > 0, "init stds must be > 0")
         require(self.eps > 0, f"eps must be > 0, got {self.eps}")
+        require(
+            self.running_cost in RUNNING_COSTS,
+            f"running_cost must be goal-free|goal-relative, got {self.running_cost!r}",
+        )
