@@ -1,0 +1,223 @@
+"""The TCN spatial-resolution study (docs/mop_rl.md, "Which TCN sees where the mop is").
+
+.venv/bin/python scripts/tcn_study.py robot-views --dataset D --cache RV --episodes 0,...,7 [--sizes 32,48,64]
+    method 1's robot first-person views of training takes (MIL track -> IK -> UR10e), tracked once
+    and rendered at every size, in the cache format `mimic train tcn --robot-views-cache` reads;
+    plus the same run with the track offset by 15 cm along +-u and +-v (RV/offsets_*.safetensors).
+.venv/bin/python scripts/tcn_study.py render --dataset D --out C [--sizes 32,48,64] [--episodes K,...]
+    the imitation and the 26 declared perturbations of every take, run once through PILQR's simulator
+    with the robot's first-person frames at every size (mimic.eval.tcn_study), one file per take.
+.venv/bin/python scripts/tcn_study.py train --dataset D --out T --people 0[,1] [--config tcn.toml]
+        [--views third_person,first_person,robot_first_person] [--robot-views-cache RV]
+        [--robot-episodes K,...] [--set key=value ...]
+    a TCN trained on those demonstrators' takes only (the others are never read).
+.venv/bin/python scripts/tcn_study.py eval --cache C --tcn T --episodes K,... [--config policies/pilqr.toml]
+        [--select-on K,...] [--out J]
+    per take: Kendall's tau of the TCN term vs the distance to the human's path, the per-axis curve,
+    the lowest-cost candidate under the recipe's weights and under the TCN term alone; with
+    --select-on the weight rule of `mimic train pilqr --select-weights` applied to those takes and
+    the held-out count under the chosen weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mimic.robots.render_env import setup_rendering
+
+OFFSET_M = 0.15
+
+
+def _ints(s: str | None) -> list[int]:
+    return [int(k) for k in s.split(",")] if s else []
+
+
+def _execute_sizes(q_traj: np.ndarray, sizes: list[int]) -> dict[int, np.ndarray]:
+    """mimic.policies.mop_tracking.pipeline.execute's first-person video, rendered at every size."""
+    from mimic.robots.ur10e_mop import UR10eMopAdapter
+    from mimic.robots.ur10e_start import LEAD_IN_S, lead_in
+
+    r = UR10eMopAdapter()
+    try:
+        lead_in(r, q_traj[0], LEAD_IN_S)
+        frames: dict[int, list[np.ndarray]] = {s: [] for s in sizes}
+        for t, q in enumerate(q_traj):
+            if t > 0:
+                r.apply_joint_targets(q)
+            for s in sizes:
+                frames[s].append(r.render("first_person", s, s))
+        return {s: np.array(f) for s, f in frames.items()}
+    finally:
+        r.close()
+
+
+def robot_views(a: argparse.Namespace) -> None:
+    from safetensors.numpy import save_file
+
+    from mimic.policies.mop_tracking.ik import solve_waypoints
+    from mimic.policies.mop_tracking.pipeline import track_human, waypoints_world
+    from mimic.policies.pilqr.perturb import _clip
+    from mimic.robots.ur10e_scene import HOME_Q_RAD
+
+    sizes = _ints(a.sizes)
+    for k in _ints(a.episodes):
+        t0 = time.time()
+        track = track_human(a.dataset, k)
+        frames = _execute_sizes(solve_waypoints(waypoints_world(track.uv_m), HOME_Q_RAD).q_rad, sizes)
+        for s, f in frames.items():
+            path = a.cache / f"episode_{k:06d}_{s}px.safetensors"
+            a.cache.mkdir(parents=True, exist_ok=True)
+            save_file({"frames": f}, str(path.with_suffix(".tmp")),
+                      metadata={"dataset": str(a.dataset.resolve()), "episode": str(k), "size": str(s)})
+            path.with_suffix(".tmp").replace(path)
+        offs = {}
+        for name, d in (("u+", (OFFSET_M, 0)), ("u-", (-OFFSET_M, 0)), ("v+", (0, OFFSET_M)), ("v-", (0, -OFFSET_M))):
+            uv = _clip(track.uv_m + np.array(d))
+            offs[name] = _execute_sizes(solve_waypoints(waypoints_world(uv), HOME_Q_RAD).q_rad, [48])[48]
+        save_file(offs, str(a.cache / f"offsets_{k:06d}_48px.safetensors"))
+        print(json.dumps({"episode": k, "seconds": round(time.time() - t0, 1), "frames": len(track.uv_m)}), flush=True)
+
+
+def render(a: argparse.Namespace) -> None:
+    from mimic.data.io import load_dataset
+    from mimic.eval.tcn_study import render_take, save_take
+    from mimic.policies.pilqr.config import PilqrConfig
+    from mimic.config import load_toml
+
+    cfg = load_toml(PilqrConfig, a.config)
+    sizes = tuple(_ints(a.sizes))
+    n = int(load_dataset(a.dataset).meta.total_episodes)
+    for k in _ints(a.episodes) or list(range(n)):
+        if (a.out / f"episode_{k:06d}.safetensors").is_file():
+            continue  # rendered already (the file is written whole or not at all)
+        t0 = time.time()
+        arrays = render_take(a.dataset, k, cfg.horizon, cfg.control_hz, sizes)
+        meta = {"dataset": str(a.dataset.resolve()), "episode": k, "sizes": list(sizes),
+                "horizon": cfg.horizon, "control_hz": cfg.control_hz}
+        save_take(a.out / f"episode_{k:06d}.safetensors", arrays, meta)
+        print(json.dumps({"episode": k, "seconds": round(time.time() - t0, 1)}), flush=True)
+
+
+def train(a: argparse.Namespace) -> None:
+    from mimic.config import to_dict
+    from mimic.policies import runtime
+    from mimic.policies.tcn.config import TcnConfig
+    from mimic.policies.tcn.data import load_takes
+    from mimic.policies.tcn.embed import save_tcn
+    from mimic.policies.tcn.robot_views import robot_views as cached_views
+    from mimic.policies.tcn.robot_views import with_robot_views
+    from mimic.policies.tcn.train import DEFAULT_CONFIG, train_tcn
+
+    over: dict = {}
+    for kv in a.set or []:
+        key, val = kv.split("=", 1)
+        over[key] = json.loads(val)
+    if a.views:
+        over["views"] = a.views.split(",")
+    cfg = runtime.load_recipe(TcnConfig, a.config, over, default=DEFAULT_CONFIG)
+    people = a.people.split(",")
+    takes = load_takes(a.dataset, cfg.image_size, cfg.frame_stride)
+    others = sorted({t.demonstrator for t in takes} - set(people))
+    takes = [t for t in takes if t.demonstrator in people]
+    if "robot_first_person" in cfg.views:
+        eps = [t.episode for t in takes if not a.robot_episodes or t.episode in _ints(a.robot_episodes)]
+        takes = with_robot_views(takes, cached_views(a.dataset, eps, cfg.image_size, a.robot_views_cache),
+                                 cfg.frame_stride)
+    t0 = time.time()
+    model, losses = train_tcn(takes, cfg, progress=False)
+    extra = {"train_demonstrators": people, "val_demonstrators": others, "train_seconds": time.time() - t0,
+             "final_loss": float(np.mean(losses[-50:])), "study_config": to_dict(cfg),
+             "robot_view_episodes": [t.episode for t in takes if t.robot_first is not None]}
+    save_tcn(a.out, model, extra)
+    print(json.dumps({"out": str(a.out), **{k: v for k, v in extra.items() if k != "study_config"}}), flush=True)
+
+
+def _summary(rows: list[dict]) -> dict:
+    taus = np.array([r["kendall_tau"] for r in rows])
+    return {"takes": len(rows), "tau_mean": float(taus.mean()), "tau_per_take": [round(float(t), 3) for t in taus],
+            "imitation_lowest": int(sum(r["imitation_lowest"] for r in rows)),
+            "imitation_lowest_tcn_only": int(sum(r["tcn_only_lowest"] == "imitation" for r in rows)),
+            "auc_mean": float(np.mean([r["auc"] for r in rows]))}
+
+
+def evaluate(a: argparse.Namespace) -> None:
+    from mimic.config import load_toml
+    from mimic.eval.tcn_study import evaluate_take, load_take
+    from mimic.policies.pilqr import weights as sel
+    from mimic.policies.pilqr.config import PilqrConfig
+    from mimic.policies.tcn.embed import load_tcn
+
+    cfg = load_toml(PilqrConfig, a.config)
+    tcn_only = sel.with_weights(cfg, {"alpha": 1.0, "beta": 0.0, "a1": 0.0, "a2": 0.0, "action_weight": 0.0})
+    tcn = load_tcn(a.tcn)
+    loaded = {k: load_take(a.cache / f"episode_{k:06d}.safetensors")[0] for k in _ints(a.episodes) + _ints(a.select_on)}
+    doc: dict = {"tcn": str(a.tcn), "config": str(a.config)}
+    chosen = cfg
+    if a.select_on:
+        takes = {}
+        for k in _ints(a.select_on):
+            r = evaluate_take(tcn, loaded[k], cfg, f"episode {k}")
+            takes[k] = (r["v"], {n: (X, U) for n, (X, U, _) in r["runs"].items()})
+        best = sel.select(cfg, takes)
+        chosen = sel.with_weights(cfg, best["weights"])
+        doc["selected"] = {"weights": best["weights"], "criterion": best["criterion"]}
+    rows = []
+    for k in _ints(a.episodes):
+        r = evaluate_take(tcn, loaded[k], chosen, f"episode {k}")
+        lo = evaluate_take(tcn, loaded[k], tcn_only, f"episode {k}")["lowest"]
+        rows.append({"episode": k, "kendall_tau": r["kendall_tau"], "lowest": r["lowest"],
+                     "imitation_lowest": r["imitation_lowest"], "auc": r["auc"], "tcn_only_lowest": lo,
+                     "curve": r["curve"], "measures": r["measures"], "costs": r["costs"]})
+    doc |= {"summary": _summary(rows), "takes": rows}
+    print(json.dumps({"tcn": str(a.tcn), **doc.get("selected", {}), **doc["summary"],
+                      "lowest": [r["lowest"] for r in rows]}), flush=True)
+    if a.out:
+        a.out.write_text(json.dumps(doc, indent=1))
+
+
+def main() -> None:
+    setup_rendering()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="what", required=True)
+    rv = sub.add_parser("robot-views")
+    rv.add_argument("--dataset", type=Path, required=True)
+    rv.add_argument("--cache", type=Path, required=True)
+    rv.add_argument("--episodes", required=True)
+    rv.add_argument("--sizes", default="32,48,64")
+    rp = sub.add_parser("render")
+    rp.add_argument("--dataset", type=Path, required=True)
+    rp.add_argument("--out", type=Path, required=True)
+    rp.add_argument("--sizes", default="32,48,64")
+    rp.add_argument("--episodes", default=None)
+    rp.add_argument("--config", type=Path, default=Path("policies/pilqr.toml"))
+    tp = sub.add_parser("train")
+    tp.add_argument("--dataset", type=Path, required=True)
+    tp.add_argument("--out", type=Path, required=True)
+    tp.add_argument("--people", required=True)
+    tp.add_argument("--config", type=Path, default=None)
+    tp.add_argument("--views", default=None)
+    tp.add_argument("--robot-views-cache", type=Path, default=None)
+    tp.add_argument("--robot-episodes", default=None)
+    tp.add_argument("--set", action="append")
+    ep = sub.add_parser("eval")
+    ep.add_argument("--cache", type=Path, required=True)
+    ep.add_argument("--tcn", type=Path, required=True)
+    ep.add_argument("--episodes", required=True)
+    ep.add_argument("--config", type=Path, default=Path("policies/pilqr.toml"))
+    ep.add_argument("--select-on", default=None)
+    ep.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(1)
+    {"robot-views": robot_views, "render": render, "train": train, "eval": evaluate}[a.what](a)
+
+
+if __name__ == "__main__":
+    main()
