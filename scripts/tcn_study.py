@@ -22,7 +22,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -62,7 +61,7 @@ def robot_views(a: argparse.Namespace) -> None:
 
     from mimic.policies.mop_tracking.ik import solve_waypoints
     from mimic.policies.mop_tracking.pipeline import track_human, waypoints_world
-    from mimic.policies.pilqr.perturb import _clip
+    from mimic.policies.pilqr.perturb import clip_to_box
     from mimic.robots.ur10e_scene import HOME_Q_RAD
 
     sizes = _ints(a.sizes)
@@ -73,22 +72,33 @@ def robot_views(a: argparse.Namespace) -> None:
         for s, f in frames.items():
             path = a.cache / f"episode_{k:06d}_{s}px.safetensors"
             a.cache.mkdir(parents=True, exist_ok=True)
-            save_file({"frames": f}, str(path.with_suffix(".tmp")),
-                      metadata={"dataset": str(a.dataset.resolve()), "episode": str(k), "size": str(s)})
+            save_file(
+                {"frames": f},
+                str(path.with_suffix(".tmp")),
+                metadata={"dataset": str(a.dataset.resolve()), "episode": str(k), "size": str(s)},
+            )
             path.with_suffix(".tmp").replace(path)
         offs = {}
-        for name, d in (("u+", (OFFSET_M, 0)), ("u-", (-OFFSET_M, 0)), ("v+", (0, OFFSET_M)), ("v-", (0, -OFFSET_M))):
-            uv = _clip(track.uv_m + np.array(d))
+        for name, d in (
+            ("u+", (OFFSET_M, 0)),
+            ("u-", (-OFFSET_M, 0)),
+            ("v+", (0, OFFSET_M)),
+            ("v-", (0, -OFFSET_M)),
+        ):
+            uv = clip_to_box(track.uv_m + np.array(d))
             offs[name] = _execute_sizes(solve_waypoints(waypoints_world(uv), HOME_Q_RAD).q_rad, [48])[48]
         save_file(offs, str(a.cache / f"offsets_{k:06d}_48px.safetensors"))
-        print(json.dumps({"episode": k, "seconds": round(time.time() - t0, 1), "frames": len(track.uv_m)}), flush=True)
+        print(
+            json.dumps({"episode": k, "seconds": round(time.time() - t0, 1), "frames": len(track.uv_m)}),
+            flush=True,
+        )
 
 
 def render(a: argparse.Namespace) -> None:
+    from mimic.config import load_toml
     from mimic.data.io import load_dataset
     from mimic.eval.tcn_study import render_take, save_take
     from mimic.policies.pilqr.config import PilqrConfig
-    from mimic.config import load_toml
 
     cfg = load_toml(PilqrConfig, a.config)
     sizes = tuple(_ints(a.sizes))
@@ -98,17 +108,57 @@ def render(a: argparse.Namespace) -> None:
             continue  # rendered already (the file is written whole or not at all)
         t0 = time.time()
         arrays = render_take(a.dataset, k, cfg.horizon, cfg.control_hz, sizes)
-        meta = {"dataset": str(a.dataset.resolve()), "episode": k, "sizes": list(sizes),
-                "horizon": cfg.horizon, "control_hz": cfg.control_hz}
+        meta = {
+            "dataset": str(a.dataset.resolve()),
+            "episode": k,
+            "sizes": list(sizes),
+            "horizon": cfg.horizon,
+            "control_hz": cfg.control_hz,
+        }
         save_take(a.out / f"episode_{k:06d}.safetensors", arrays, meta)
         print(json.dumps({"episode": k, "seconds": round(time.time() - t0, 1)}), flush=True)
+
+
+def _cached_takes(root: Path, size: int, stride: int, cache: Path | None) -> list:
+    """load_takes, kept as one safetensors file per size and stride (decoding the videos is most of a
+    short training's time)."""
+    from safetensors import safe_open
+    from safetensors.numpy import load_file, save_file
+
+    from mimic.policies.tcn.data import Take, load_takes
+
+    path = cache / f"takes_{size}px_stride{stride}.safetensors" if cache else None
+    if path is not None and path.is_file():
+        arrays = load_file(str(path))
+        with safe_open(str(path), "np") as f:
+            meta = json.loads(f.metadata()["takes"])
+        return [
+            Take(
+                arrays[f"{i}/third"],
+                arrays[f"{i}/first"],
+                m["fps"],
+                m["demonstrator"],
+                m["task"],
+                m["episode"],
+            )
+            for i, m in enumerate(meta)
+        ]
+    takes = load_takes(root, size, stride)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {f"{i}/{v}": getattr(t, v) for i, t in enumerate(takes) for v in ("third", "first")}
+        meta = [
+            {"fps": t.fps, "demonstrator": t.demonstrator, "task": t.task, "episode": t.episode}
+            for t in takes
+        ]
+        save_file(arrays, str(path), metadata={"takes": json.dumps(meta), "dataset": str(root.resolve())})
+    return takes
 
 
 def train(a: argparse.Namespace) -> None:
     from mimic.config import to_dict
     from mimic.policies import runtime
     from mimic.policies.tcn.config import TcnConfig
-    from mimic.policies.tcn.data import load_takes
     from mimic.policies.tcn.embed import save_tcn
     from mimic.policies.tcn.robot_views import robot_views as cached_views
     from mimic.policies.tcn.robot_views import with_robot_views
@@ -122,28 +172,74 @@ def train(a: argparse.Namespace) -> None:
         over["views"] = a.views.split(",")
     cfg = runtime.load_recipe(TcnConfig, a.config, over, default=DEFAULT_CONFIG)
     people = a.people.split(",")
-    takes = load_takes(a.dataset, cfg.image_size, cfg.frame_stride)
+    takes = _cached_takes(a.dataset, cfg.image_size, cfg.frame_stride, a.takes_cache)
     others = sorted({t.demonstrator for t in takes} - set(people))
     takes = [t for t in takes if t.demonstrator in people]
     if "robot_first_person" in cfg.views:
         eps = [t.episode for t in takes if not a.robot_episodes or t.episode in _ints(a.robot_episodes)]
-        takes = with_robot_views(takes, cached_views(a.dataset, eps, cfg.image_size, a.robot_views_cache),
-                                 cfg.frame_stride)
+        offsets = None
+        if cfg.spatial_negatives > 0:  # the offset runs `robot-views` wrote (order of robot_views.OFFSETS_M)
+            from safetensors.numpy import load_file
+
+            files = {
+                k: load_file(str(a.robot_views_cache / f"offsets_{k:06d}_48px.safetensors")) for k in eps
+            }
+            offsets = {k: np.stack([f[n] for n in ("u+", "u-", "v+", "v-")]) for k, f in files.items()}
+        takes = with_robot_views(
+            takes,
+            cached_views(a.dataset, eps, cfg.image_size, a.robot_views_cache),
+            cfg.frame_stride,
+            offsets,
+        )
     t0 = time.time()
     model, losses = train_tcn(takes, cfg, progress=False)
-    extra = {"train_demonstrators": people, "val_demonstrators": others, "train_seconds": time.time() - t0,
-             "final_loss": float(np.mean(losses[-50:])), "study_config": to_dict(cfg),
-             "robot_view_episodes": [t.episode for t in takes if t.robot_first is not None]}
+    extra = {
+        "train_demonstrators": people,
+        "val_demonstrators": others,
+        "train_seconds": time.time() - t0,
+        "final_loss": float(np.mean(losses[-50:])),
+        "study_config": to_dict(cfg),
+        "robot_view_episodes": [t.episode for t in takes if t.robot_first is not None],
+    }
     save_tcn(a.out, model, extra)
-    print(json.dumps({"out": str(a.out), **{k: v for k, v in extra.items() if k != "study_config"}}), flush=True)
+    print(
+        json.dumps({"out": str(a.out), **{k: v for k, v in extra.items() if k != "study_config"}}), flush=True
+    )
 
 
 def _summary(rows: list[dict]) -> dict:
     taus = np.array([r["kendall_tau"] for r in rows])
-    return {"takes": len(rows), "tau_mean": float(taus.mean()), "tau_per_take": [round(float(t), 3) for t in taus],
-            "imitation_lowest": int(sum(r["imitation_lowest"] for r in rows)),
-            "imitation_lowest_tcn_only": int(sum(r["tcn_only_lowest"] == "imitation" for r in rows)),
-            "auc_mean": float(np.mean([r["auc"] for r in rows]))}
+    return {
+        "takes": len(rows),
+        "tau_mean": float(taus.mean()),
+        "tau_per_take": [round(float(t), 3) for t in taus],
+        "imitation_lowest": int(sum(r["imitation_lowest"] for r in rows)),
+        "imitation_lowest_tcn_only": int(sum(r["tcn_only_lowest"] == "imitation" for r in rows)),
+        "auc_mean": float(np.mean([r["auc"] for r in rows])),
+    }
+
+
+def _rows(tcn, loaded: dict, episodes: list[int], cfg, tcn_only) -> list[dict]:
+    from mimic.eval.tcn_study import evaluate_take
+
+    rows = []
+    for k in episodes:
+        r = evaluate_take(tcn, loaded[k], cfg, f"episode {k}")
+        lo = evaluate_take(tcn, loaded[k], tcn_only, f"episode {k}")["lowest"]
+        rows.append(
+            {
+                "episode": k,
+                "kendall_tau": r["kendall_tau"],
+                "lowest": r["lowest"],
+                "imitation_lowest": r["imitation_lowest"],
+                "auc": r["auc"],
+                "tcn_only_lowest": lo,
+                "curve": r["curve"],
+                "measures": r["measures"],
+                "costs": r["costs"],
+            }
+        )
+    return rows
 
 
 def evaluate(a: argparse.Namespace) -> None:
@@ -155,30 +251,44 @@ def evaluate(a: argparse.Namespace) -> None:
 
     cfg = load_toml(PilqrConfig, a.config)
     tcn_only = sel.with_weights(cfg, {"alpha": 1.0, "beta": 0.0, "a1": 0.0, "a2": 0.0, "action_weight": 0.0})
-    tcn = load_tcn(a.tcn)
-    loaded = {k: load_take(a.cache / f"episode_{k:06d}.safetensors")[0] for k in _ints(a.episodes) + _ints(a.select_on)}
-    doc: dict = {"tcn": str(a.tcn), "config": str(a.config)}
-    chosen = cfg
-    if a.select_on:
-        takes = {}
-        for k in _ints(a.select_on):
-            r = evaluate_take(tcn, loaded[k], cfg, f"episode {k}")
-            takes[k] = (r["v"], {n: (X, U) for n, (X, U, _) in r["runs"].items()})
-        best = sel.select(cfg, takes)
-        chosen = sel.with_weights(cfg, best["weights"])
-        doc["selected"] = {"weights": best["weights"], "criterion": best["criterion"]}
-    rows = []
-    for k in _ints(a.episodes):
-        r = evaluate_take(tcn, loaded[k], chosen, f"episode {k}")
-        lo = evaluate_take(tcn, loaded[k], tcn_only, f"episode {k}")["lowest"]
-        rows.append({"episode": k, "kendall_tau": r["kendall_tau"], "lowest": r["lowest"],
-                     "imitation_lowest": r["imitation_lowest"], "auc": r["auc"], "tcn_only_lowest": lo,
-                     "curve": r["curve"], "measures": r["measures"], "costs": r["costs"]})
-    doc |= {"summary": _summary(rows), "takes": rows}
-    print(json.dumps({"tcn": str(a.tcn), **doc.get("selected", {}), **doc["summary"],
-                      "lowest": [r["lowest"] for r in rows]}), flush=True)
-    if a.out:
-        a.out.write_text(json.dumps(doc, indent=1))
+    eps = sorted({k for e in a.episodes for k in _ints(e)} | set(_ints(a.select_on)))
+    loaded = {k: load_take(a.cache / f"episode_{k:06d}.safetensors")[0] for k in eps}
+    for i, (tcn_dir, episodes, out) in enumerate(zip(a.tcn, a.episodes, a.out, strict=True)):
+        tcn = load_tcn(tcn_dir)
+        doc: dict = {"tcn": str(tcn_dir), "config": str(a.config)}
+        rows = _rows(tcn, loaded, _ints(episodes), cfg, tcn_only)
+        doc |= {"summary": _summary(rows), "takes": rows}
+        if a.select_on and i == len(a.tcn) - 1:  # the weight rule for the last --tcn only
+            takes = {}
+            for k in _ints(a.select_on):
+                r = evaluate_take(tcn, loaded[k], cfg, f"episode {k}")
+                takes[k] = (r["v"], {n: (X, U) for n, (X, U, _) in r["runs"].items()})
+            best = sel.select(cfg, takes)
+            rows_sel = _rows(tcn, loaded, _ints(episodes), sel.with_weights(cfg, best["weights"]), tcn_only)
+            doc["selected"] = {
+                "weights": best["weights"],
+                "criterion": best["criterion"],
+                "auc_per_take": {str(k): v for k, v in best["auc_per_take"].items()},
+                "summary": _summary(rows_sel),
+                "lowest": [r["lowest"] for r in rows_sel],
+                "takes": rows_sel,
+            }
+        print(
+            json.dumps(
+                {
+                    "tcn": str(tcn_dir),
+                    **doc["summary"],
+                    "lowest": [r["lowest"] for r in rows],
+                    **(
+                        {"selected": {k: v for k, v in doc["selected"].items() if k != "takes"}}
+                        if "selected" in doc
+                        else {}
+                    ),
+                }
+            ),
+            flush=True,
+        )
+        Path(out).write_text(json.dumps(doc, indent=1))
 
 
 def main() -> None:
@@ -205,13 +315,16 @@ def main() -> None:
     tp.add_argument("--robot-views-cache", type=Path, default=None)
     tp.add_argument("--robot-episodes", default=None)
     tp.add_argument("--set", action="append")
+    tp.add_argument("--takes-cache", type=Path, default=None)
     ep = sub.add_parser("eval")
     ep.add_argument("--cache", type=Path, required=True)
-    ep.add_argument("--tcn", type=Path, required=True)
-    ep.add_argument("--episodes", required=True)
+    ep.add_argument("--tcn", type=Path, action="append", required=True)
+    ep.add_argument("--episodes", action="append", required=True, help="one list per --tcn")
+    # --select-on: the weight rule of `mimic train pilqr --select-weights` on these (training) takes,
+    # for the last --tcn
     ep.add_argument("--config", type=Path, default=Path("policies/pilqr.toml"))
     ep.add_argument("--select-on", default=None)
-    ep.add_argument("--out", type=Path, default=None)
+    ep.add_argument("--out", type=Path, action="append", required=True, help="one JSON file per --tcn")
     a = ap.parse_args()
     import torch
 

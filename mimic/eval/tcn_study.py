@@ -25,11 +25,16 @@ from safetensors.numpy import load_file, save_file
 
 from mimic.data.io import episode_video_frames, load_dataset
 from mimic.errors import CheckpointError
-from mimic.eval.mop_resolution import take_resolution
+from mimic.eval.mop_resolution import Runs, take_resolution
 from mimic.policies.pilqr import weights as sel
 from mimic.policies.pilqr.config import PilqrConfig
 from mimic.policies.pilqr.mop import LAYOUT, MopSim
-from mimic.policies.pilqr.perturb import candidate_targets, declared_perturbations, human_uv_at_steps, run_open_loop
+from mimic.policies.pilqr.perturb import (
+    candidate_targets,
+    declared_perturbations,
+    human_uv_at_steps,
+    run_open_loop,
+)
 from mimic.policies.tcn.data import THIRD
 from mimic.policies.tcn.embed import embed_batch, embed_frames
 from mimic.policies.tcn.model import TCN
@@ -92,7 +97,9 @@ def save_take(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -
     """Write ``arrays`` whole (a temporary file renamed), ``meta`` as JSON in the header."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(tmp), metadata={"meta": json.dumps(meta)})
+    save_file(
+        {k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(tmp), metadata={"meta": json.dumps(meta)}
+    )
     tmp.replace(path)
 
 
@@ -102,7 +109,7 @@ def load_take(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return load_file(str(path)), meta
 
 
-def take_runs(tcn: TCN, arrays: dict[str, np.ndarray], where: str) -> dict[str, tuple[np.ndarray, ...]]:
+def take_runs(tcn: TCN, arrays: dict[str, np.ndarray], where: str) -> Runs:
     """``name → (X, U, heads)`` with ``X``'s embedding filled in by ``tcn`` from the stored frames."""
     size = tcn.cfg.image_size
     names = [k[: -len("/X")] for k in arrays if k.endswith("/X")]

@@ -60,7 +60,8 @@ def human_uv_at_steps(
     return np.asarray(uv_frames, float)[ends]
 
 
-def _clip(uv: np.ndarray) -> np.ndarray:
+def clip_to_box(uv: np.ndarray) -> np.ndarray:
+    """Box-frame points (n, 2) clipped :data:`MARGIN_M` inside the tape."""
     return np.stack(
         [np.clip(uv[:, 0], MARGIN_M, BOX_DEPTH_M - MARGIN_M),
          np.clip(uv[:, 1], -BOX_WIDTH_M / 2 + MARGIN_M, BOX_WIDTH_M / 2 - MARGIN_M)], axis=1,
@@ -78,7 +79,9 @@ def declared_perturbations(uv: np.ndarray) -> list[Candidate]:
             for sign in (1.0, -1.0):
                 delta = np.zeros(2)
                 delta[axis] = sign * d
-                out.append(Candidate(f"{name}{'+' if sign > 0 else '-'}{d * 100:.0f}cm", _clip(uv + delta)))
+                out.append(
+                    Candidate(f"{name}{'+' if sign > 0 else '-'}{d * 100:.0f}cm", clip_to_box(uv + delta))
+                )
     mean = uv.mean(axis=0)
     out += [
         Candidate("raised", uv, RAISE_M), Candidate("lowered", uv, LOWER_M),

@@ -33,6 +33,11 @@ class TcnConfig:
     # human's head camera; "robot_first_person" the robot's tool camera during method 1's execution
     # of the same take (time-aligned with the human's video; docs/mop_rl.md, "A third view").
     views: list[str] = field(default_factory=lambda: ["third_person", "first_person"])
+    # Spatial negatives (beyond the thesis): the probability that a triplet whose positive is the robot
+    # view takes its negative from the robot's view at the same instant along method 1's path moved by
+    # a constant offset (mimic.policies.tcn.robot_views.OFFSETS_M) instead of a frame >= negative_gap_s
+    # away. Needs robot_first_person in views; 0: time negatives only (the thesis).
+    spatial_negatives: float = 0.0
 
     def __post_init__(self) -> None:
         require(
@@ -60,6 +65,14 @@ class TcnConfig:
             f"views must be 'third_person' followed by one or more distinct views of {list(VIEWS[1:])}, "
             f"got {views}",
         )  # fmt: skip
+        require(
+            0.0 <= self.spatial_negatives <= 1.0,
+            f"spatial_negatives must be in [0, 1], got {self.spatial_negatives}",
+        )
+        require(
+            self.spatial_negatives == 0.0 or "robot_first_person" in views,
+            "spatial_negatives > 0 needs robot_first_person in views (the offset runs are robot views)",
+        )
 
 
 VIEWS = ("third_person", "first_person", "robot_first_person")  # the views a TCN can be trained on

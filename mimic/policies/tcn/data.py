@@ -27,6 +27,8 @@ class Take:
 
     ``robot_first`` (T, S, S, 3), optional: the robot's first-person camera while method 1 executes
     this take, frame t at the human's frame t (a third view, :mod:`mimic.policies.tcn.robot_views`).
+    ``robot_offsets`` (n, T, S, S, 3), optional: the same camera along n runs of method 1's path
+    moved by a constant offset, frame t at the same instant (spatial negatives).
     """
 
     third: np.ndarray
@@ -36,6 +38,7 @@ class Take:
     task: str
     episode: int
     robot_first: np.ndarray | None = None
+    robot_offsets: np.ndarray | None = None
 
     def positive_views(self, names: list[str]) -> list[np.ndarray]:
         """The take's frames of those non-anchor views ``names`` (of ``first_person``,
@@ -114,10 +117,15 @@ class TripletSampler:
 
     The anchor is a third-person frame at t; one of the take's ``views`` (default: the human's
     first-person camera) is drawn per triplet, and the positive (at t) and the negative (≥ gap away)
-    both come from it, as in the multi-view TCN (Sermanet et al. 2018, §3.1).
+    both come from it, as in the multi-view TCN (Sermanet et al. 2018, §3.1). With ``spatial`` > 0, a
+    triplet whose positive is the robot view of a take with ``robot_offsets`` takes, with that
+    probability, its negative from an offset run at the *same* instant: the mop elsewhere, the time
+    the same, so only where the mop is tells positive from negative.
     """
 
-    def __init__(self, takes: list[Take], gap_s: float, seed: int, views: list[str] | None = None) -> None:
+    def __init__(
+        self, takes: list[Take], gap_s: float, seed: int, views: list[str] | None = None, spatial: float = 0.0
+    ) -> None:
         self.takes = [t for t in takes if len(t.third) > 2 * max(1, round(gap_s * t.fps))]
         if not self.takes:
             raise DatasetError(f"every take is shorter than twice the negative gap of {gap_s} s")
@@ -126,6 +134,7 @@ class TripletSampler:
         lengths = np.array([len(t.third) for t in self.takes], float)
         self.p = lengths / lengths.sum()
         self.rng = np.random.default_rng(seed)
+        self.spatial = float(spatial)
 
     def sample(self, batch: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Three (batch, S, S, 3) uint8 arrays."""
@@ -140,5 +149,13 @@ class TripletSampler:
             view = views[int(self.rng.integers(len(views)))] if len(views) > 1 else views[0]
             a.append(take.third[t])
             p.append(view[t])
-            n.append(view[t_neg])
+            neg = self._spatial(take, t) if view is take.robot_first and self.spatial > 0 else None
+            n.append(view[t_neg] if neg is None else neg)
         return np.stack(a), np.stack(p), np.stack(n)
+
+    def _spatial(self, take: Take, t: int) -> np.ndarray | None:
+        """An offset run's robot frame at ``t`` with probability ``spatial`` (None: a time negative)."""
+        offs = take.robot_offsets
+        if offs is None or len(offs) == 0 or self.rng.random() >= self.spatial:
+            return None
+        return offs[int(self.rng.integers(len(offs))), min(t, offs.shape[1] - 1)]

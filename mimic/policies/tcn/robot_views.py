@@ -26,8 +26,13 @@ from tqdm import tqdm
 from mimic.errors import CheckpointError
 from mimic.policies.mop_tracking.ik import solve_waypoints
 from mimic.policies.mop_tracking.pipeline import execute, track_human, waypoints_world
+from mimic.policies.pilqr.perturb import clip_to_box
 from mimic.policies.tcn.data import Take
 from mimic.robots.ur10e_scene import HOME_Q_RAD
+
+# Spatial negatives: method 1's path moved 15 cm forward, back, left, right (clipped into the box as
+# the declared perturbations are): the mop elsewhere at the same instant.
+OFFSETS_M = ((0.15, 0.0), (-0.15, 0.0), (0.0, 0.15), (0.0, -0.15))
 
 
 def method1_first_person(root: str | Path, episode: int, size: int) -> np.ndarray:
@@ -37,17 +42,30 @@ def method1_first_person(root: str | Path, episode: int, size: int) -> np.ndarra
     return execute(ik.q_rad, size=size, camera="first_person").frames
 
 
+def method1_offset_first_person(root: str | Path, episode: int, size: int) -> np.ndarray:
+    """The robot's first-person frames (n, T, size, size, 3) along method 1's path moved by each of
+    :data:`OFFSETS_M` (one MIL track, one IK and execution per offset)."""
+    uv = track_human(Path(root), episode).uv_m
+    runs = []
+    for d in OFFSETS_M:
+        q = solve_waypoints(waypoints_world(clip_to_box(uv + np.asarray(d))), HOME_Q_RAD).q_rad
+        runs.append(execute(q, size=size, camera="first_person").frames)
+    return np.stack(runs)
+
+
 def robot_views(
-    root: str | Path, episodes: list[int], size: int, cache: str | Path | None = None
+    root: str | Path, episodes: list[int], size: int, cache: str | Path | None = None, offsets: bool = False
 ) -> dict[int, np.ndarray]:
-    """:func:`method1_first_person` of every episode, read from / written to ``cache`` if given."""
+    """:func:`method1_first_person` of every episode (``offsets``: :func:`method1_offset_first_person`),
+    read from / written to ``cache`` if given."""
     out = {}
+    make, tail = (method1_offset_first_person, "px_offsets") if offsets else (method1_first_person, "px")
     for k in tqdm(episodes, desc="method 1 robot views", unit="take"):
-        path = Path(cache) / f"episode_{k:06d}_{size}px.safetensors" if cache else None
+        path = Path(cache) / f"episode_{k:06d}_{size}{tail}.safetensors" if cache else None
         if path is not None and path.is_file():
             out[k] = _read(path, root, k, size)
             continue
-        out[k] = method1_first_person(root, k, size)
+        out[k] = make(root, k, size)
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(".tmp")
@@ -68,9 +86,15 @@ def _read(path: Path, root: str | Path, episode: int, size: int) -> np.ndarray:
     return load_file(str(path))["frames"]
 
 
-def with_robot_views(takes: list[Take], frames: dict[int, np.ndarray], stride: int) -> list[Take]:
-    """Each take with ``robot_first`` = its episode's robot frames, strided and cut to the take's
-    length; takes whose episode has no frames in ``frames`` stay as they are."""
+def with_robot_views(
+    takes: list[Take],
+    frames: dict[int, np.ndarray],
+    stride: int,
+    offsets: dict[int, np.ndarray] | None = None,
+) -> list[Take]:
+    """Each take with ``robot_first`` = its episode's robot frames (and ``robot_offsets`` = its offset
+    runs' frames, if given), strided and cut to the take's length; takes whose episode has no frames
+    in ``frames`` stay as they are."""
     out = []
     for t in takes:
         if t.episode not in frames:
@@ -78,5 +102,12 @@ def with_robot_views(takes: list[Take], frames: dict[int, np.ndarray], stride: i
             continue
         f = frames[t.episode][::stride][: len(t.third)]
         n = min(len(t.third), len(f))
-        out.append(dataclasses.replace(t, third=t.third[:n], first=t.first[:n], robot_first=f[:n]))
+        o = offsets.get(t.episode) if offsets else None
+        if o is not None:
+            o = o[:, ::stride][:, :n]
+            n = min(n, o.shape[1])
+            o = o[:, :n]
+        out.append(
+            dataclasses.replace(t, third=t.third[:n], first=t.first[:n], robot_first=f[:n], robot_offsets=o)
+        )
     return out

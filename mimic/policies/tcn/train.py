@@ -44,7 +44,7 @@ def train_tcn(
     model = TCN(cfg, backbone_weights)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed, list(cfg.views[1:]))
+    sampler = TripletSampler(takes, cfg.negative_gap_s, cfg.seed, list(cfg.views[1:]), cfg.spatial_negatives)
     losses: list[float] = []
     model.train()
     bar = tqdm(range(cfg.steps), desc="tcn", unit="step", disable=not progress)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from mimic.errors import DatasetError
+from mimic.errors import ConfigError, DatasetError
 from mimic.policies.tcn.config import TcnConfig
 from mimic.policies.tcn.data import Take, TripletSampler, split_by_demonstrator
 from mimic.policies.tcn.embed import alignment, embed_frames, load_tcn, save_tcn, takes_alignment
@@ -193,3 +193,35 @@ def test_robot_views_are_strided_cut_to_the_take_and_cached_per_dataset(tmp_path
     np.testing.assert_array_equal(_read(path, tmp_path / "a", 7, 4), stamp)
     with pytest.raises(CheckpointError, match="cached robot views of dataset"):
         _read(path, tmp_path / "b", 7, 4)
+
+
+def test_spatial_negatives_come_from_an_offset_run_at_the_same_instant():
+    """With spatial_negatives = 1 a robot-view triplet's negative is an offset run's frame at the anchor's
+    instant; the human head-camera triplets keep time negatives; 0 draws exactly as before."""
+    from mimic.policies.tcn.robot_views import with_robot_views
+
+    T = 40
+    stamp = np.arange(T, dtype=np.uint8)[:, None, None, None] * np.ones((1, 4, 4, 3), np.uint8)
+    offsets = np.stack([stamp + 150, stamp + 180])  # two offset runs, values 150+t and 180+t
+    take = with_robot_views(
+        [Take(stamp, stamp + 100, 10.0, "p0", "scrub", 0)], {0: stamp + 200}, 1, {0: offsets}
+    )[0]
+    assert take.robot_offsets is not None and take.robot_offsets.shape == (2, T, 4, 4, 3)
+    views = ["first_person", "robot_first_person"]
+    a, p, n = TripletSampler([take], 1.0, 0, views, spatial=1.0).sample(400)
+    ta, tp, tn = (x[:, 0, 0, 0].astype(int) for x in (a, p, n))
+    robot = tp >= 200
+    assert 0.4 < robot.mean() < 0.6
+    assert np.all(np.isin(tn[robot] - ta[robot], [150, 180]))  # same instant, an offset run
+    assert set(tn[robot] - ta[robot]) == {150, 180}  # both runs drawn
+    human = ~robot
+    assert np.all((tn[human] >= 100) & (tn[human] < 200)) and np.all(np.abs(tn[human] - tp[human]) >= 10)
+    plain = [Take(stamp, stamp + 100, 10.0, "p0", "scrub", 0, robot_first=stamp + 200)]
+    for x, y in zip(
+        TripletSampler(plain, 1.0, 3, views).sample(50),
+        TripletSampler(plain, 1.0, 3, views, spatial=0.0).sample(50),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(x, y)
+    with pytest.raises(ConfigError, match="spatial_negatives > 0 needs robot_first_person"):
+        TcnConfig(spatial_negatives=0.5)
