@@ -16,6 +16,7 @@ as one safetensors file per episode (``frames`` uint8 (T, S, S, 3); metadata: da
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -35,17 +36,22 @@ from mimic.robots.ur10e_scene import HOME_Q_RAD
 OFFSETS_M = ((0.15, 0.0), (-0.15, 0.0), (0.0, 0.15), (0.0, -0.15))
 
 
+@functools.lru_cache(maxsize=64)
+def _tracked_uv(root: str, episode: int) -> np.ndarray:
+    """Method 1's MIL track of the take (box frame, m), once per process for both kinds of run."""
+    return track_human(Path(root), episode).uv_m
+
+
 def method1_first_person(root: str | Path, episode: int, size: int) -> np.ndarray:
     """The robot's first-person frames (T, size, size, 3) uint8 while method 1 executes ``episode``."""
-    track = track_human(Path(root), episode)
-    ik = solve_waypoints(waypoints_world(track.uv_m), HOME_Q_RAD)
+    ik = solve_waypoints(waypoints_world(_tracked_uv(str(Path(root).resolve()), episode)), HOME_Q_RAD)
     return execute(ik.q_rad, size=size, camera="first_person").frames
 
 
 def method1_offset_first_person(root: str | Path, episode: int, size: int) -> np.ndarray:
     """The robot's first-person frames (n, T, size, size, 3) along method 1's path moved by each of
     :data:`OFFSETS_M` (one MIL track, one IK and execution per offset)."""
-    uv = track_human(Path(root), episode).uv_m
+    uv = _tracked_uv(str(Path(root).resolve()), episode)
     runs = []
     for d in OFFSETS_M:
         q = solve_waypoints(waypoints_world(clip_to_box(uv + np.asarray(d))), HOME_Q_RAD).q_rad

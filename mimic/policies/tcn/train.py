@@ -84,7 +84,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--views",
         default=None,
-        help="comma-separated views, anchor first (default: the config's; third_person,first_person). "
+        help="comma-separated views, anchor first (default: the config's; policies/tcn.toml: "
+        "third_person,first_person,robot_first_person). "
         "Add robot_first_person for the robot's tool camera along method 1's execution of each training take",
     )
     parser.add_argument(
@@ -130,7 +131,12 @@ def run(args: argparse.Namespace) -> int:
                     f"--robot-views-episodes {args.robot_views_episodes}: none is a training take"
                 )
         robot = robot_views(args.dataset, episodes, cfg.image_size, args.robot_views_cache)
-        train = with_robot_views(train, robot, cfg.frame_stride)
+        offsets = None  # spatial negatives: the same runs with method 1's path moved (robot_views.OFFSETS_M)
+        if cfg.spatial_negatives > 0:
+            offsets = robot_views(
+                args.dataset, episodes, cfg.image_size, args.robot_views_cache, offsets=True
+            )
+        train = with_robot_views(train, robot, cfg.frame_stride, offsets)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}
     with runtime.train_log(
         "tcn", config, cfg.seed, recipe=runtime.recipe_file(args.config, DEFAULT_CONFIG)
