@@ -39,7 +39,13 @@ from mimic.policies.correspondence.data import (
 )
 from mimic.policies.correspondence.mapping import CorrespondenceMap
 from mimic.policies.correspondence.policy import CorrespondencePolicy
-from mimic.policies.correspondence.train import Variant, add_variant_arguments, fit_model, variant_overrides
+from mimic.policies.correspondence.train import (
+    FitCache,
+    Variant,
+    add_variant_arguments,
+    fit_model,
+    variant_overrides,
+)
 from mimic.policies.runtime import add_threads_argument
 from mimic.resources import origin, resource_path
 from mimic.runlog import RunLog
@@ -123,11 +129,19 @@ class Prepared:
         return self._cache[key]
 
 
-def fit_row(row: Row, train: CorrespondenceData, raw: CorrespondenceData, test_id: int, arm: str) -> Any:
-    """The row's model fit on ``train`` (the oracle: built from the test demonstrator's true body)."""
+def fit_row(
+    row: Row,
+    train: CorrespondenceData,
+    raw: CorrespondenceData,
+    test_id: int,
+    arm: str,
+    cache: FitCache | None = None,
+) -> Any:
+    """The row's model fit on ``train`` (the oracle: built from the test demonstrator's true body);
+    ``cache`` (one per training set) shares the regressors rows have in common (the hybrid's)."""
     if row.cfg is None:
         return rows_mod.oracle_for(raw, test_id, arm)
-    return fit_model(train, row.cfg, progress=False)
+    return fit_model(train, row.cfg, progress=False, cache=cache)
 
 
 def strided(d: CorrespondenceData, stride: int) -> CorrespondenceData:
@@ -148,6 +162,7 @@ def cross_validate(
     per fold the joint RMSE, the hand distance and the mean quaternion cosine (of ``frames`` frames)."""
     out: dict[str, dict[str, list[Any]]] = {r.name: {"rmse": [], "eef_m": [], "cos": []} for r in rows}
     for train_ids, test_id in loocv_folds(rest, max_folds):
+        cache: FitCache = {}
         for r in rows:
             d = prep.get(r)
             train = d.select(np.isin(d.demonstrator, train_ids))
@@ -155,7 +170,8 @@ def cross_validate(
             if set(train.demonstrators()) & set(test.demonstrators()):
                 raise AssertionError("LOOCV fold leaks a demonstrator")  # unreachable by construction
             bar.set_description(f"{prep.arm} fold test={test_id} {r.name}")
-            s = offline_metrics(fit_row(r, train, prep.raw, test_id, prep.arm), test, prep.arm, frames)
+            model = fit_row(r, train, prep.raw, test_id, prep.arm, cache)
+            s = offline_metrics(model, test, prep.arm, frames)
             out[r.name]["rmse"].append(s["rmse"])
             out[r.name]["eef_m"].append(s["eef_m"])
             out[r.name]["cos"].append(float(np.mean(list(s["cos"].values()))))
@@ -201,12 +217,13 @@ def _withheld(
 ) -> None:
     """Every row trained on all the training demonstrators and tested on the withheld one."""
     arm = prep.arm
+    cache: FitCache = {}
     for r in rows:
         d = prep.get(r)
         train, test = d.select(d.demonstrator != held), strided(d.select(d.demonstrator == held), stride)
         bar.set_description(f"{arm} withheld={held} {r.name}")
         t0 = time.perf_counter()
-        model = fit_row(r, train, prep.raw, held, arm)
+        model = fit_row(r, train, prep.raw, held, arm, cache)
         s = offline_metrics(model, test, arm, frames)
         s["train_s"] = time.perf_counter() - t0
         res["offline"].setdefault(r.name, {})[arm] = s

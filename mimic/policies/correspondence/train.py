@@ -138,15 +138,46 @@ def fit_regressor(
     return fit_sklearn(cfg.model, X, Y, cfg)
 
 
+FitCache = dict[tuple[Any, ...], Any]
+"""Regressors already fit on one training set (:func:`fit_model`'s ``cache``), keyed by what decides them."""
+
+
+def _cached_regressor(
+    cache: FitCache | None,
+    kind: str,
+    F: np.ndarray,
+    Y: np.ndarray,
+    data: CorrespondenceData,
+    cfg: CorrespondenceConfig,
+    search: bool,
+    log: Any,
+    progress: bool,
+) -> Any:
+    """``fit_regressor``, or the one ``cache`` already holds for the same family, hyper-parameters,
+    seed, inputs, data preparation and target ``kind`` ("task" / "joint") on the same frames: the
+    hybrid's hand-pose regressor is the task row's and its posture prior the joint row's."""
+    if cache is None:
+        return fit_regressor(F, Y, data.episode, cfg, search, log, progress)
+    same = dataclasses.replace(cfg, target=kind, posture="comfortable")
+    key = (kind, same, search, len(F), tuple(data.demonstrators()), float(np.sum(Y)))
+    if key not in cache:
+        cache[key] = fit_regressor(F, Y, data.episode, cfg, search, log, progress)
+    return cache[key]
+
+
 def fit_model(
     data: CorrespondenceData,
     cfg: CorrespondenceConfig,
     search: bool = False,
     log: Any = None,
     progress: bool = True,
+    cache: FitCache | None = None,
 ) -> CorrespondenceMap:
     """Fit ``cfg.model`` on ``data`` (already restricted to one arm and the training demonstrators,
-    prepared by :func:`~.data.prepare`): the regressor of its layout and target (:mod:`.mapping`)."""
+    prepared by :func:`~.data.prepare`): the regressor of its layout and target (:mod:`.mapping`).
+
+    ``cache`` (one dict per training set, e.g. per cross-validation fold): regressors that another
+    row of the same fold already fit are reused instead of refit (:func:`_cached_regressor`)."""
     if len(data.X) < 20:
         raise ConfigError(
             f"{data.root}: only {len(data.X)} training frames for arm {cfg.arm!r}; need at least 20"
@@ -160,13 +191,14 @@ def fit_model(
     in_ref = mean_rotation(arm_pose(data.X, cfg.arm)[:, 3:7]) if cfg.inputs == "per-arm" else None
     F = input_features(data.X, cfg.inputs, cfg.arm, in_ref)
     if cfg.target == "joint":
-        reg = fit_regressor(F, data.Y, data.episode, cfg, search, log, progress)
+        reg = _cached_regressor(cache, "joint", F, data.Y, data, cfg, search, log, progress)
         return CorrespondenceMap(cfg.model, cfg.arm, cfg.inputs, "joint", cfg.posture, reg, cfg.label, in_ref)
     out_ref = mean_rotation(data.eef[:, 3:7])
-    reg = fit_regressor(F, pose_to_features(data.eef, out_ref), data.episode, cfg, search, log, progress)
+    T = pose_to_features(data.eef, out_ref)
+    reg = _cached_regressor(cache, "task", F, T, data, cfg, search, log, progress)
     prior = None
     if cfg.posture == "learned":
-        prior = fit_regressor(F, data.Y, data.episode, cfg, search, log, progress)
+        prior = _cached_regressor(cache, "joint", F, data.Y, data, cfg, search, log, progress)
     return CorrespondenceMap(cfg.model, cfg.arm, cfg.inputs, "task", cfg.posture, reg, cfg.label, in_ref,
                              out_ref, prior)  # fmt: skip
 

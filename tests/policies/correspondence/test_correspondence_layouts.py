@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mimic.errors import CheckpointError, ConfigError, DatasetError
-from mimic.policies.correspondence.config import CorrespondenceConfig
+from mimic.policies.correspondence.config import CorrespondenceConfig, MLPConfig
 from mimic.policies.correspondence.data import CorrespondenceData, require_columns
 from mimic.policies.correspondence.policy import CorrespondencePolicy
 from mimic.policies.correspondence.train import fit_model
@@ -130,3 +130,43 @@ def test_the_lerobot_layout_refuses_a_task_space_model(data):
     model = fit_model(data, CorrespondenceConfig(model="linear"), progress=False)
     with pytest.raises(CheckpointError, match="holds models with inputs = 'both', target = 'joint'"):
         state_dict_of(model)
+
+
+def test_a_fold_cache_gives_the_hybrid_the_task_and_joint_rows_regressors(data):
+    """Within one training set the hybrid is not refit: its hand-pose regressor is the task row's and
+    its posture prior the joint row's (the same objects); the predictions equal an uncached fit's."""
+    cache: dict = {}
+    small = MLPConfig(depth=1, width=16, max_epochs=15, window=5)
+    task = fit_model(
+        data, CorrespondenceConfig(model="mlp", mlp=small, target="task", seed=3), progress=False, cache=cache
+    )
+    joint = fit_model(
+        data,
+        CorrespondenceConfig(model="mlp", mlp=small, target="joint", seed=3),
+        progress=False,
+        cache=cache,
+    )
+    cfg = CorrespondenceConfig(model="mlp", mlp=small, posture="learned", seed=3)
+    hybrid = fit_model(data, cfg, progress=False, cache=cache)
+    assert hybrid.regressor is task.regressor and hybrid.prior is joint.regressor
+    assert len(cache) == 2
+    fresh = fit_model(data, cfg, progress=False)
+    hybrid.reset()
+    np.testing.assert_allclose(hybrid.predict(data.X[:20]), fresh.predict(data.X[:20]), atol=1e-9)
+    # another training set, another seed or the thesis's inputs: fit anew, never taken from the cache
+    other = fit_model(data.select(data.demonstrator != 0), cfg, progress=False, cache=cache)
+    assert other.regressor is not task.regressor
+    seeded = fit_model(
+        data,
+        CorrespondenceConfig(model="mlp", mlp=small, target="joint", seed=4),
+        progress=False,
+        cache=cache,
+    )
+    both = fit_model(
+        data,
+        CorrespondenceConfig(model="mlp", mlp=small, inputs="both", target="joint", seed=3),
+        progress=False,
+        cache=cache,
+    )
+    assert seeded.regressor is not joint.regressor and both.regressor is not joint.regressor
+    assert len(cache) == 6
