@@ -9,6 +9,7 @@ A goal dataset (``mimic record pointing``, ``mimic import cad120``) has per fram
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,7 @@ from mimic.data.kinds.pointing import (
     SKELETON,
     goal_layout,
 )
+from mimic.data.spec import read_spec
 from mimic.errors import DatasetError
 from mimic.plugins import RECORD_KINDS
 from mimic.policies.goal_ioc.lqr import states_from_positions
@@ -127,10 +129,24 @@ def check_episodes(episodes: list[dict]) -> None:
 
 
 def load_trajectories(root: str | Path, layout: int | None = None) -> tuple[TrajectorySet, float]:
-    """``(trajectories, dt)`` of dataset ``root``."""
+    """``(trajectories, dt)`` of dataset ``root``, with its recording time limit where its spec has one."""
     episodes, fps = read_episodes(root)
     dt = 1.0 / fps
-    return to_trajectories(episodes, dt, layout), dt
+    data = to_trajectories(episodes, dt, layout)
+    return dataclasses.replace(data, time_limit_s=time_limit_s(root)), dt
+
+
+def time_limit_s(root: str | Path) -> float | None:
+    """The time limit of one recorded reach (s): the pointing recipe's ``max_s`` in the dataset's spec."""
+    spec = read_spec(root)
+    limit = (spec.meta.get("config") or {}).get("max_s") if spec is not None else None
+    if limit is None:
+        return None
+    if not isinstance(limit, int | float) or not np.isfinite(limit) or limit <= 0:
+        raise DatasetError(
+            f"{root}/meta/mimic.json: config.max_s must be a positive number of seconds, got {limit!r}"
+        )
+    return float(limit)
 
 
 def simulate_episodes(source: object, indices: list[int] | range, seed: int = 0) -> list[dict]:
@@ -176,4 +192,5 @@ def simulated_trajectories(
     ranges = {0: range(src.n_train), 1: range(src.n_train, src.default_episodes)}
     idx = ranges[layout] if layout is not None else range(src.default_episodes)
     dt = 1.0 / src.config.fps
-    return to_trajectories(simulate_episodes(src, idx, seed), dt, layout), dt
+    data = to_trajectories(simulate_episodes(src, idx, seed), dt, layout)
+    return dataclasses.replace(data, time_limit_s=float(src.config.max_s)), dt

@@ -25,8 +25,17 @@ The prior ``P(T_h)`` is a Gaussian kernel density of the *training* lengths (Sil
 bandwidth ``h = 1.06 σ n^(−1/5)``, at least 1 frame) evaluated on ``nodes`` evenly spaced integer
 lengths from ``min − 3h`` to ``max + 3h``; with ``scale = "log"`` the same in log length (nodes
 evenly spaced in ``log T`` from ``log min − 3h`` to ``log max + 3h``, Silverman's bandwidth of the
-log lengths), for durations whose spread is multiplicative. ``known-length`` is the special case
-of one hypothesis, the true length (which a prefix never outlasts).
+log lengths), for durations whose spread is multiplicative.
+
+Where the recording protocol has a time limit (the pointing recipe's ``max_s``, carried by the
+dataset's spec and by the simulated stand-in; ``TrajectorySet.time_limit_s``), the nodes continue
+at the same spacing from ``max + 3h`` up to that limit, weighted by the same kernel density's
+Gaussian tail. Those weights are tiny, so they barely change a prefix inside the training
+lengths. But a reach that outlasts every training length then still has hypotheses that it has
+not outlasted (4 of population B's 120 re-hung test reaches in docs/goal_prediction.md, up to the
+8-s limit); without them it falls back to the longest hypothesis held on its last step. Data
+without a limit (CAD-120) gets no tail. ``known-length`` is the special case of one hypothesis,
+the true length (which a prefix never outlasts).
 """
 
 from __future__ import annotations
@@ -48,26 +57,37 @@ class HorizonPrior:
     log_w: np.ndarray  # (H,) log P(T = lengths[h]), normalised
 
     @classmethod
-    def from_lengths(cls, lengths: np.ndarray | list[int], nodes: int, scale: str = "linear") -> HorizonPrior:
+    def from_lengths(
+        cls, lengths: np.ndarray | list[int], nodes: int, scale: str = "linear", max_length: int | None = None
+    ) -> HorizonPrior:
         """Kernel density of training lengths on ``nodes`` integer lengths (module docstring);
-        ``scale = "log"``: the same in log length (multiplicative spread of durations)."""
+        ``scale = "log"``: the same in log length (multiplicative spread of durations).
+        ``max_length``: the longest reach the recording protocol allows (its time limit, in states);
+        nodes continue at the same spacing up to it, weighted by the same density's tail."""
         L = np.asarray(lengths, dtype=float)
         if L.size == 0 or (L < 2).any():
             raise DatasetError(f"horizon prior needs training lengths >= 2 states, got {sorted(L)[:5]}")
-        if scale == "log":
-            u = np.log(L)
-            h = 1.06 * float(u.std()) * u.size ** (-0.2)
-            h = max(h, 1.0 / float(L.max()))  # at least about one frame at the longest length
-            grid = np.unique(np.round(np.exp(np.linspace(u.min() - 3 * h, u.max() + 3 * h, nodes))))
-            grid = grid[grid >= 2]
-            dens = np.exp(-0.5 * ((np.log(grid)[:, None] - u[None]) / h) ** 2).sum(
-                1
-            )  # nodes evenly spaced in u
-            return cls(grid.astype(int), np.log(dens / dens.sum()))
-        h = max(1.0, 1.06 * float(L.std()) * L.size ** (-0.2))
-        grid = np.unique(np.round(np.linspace(max(2.0, L.min() - 3 * h), L.max() + 3 * h, nodes)))
-        dens = np.exp(-0.5 * ((grid[:, None] - L[None]) / h) ** 2).sum(1)
-        return cls(grid.astype(int), np.log(dens / dens.sum()))
+        if max_length is not None and max_length < 2:
+            raise DatasetError(f"horizon prior max_length must be >= 2 states, got {max_length}")
+        log = scale == "log"
+        u = np.log(L) if log else L
+        if log:  # at least about one frame at the longest length
+            h = max(1.06 * float(u.std()) * u.size ** (-0.2), 1.0 / float(L.max()))
+            lo = float(u.min() - 3 * h)
+        else:
+            h = max(1.0, 1.06 * float(L.std()) * L.size ** (-0.2))
+            lo = max(2.0, float(L.min() - 3 * h))
+        nodes_u = np.linspace(lo, float(u.max() + 3 * h), nodes)
+        if max_length is not None and nodes > 1:
+            top = np.log(max_length) if log else float(max_length)
+            step = nodes_u[1] - nodes_u[0]
+            extra = np.arange(nodes_u[-1] + step, top + step, step)
+            nodes_u = np.concatenate([nodes_u, np.minimum(extra, top)])
+        grid = np.unique(np.round(np.exp(nodes_u) if log else nodes_u))
+        grid = grid[grid >= 2]
+        g_u = np.log(grid) if log else grid
+        log_dens = _logsumexp(-0.5 * ((g_u[:, None] - u[None]) / h) ** 2, axis=1)  # finite in the far tail
+        return cls(grid.astype(int), log_dens - _logsumexp(log_dens, axis=0))
 
     @classmethod
     def known(cls, length: int) -> HorizonPrior:

@@ -69,6 +69,9 @@ class TrajectorySet:
     goals: list[np.ndarray]  # per trajectory the candidate goal positions (G_i, 3), metres
     goal_index: np.ndarray  # (N,) index of the true goal into goals[i]
     meta: list[dict] = field(default_factory=list)  # per trajectory extras (operator, mode...)
+    # the recording protocol's time limit of one trajectory (s), where the data has one (the pointing
+    # kind's ``max_s``): the length prior's hypotheses reach it (:class:`.horizon.HorizonPrior`)
+    time_limit_s: float | None = None
 
     def __len__(self) -> int:
         return len(self.states)
@@ -81,7 +84,11 @@ class TrajectorySet:
         idx = list(idx)
         meta = [self.meta[i] for i in idx] if self.meta else []
         return TrajectorySet(
-            [self.states[i] for i in idx], [self.goals[i] for i in idx], self.goal_index[idx], meta
+            [self.states[i] for i in idx],
+            [self.goals[i] for i in idx],
+            self.goal_index[idx],
+            meta,
+            self.time_limit_s,
         )
 
 

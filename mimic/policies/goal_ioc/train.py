@@ -26,7 +26,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mimic.config import to_dict
-from mimic.errors import CheckpointError, ConfigError
+from mimic.errors import CheckpointError, ConfigError, DatasetError
 from mimic.policies import runtime
 from mimic.policies.goal_ioc.config import GoalIOCConfig
 from mimic.policies.goal_ioc.data import load_trajectories, simulated_trajectories
@@ -97,7 +97,14 @@ def train_model(
 
     lengths = [len(s) for s in data.states]
     history: dict[str, Any] = {"median_length": int(np.median(lengths))}
-    prior = HorizonPrior.from_lengths(lengths, cfg.horizon_nodes, cfg.horizon_scale)
+    limit = None if data.time_limit_s is None else max(2, round(data.time_limit_s / dt))
+    if limit is not None and max(lengths) > limit:
+        raise DatasetError(
+            f"a training trajectory has {max(lengths)} states, more than the recording's time limit of "
+            f"{data.time_limit_s:g} s ({limit} states at dt = {dt:g} s)"
+        )
+    history["time_limit_states"] = limit
+    prior = HorizonPrior.from_lengths(lengths, cfg.horizon_nodes, cfg.horizon_scale, limit)
 
     def run(params: Any, obj: str, iters: int) -> Any:
         bar = tqdm(total=iters, desc=f"goal-ioc {obj} ({cfg.optimizer})", unit="it", dynamic_ncols=True)

@@ -185,3 +185,67 @@ def test_log_scale_length_prior_spaces_its_nodes_evenly_in_log_length() -> None:
     np.testing.assert_allclose(steps, steps.mean(), rtol=0.15)  # even in log length (up to rounding)
     assert np.exp(prior.log_w).sum() == pytest.approx(1.0)
     assert prior.lengths[np.argmax(prior.log_w)] in range(60, 100)
+
+
+def test_the_length_prior_reaches_the_recordings_time_limit_with_its_own_tail() -> None:
+    L = np.array([60, 70, 70, 80, 90, 120, 130])
+    bulk = HorizonPrior.from_lengths(L, 16)
+    tailed = HorizonPrior.from_lengths(L, 16, max_length=240)
+    n = len(bulk.lengths)
+    np.testing.assert_array_equal(tailed.lengths[:n], bulk.lengths)  # the training lengths' nodes unchanged
+    assert tailed.lengths[-1] == 240 and len(tailed.lengths) > n
+    step = np.diff(bulk.lengths).mean()
+    assert np.all(np.abs(np.diff(tailed.lengths[n - 1 : -1]) - step) <= 1)  # the same spacing up to the limit
+    # the same kernel density: relative weights of the old nodes kept, the tail's finite and falling
+    np.testing.assert_allclose(tailed.log_w[:n] - tailed.log_w[0], bulk.log_w - bulk.log_w[0], atol=1e-9)
+    assert np.all(np.isfinite(tailed.log_w)) and np.all(np.diff(tailed.log_w[n - 1 :]) < 0)
+    assert np.exp(tailed.log_w).sum() == pytest.approx(1.0)
+    # a prefix past every training length keeps every tail hypothesis it has not outlasted, by the tail's
+    # weights, instead of holding the longest training-length node
+    t = bulk.max_len + 5
+    lw = tailed.log_weights(t + 1)[t]
+    alive = tailed.lengths >= t + 1
+    assert np.all(np.isneginf(lw[~alive])) and np.isfinite(lw[alive]).sum() == alive.sum() > 1
+    assert np.exp(lw[alive]).sum() == pytest.approx(1.0)
+    # a limit inside the training lengths' range adds nothing; a nonsensical one is refused
+    np.testing.assert_array_equal(HorizonPrior.from_lengths(L, 16, max_length=100).lengths, bulk.lengths)
+    with pytest.raises(DatasetError, match="max_length"):
+        HorizonPrior.from_lengths(L, 16, max_length=1)
+
+
+def test_training_takes_the_time_limit_from_the_data_and_refuses_a_reach_beyond_it(tmp_path: Path) -> None:
+    import dataclasses
+
+    from mimic.policies.goal_ioc.config import GoalIOCConfig
+    from mimic.policies.goal_ioc.data import simulated_trajectories
+    from mimic.policies.goal_ioc.train import train_model
+
+    recipe = tmp_path / "pop.toml"
+    recipe.write_text("[pointing]\noperators = 1\ngoals_used = 2\ntrain_repeats = 1\nmax_s = 6.0\n")
+    data, dt = simulated_trajectories("small", 5, 0, recipe)
+    assert data.time_limit_s == 6.0 and data.subset([0]).time_limit_s == 6.0
+    cfg = GoalIOCConfig(traj_iters=2, goal_iters=0)
+    model = train_model(data, dt, "trajectory", cfg)
+    assert model.history["time_limit_states"] == 180 and model.horizon_prior().max_len == 180
+    short = dataclasses.replace(data, time_limit_s=len(data.states[0]) * dt / 2)
+    with pytest.raises(DatasetError, match=r"more than the recording's time limit"):
+        train_model(short, dt, "trajectory", cfg)
+
+
+def test_a_datasets_time_limit_is_read_from_its_spec_and_a_bad_one_is_named(tmp_path: Path) -> None:
+    import json
+
+    from mimic.data.spec import MIMIC_META, DatasetSpec
+    from mimic.policies.goal_ioc.data import time_limit_s
+
+    def spec(root: Path, config: dict) -> Path:
+        (root / "meta").mkdir(parents=True)
+        doc = DatasetSpec("pointing", 30, {}, meta={"config": config}).to_json()
+        (root / MIMIC_META).write_text(json.dumps(doc))
+        return root
+
+    assert time_limit_s(spec(tmp_path / "a", {"max_s": 8.0, "fps": 30})) == 8.0
+    assert time_limit_s(spec(tmp_path / "b", {"fps": 30})) is None  # a kind without a limit (CAD-120)
+    assert time_limit_s(tmp_path) is None  # no mimic spec at all
+    with pytest.raises(DatasetError, match=r"mimic\.json: config\.max_s must be a positive number"):
+        time_limit_s(spec(tmp_path / "c", {"max_s": -1}))
