@@ -1,7 +1,8 @@
 """`mimic bench --suite goal`: online goal-posterior update and goal-ioc training cost.
 
 * Online ``GoalPredictor.update`` for 10 goals, p50 / p99 over pointing-length trajectories,
-  with the horizon marginalised over the 16 lengths of a training-length prior (the default) and
+  with the horizon marginalised over the lengths of a training-length prior (the default: 16 nodes
+  over the training lengths, continued to the pointing protocol's 8-s limit) and
   with one nominal length, against recomputing the posterior from the whole prefix at t = 100
   (vectorised, O(t)); the update is exact against that recomputation (tests).
 * One goal-likelihood gradient over 1,080 trajectories (5 prefixes each): the analytic
@@ -32,7 +33,8 @@ DT = 1 / 30
 
 def _data(n: int, rng: np.random.Generator):
 
-    prior = HorizonPrior.from_lengths(rng.integers(90, 131, 40), 16)
+    limit = round(8.0 / DT)  # datasets/pointing.toml's max_s: the tail of the prior reaches it
+    prior = HorizonPrior.from_lengths(rng.integers(90, 131, 40), 16, max_length=limit)
     model = GoalIOCModel(params.initial_params(DT), DT, beta=4.0, objective="trajectory", horizon=prior)
     pol = model.policy(140)
     goals = rng.uniform([0.6, -1.0, 0.0], [0.9, 0.0, 0.5], (10, 3))
@@ -70,15 +72,15 @@ def _online_rows(quick: bool) -> list[BenchRow]:
         rec.append(time.perf_counter_ns() - t0)
     rec_us = float(np.median(rec)) / 1e3
     p50, p99 = float(np.percentile(us, 50)), float(np.percentile(us, 99))
-    load = os.getloadavg()[0]
+    load, H = os.getloadavg()[0], len(model.horizon_prior().lengths)
     return [
-        BenchRow(SUITE, "online update p50 (10 goals, 16 horizons)", p50, "µs", "recompute from prefix at t=100",
+        BenchRow(SUITE, f"online update p50 (10 goals, {H} horizons)", p50, "µs", "recompute from prefix at t=100",
                  rec_us, "<= 20 µs", p50 <= 20,
                  f"{len(us)} updates; 1-min load average {load:.1f} on {os.cpu_count()} cores"),
-        BenchRow(SUITE, "online update p99 (10 goals, 16 horizons)", p99, "µs", "recompute from prefix at t=100",
+        BenchRow(SUITE, f"online update p99 (10 goals, {H} horizons)", p99, "µs", "recompute from prefix at t=100",
                  rec_us, "<= 50 µs", p99 <= 50),
         BenchRow(SUITE, "online update p50 (10 goals, 1 nominal horizon)", float(np.percentile(us_nom, 50)), "µs",
-                 "16 horizons", p50, note="the old single-length predictor's work"),
+                 f"{H} horizons", p50, note="the old single-length predictor's work"),
     ]  # fmt: skip
 
 
