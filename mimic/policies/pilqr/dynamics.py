@@ -59,17 +59,23 @@ class GMMPrior:
             self.gmm.fit(pts)
 
     def moments(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(μ0, Φ0)``: the mixture's mean and total covariance under the mean responsibility of ``pts``."""
+        """``(μ0, Φ0)``: the mixture's mean and total covariance under the mean responsibility of ``pts``
+        (n, D); for ``pts`` (n, T, D) one pair per step, (T, D) and (T, D, D), from one mixture evaluation."""
         if self.gmm is None:
             raise SolverError("GMMPrior.moments called before update(): no mixture is fitted yet")
-        logr = self.gmm._estimate_weighted_log_prob(pts)  # (n, K) log π_k N(pts | μ_k, Σ_k)
+        steps = pts.ndim == 3
+        grid = pts if steps else pts[:, None]
+        n, T, D = grid.shape
+        logr = self.gmm._estimate_weighted_log_prob(grid.reshape(n * T, D))  # log π_k N(pts | μ_k, Σ_k)
         logr = logr - logsumexp(logr, axis=1, keepdims=True)
-        w = np.exp(logsumexp(logr, axis=0) - np.log(len(pts)))  # mean responsibility, (K,)
-        w = w / w.sum()
+        w = np.exp(logsumexp(logr.reshape(n, T, -1), axis=0) - np.log(n))  # mean responsibility, (T, K)
+        w = w / w.sum(axis=1, keepdims=True)
         mu = w @ self.gmm.means_
-        d = self.gmm.means_ - mu
-        Phi = np.einsum("k,kij->ij", w, self.gmm.covariances_) + np.einsum("k,ki,kj->ij", w, d, d)
-        return mu, Phi
+        d = self.gmm.means_[None] - mu[:, None]  # (T, K, D)
+        K = len(self.gmm.means_)
+        Phi = (w @ self.gmm.covariances_.reshape(K, D * D)).reshape(T, D, D)
+        Phi += np.swapaxes(w[:, :, None] * d, 1, 2) @ d
+        return (mu, Phi) if steps else (mu[0], Phi[0])
 
 
 def fit_joint_map(
@@ -81,21 +87,23 @@ def fit_joint_map(
     dU: int,
     sig_reg: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """NIW-MAP joint fit of ``pts`` (N, 2dX+dU), conditioned to ``(Fm (dX, dXU), fv (dX,), dyn_covar (dX, dX))``."""
+    """NIW-MAP joint fit of ``pts`` (N, T, 2dX+dU) per step t with its prior ``mu0`` (T, D), ``Phi0``
+    (T, D, D), conditioned to ``(Fm (T, dX, dXU), fv (T, dX), dyn_covar (T, dX, dX))``."""
     N = len(pts)
-    mu_hat = pts.mean(axis=0)
-    diff = pts - mu_hat
-    S = diff.T @ diff / N
+    mu_hat = pts.mean(axis=0)  # (T, D)
+    diff = np.swapaxes(pts - mu_hat, 0, 1)  # (T, N, D)
+    S = np.swapaxes(diff, 1, 2) @ diff / N
     m = n0 = strength
     dmu = mu_hat - mu0
-    Sigma = (strength * Phi0 + N * S + (N * m / (N + m)) * np.outer(dmu, dmu)) / (N + n0)
-    Sigma = 0.5 * (Sigma + Sigma.T)
+    Sigma = (strength * Phi0 + N * S + (N * m / (N + m)) * np.einsum("ti,tj->tij", dmu, dmu)) / (N + n0)
+    Sigma = 0.5 * (Sigma + np.swapaxes(Sigma, 1, 2))
     dXU = dX + dU
-    Sigma[:dXU, :dXU] += sig_reg * np.eye(dXU)
-    Fm = np.linalg.solve(Sigma[:dXU, :dXU], Sigma[:dXU, dXU:]).T
-    fv = mu_hat[dXU:] - Fm @ mu_hat[:dXU]
-    dyn_covar = Sigma[dXU:, dXU:] - Fm @ Sigma[:dXU, :dXU] @ Fm.T
-    return Fm, fv, 0.5 * (dyn_covar + dyn_covar.T)
+    Sigma[:, :dXU, :dXU] += sig_reg * np.eye(dXU)
+    Sxx, Sxy = Sigma[:, :dXU, :dXU], Sigma[:, :dXU, dXU:]
+    Fm = np.swapaxes(np.linalg.solve(Sxx, Sxy), 1, 2)
+    fv = mu_hat[:, dXU:] - np.einsum("tij,tj->ti", Fm, mu_hat[:, :dXU])
+    dyn_covar = Sigma[:, dXU:, dXU:] - Fm @ Sxx @ np.swapaxes(Fm, 1, 2)
+    return Fm, fv, 0.5 * (dyn_covar + np.swapaxes(dyn_covar, 1, 2))
 
 
 def fit_dynamics(X: np.ndarray, U: np.ndarray, prior: GMMPrior | None = None) -> LinearGaussianDynamics:
@@ -110,15 +118,13 @@ def fit_dynamics(X: np.ndarray, U: np.ndarray, prior: GMMPrior | None = None) ->
         raise SolverError(f"fit_dynamics: need a horizon of at least 2 steps, got T={T}")
     if prior is not None:
         prior.update(X, U)
-    tuples = transition_tuples(X, U)
+    tuples = transition_tuples(X, U)  # (N, T-1, D)
+    if prior is None:
+        mu0, Phi0, strength = tuples.mean(axis=0), np.zeros((T - 1,) + (tuples.shape[2],) * 2), 0.0
+    else:
+        (mu0, Phi0), strength = prior.moments(tuples), prior.strength
     Fm, fv, dyn_covar = np.zeros((T, dX, dX + dU)), np.zeros((T, dX)), np.zeros((T, dX, dX))
-    for t in range(T - 1):
-        pts = tuples[:, t]
-        if prior is None:
-            mu0, Phi0, strength = pts.mean(axis=0), np.zeros((pts.shape[1],) * 2), 0.0
-        else:
-            (mu0, Phi0), strength = prior.moments(pts), prior.strength
-        Fm[t], fv[t], dyn_covar[t] = fit_joint_map(pts, mu0, Phi0, strength, dX, dU)
+    Fm[:-1], fv[:-1], dyn_covar[:-1] = fit_joint_map(tuples, mu0, Phi0, strength, dX, dU)
     Fm[-1], fv[-1], dyn_covar[-1] = Fm[-2], fv[-2], dyn_covar[-2]
     x0 = X[:, 0]
     x0sigma = np.cov(x0.T, bias=True).reshape(dX, dX) + 1e-8 * np.eye(dX)

@@ -92,18 +92,23 @@ class QuadraticCost:
 
 
 def forward_pass(pol: LinearGaussianController, dyn: LinearGaussianDynamics) -> tuple[np.ndarray, np.ndarray]:
-    """State-action marginals ``p(xu_t) = N(mu_t, sigma_t)``: mu (T, dXU), sigma (T, dXU, dXU)."""
+    """State-action marginals ``p(xu_t) = N(mu_t, sigma_t)``: mu (T, dXU), sigma (T, dXU, dXU).
+
+    ``sigma_t = [[S, S Kᵀ], [K S, K S Kᵀ + Σ_t]]`` is written block by block into the output (the
+    same products as assembling it with ``np.block``, bit for bit, without the per-step assembly).
+    """
     T, dX, dU = pol.T, pol.dX, pol.dU
     mu = np.zeros((T, dX + dU))
     sigma = np.zeros((T, dX + dU, dX + dU))
     mx, Sxx = np.asarray(dyn.x0mu, float), np.asarray(dyn.x0sigma, float)
     for t in range(T):
-        K = pol.K[t]
-        mu[t] = np.concatenate([mx, K @ mx + pol.k[t]])
-        sigma[t] = np.block([[Sxx, Sxx @ K.T], [K @ Sxx, K @ Sxx @ K.T + pol.Sigma[t]]])
+        K, s = pol.K[t], sigma[t]
+        mu[t, :dX], mu[t, dX:] = mx, K @ mx + pol.k[t]
+        KS = K @ Sxx
+        s[:dX, :dX], s[:dX, dX:], s[dX:, :dX], s[dX:, dX:] = Sxx, Sxx @ K.T, KS, KS @ K.T + pol.Sigma[t]
         if t < T - 1:
             mx = dyn.Fm[t] @ mu[t] + dyn.fv[t]
-            Sxx = dyn.Fm[t] @ sigma[t] @ dyn.Fm[t].T + dyn.dyn_covar[t]
+            Sxx = dyn.Fm[t] @ s @ dyn.Fm[t].T + dyn.dyn_covar[t]
             Sxx = 0.5 * (Sxx + Sxx.T)
     return mu, sigma
 
@@ -124,25 +129,25 @@ def kl_per_step(
 
     With identical dynamics this sums to ``KL(p_new(τ) || p_old(τ))`` exactly (chain rule). For
     ``x ~ N(m, S)`` and ``Δ(x) = (K_new − K_old) x + (k_new − k_old)``:
-    ``½[tr(Σ_old⁻¹Σ_new) − dU + log|Σ_old| − log|Σ_new| + Δ(m)ᵀΣ_old⁻¹Δ(m) + tr(ΔKᵀΣ_old⁻¹ΔK S)]``.
+    ``½[tr(Σ_old⁻¹Σ_new) − dU + log|Σ_old| − log|Σ_new| + Δ(m)ᵀΣ_old⁻¹Δ(m) + tr(ΔKᵀΣ_old⁻¹ΔK S)]``,
+    all steps at once.
     """
     dX, dU = new.dX, new.dU
-    out = np.zeros(new.T)
-    for t in range(new.T):
-        P_old = np.linalg.inv(old.Sigma[t])
-        dK, dk = new.K[t] - old.K[t], new.k[t] - old.k[t]
-        m, S = mu[t, :dX], sigma[t, :dX, :dX]
-        d = dK @ m + dk
-        _, ld_old = np.linalg.slogdet(old.Sigma[t])
-        _, ld_new = np.linalg.slogdet(new.Sigma[t])
-        out[t] = 0.5 * (
-            np.trace(P_old @ new.Sigma[t])
-            - dU
-            + ld_old
-            - ld_new
-            + d @ P_old @ d
-            + np.trace(dK.T @ P_old @ dK @ S)
-        )
+    P_old = np.linalg.inv(old.Sigma)
+    dK, dk = new.K - old.K, new.k - old.k
+    m, S = mu[:, :dX], sigma[:, :dX, :dX]
+    d = np.einsum("tux,tx->tu", dK, m) + dk
+    _, ld_old = np.linalg.slogdet(old.Sigma)
+    _, ld_new = np.linalg.slogdet(new.Sigma)
+    PdK, dKS = P_old @ dK, dK @ np.swapaxes(S, 1, 2)  # (T, dU, dX): tr(ΔKᵀPΔK S) = Σ (PΔK) ⊙ (ΔK Sᵀ)
+    out = 0.5 * (
+        np.einsum("tuv,tvu->t", P_old, new.Sigma)
+        - dU
+        + ld_old
+        - ld_new
+        + np.einsum("tu,tuv,tv->t", d, P_old, d)
+        + np.einsum("tux,tux->t", PdK, dKS)
+    )
     return np.maximum(out, 0.0)
 
 

@@ -72,20 +72,34 @@ def project(
 ) -> Projection:
     """PI²'s controller if within the KL bound, else the largest step from LQR-FLM's toward it that is
     (module doc). The bound is ``KL_TOLERANCE · ε`` or what LQR-FLM's controller itself reached,
-    whichever is larger (λ = 0 is always feasible)."""
-    kl = kl_to(pi2, old, dyn)
-    limit = max(KL_TOLERANCE, _excess(kl_to(lqr, old, dyn), eps, per_step))
+    whichever is larger (λ = 0 is always feasible).
+
+    PI² keeps LQR-FLM's gains K (:func:`~mimic.policies.pilqr.pi2.pi2_update`); then the state
+    marginals of every controller on the segment are the same mix of the two ends' (the forward pass
+    is affine in ``k`` and ``Σ`` for fixed K), so the bisection needs no forward pass of its own."""
+    ends = [forward_pass(c, dyn) for c in (lqr, pi2)]
+    kl = kl_per_step(pi2, old, *ends[1])
+    limit = max(KL_TOLERANCE, _excess(kl_per_step(lqr, old, *ends[0]), eps, per_step))
     if _excess(kl, eps, per_step) <= limit:
         return Projection(pi2, kl, 1.0)
+    same_gains = np.array_equal(lqr.K, pi2.K)
+
+    def kl_at(lam: float) -> tuple[LinearGaussianController, np.ndarray]:
+        c = mix(lqr, pi2, lam)
+        if not same_gains:
+            return c, kl_to(c, old, dyn)
+        (mu0, s0), (mu1, s1) = ends
+        return c, kl_per_step(c, old, mu0 + lam * (mu1 - mu0), s0 + lam * (s1 - s0))
+
     lo, hi = 0.0, 1.0
     for _ in range(iters):
         mid = 0.5 * (lo + hi)
-        if _excess(kl_to(mix(lqr, pi2, mid), old, dyn), eps, per_step) <= limit:
+        if _excess(kl_at(mid)[1], eps, per_step) <= limit:
             lo = mid
         else:
             hi = mid
-    out = mix(lqr, pi2, lo)
-    return Projection(out, kl_to(out, old, dyn), lo)
+    out, kl = kl_at(lo)
+    return Projection(out, kl, lo)
 
 
 def improvement_multiplier(predicted: float, actual: float) -> float:
