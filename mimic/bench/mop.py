@@ -4,9 +4,11 @@
 |---|---|---|
 | TCN embedding (batch) | frames/s, batch 64 at the TCN input size | the same frames one at a time |
 | TCN training | s per 100 triplet steps (batch 32) | (none) |
-| PILQR iteration, per-frame path (:mod:`mimic.bench.mop_reference`) and its parts | s | the whole iteration, s (ratio = share) |
+| PILQR iteration, per-frame path (:mod:`mimic.bench.mop_reference`, its update with :mod:`mimic.bench.pilqr_reference`'s loops) and its parts | s | the whole iteration, s (ratio = share) |
 | PILQR iteration, lockstep in 1 and 2 processes (:mod:`mimic.policies.pilqr.lockstep`) | s, target <= 1 s | the per-frame path, same run |
 | lockstep vs per-frame total cost, same noise | max relative difference | (none) |
+| PILQR update alone (batched over time steps) | s, best of 3 on the lockstep samples | the step-by-step loops, same samples |
+| batched vs step-by-step update: the new controller | max relative difference of K, k, Σ | (none) |
 | rollout throughput, 2 workers | control steps/s through a torchrl ``MultiSyncCollector`` | the same with 1 worker (``Collector``) |
 | collector start-up, 2 workers | s until the workers are ready | (none) |
 | PILQR run, 4 Ray workers | s for a short PILQR run (rollouts through a torchrl ``RayCollector`` on a local Ray instance) | the same run with 1 worker in this process |
@@ -18,6 +20,7 @@ cost and algorithm) with the initial controller. ``quick`` shrinks horizons and 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
@@ -27,6 +30,7 @@ import numpy as np
 
 from mimic.bench import BenchRow
 from mimic.bench.mop_reference import per_frame_rollouts, reference_sim
+from mimic.bench.pilqr_reference import reference_update
 from mimic.policies.pilqr.algorithm import Pilqr, Samples
 from mimic.policies.pilqr.config import AlgorithmConfig, PilqrConfig
 from mimic.policies.pilqr.envs import collect_samples, make_collector
@@ -95,14 +99,32 @@ def recipe(N: int, T: int) -> PilqrConfig:
 
 
 def _update(
-    cfg: PilqrConfig, pol: LinearGaussianController, samples: Samples
-) -> tuple[float, dict[str, float]]:
-    """(s, its split) of one PILQR update on ``samples``."""
+    cfg: PilqrConfig, pol: LinearGaussianController, samples: Samples, reference: bool = False
+) -> tuple[float, dict[str, float], LinearGaussianController]:
+    """(s, its split, the new controller) of one PILQR update on ``samples``; ``reference``: with the
+    step-by-step loops of :mod:`mimic.bench.pilqr_reference`."""
     v = np.tile(np.eye(LAYOUT.embed_dim)[0], (cfg.horizon, 1))
     pilqr = Pilqr(cfg.algorithm, make_cost(cfg, v), pol)
-    t0 = time.perf_counter()
-    sec = pilqr.iteration(samples).seconds
-    return time.perf_counter() - t0, sec
+    with reference_update() if reference else contextlib.nullcontext():
+        t0 = time.perf_counter()
+        sec = pilqr.iteration(samples).seconds
+        return time.perf_counter() - t0, sec, pilqr.controller
+
+
+def bench_update(cfg: PilqrConfig, pol: LinearGaussianController, samples: Samples) -> list[BenchRow]:
+    """The update alone on the same samples: batched (this code) vs the step-by-step loops, best of 3,
+    and how far their controllers differ."""
+    new = [_update(cfg, pol, samples) for _ in range(3)]
+    ref = [_update(cfg, pol, samples, reference=True) for _ in range(3)]
+    a, b = new[0][2], ref[0][2]
+    diff = max(float(np.max(np.abs(x - y)) / max(float(np.max(np.abs(y))), 1e-300))
+               for x, y in ((a.K, b.K), (a.k, b.k), (a.Sigma, b.Sigma)))  # fmt: skip
+    return [
+        BenchRow(SUITE, "PILQR update (dynamics fit, LQR-FLM, PI², projection)", min(r[0] for r in new), "s",
+                 "step-by-step loops (mimic.bench.pilqr_reference)", min(r[0] for r in ref), note="best of 3"),
+        BenchRow(SUITE, "PILQR update, batched vs step-by-step: controller K, k, Σ", diff, "max rel. diff",
+                 target="<= 1e-9", met=diff <= 1e-9),
+    ]  # fmt: skip
 
 
 def _per_frame_iteration(tcn_dir: Path, cfg: PilqrConfig, pol: LinearGaussianController, noise: np.ndarray):
@@ -112,7 +134,7 @@ def _per_frame_iteration(tcn_dir: Path, cfg: PilqrConfig, pol: LinearGaussianCon
     X, U = per_frame_rollouts(sim, pol, noise)
     rollout_s = time.perf_counter() - t0
     sim.close()
-    update_s, sec = _update(cfg, pol, Samples(X, U, noise))
+    update_s, sec, _ = _update(cfg, pol, Samples(X, U, noise), reference=True)
     parts = {"physics": sim.timing["physics"], "rendering + TCN": sim.timing["render"], "dynamics fit": sec["dynamics"],
              "LQR-FLM": sec["lqr_flm"], "PI²": sec["pi2"]}  # fmt: skip
     return rollout_s + update_s, parts, X
@@ -132,7 +154,7 @@ def _lockstep_iteration(tcn_dir: Path, cfg: PilqrConfig, pol: LinearGaussianCont
         rollout_s = time.perf_counter() - t0
     finally:
         sampler.shutdown()
-    update_s, _ = _update(cfg, pol, samples)
+    update_s, _, _ = _update(cfg, pol, samples)
     parts = {**sampler.local.seconds, "update": update_s}
     return rollout_s + update_s, parts, startup, first
 
@@ -175,7 +197,7 @@ def bench_iteration(
         BenchRow(SUITE, f"lockstep iteration: {names[k]}", s, "s", "whole iteration", one)
         for k, s in one_parts.items()
     ]
-    return rows
+    return rows + bench_update(cfg, pol, first)
 
 
 def bench_workers(tcn_dir: Path, quick: bool) -> list[BenchRow]:

@@ -6,6 +6,7 @@ batched functions of :mod:`mimic.policies.pilqr.lqr` and :mod:`mimic.policies.pi
 
 * :func:`forward_pass` assembles each step's state-action covariance with ``np.block``;
 * :func:`kl_per_step` inverts and factors one step's covariances per Python iteration;
+* :func:`project` runs a forward pass for every bisection step;
 * :func:`fit_dynamics` evaluates the GMM prior's responsibilities and solves the NIW-MAP fit one
   time step at a time (:func:`step_moments`, :func:`fit_joint_map`).
 """
@@ -80,7 +81,13 @@ def step_moments(prior: GMMPrior, pts: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def fit_joint_map(
-    pts: np.ndarray, mu0: np.ndarray, Phi0: np.ndarray, strength: float, dX: int, dU: int, sig_reg: float = 1e-6
+    pts: np.ndarray,
+    mu0: np.ndarray,
+    Phi0: np.ndarray,
+    strength: float,
+    dX: int,
+    dU: int,
+    sig_reg: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """NIW-MAP joint fit of one step's ``pts`` (N, 2dX+dU) → ``(Fm (dX, dXU), fv (dX,), dyn_covar (dX, dX))``."""
     N = len(pts)
@@ -122,11 +129,44 @@ def fit_dynamics(X: np.ndarray, U: np.ndarray, prior: GMMPrior | None = None) ->
     return LinearGaussianDynamics(Fm, fv, dyn_covar, x0.mean(axis=0), x0sigma)
 
 
+def project(
+    lqr_pol: LinearGaussianController,
+    pi2: LinearGaussianController,
+    old: LinearGaussianController,
+    dyn: LinearGaussianDynamics,
+    eps: np.ndarray,
+    per_step: bool,
+    iters: int = 20,
+) -> safeguard.Projection:
+    """:func:`mimic.policies.pilqr.safeguard.project` with one forward pass per bisection step."""
+
+    def kl_to(new: LinearGaussianController) -> np.ndarray:
+        return kl_per_step(new, old, *forward_pass(new, dyn))
+
+    def excess(kl: np.ndarray) -> float:
+        return float(np.max(kl / eps)) if per_step else float(kl.sum() / eps.sum())
+
+    kl = kl_to(pi2)
+    limit = max(safeguard.KL_TOLERANCE, excess(kl_to(lqr_pol)))
+    if excess(kl) <= limit:
+        return safeguard.Projection(pi2, kl, 1.0)
+    lo, hi = 0.0, 1.0
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        if excess(kl_to(safeguard.mix(lqr_pol, pi2, mid))) <= limit:
+            lo = mid
+        else:
+            hi = mid
+    out = safeguard.mix(lqr_pol, pi2, lo)
+    return safeguard.Projection(out, kl_to(out), lo)
+
+
 _SWAPS = {
     lqr: {"forward_pass": forward_pass, "kl_per_step": kl_per_step},
     safeguard: {"forward_pass": forward_pass, "kl_per_step": kl_per_step},
-    algorithm: {"forward_pass": forward_pass, "kl_per_step": kl_per_step, "fit_dynamics": fit_dynamics},
-}
+    algorithm: {"forward_pass": forward_pass, "kl_per_step": kl_per_step, "fit_dynamics": fit_dynamics,
+                "project": project},
+}  # fmt: skip
 
 
 @contextlib.contextmanager

@@ -49,6 +49,9 @@ def test_iteration_rows_split_the_per_frame_and_lockstep_iterations(recipe_tcn_d
     assert len(lock_parts) == 4 and sum(lock_parts) <= one * 1.001
     same = by_name["lockstep vs per-frame, same noise: total cost"]
     assert same.met and same.value <= 1e-5  # the fast path's costs are the per-frame path's
+    update = by_name["PILQR update (dynamics fit, LQR-FLM, PI², projection)"]
+    assert update.value > 0 and update.baseline > 0  # batched vs the step-by-step loops, same samples
+    assert by_name["PILQR update, batched vs step-by-step: controller K, k, Σ"].met
 
 
 @pytest.mark.slow  # spawns 2 worker processes (~1 min start-up on shared cores)
