@@ -32,7 +32,7 @@ import numpy as np
 
 from mimic.policies.pilqr.config import AlgorithmConfig
 from mimic.policies.pilqr.cost import Cost, evaluate_quadratic, quadratic_approximation
-from mimic.policies.pilqr.dynamics import GMMPrior, fit_dynamics
+from mimic.policies.pilqr.dynamics import GMMPrior, fit_dynamics, one_blas_thread
 from mimic.policies.pilqr.lqr import (
     LinearGaussianController,
     LinearGaussianDynamics,
@@ -260,7 +260,13 @@ class Pilqr:
         First the samples' measured cost is compared with what the last step predicted
         (:meth:`_judge`); a step that made the controller worse than the best seen is undone (the
         next samples are drawn from the best controller again) and nothing is fitted to its samples.
+        BLAS runs on one thread: the matrices are at most (2dX + dU)² and the steps' products are
+        batched, where a threaded BLAS took twice the time on 2 busy cores (docs/mop_rl.md).
         """
+        with one_blas_thread():
+            return self._iteration(s)
+
+    def _iteration(self, s: Samples) -> IterationStats:
         cfg, T = self.cfg, self.controller.T
         d = self.cost(s.X, s.U)
         totals = d.l.sum(axis=1)

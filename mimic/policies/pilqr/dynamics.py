@@ -15,13 +15,26 @@ covariance ``Φ0``; ``Φ = strength·Φ0``, ``m = n0 = strength``. Conditioning 
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from mimic.errors import SolverError
 from mimic.policies.pilqr.lqr import LinearGaussianDynamics
+
+_BLAS: list[ThreadpoolController] = []  # made at first use, when numpy's, scipy's and sklearn's are loaded
+
+
+def one_blas_thread() -> contextlib.AbstractContextManager[object]:
+    """A block in which BLAS/OpenMP run on one thread: the update's matrices are small, and a threaded
+    BLAS only adds contention (one controller reused: ``threadpool_limits`` scans the libraries,
+    ~4 ms, at every call)."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1)
 
 
 def transition_tuples(X: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -55,7 +68,7 @@ class GMMPrior:
                 max_iter=100,
                 warm_start=True,
             )
-        with threadpool_limits(1):  # tiny matrices: threaded BLAS only adds contention
+        with one_blas_thread():  # tiny matrices: threaded BLAS only adds contention
             self.gmm.fit(pts)
 
     def moments(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
