@@ -3,8 +3,9 @@
 Run: ``samples`` rollouts of the initial controller (no feedback, joint targets = home posture plus
 exploration noise: the "10 initial random samples"), then ``iterations`` PILQR updates, each followed
 by ``samples`` rollouts of the new controller (10 + 15 × 10 rollouts with the defaults). Rollouts go
-through a torchrl collector (``--workers`` processes) or, with ``--backend lockstep``, through
-:mod:`mimic.policies.pilqr.lockstep` (a batch's rollouts stepped together).
+through :mod:`mimic.policies.pilqr.lockstep` (the shipped recipe's ``backend = "lockstep"``: a batch's
+rollouts stepped together) or, with ``--backend process`` / ``ray``, through a torchrl collector
+(``--workers`` processes or Ray actors).
 
 Logged per iteration (``train/*``): ``cost`` (mean and std of the samples' total cost), ``cost_tcn``
 and ``cost_height`` (the eq. 4.2 and eq. 4.3 parts), ``epsilon`` (KL bound), ``eta`` (LQR-FLM dual),
@@ -57,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     parser.add_argument(
         "--backend", choices=BACKENDS, default=None,
         help="where the rollouts run: torchrl worker processes, Ray actors, or lockstep (a batch's rollouts "
-        "stepped together with one TCN call per step, in this process and workers - 1 more; default process)",
+        "stepped together with one TCN call per step, in this process and workers - 1 more; the recipe's: lockstep)",
     )  # fmt: skip
     parser.add_argument(
         "--ray-address",
