@@ -15,7 +15,9 @@ find_python312() {
   local cand
   for cand in "${MIMIC_PYTHON:-}" "$(command -v python3.12 2>/dev/null || true)"; do
     if [ -n "$cand" ] && "$cand" -c 'import sys; assert sys.version_info[:2] == (3, 12)' 2>/dev/null; then
-      echo "$cand"; return 0
+      # a virtual environment's python (e.g. this project's own .venv, activated) stands for the
+      # interpreter it was made from: the stamp and `uv sync` need that one, and it has pip
+      "$cand" -c 'import sys; print(getattr(sys, "_base_executable", sys.executable))'; return 0
     fi
   done
   local roots=()

@@ -3,7 +3,9 @@
 .venv/bin/python scripts/tcn_study.py robot-views --dataset D --cache RV --episodes 0,...,7 [--sizes 32,48,64]
     method 1's robot first-person views of training takes (MIL track -> IK -> UR10e), tracked once
     and rendered at every size, in the cache format `mimic train tcn --robot-views-cache` reads;
-    plus the same run with the track offset by 15 cm along +-u and +-v (RV/offsets_*.safetensors).
+    plus the same run with the track offset by 15 cm (--offset-m) along +-u and +-v
+    (RV/offsets_*.safetensors; --offsets-only: only those). --path truth runs the simulated footage's
+    true mop path instead of the track: an oracle diagnostic of what a perfect tracker would teach.
 .venv/bin/python scripts/tcn_study.py render --dataset D --out C [--sizes 32,48,64] [--episodes K,...]
     the imitation and the 26 declared perturbations of every take, run once through PILQR's simulator
     with the robot's first-person frames at every size (mimic.eval.tcn_study), one file per take.
@@ -22,6 +24,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -37,8 +40,10 @@ def _ints(s: str | None) -> list[int]:
     return [int(k) for k in s.split(",")] if s else []
 
 
-def _execute_sizes(q_traj: np.ndarray, sizes: list[int]) -> dict[int, np.ndarray]:
-    """mimic.policies.mop_tracking.pipeline.execute's first-person video, rendered at every size."""
+def _execute_sizes(
+    q_traj: np.ndarray, sizes: list[int], camera: str = "first_person"
+) -> dict[int, np.ndarray]:
+    """mimic.policies.mop_tracking.pipeline.execute's video of ``camera``, rendered at every size."""
     from mimic.robots.ur10e_mop import UR10eMopAdapter
     from mimic.robots.ur10e_start import LEAD_IN_S, lead_in
 
@@ -50,10 +55,19 @@ def _execute_sizes(q_traj: np.ndarray, sizes: list[int]) -> dict[int, np.ndarray
             if t > 0:
                 r.apply_joint_targets(q)
             for s in sizes:
-                frames[s].append(r.render("first_person", s, s))
+                frames[s].append(r.render(camera, s, s))
         return {s: np.array(f) for s, f in frames.items()}
     finally:
         r.close()
+
+
+def _offsets_file(k: int, m: float) -> str:
+    """The offset runs of one size (m) of take ``k``; the 15 cm runs keep their first name."""
+    return (
+        f"offsets_{k:06d}_48px.safetensors"
+        if m == OFFSET_M
+        else f"offsets_{k:06d}_48px_{m * 100:g}cm.safetensors"
+    )
 
 
 def robot_views(a: argparse.Namespace) -> None:
@@ -68,7 +82,19 @@ def robot_views(a: argparse.Namespace) -> None:
     for k in _ints(a.episodes):
         t0 = time.time()
         track = track_human(a.dataset, k)
-        frames = _execute_sizes(solve_waypoints(waypoints_world(track.uv_m), HOME_Q_RAD).q_rad, sizes)
+        if (
+            a.path == "truth"
+        ):  # the oracle diagnostic: the simulated footage's true mop path, not the MIL track
+            if not np.isfinite(track.truth_uv_m).all():
+                raise SystemExit(
+                    f"{a.dataset} episode {k}: no ground truth (real footage?); --path truth needs it"
+                )
+            track = dataclasses.replace(track, uv_m=track.truth_uv_m)
+        frames = {}
+        if not a.offsets_only:
+            frames = _execute_sizes(
+                solve_waypoints(waypoints_world(track.uv_m), HOME_Q_RAD).q_rad, sizes, a.camera
+            )
         for s, f in frames.items():
             path = a.cache / f"episode_{k:06d}_{s}px.safetensors"
             a.cache.mkdir(parents=True, exist_ok=True)
@@ -78,16 +104,15 @@ def robot_views(a: argparse.Namespace) -> None:
                 metadata={"dataset": str(a.dataset.resolve()), "episode": str(k), "size": str(s)},
             )
             path.with_suffix(".tmp").replace(path)
+        m = a.offset_m
         offs = {}
-        for name, d in (
-            ("u+", (OFFSET_M, 0)),
-            ("u-", (-OFFSET_M, 0)),
-            ("v+", (0, OFFSET_M)),
-            ("v-", (0, -OFFSET_M)),
-        ):
+        for name, d in (("u+", (m, 0)), ("u-", (-m, 0)), ("v+", (0, m)), ("v-", (0, -m))):
             uv = clip_to_box(track.uv_m + np.array(d))
-            offs[name] = _execute_sizes(solve_waypoints(waypoints_world(uv), HOME_Q_RAD).q_rad, [48])[48]
-        save_file(offs, str(a.cache / f"offsets_{k:06d}_48px.safetensors"))
+            offs[name] = _execute_sizes(
+                solve_waypoints(waypoints_world(uv), HOME_Q_RAD).q_rad, [48], a.camera
+            )[48]
+        a.cache.mkdir(parents=True, exist_ok=True)
+        save_file(offs, str(a.cache / _offsets_file(k, m)))
         print(
             json.dumps({"episode": k, "seconds": round(time.time() - t0, 1), "frames": len(track.uv_m)}),
             flush=True,
@@ -107,13 +132,14 @@ def render(a: argparse.Namespace) -> None:
         if (a.out / f"episode_{k:06d}.safetensors").is_file():
             continue  # rendered already (the file is written whole or not at all)
         t0 = time.time()
-        arrays = render_take(a.dataset, k, cfg.horizon, cfg.control_hz, sizes)
+        arrays = render_take(a.dataset, k, cfg.horizon, cfg.control_hz, sizes, a.camera)
         meta = {
             "dataset": str(a.dataset.resolve()),
             "episode": k,
             "sizes": list(sizes),
             "horizon": cfg.horizon,
             "control_hz": cfg.control_hz,
+            "camera": a.camera,
         }
         save_take(a.out / f"episode_{k:06d}.safetensors", arrays, meta)
         print(json.dumps({"episode": k, "seconds": round(time.time() - t0, 1)}), flush=True)
@@ -181,10 +207,12 @@ def train(a: argparse.Namespace) -> None:
         if cfg.spatial_negatives > 0:  # the offset runs `robot-views` wrote (order of robot_views.OFFSETS_M)
             from safetensors.numpy import load_file
 
-            files = {
-                k: load_file(str(a.robot_views_cache / f"offsets_{k:06d}_48px.safetensors")) for k in eps
-            }
-            offsets = {k: np.stack([f[n] for n in ("u+", "u-", "v+", "v-")]) for k, f in files.items()}
+            offsets = {}
+            for k in eps:  # per size in cfg.spatial_offsets_m, in robot_views.offsets_m's order
+                files = [
+                    load_file(str(a.robot_views_cache / _offsets_file(k, m))) for m in cfg.spatial_offsets_m
+                ]
+                offsets[k] = np.stack([f[n] for f in files for n in ("u+", "u-", "v+", "v-")])
         takes = with_robot_views(
             takes,
             cached_views(a.dataset, eps, cfg.image_size, a.robot_views_cache),
@@ -300,12 +328,24 @@ def main() -> None:
     rv.add_argument("--cache", type=Path, required=True)
     rv.add_argument("--episodes", required=True)
     rv.add_argument("--sizes", default="32,48,64")
+    rv.add_argument("--offset-m", type=float, default=OFFSET_M, help="size of the four offset runs (m)")
+    rv.add_argument(
+        "--offsets-only", action="store_true", help="only the offset runs (method 1's are cached)"
+    )
+    rv.add_argument("--camera", default="first_person", help="the robot camera the views are rendered from")
+    rv.add_argument(
+        "--path", choices=("track", "truth"), default="track",
+        help="the path the robot runs: method 1's MIL track, or (a diagnostic, simulated footage only) the true one",
+    )  # fmt: skip
     rp = sub.add_parser("render")
     rp.add_argument("--dataset", type=Path, required=True)
     rp.add_argument("--out", type=Path, required=True)
     rp.add_argument("--sizes", default="32,48,64")
     rp.add_argument("--episodes", default=None)
     rp.add_argument("--config", type=Path, default=Path("policies/pilqr.toml"))
+    rp.add_argument(
+        "--camera", default="first_person", help="the robot camera the candidates' frames are from"
+    )
     tp = sub.add_parser("train")
     tp.add_argument("--dataset", type=Path, required=True)
     tp.add_argument("--out", type=Path, required=True)

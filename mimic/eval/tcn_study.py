@@ -43,10 +43,14 @@ from mimic.robots.ur10e_start import start_q_or_home, start_state
 
 
 class FrameSim(MopSim):
-    """``MopSim`` without a TCN: each state's ``w`` is zero and the first-person frame is kept, at every
-    size in ``sizes`` (``frames[s]``: one (S, S, 3) uint8 frame per state since the last reset)."""
+    """``MopSim`` without a TCN: each state's ``w`` is zero and the ``camera`` frame (the reward's
+    first-person camera by default) is kept, at every size in ``sizes`` (``frames[s]``: one (S, S, 3)
+    uint8 frame per state since the last reset)."""
 
-    def __init__(self, control_hz: float, sizes: tuple[int, ...], start_q: Any = None) -> None:
+    def __init__(
+        self, control_hz: float, sizes: tuple[int, ...], start_q: Any = None, camera: str = "first_person"
+    ) -> None:
+        self.camera = camera
         self.robot = UR10eMopAdapter(control_freq_hz=control_hz)
         self.start_q = start_q_or_home(start_q)
         self._start = start_state(self.start_q)
@@ -62,7 +66,7 @@ class FrameSim(MopSim):
 
     def _state(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         for s in self.sizes:
-            self.frames[s].append(self.robot.render("first_person", s, s))
+            self.frames[s].append(self.robot.render(self.camera, s, s))
         w = np.zeros(LAYOUT.embed_dim)
         return np.concatenate([obs["q_rad"], obs["qd_rad_s"], w, obs["mop_height_m"]])
 
@@ -73,7 +77,12 @@ def human_frame_index(fps: float, horizon: int, control_hz: float) -> np.ndarray
 
 
 def render_take(
-    root: Path, episode: int, horizon: int, control_hz: float, sizes: tuple[int, ...]
+    root: Path,
+    episode: int,
+    horizon: int,
+    control_hz: float,
+    sizes: tuple[int, ...],
+    camera: str = "first_person",
 ) -> dict[str, np.ndarray]:
     """Every candidate of ``episode`` run once: ``{name}/X``, ``/U``, ``/heads``, ``/frames_{S}`` and the
     human's third-person frames at the control instants (``human``) and path (``uv``)."""
@@ -82,7 +91,7 @@ def render_take(
     uv_frames, ok = sel.take_path(root, episode)
     uv = human_uv_at_steps(uv_frames, ok, idx, f"{root} episode {episode}")
     out = {"uv": uv, "human": episode_video_frames(ds, episode, THIRD)[idx]}
-    sim = FrameSim(control_hz, sizes)
+    sim = FrameSim(control_hz, sizes, camera=camera)
     try:
         for c in declared_perturbations(uv):
             X, U, heads = run_open_loop(sim, candidate_targets(c), horizon)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -35,9 +36,16 @@ class TcnConfig:
     views: list[str] = field(default_factory=lambda: ["third_person", "first_person"])
     # Spatial negatives (beyond the thesis): the probability that a triplet whose positive is the robot
     # view takes its negative from the robot's view at the same instant along method 1's path moved by
-    # a constant offset (mimic.policies.tcn.robot_views.OFFSETS_M) instead of a frame >= negative_gap_s
-    # away. Needs robot_first_person in views; 0: time negatives only (the thesis).
+    # a constant offset instead of a frame >= negative_gap_s away. Needs robot_first_person in views;
+    # 0: time negatives only (the thesis).
     spatial_negatives: float = 0.0
+    # The offsets' sizes (m): each size gives four runs, moved forward, back, left and right
+    # (mimic.policies.tcn.robot_views.offsets_m); one of all the runs is drawn per spatial negative.
+    spatial_offsets_m: list[float] = field(default_factory=lambda: [0.15])
+    # Weight of a pull term added to the triplet loss: positive_weight * mean ||f(a) - f(p)||^2. The
+    # hinge stops pulling a positive once it is `margin` nearer than its negative; the reward compares
+    # the robot's embedding with the human's directly, so their remaining distance is cost. 0: eq. 4.1.
+    positive_weight: float = 0.0
 
     def __post_init__(self) -> None:
         require(
@@ -72,6 +80,16 @@ class TcnConfig:
         require(
             self.spatial_negatives == 0.0 or "robot_first_person" in views,
             "spatial_negatives > 0 needs robot_first_person in views (the offset runs are robot views)",
+        )
+        sizes = list(self.spatial_offsets_m)
+        require(
+            len(sizes) >= 1 and len(set(sizes)) == len(sizes)
+            and all(isinstance(m, (int, float)) and math.isfinite(m) and 0 < m <= 0.5 for m in sizes),
+            f"spatial_offsets_m must be distinct sizes in (0, 0.5] m, got {sizes}",
+        )  # fmt: skip
+        require(
+            math.isfinite(self.positive_weight) and self.positive_weight >= 0,
+            f"positive_weight must be a finite number >= 0, got {self.positive_weight}",
         )
 
 

@@ -126,8 +126,12 @@ class TCN(nn.Module):
         return nn.functional.normalize(e, dim=1) if self.cfg.l2_normalize else e
 
 
-def triplet_loss(a: torch.Tensor, p: torch.Tensor, n: torch.Tensor, margin: float) -> torch.Tensor:
-    """Hinge on eq. 4.1: ``mean(max(0, ‖f(a) − f(p)‖² − ‖f(a) − f(n)‖² + α))``."""
+def triplet_loss(
+    a: torch.Tensor, p: torch.Tensor, n: torch.Tensor, margin: float, positive_weight: float = 0.0
+) -> torch.Tensor:
+    """Hinge on eq. 4.1: ``mean(max(0, ‖f(a) − f(p)‖² − ‖f(a) − f(n)‖² + α))``, plus
+    ``positive_weight · mean(‖f(a) − f(p)‖²)`` (``TcnConfig.positive_weight``; 0 is eq. 4.1)."""
     d_ap = (a - p).pow(2).sum(dim=1)
     d_an = (a - n).pow(2).sum(dim=1)
-    return torch.relu(d_ap - d_an + margin).mean()
+    loss = torch.relu(d_ap - d_an + margin).mean()
+    return loss + positive_weight * d_ap.mean() if positive_weight else loss

@@ -52,7 +52,7 @@ def train_tcn(
         a, p, n = sampler.sample(cfg.batch_size)
         f = model(to_tensor(np.concatenate([a, p, n])))
         fa, fp, fn = f.split(cfg.batch_size)
-        loss = triplet_loss(fa, fp, fn, cfg.margin)
+        loss = triplet_loss(fa, fp, fn, cfg.margin, cfg.positive_weight)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -131,10 +131,10 @@ def run(args: argparse.Namespace) -> int:
                     f"--robot-views-episodes {args.robot_views_episodes}: none is a training take"
                 )
         robot = robot_views(args.dataset, episodes, cfg.image_size, args.robot_views_cache)
-        offsets = None  # spatial negatives: the same runs with method 1's path moved (robot_views.OFFSETS_M)
+        offsets = None  # spatial negatives: the same runs with method 1's path moved (robot_views.offsets_m)
         if cfg.spatial_negatives > 0:
             offsets = robot_views(
-                args.dataset, episodes, cfg.image_size, args.robot_views_cache, offsets=True
+                args.dataset, episodes, cfg.image_size, args.robot_views_cache, offsets=cfg.spatial_offsets_m
             )
         train = with_robot_views(train, robot, cfg.frame_stride, offsets)
     config = {"tcn": to_dict(cfg), "dataset": str(args.dataset), "task": args.task, "out": str(args.out)}

@@ -77,6 +77,26 @@ def test_triplet_loss_is_the_hinge_of_eq_4_1():
     assert float(triplet_loss(a, n, p, 0.2)) == pytest.approx(4 - 1 + 0.2)
 
 
+def test_the_pull_term_adds_the_mean_positive_distance_and_its_gradient():
+    """positive_weight w adds w * mean ||a - p||^2 whether or not the hinge is active, and its
+    gradient with respect to the positive is -2 w (a - p) / batch (checked by autograd against the
+    closed form); w = 0 is eq. 4.1 exactly."""
+    a = torch.tensor([[0.0, 0.0], [1.0, 1.0]])
+    p = torch.tensor([[1.0, 0.0], [1.0, 3.0]], requires_grad=True)
+    n = torch.tensor([[0.0, 3.0], [1.0, 2.0]])
+    hinge = float(triplet_loss(a, p, n, 0.2))  # row 0 inactive (1 + 0.2 < 9), row 1 active (4 - 1 + 0.2)
+    assert hinge == pytest.approx((4 - 1 + 0.2) / 2)
+    loss = triplet_loss(a, p, n, 0.2, positive_weight=0.5)
+    assert float(loss) == pytest.approx(hinge + 0.5 * (1 + 4) / 2)
+    loss.backward()
+    hinge_grad = torch.tensor([[0.0, 0.0], [0.0, 2 * (3 - 1) / 2]])  # d/dp of (d_ap - d_an) / 2, row 1 only
+    pull_grad = -2 * 0.5 * (a - p.detach()) / 2
+    np.testing.assert_allclose(p.grad.numpy(), (hinge_grad + pull_grad).numpy(), atol=1e-6)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ConfigError, match="positive_weight must be a finite number >= 0"):
+            TcnConfig(positive_weight=bad)
+
+
 def test_negatives_are_at_least_the_gap_away():
     T = 40
     stamp = np.arange(T, dtype=np.uint8)[:, None, None, None] * np.ones(
@@ -190,9 +210,9 @@ def test_robot_views_are_strided_cut_to_the_take_and_cached_per_dataset(tmp_path
     save_file(
         {"frames": stamp}, str(path), metadata={"dataset": str((tmp_path / "a").resolve()), "size": "4"}
     )
-    np.testing.assert_array_equal(_read(path, tmp_path / "a", 7, 4), stamp)
+    np.testing.assert_array_equal(_read(path, tmp_path / "a", 7, 4, None), stamp)
     with pytest.raises(CheckpointError, match="cached robot views of dataset"):
-        _read(path, tmp_path / "b", 7, 4)
+        _read(path, tmp_path / "b", 7, 4, None)
 
 
 def test_spatial_negatives_come_from_an_offset_run_at_the_same_instant():
@@ -225,3 +245,25 @@ def test_spatial_negatives_come_from_an_offset_run_at_the_same_instant():
         np.testing.assert_array_equal(x, y)
     with pytest.raises(ConfigError, match="spatial_negatives > 0 needs robot_first_person"):
         TcnConfig(spatial_negatives=0.5)
+
+
+def test_offset_runs_come_in_fours_per_size_and_a_cache_of_other_sizes_is_refused(tmp_path):
+    from safetensors.numpy import save_file
+
+    from mimic.errors import CheckpointError
+    from mimic.policies.tcn.robot_views import OFFSETS_M, _offsets_tag, _read, offsets_m
+
+    assert OFFSETS_M == ((0.15, 0.0), (-0.15, 0.0), (0.0, 0.15), (0.0, -0.15))
+    both = offsets_m([0.05, 0.15])
+    assert both[:4] == ((0.05, 0.0), (-0.05, 0.0), (0.0, 0.05), (0.0, -0.05)) and both[4:] == OFFSETS_M
+    assert _offsets_tag([0.15]) == "" and _offsets_tag([0.05, 0.15]) == "_5cm_15cm"
+    frames = np.zeros((8, 3, 4, 4, 3), np.uint8)
+    path = tmp_path / "episode_000000_4px_offsets_5cm_15cm.safetensors"
+    meta = {"dataset": str((tmp_path / "a").resolve()), "size": "4", "offsets_m": "[0.05, 0.15]"}
+    save_file({"frames": frames}, str(path), metadata=meta)
+    assert _read(path, tmp_path / "a", 0, 4, [0.05, 0.15]).shape == (8, 3, 4, 4, 3)
+    with pytest.raises(CheckpointError, match=r"offset runs of sizes \[0.05, 0.15\] m, expected \[0.05\] m"):
+        _read(path, tmp_path / "a", 0, 4, [0.05])
+    for bad in ([], [0.05, 0.05], [0.0], [0.6], [float("inf")]):
+        with pytest.raises(ConfigError, match="spatial_offsets_m must be distinct sizes in"):
+            TcnConfig(spatial_offsets_m=bad)
