@@ -63,3 +63,22 @@ def test_a_tcn_of_a_size_not_stored_is_refused(tcn_dirs):
               "imitation/heads": np.zeros((T, 3)), "imitation/frames_48": np.zeros((T, 48, 48, 3), np.uint8)}  # fmt: skip
     with pytest.raises(CheckpointError, match=r"episode 5: no frames at 32 px .*stored: 48 px"):
         take_runs(load_tcn(tcn_dirs[(0, 32)]), arrays, "episode 5")
+
+
+def test_frames_of_another_camera_are_that_cameras_with_the_same_physics():
+    """FrameSim(camera="third_person") keeps the third-person frames of the same run: states and pads
+    equal the first-person run's, and each frame is what the adapter renders from that camera."""
+    uv = np.stack([np.linspace(0.3, 0.4, T + 1), np.zeros(T + 1)], axis=1)
+    q = candidate_targets(Candidate("imitation", uv))
+    runs = {}
+    for cam in ("first_person", "third_person"):
+        sim = FrameSim(10.0, (24,), camera=cam)
+        X, U, heads = run_open_loop(sim, q, T)
+        last = sim.robot.render(cam, 24, 24)
+        runs[cam] = (X, heads, np.stack(sim.frames[24]), last)
+        sim.close()
+    (X1, h1, f1, _), (X3, h3, f3, last3) = runs["first_person"], runs["third_person"]
+    np.testing.assert_array_equal(X1, X3)
+    np.testing.assert_array_equal(h1, h3)
+    np.testing.assert_array_equal(f3[-1], last3)  # the last state's frame, from the third-person camera
+    assert not np.array_equal(f1, f3)
