@@ -278,7 +278,8 @@ def run(args: argparse.Namespace) -> int:
         tau, curve = res["kendall_tau"], res["curve"]
         for axis, pts in curve.items():
             print(f"TCN resolution along {axis}: " + ", ".join(
-                f"{p['offset_m'] * 100:.0f} cm: embedding {p['embedding_distance']:.3f}, TCN term +{p['tcn_increase']:.2f}"
+                f"{p['offset_m'] * 100:.0f} cm: embedding {p['embedding_distance']:.3f}, TCN term "
+                f"{p['tcn_increase']:+.2f}, below the imitation's {p['beats_imitation']:.0%}"
                 for p in pts))  # fmt: skip
         print(f"Kendall's tau of the TCN term vs the distance to the human's path: {tau:.3f}")
     print(

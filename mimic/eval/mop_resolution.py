@@ -11,8 +11,9 @@ first-person view embedded by the TCN at every state). Per candidate:
 * ``path_distance_m``: mean over steps of the pad's floor distance to the human's path.
 
 :func:`resolution_curve` gives, per axis (``u``: the robot's forward, ``v``: sideways) and offset
-(2, 5, 10, 20 cm, both signs averaged), the embedding distance and the TCN term's increase over the
-imitation's; :func:`kendall_tau` the rank correlation of the TCN term with the path distance over
+(2, 5, 10, 20 cm, both signs averaged), the embedding distance, the TCN term's increase over the
+imitation's and the share of the two offsets whose TCN term is below the imitation's (0.5 over many
+takes: the reward cannot tell that offset from the human's path); :func:`kendall_tau` the rank correlation of the TCN term with the path distance over
 all candidates of a take (1: the reward orders every candidate as the distance to the human does).
 """
 
@@ -45,7 +46,8 @@ def candidate_measures(runs: Runs, v: np.ndarray, uv: np.ndarray) -> dict[str, d
 
 
 def resolution_curve(measures: dict[str, dict[str, float]]) -> dict[str, list[dict[str, float]]]:
-    """Per axis, per offset (both signs averaged): embedding distance and TCN-term increase."""
+    """Per axis, per offset (both signs averaged): embedding distance, TCN-term increase, and the share
+    of the two signed offsets whose TCN term is strictly below the imitation's."""
     base = measures["imitation"]["tcn_term"]
     curve: dict[str, list[dict[str, float]]] = {}
     for axis in ("u", "v"):
@@ -56,6 +58,7 @@ def resolution_curve(measures: dict[str, dict[str, float]]) -> dict[str, list[di
                 "offset_m": d,
                 "embedding_distance": float(np.mean([measures[n]["embedding_distance"] for n in names])),
                 "tcn_increase": float(np.mean([measures[n]["tcn_term"] - base for n in names])),
+                "beats_imitation": float(np.mean([measures[n]["tcn_term"] < base for n in names])),
             })  # fmt: skip
         curve[axis] = rows
     return curve

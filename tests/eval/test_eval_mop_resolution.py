@@ -41,3 +41,20 @@ def test_curve_and_rank_correlation_of_an_embedding_blind_sideways():
     assert 0.0 < tau < 1.0
     u_only = {k: v for k, v in m.items() if not k.startswith("v")}
     assert kendall_tau(u_only) == pytest.approx(1.0)
+
+
+def test_the_curve_counts_the_offsets_that_the_reward_prefers_to_the_imitation():
+    """With the human's embedding at 0.1 along the axis the u offsets move (by 1 per m), the 2, 5 and
+    10 cm u offsets are nearer to it than the imitation (at 0); 20 cm is as far (a tie is not
+    counted); the v offsets do not move the embedding and tie."""
+    runs = {"imitation": _run((0.0, 0.0), 2.0)}
+    for d in OFFSETS_M:
+        for s in (1, -1):
+            runs[f"u{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((s * d, 0.0), 1.0)
+            runs[f"v{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((0.0, s * d), 0.0)
+    v = np.zeros((T, LAYOUT.embed_dim))
+    v[:, 0] = 0.1
+    curve = resolution_curve(candidate_measures(runs, v, np.tile([0.3, 0.0], (T + 1, 1))))
+    assert [p["beats_imitation"] for p in curve["u"]] == [1.0, 1.0, 1.0, 0.0]
+    assert [p["beats_imitation"] for p in curve["v"]] == [0.0] * 4
+    assert curve["u"][0]["tcn_increase"] == pytest.approx(T * ((0.02 - 0.1) ** 2 - 0.1**2))

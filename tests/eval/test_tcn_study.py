@@ -73,7 +73,7 @@ def test_frames_of_another_camera_are_that_cameras_with_the_same_physics():
     runs = {}
     for cam in ("first_person", "third_person"):
         sim = FrameSim(10.0, (24,), camera=cam)
-        X, U, heads = run_open_loop(sim, q, T)
+        X, _, heads = run_open_loop(sim, q, T)
         last = sim.robot.render(cam, 24, 24)
         runs[cam] = (X, heads, np.stack(sim.frames[24]), last)
         sim.close()
