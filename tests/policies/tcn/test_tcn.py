@@ -84,7 +84,9 @@ def test_the_pull_term_adds_the_mean_positive_distance_and_its_gradient():
     a = torch.tensor([[0.0, 0.0], [1.0, 1.0]])
     p = torch.tensor([[1.0, 0.0], [1.0, 3.0]], requires_grad=True)
     n = torch.tensor([[0.0, 3.0], [1.0, 2.0]])
-    hinge = float(triplet_loss(a, p.detach(), n, 0.2))  # row 0 inactive (1 + 0.2 < 9), row 1 active (4 - 1 + 0.2)
+    hinge = float(
+        triplet_loss(a, p.detach(), n, 0.2)
+    )  # row 0 inactive (1 + 0.2 < 9), row 1 active (4 - 1 + 0.2)
     assert hinge == pytest.approx((4 - 1 + 0.2) / 2)
     loss = triplet_loss(a, p, n, 0.2, positive_weight=0.5)
     assert float(loss.detach()) == pytest.approx(hinge + 0.5 * (1 + 4) / 2)
