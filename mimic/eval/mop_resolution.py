@@ -13,8 +13,9 @@ first-person view embedded by the TCN at every state). Per candidate:
 :func:`resolution_curve` gives, per axis (``u``: the robot's forward, ``v``: sideways) and offset
 (2, 5, 10, 20 cm, both signs averaged), the embedding distance, the TCN term's increase over the
 imitation's and the share of the two offsets whose TCN term is below the imitation's (0.5 over many
-takes: the reward cannot tell that offset from the human's path); :func:`kendall_tau` the rank correlation of the TCN term with the path distance over
-all candidates of a take (1: the reward orders every candidate as the distance to the human does).
+takes: the reward cannot tell that offset from the human's path); :func:`kendall_tau` the rank
+correlation of the TCN term with the path distance over all candidates of a take (1: the reward
+orders every candidate as the distance to the human does).
 """
 
 from __future__ import annotations
