@@ -82,9 +82,8 @@ def robot_views(a: argparse.Namespace) -> None:
     for k in _ints(a.episodes):
         t0 = time.time()
         track = track_human(a.dataset, k)
-        if (
-            a.path == "truth"
-        ):  # the oracle diagnostic: the simulated footage's true mop path, not the MIL track
+        # --path truth, the oracle diagnostic: the simulated footage's true mop path, not the MIL track
+        if a.path == "truth":
             if not np.isfinite(track.truth_uv_m).all():
                 raise SystemExit(
                     f"{a.dataset} episode {k}: no ground truth (real footage?); --path truth needs it"
