@@ -19,6 +19,11 @@
     the lowest-cost candidate under the recipe's weights and under the TCN term alone; with
     --select-on the weight rule of `mimic train pilqr --select-weights` applied to those takes and
     the held-out count under the chosen weights.
+.venv/bin/python scripts/tcn_study.py probe --dataset D --size 48 --test-people 2,3,4 [--train-people 0,1]
+        [--camera third_person|first_person] [--steps 4000] [--seed 0] --out J
+    a supervised bound (mimic.eval.mop_probe): the TCN's network trained with the true mop position
+    of simulated footage as its target, on the training people's frames, scored on the test people's:
+    per take the per-frame error and the bias (mean error), in cm.
 """
 
 from __future__ import annotations
@@ -242,6 +247,8 @@ def _summary(rows: list[dict]) -> dict:
         "tau_per_take": [round(float(t), 3) for t in taus],
         "imitation_lowest": int(sum(r["imitation_lowest"] for r in rows)),
         "imitation_lowest_tcn_only": int(sum(r["tcn_only_lowest"] == "imitation" for r in rows)),
+        # the ceiling: takes on which the imitation is the candidate nearest the human's path
+        "imitation_closest": int(sum(r["closest_to_path"] == "imitation" for r in rows)),
         "auc_mean": float(np.mean([r["auc"] for r in rows])),
     }
 
@@ -261,6 +268,7 @@ def _rows(tcn, loaded: dict, episodes: list[int], cfg, tcn_only) -> list[dict]:
                 "imitation_lowest": r["imitation_lowest"],
                 "auc": r["auc"],
                 "tcn_only_lowest": lo,
+                "closest_to_path": r["closest_to_path"],
                 "curve": r["curve"],
                 "measures": r["measures"],
                 "costs": r["costs"],
@@ -318,6 +326,46 @@ def evaluate(a: argparse.Namespace) -> None:
         Path(out).write_text(json.dumps(doc, indent=1))
 
 
+def probe(a: argparse.Namespace) -> None:
+    from mimic.eval.mop_probe import LabelledFrames, run_probe
+    from mimic.policies.mop_tracking.pipeline import load_episode
+    from mimic.policies.tcn.data import load_takes
+
+    test_people = {str(p) for p in _ints(a.test_people)}
+    train_people = {str(p) for p in _ints(a.train_people)} if a.train_people else None
+    train, test = {}, {}
+    for t in load_takes(a.dataset, a.size):
+        person = str(t.demonstrator)
+        if person not in test_people and train_people is not None and person not in train_people:
+            continue
+        _, env, _, _ = load_episode(a.dataset, t.episode)
+        frames = t.third if a.camera == "third_person" else t.first
+        n = min(len(frames), len(env))
+        ok = np.isfinite(env[:n, :2]).all(axis=1)
+        if not ok.any():
+            raise SystemExit(
+                f"{a.dataset} episode {t.episode}: no ground truth (real footage?); the probe needs it"
+            )
+        (test if person in test_people else train)[f"episode {t.episode}"] = LabelledFrames(
+            frames[:n][ok], env[:n, :2][ok], person
+        )
+    if not test:
+        raise SystemExit(f"{a.dataset}: no takes of --test-people {a.test_people}")
+    t0 = time.time()
+    out = run_probe(train, test, a.size, steps=a.steps, seed=a.seed, progress=True)
+    out |= {"dataset": str(a.dataset), "camera": a.camera, "steps": a.steps, "seed": a.seed,
+            "train_people": sorted({t.person for t in train.values()}), "test_people": sorted(test_people)}  # fmt: skip
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(out, indent=1))
+    s_tr, s_te = out["train"]["summary"], out["test"]["summary"]
+    print(
+        f"probe {a.size} px, {a.camera}, {len(train)} training takes ({len(out['train_people'])} people): "
+        f"take bias RMS u/v {s_te['bias_rms_cm'][0]:.1f}/{s_te['bias_rms_cm'][1]:.1f} cm on the test people "
+        f"({s_tr['bias_rms_cm'][0]:.1f}/{s_tr['bias_rms_cm'][1]:.1f} on the training people), "
+        f"{time.time() - t0:.0f} s -> {a.out}"
+    )
+
+
 def main() -> None:
     setup_rendering()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -364,11 +412,27 @@ def main() -> None:
     ep.add_argument("--config", type=Path, default=Path("policies/pilqr.toml"))
     ep.add_argument("--select-on", default=None)
     ep.add_argument("--out", type=Path, action="append", required=True, help="one JSON file per --tcn")
+    pp = sub.add_parser("probe")
+    pp.add_argument("--dataset", type=Path, required=True)
+    pp.add_argument("--size", type=int, default=48)
+    pp.add_argument("--test-people", required=True, help="demonstrator ids scored, never trained on")
+    pp.add_argument("--train-people", default=None, help="demonstrator ids trained on (default: all others)")
+    pp.add_argument("--camera", choices=("third_person", "first_person"), default="third_person")
+    pp.add_argument("--steps", type=int, default=4000)
+    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
     import torch
 
     torch.set_num_threads(1)
-    {"robot-views": robot_views, "render": render, "train": train, "eval": evaluate}[a.what](a)
+    commands = {
+        "robot-views": robot_views,
+        "render": render,
+        "train": train,
+        "eval": evaluate,
+        "probe": probe,
+    }
+    commands[a.what](a)
 
 
 if __name__ == "__main__":

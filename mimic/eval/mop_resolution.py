@@ -74,7 +74,21 @@ def kendall_tau(measures: dict[str, dict[str, float]]) -> float:
     return float(kendalltau(tcn, dist).statistic)
 
 
+def closest_to_path(measures: dict[str, dict[str, float]]) -> str:
+    """The candidate whose pad runs nearest the human's path: the cheapest under a perfect reward.
+
+    Where it is not the imitation (its open-loop run lags a fast stroke, so the path run a step
+    early is nearer), no reward that ranks paths by their distance to the human's makes the
+    imitation the cheapest candidate of that take.
+    """
+    return min(measures, key=lambda n: measures[n]["path_distance_m"])
+
+
 def take_resolution(runs: Runs, v: np.ndarray, uv: np.ndarray) -> dict[str, Any]:
     """Everything above for one take."""
     m = candidate_measures(runs, v, uv)
-    return {"measures": m, "curve": resolution_curve(m), "kendall_tau": kendall_tau(m)}
+    closest = closest_to_path(m)
+    return {
+        "measures": m, "curve": resolution_curve(m), "kendall_tau": kendall_tau(m),
+        "closest_to_path": closest, "imitation_closest": closest == "imitation",
+    }  # fmt: skip

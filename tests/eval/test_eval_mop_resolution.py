@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mimic.eval.mop_resolution import candidate_measures, kendall_tau, resolution_curve
+from mimic.eval.mop_resolution import candidate_measures, kendall_tau, resolution_curve, take_resolution
 from mimic.policies.pilqr.mop import LAYOUT
 from mimic.policies.pilqr.perturb import OFFSETS_M
 from mimic.robots.ur10e_scene import BOX_NEAR_X_M
@@ -58,3 +58,24 @@ def test_the_curve_counts_the_offsets_that_the_reward_prefers_to_the_imitation()
     assert [p["beats_imitation"] for p in curve["u"]] == [1.0, 1.0, 1.0, 0.0]
     assert [p["beats_imitation"] for p in curve["v"]] == [0.0] * 4
     assert curve["u"][0]["tcn_increase"] == pytest.approx(T * ((0.02 - 0.1) ** 2 - 0.1**2))
+
+
+def test_the_ceiling_names_the_candidate_nearest_the_human_path():
+    """A perfect reward ranks by the pad's distance to the human's path: the imitation is its cheapest
+    candidate unless another candidate runs nearer (here an imitation lagging 3 cm behind, and the
+    path run a step early 0.5 cm off)."""
+
+    def runs_around(lag_m: float) -> dict:
+        runs = {"imitation": _run((lag_m, 0.0), 1.0), "shift-1": _run((0.005, 0.0), 1.0)}
+        for d in OFFSETS_M:
+            for s in (1, -1):
+                runs[f"u{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((lag_m + s * d, 0.0), 1.0)
+                runs[f"v{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((lag_m, s * d), 1.0)
+        return runs
+
+    v = np.zeros((T, LAYOUT.embed_dim))
+    uv = np.tile([0.3, 0.0], (T + 1, 1))
+    res = take_resolution(runs_around(0.03), v, uv)
+    assert res["closest_to_path"] == "shift-1" and res["imitation_closest"] is False
+    res = take_resolution(runs_around(0.0), v, uv)
+    assert res["closest_to_path"] == "imitation" and res["imitation_closest"] is True
