@@ -198,12 +198,14 @@ def perturb(dataset: Path, tcn: Path, config: Path, episodes: str | None, out: P
         res = take_resolution(runs, human.v, uv)
         rows.append({"episode": k, "task": human.task, "lowest": low, "imitation_lowest": low == "imitation",
                      "auc": sel.imitation_auc(costs), "costs": costs, "distance_m": dist,
-                     "kendall_tau": res["kendall_tau"], "curve": res["curve"], "measures": res["measures"]})  # fmt: skip
+                     "kendall_tau": res["kendall_tau"], "curve": res["curve"], "measures": res["measures"],
+                     "closest_to_path": res["closest_to_path"]})  # fmt: skip
         print(json.dumps({kk: v for kk, v in rows[-1].items() if kk not in ("costs", "distance_m", "measures", "curve")}
                          | {"lowest_distance_m": round(dist[low], 4)}), flush=True)  # fmt: skip
     sim.close()
     share = float(np.mean([r["imitation_lowest"] for r in rows])) if rows else float("nan")
-    print(json.dumps({"takes": len(rows), "imitation_lowest_share": share,
+    ceiling = float(np.mean([r["closest_to_path"] == "imitation" for r in rows])) if rows else float("nan")
+    print(json.dumps({"takes": len(rows), "imitation_lowest_share": share, "imitation_closest_share": ceiling,
                       "mean_auc": float(np.mean([r["auc"] for r in rows])) if rows else float("nan")}))  # fmt: skip
     if out is not None:
         out.write_text(json.dumps(rows, indent=1))

@@ -282,10 +282,10 @@ def run(args: argparse.Namespace) -> int:
                 f"{p['tcn_increase']:+.2f}, below the imitation's {p['beats_imitation']:.0%}"
                 for p in pts))  # fmt: skip
         print(f"Kendall's tau of the TCN term vs the distance to the human's path: {tau:.3f}")
+        near, d3 = res["closest_to_path"], {n: m["path_distance_3d_m"] for n, m in res["measures"].items()}
+        tail = "" if near == "imitation" else f"; the imitation {d3['imitation']:.3f} m"
         print(
-            f"nearest the human's path (the cheapest under a perfect reward): {res['closest_to_path']} "
-            f"({res['measures'][res['closest_to_path']]['path_distance_m']:.3f} m; the imitation "
-            f"{res['measures']['imitation']['path_distance_m']:.3f} m)"
+            f"nearest the human's path (the cheapest under a perfect reward): {near} ({d3[near]:.3f} m{tail})"
         )
     print(
         f"Table VII for episode {ctx['episode']} ({ctx['task']}) in {time.monotonic() - t0:.1f} s -> {report}; run log {log.dir}"

@@ -34,14 +34,18 @@ Runs = dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
 def candidate_measures(runs: Runs, v: np.ndarray, uv: np.ndarray) -> dict[str, dict[str, float]]:
     """Per candidate: embedding distance to the imitation, TCN term, distance to the human's path."""
     w0 = runs["imitation"][0][:, LAYOUT.w]
+    z0 = runs["imitation"][2][:, 2]  # the pad on the floor: the imitation runs at the working height
     human_xy = np.stack([uv[: len(w0), 0] + BOX_NEAR_X_M, uv[: len(w0), 1]], axis=1)
     out = {}
     for name, (X, _, heads) in runs.items():
         w = X[:, LAYOUT.w]
+        d_xy = heads[:, :2] - human_xy
         out[name] = {
             "embedding_distance": float(np.linalg.norm(w - w0, axis=1).mean()),
             "tcn_term": float(np.sum((w - v[: len(w)]) ** 2)),
-            "path_distance_m": float(np.linalg.norm(heads[:, :2] - human_xy, axis=1).mean()),
+            "path_distance_m": float(np.linalg.norm(d_xy, axis=1).mean()),
+            # with the height: the human's mop head on the floor, where the imitation's is
+            "path_distance_3d_m": float(np.sqrt((d_xy**2).sum(axis=1) + (heads[:, 2] - z0) ** 2).mean()),
         }
     return out
 
@@ -75,13 +79,14 @@ def kendall_tau(measures: dict[str, dict[str, float]]) -> float:
 
 
 def closest_to_path(measures: dict[str, dict[str, float]]) -> str:
-    """The candidate whose pad runs nearest the human's path: the cheapest under a perfect reward.
+    """The candidate whose pad runs nearest the human's path, height included (``path_distance_3d_m``:
+    a raised pad is off the human's path too): the cheapest under a perfect reward.
 
     Where it is not the imitation (its open-loop run lags a fast stroke, so the path run a step
     early is nearer), no reward that ranks paths by their distance to the human's makes the
     imitation the cheapest candidate of that take.
     """
-    return min(measures, key=lambda n: measures[n]["path_distance_m"])
+    return min(measures, key=lambda n: measures[n]["path_distance_3d_m"])
 
 
 def take_resolution(runs: Runs, v: np.ndarray, uv: np.ndarray) -> dict[str, Any]:

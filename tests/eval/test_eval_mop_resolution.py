@@ -63,10 +63,13 @@ def test_the_curve_counts_the_offsets_that_the_reward_prefers_to_the_imitation()
 def test_the_ceiling_names_the_candidate_nearest_the_human_path():
     """A perfect reward ranks by the pad's distance to the human's path: the imitation is its cheapest
     candidate unless another candidate runs nearer (here an imitation lagging 3 cm behind, and the
-    path run a step early 0.5 cm off)."""
+    path run a step early 0.5 cm off). The height counts: a pad raised 3 cm is off the path even
+    where it runs nearer in the floor plane."""
 
     def runs_around(lag_m: float) -> dict:
-        runs = {"imitation": _run((lag_m, 0.0), 1.0), "shift-1": _run((0.005, 0.0), 1.0)}
+        raised = _run((0.004, 0.0), 1.0)
+        raised[2][:, 2] += 0.03
+        runs = {"imitation": _run((lag_m, 0.0), 1.0), "shift-1": _run((0.005, 0.0), 1.0), "raised": raised}
         for d in OFFSETS_M:
             for s in (1, -1):
                 runs[f"u{'+' if s > 0 else '-'}{d * 100:.0f}cm"] = _run((lag_m + s * d, 0.0), 1.0)
@@ -76,6 +79,8 @@ def test_the_ceiling_names_the_candidate_nearest_the_human_path():
     v = np.zeros((T, LAYOUT.embed_dim))
     uv = np.tile([0.3, 0.0], (T + 1, 1))
     res = take_resolution(runs_around(0.03), v, uv)
+    assert res["measures"]["raised"]["path_distance_m"] == pytest.approx(0.004)
+    assert res["measures"]["raised"]["path_distance_3d_m"] == pytest.approx(np.hypot(0.004, 0.03))
     assert res["closest_to_path"] == "shift-1" and res["imitation_closest"] is False
     res = take_resolution(runs_around(0.0), v, uv)
     assert res["closest_to_path"] == "imitation" and res["imitation_closest"] is True
