@@ -20,7 +20,7 @@
     --select-on the weight rule of `mimic train pilqr --select-weights` applied to those takes and
     the held-out count under the chosen weights.
 .venv/bin/python scripts/tcn_study.py probe --dataset D --size 48 --test-people 2,3,4 [--train-people 0,1]
-        [--camera third_person|first_person] [--steps 4000] [--seed 0] --out J
+        [--camera third_person|first_person] [--steps 4000] [--seed 0] [--colour-jitter 0.3] --out J
     a supervised bound (mimic.eval.mop_probe): the TCN's network trained with the true mop position
     of simulated footage as its target, on the training people's frames, scored on the test people's:
     per take the per-frame error and the bias (mean error), in cm.
@@ -352,8 +352,10 @@ def probe(a: argparse.Namespace) -> None:
     if not test:
         raise SystemExit(f"{a.dataset}: no takes of --test-people {a.test_people}")
     t0 = time.time()
-    out = run_probe(train, test, a.size, steps=a.steps, seed=a.seed, progress=True)
-    out |= {"dataset": str(a.dataset), "camera": a.camera, "steps": a.steps, "seed": a.seed,
+    out = run_probe(
+        train, test, a.size, steps=a.steps, seed=a.seed, colour_jitter=a.colour_jitter, progress=True
+    )
+    out |= {"dataset": str(a.dataset), "camera": a.camera, "steps": a.steps, "seed": a.seed, "colour_jitter": a.colour_jitter,
             "train_people": sorted({t.person for t in train.values()}), "test_people": sorted(test_people)}  # fmt: skip
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(out, indent=1))
@@ -420,6 +422,9 @@ def main() -> None:
     pp.add_argument("--camera", choices=("third_person", "first_person"), default="third_person")
     pp.add_argument("--steps", type=int, default=4000)
     pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument(
+        "--colour-jitter", type=float, default=0.0, help="per-channel gain range of training frames"
+    )
     pp.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
     import torch

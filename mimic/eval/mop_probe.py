@@ -54,10 +54,16 @@ def fit_probe(
     lr: float = 1e-3,
     seed: int = 0,
     cfg: TcnConfig | None = None,
+    colour_jitter: float = 0.0,
     progress: bool = False,
 ) -> tuple[Any, np.ndarray, np.ndarray]:
     """The TCN network of ``cfg`` (default recipe) with a 2-d, unnormalised output, fitted by mean
-    squared error to the standardised positions of ``train``. Returns (net, label mean, label std)."""
+    squared error to the standardised positions of ``train``. Returns (net, label mean, label std).
+
+    ``colour_jitter`` j > 0 multiplies each training frame's channels by gains drawn from
+    [1 − j, 1 + j] (clothing and skin of other colours); geometry is never augmented, since the
+    target is where the mop is in the image.
+    """
     import torch
 
     from mimic.policies.tcn.data import to_tensor
@@ -67,6 +73,8 @@ def fit_probe(
         raise DatasetError("the probe needs at least one training take")
     if steps < 1 or batch < 1:
         raise DatasetError(f"steps and batch must be >= 1, got steps {steps}, batch {batch}")
+    if not 0.0 <= colour_jitter < 1.0:
+        raise DatasetError(f"colour_jitter must be in [0, 1), got {colour_jitter}")
     for name, t in train.items():
         _check(name, t, size)
     X = np.concatenate([t.frames for t in train.values()])
@@ -81,7 +89,11 @@ def fit_probe(
     t0 = time.time()
     for s in range(steps):
         i = rng.integers(0, len(X), batch)
-        loss = ((net(to_tensor(X[i])) - Yn[i]) ** 2).mean()
+        x = to_tensor(X[i])
+        if colour_jitter > 0:
+            gains = rng.uniform(1 - colour_jitter, 1 + colour_jitter, size=(batch, 3, 1, 1))
+            x = (x * torch.from_numpy(gains.astype(np.float32))).clamp_(0.0, 1.0)
+        loss = ((net(x) - Yn[i]) ** 2).mean()
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -51,6 +51,10 @@ def test_the_probe_locates_what_the_frames_show_on_a_person_it_never_saw():
     rms = np.array(out["test"]["takes"]["c"]["rms_cm"])
     assert np.all(rms < 0.25 * spread_cm), (rms, spread_cm)
     assert out["train_frames"] == 240 and set(out["train"]["takes"]) == {"a", "b"}
+    # colour jitter changes only the training frames' colours: it still locates the blob
+    jittered = run_probe(train, test, SIZE, steps=200, seed=0, colour_jitter=0.3)
+    assert jittered["test"]["takes"]["c"] != out["test"]["takes"]["c"]
+    assert np.all(np.array(jittered["test"]["takes"]["c"]["rms_cm"]) < 0.25 * spread_cm)
 
     # the same frames with positions they do not show: no better than the spread
     shuffled = {
@@ -81,5 +85,7 @@ def test_bad_probe_input_is_named():
             SIZE,
             steps=1,
         )
+    with pytest.raises(DatasetError, match="colour_jitter must be in"):
+        run_probe({"a": t}, {"b": blob_take(rng, "1", (0, 0, 0), n=8)}, SIZE, steps=1, colour_jitter=1.5)
     with pytest.raises(DatasetError, match="at least one test take"):
         run_probe({"a": t}, {}, SIZE, steps=1)
