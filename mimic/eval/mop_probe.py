@@ -26,6 +26,8 @@ import numpy as np
 
 from mimic.errors import DatasetError
 from mimic.policies.tcn.config import TcnConfig
+from mimic.policies.tcn.data import to_tensor
+from mimic.policies.tcn.model import TCN
 
 
 @dataclass(frozen=True)
@@ -66,9 +68,6 @@ def fit_probe(
     """
     import torch
 
-    from mimic.policies.tcn.data import to_tensor
-    from mimic.policies.tcn.model import TCN
-
     if not train:
         raise DatasetError("the probe needs at least one training take")
     if steps < 1 or batch < 1:
@@ -108,8 +107,6 @@ def fit_probe(
 def predict(net: Any, frames: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> np.ndarray:
     """The probe's box-frame positions (n, 2) in m for frames (n, S, S, 3) uint8."""
     import torch
-
-    from mimic.policies.tcn.data import to_tensor
 
     with torch.inference_mode():
         out = [net(to_tensor(frames[j : j + 256])).numpy() for j in range(0, len(frames), 256)]
