@@ -32,7 +32,8 @@ Runs = dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 def candidate_measures(runs: Runs, v: np.ndarray, uv: np.ndarray) -> dict[str, dict[str, float]]:
-    """Per candidate: embedding distance to the imitation, TCN term, distance to the human's path."""
+    """Per candidate: embedding distance to the imitation, TCN term, distance to the human's path
+    (in the floor plane, and with the height)."""
     w0 = runs["imitation"][0][:, LAYOUT.w]
     z0 = runs["imitation"][2][:, 2]  # the pad on the floor: the imitation runs at the working height
     human_xy = np.stack([uv[: len(w0), 0] + BOX_NEAR_X_M, uv[: len(w0), 1]], axis=1)
