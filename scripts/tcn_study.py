@@ -414,18 +414,27 @@ def main() -> None:
     ep.add_argument("--config", type=Path, default=Path("policies/pilqr.toml"))
     ep.add_argument("--select-on", default=None)
     ep.add_argument("--out", type=Path, action="append", required=True, help="one JSON file per --tcn")
-    pp = sub.add_parser("probe")
-    pp.add_argument("--dataset", type=Path, required=True)
-    pp.add_argument("--size", type=int, default=48)
+    pp = sub.add_parser(
+        "probe",
+        description="A supervised bound: the TCN's network trained with the true mop position of simulated "
+        "footage, scored on people it never saw (per take: per-frame error and bias, in cm).",
+    )
+    pp.add_argument("--dataset", type=Path, required=True, help="a mop-video dataset of simulated footage")
+    pp.add_argument("--size", type=int, default=48, help="image size in pixels (the TCN recipe's: 48)")
     pp.add_argument("--test-people", required=True, help="demonstrator ids scored, never trained on")
     pp.add_argument("--train-people", default=None, help="demonstrator ids trained on (default: all others)")
-    pp.add_argument("--camera", choices=("third_person", "first_person"), default="third_person")
-    pp.add_argument("--steps", type=int, default=4000)
-    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument(
+        "--camera",
+        choices=("third_person", "first_person"),
+        default="third_person",
+        help="the human's camera",
+    )
+    pp.add_argument("--steps", type=int, default=4000, help="optimiser steps of 32 frames")
+    pp.add_argument("--seed", type=int, default=0, help="initialisation and sampling seed")
     pp.add_argument(
         "--colour-jitter", type=float, default=0.0, help="per-channel gain range of training frames"
     )
-    pp.add_argument("--out", type=Path, required=True)
+    pp.add_argument("--out", type=Path, required=True, help="JSON file of per-take errors and summaries")
     a = ap.parse_args()
     import torch
 
