@@ -57,13 +57,17 @@ def _at_limit(dirs: list[Path], nbytes: int) -> Path | None:
 def _watch(
     proc: subprocess.Popen, full: Callable[[], Any], timeout: float, what: str, err: Path | None = None
 ) -> tuple[Any, float | None]:
-    """Poll ``proc`` until it exits; returns (the first truthy ``full()``, s from then to the exit)."""
+    """Poll ``proc`` until it exits; returns (the first truthy ``full()``, s from then to the exit).
+
+    Until ``full()`` is seen it is polled every 5 ms: a command that cleans up its partial file
+    after ENOSPC frees the disk again within milliseconds, and a slower poll can miss the full disk
+    altogether (then the time is None)."""
     found, t_full, deadline = None, None, time.monotonic() + timeout
     while proc.poll() is None and time.monotonic() < deadline:
         if not found:
             found = full()
             t_full = time.monotonic() if found else None
-        time.sleep(0.05)
+        time.sleep(0.05 if found else 0.005)
     t_exit = time.monotonic()
     if proc.poll() is None:
         proc.kill()
@@ -396,7 +400,8 @@ def _assert_no_space(rc: int, stderr: str, after_s: float | None) -> Path:
     assert len(errors) == 1, stderr[-3000:]
     m = re.match(r"mimic: error: cannot write (/\S+): No space left on device", errors[0])
     assert m, errors[0]
-    assert after_s is not None and after_s < 5.0, f"exit {after_s:.1f} s after the disk filled"
+    assert after_s is not None, "the disk was never seen full while the command ran"
+    assert after_s < 5.0, f"exit {after_s:.1f} s after the disk filled"
     return Path(m[1])
 
 
