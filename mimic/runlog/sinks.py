@@ -34,6 +34,9 @@ from mimic.runlog.writer import Item
 
 ABORT_WAIT_S = 1.0  # how long a failed run log waits for rerun to close its file (s)
 
+# Recordings of aborted run logs, kept until the process ends: see Sinks.abort
+_ABORTED: list[rr.RecordingStream] = []
+
 _XYZW = np.array([1, 2, 3, 0])  # wxyz -> xyzw
 
 _PLOT_SCHEMA = (plots.SCHEMA_NAME, plots.SCHEMA_ENCODING, plots.SCHEMA_TEXT)
@@ -232,6 +235,11 @@ class Sinks:
             # A file writer that stopped (or a close that is stuck) is never waited for, and rerun's
             # at-exit shutdown would wait on it for good: the process could not exit.
             rr.unregister_shutdown()
+        # The same holds for the RecordingStream's __del__: it sweeps rerun's orphaned recordings,
+        # and that sweep waits on a file writer that failed after the close, at interpreter exit
+        # (seen on a full disk under load). The stream is kept alive and its sweep is a no-op.
+        self.rec._disconnect_orphaned_recordings = lambda: None
+        _ABORTED.append(self.rec)
 
     def _close_rrd_quietly(self) -> None:
         with contextlib.suppress(Exception):

@@ -194,7 +194,9 @@ def test_a_run_left_open_is_closed_as_an_error_at_exit(tmp_path):
 @pytest.mark.parametrize("stopped", [True, False])
 def test_a_stopped_rrd_writer_is_not_waited_for_at_exit(tmp_path, monkeypatch, stopped):
     """After a failed write, rerun's at-exit shutdown must not wait on a file writer that stopped
-    (it would wait for good: the process could not exit); a writer that can still close is closed."""
+    (it would wait for good: the process could not exit); a writer that can still close is closed.
+    Either way the stream's own __del__ sweep of orphaned recordings, which would wait on a writer
+    that failed after the close, never runs: the stream is kept, its sweep a no-op."""
     from mimic.runlog import sinks
 
     calls: list[str] = []
@@ -203,8 +205,13 @@ def test_a_stopped_rrd_writer_is_not_waited_for_at_exit(tmp_path, monkeypatch, s
     log.scalars("x", 1.0)
     log.flush()
     log._sinks.rrd_failed = stopped  # as the flush check leaves it when the file writer stopped
+    swept: list[str] = []
+    log._sinks.rec._disconnect_orphaned_recordings = lambda: swept.append("swept")
     log._sinks.abort()
     assert calls == (["unregistered"] if stopped else [])
+    assert log._sinks.rec in sinks._ABORTED
+    log._sinks.rec._disconnect_orphaned_recordings()
+    assert swept == []
     if not stopped:  # closed: the footer was written
         assert has_footer(log.rrd_path)
     log.close("failed", "test", raise_on_failure=False)
